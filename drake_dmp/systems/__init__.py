@@ -1,0 +1,1 @@
+"""Thin Drake systems around the numeric core."""

@@ -1,0 +1,1 @@
+"""Robot and scene descriptions and grasp data (installed as ``drake_dmp.models``)."""
