@@ -1,0 +1,283 @@
+"""Convex polytope obstacles (H-representation) for the point-robot case, and the ray cast (16).
+
+Notation (F = dimension, H = number of faces):
+
+- Here an obstacle is ``O = {q ∈ R^F : n_hᵀ q ≤ b_h, h = 1..H}`` with unit *outward* normals
+  ``normals`` (H, F) and ``offsets`` b (H,). The face residual ``r_h(q) = n_hᵀ q - b_h`` is
+  positive on the free side of face h.
+- The paper (Sec. 5.3, eqs. 15/16) writes the same obstacle with *inward* normals ``h_h`` and
+  offsets ``e_h`` as ``O = {q : h_hᵀ q + e_h ≥ 0}``, and a state constraint as
+  ``hᵀ q + e ≤ 0`` (the allowed side). The mapping is ``h_h = -n_h``, ``e_h = b_h``
+  (:meth:`Polytope.paper_form`), so the constraint ``hᵀq + e ≤ 0`` from face h reads
+  ``n_hᵀ q ≥ b_h``: q stays on the outer side of that face's hyperplane.
+- A moving obstacle translates with constant velocity v: ``O(t) = O + v t``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.optimize as so
+from scipy.spatial import ConvexHull
+
+logger = logging.getLogger(__name__)
+
+_PARALLEL_TOL = 1e-12  # |n·d| / |d| below this is treated as a ray parallel to the face
+
+
+@dataclass(frozen=True)
+class Polytope:
+    """Convex polytope ``{q : normals @ q <= offsets}`` (optionally moving).
+
+    Normals are normalised on construction (offsets scaled with them), so any positive
+    multiple of a face's inequality is accepted.
+
+    Attributes:
+        normals: (H, F) unit outward normals.
+        offsets: (H,) offsets b: face h is the hyperplane ``n_hᵀ q = b_h``.
+        velocity: (F,) constant velocity of the obstacle; the polytope as given is its
+            position at t = 0 (see :meth:`at_time`). Zeros for a static obstacle.
+    """
+
+    normals: np.ndarray
+    offsets: np.ndarray
+    velocity: np.ndarray = field(default=None)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        """Validate shapes, normalise the normals and check that the set is not empty."""
+        N = np.atleast_2d(np.asarray(self.normals, dtype=float))
+        b = np.asarray(self.offsets, dtype=float).reshape(-1)
+        if N.ndim != 2 or N.shape[0] == 0 or N.shape[0] != b.shape[0]:
+            raise ValueError(
+                f"normals must have shape (H, F) and offsets (H,); got {N.shape} and {b.shape}"
+            )
+        if not (np.all(np.isfinite(N)) and np.all(np.isfinite(b))):
+            raise ValueError("normals and offsets must be finite")
+        norms = np.linalg.norm(N, axis=1)
+        if np.any(norms < 1e-12):
+            raise ValueError(
+                f"normals must be non-zero; got zero rows {np.flatnonzero(norms < 1e-12)}"
+            )
+        v = np.zeros(N.shape[1]) if self.velocity is None else np.asarray(self.velocity, float)
+        if v.shape != (N.shape[1],):
+            raise ValueError(f"velocity must have shape ({N.shape[1]},); got {v.shape}")
+        object.__setattr__(self, "normals", N / norms[:, None])
+        object.__setattr__(self, "offsets", b / norms)
+        object.__setattr__(self, "velocity", v.copy())
+        for arr in (self.normals, self.offsets, self.velocity):
+            arr.setflags(write=False)
+        if _least_distance(self.normals, self.offsets, np.zeros(self.dim)) is None:
+            raise ValueError("normals/offsets describe an empty set")
+
+    # -- constructors ---------------------------------------------------------------------
+    @classmethod
+    def from_vertices_2d(
+        cls, vertices: np.ndarray, *, velocity: np.ndarray | None = None
+    ) -> Polytope:
+        """Convex hull of 2-D points; faces ordered counter-clockwise (face i: v_i → v_i+1).
+
+        Args:
+            vertices: (K, 2) points, K ≥ 3, not all collinear. Interior points are dropped.
+            velocity: Optional (2,) constant velocity.
+        """
+        V = np.asarray(vertices, dtype=float)
+        if V.ndim != 2 or V.shape[1] != 2 or V.shape[0] < 3:
+            raise ValueError(f"vertices must have shape (K >= 3, 2); got {V.shape}")
+        try:
+            hull = ConvexHull(V)
+        except Exception as exc:  # QhullError: collinear or degenerate
+            raise ValueError(f"vertices must span a 2-D area; got {V.tolist()}") from exc
+        P = V[hull.vertices]  # counter-clockwise
+        edges = np.roll(P, -1, axis=0) - P
+        normals = np.column_stack([edges[:, 1], -edges[:, 0]])  # outward for ccw
+        offsets = np.einsum("ij,ij->i", normals, P)
+        return cls(normals, offsets, velocity)
+
+    @classmethod
+    def box(
+        cls, lower: np.ndarray, upper: np.ndarray, *, velocity: np.ndarray | None = None
+    ) -> Polytope:
+        """Axis-aligned box ``lower ≤ q ≤ upper`` in any dimension; faces ``[+e_i..., -e_i...]``."""
+        lo = np.asarray(lower, dtype=float).reshape(-1)
+        hi = np.asarray(upper, dtype=float).reshape(-1)
+        if lo.shape != hi.shape or np.any(lo >= hi):
+            raise ValueError(f"box needs lower < upper elementwise; got lower={lo}, upper={hi}")
+        eye = np.eye(lo.size)
+        return cls(np.vstack([eye, -eye]), np.r_[hi, -lo], velocity)
+
+    @classmethod
+    def regular_polygon(
+        cls,
+        center: np.ndarray,
+        radius: float,
+        n: int,
+        *,
+        rotation: float = 0.0,
+        velocity: np.ndarray | None = None,
+    ) -> Polytope:
+        """Regular n-gon with circumradius ``radius``; first vertex at angle ``rotation``."""
+        if n < 3 or radius <= 0:
+            raise ValueError(
+                f"regular_polygon needs n >= 3 and radius > 0; got n={n}, radius={radius}"
+            )
+        c = np.asarray(center, dtype=float).reshape(2)
+        th = rotation + 2 * np.pi * np.arange(n) / n
+        return cls.from_vertices_2d(
+            c + radius * np.column_stack([np.cos(th), np.sin(th)]), velocity=velocity
+        )
+
+    # -- queries --------------------------------------------------------------------------
+    @property
+    def dim(self) -> int:
+        """Dimension F."""
+        return self.normals.shape[1]
+
+    @property
+    def n_faces(self) -> int:
+        """Number of faces H."""
+        return self.normals.shape[0]
+
+    def at_time(self, t: float) -> Polytope:
+        """The obstacle translated to time ``t`` (offsets ``b + N v t``), same velocity."""
+        return Polytope(
+            self.normals, self.offsets + self.normals @ self.velocity * t, self.velocity
+        )
+
+    def paper_form(self) -> tuple[np.ndarray, np.ndarray]:
+        """The paper's ``(h, e)`` = ``(-normals, offsets)``: obstacle ``{q : h_hᵀq + e_h ≥ 0}``."""
+        return -self.normals, self.offsets.copy()
+
+    def face_residuals(self, q: np.ndarray) -> np.ndarray:
+        """``n_hᵀ q - b_h`` for (F,) or (K, F) points; > 0 on the free side of face h."""
+        return np.asarray(q, dtype=float) @ self.normals.T - self.offsets
+
+    def contains(self, q: np.ndarray, *, tol: float = 0.0) -> bool | np.ndarray:
+        """Whether q (F,) or each row of (K, F) lies in the closed obstacle (up to ``tol``)."""
+        return np.max(self.face_residuals(q), axis=-1) <= tol
+
+    def closest_point(self, q: np.ndarray) -> np.ndarray:
+        """Euclidean projection of a point (F,) onto the obstacle."""
+        q = self._point(q)
+        y = _least_distance(self.normals, self.offsets, q)
+        assert y is not None  # non-empty by construction
+        return q + y
+
+    def signed_distance(self, q: np.ndarray) -> float | np.ndarray:
+        """Exact Euclidean signed distance of q (F,) or each row of (K, F).
+
+        Outside: the distance to the set (projection by least-distance programming, exact
+        active-set NNLS). Inside: ``-(distance to the boundary) = max_h r_h(q) ≤ 0``.
+        """
+        Q = np.asarray(q, dtype=float)
+        if Q.ndim == 2:
+            return np.array([self.signed_distance(row) for row in Q])
+        q = self._point(Q)
+        r = self.face_residuals(q)
+        if np.max(r) <= 0.0:
+            return float(np.max(r))
+        return float(np.linalg.norm(self.closest_point(q) - q))
+
+    def _point(self, q) -> np.ndarray:
+        q = np.asarray(q, dtype=float).reshape(-1)
+        if q.shape != (self.dim,):
+            raise ValueError(f"q must have shape ({self.dim},); got {q.shape}")
+        return q
+
+
+def _least_distance(N: np.ndarray, b: np.ndarray, q: np.ndarray) -> np.ndarray | None:
+    """Shortest y with ``N (q + y) ≤ b``, or None if infeasible (Lawson & Hanson, LDP via NNLS).
+
+    LDP: min ‖y‖ s.t. G y ≥ h with G = -N, h = N q - b. Solve NNLS
+    min ‖E u - f‖, u ≥ 0, E = [Gᵀ; hᵀ], f = e_{F+1}; then r = E u - f and y = -r[:F] / r[F].
+    """
+    G = -N
+    h = N @ q - b
+    if np.all(h <= 0):
+        return np.zeros_like(q)  # already inside
+    E = np.vstack([G.T, h[None, :]])
+    f = np.zeros(E.shape[0])
+    f[-1] = 1.0
+    u, _ = so.nnls(E, f, maxiter=50 * E.shape[1])
+    r = E @ u - f
+    if np.linalg.norm(r) < 1e-12:
+        return None
+    return -r[:-1] / r[-1]
+
+
+@dataclass(frozen=True)
+class RayHit:
+    """Result of :func:`ray_cast`.
+
+    Attributes:
+        xi: Smallest ξ ≥ 0 with ``q + ξ q̇`` in the obstacle (LP 16).
+        point: (F,) entry point ``q + ξ q̇``.
+        face: Index of the face containing the entry point (for a start inside or on the
+            boundary, ξ = 0 and this is the face nearest to q, i.e. of maximal residual).
+        h: (F,) the paper's constraint normal, ``h = -n_face`` (unit).
+        e: The paper's offset, ``e = b_face``: ``hᵀq + e ≤ 0`` keeps q outside that face.
+        start_inside: Whether q itself lies in the closed obstacle (then ξ = 0).
+    """
+
+    xi: float
+    point: np.ndarray
+    face: int
+    h: np.ndarray
+    e: float
+    start_inside: bool
+
+
+def ray_cast(polytope: Polytope, q: np.ndarray, qdot: np.ndarray) -> RayHit | None:
+    """Cast the ray ``q + ξ q̇, ξ ≥ 0`` at the obstacle: LP (16) in closed form (slab method).
+
+    For face h with residual r_h = n_hᵀq - b_h and rate s_h = n_hᵀq̇, the ray is inside the
+    half-space for ξ ≥ -r_h/s_h (s_h < 0, entering), ξ ≤ -r_h/s_h (s_h > 0, leaving), and
+    never or always when s_h ≈ 0 (parallel: needs r_h ≤ 0). ξ* = max(0, entering bounds),
+    feasible iff ξ* ≤ min leaving bounds.
+
+    Args:
+        polytope: The obstacle (use ``polytope.at_time(t)`` for a moving one; for a ray in the
+            obstacle's frame pass the relative velocity ``q̇ - v``).
+        q: (F,) ray origin, e.g. the predicted position q[k+P].
+        qdot: (F,) ray direction, e.g. the predicted velocity q̇[k+P].
+
+    Returns:
+        The hit, or None when the ray misses (the LP is infeasible).
+    """
+    q = polytope._point(q)
+    d = np.asarray(qdot, dtype=float).reshape(-1)
+    if d.shape != q.shape:
+        raise ValueError(f"qdot must have shape {q.shape}; got {d.shape}")
+    r = polytope.face_residuals(q)
+    s = polytope.normals @ d
+    dn = np.linalg.norm(d)
+    parallel = np.abs(s) <= _PARALLEL_TOL * max(dn, 1e-300)
+    if np.any(parallel & (r > 0.0)):
+        return None
+    r_max = float(np.max(r))
+    if r_max <= 0.0:  # start in the closed obstacle
+        face = int(np.argmax(r))
+        xi = 0.0
+    else:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = -r / s
+        enter = (s < 0) & ~parallel
+        leave = (s > 0) & ~parallel
+        if np.any((r > 0) & ~enter):  # outside a face and not moving towards it
+            return None
+        t_enter = np.where(enter, t, -np.inf)
+        face = int(np.argmax(t_enter))
+        xi = max(0.0, float(t_enter[face]))
+        t_leave = float(np.min(t[leave])) if np.any(leave) else np.inf
+        if xi > t_leave:
+            return None
+    n = polytope.normals[face]
+    return RayHit(
+        xi=xi,
+        point=q + xi * d,
+        face=face,
+        h=-n.copy(),
+        e=float(polytope.offsets[face]),
+        start_inside=r_max <= 0.0,
+    )
