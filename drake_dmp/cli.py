@@ -1,0 +1,88 @@
+"""The ``drake-dmp`` command line.
+
+Each subcommand lives in its own module exposing ``add_arguments(parser)`` and
+``run(args) -> int``; modules are imported only when their command runs, so
+``drake-dmp --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from importlib import import_module
+
+# command -> (module, help). "bench" has its own sub-commands below.
+_COMMANDS = {
+    "demo": (
+        "drake_dmp.diagrams.grasping_demo",
+        "the main job: Shadow hand grasps from learned primitives",
+    ),
+    "grasp": ("drake_dmp.diagrams.grasping_cli", "run one grasp primitive on the Shadow hand"),
+    "obstacle": (
+        "drake_dmp.diagrams.obstacle_cli",
+        "2-D MPC scenarios of the paper (Fig. 8, 10, 11)",
+    ),
+    "lasa": ("drake_dmp.lasa_demo", "learn LASA handwriting shapes and plot the reproductions"),
+}
+_BENCH = {
+    "learning": ("drake_dmp.bench_learning", "fit quality and time on LASA vs peers (Table 2)"),
+    "mpc": ("drake_dmp.bench_mpc", "per-step latency of the MPC and projector QPs"),
+}
+
+
+def _add(subparsers, name: str, module: str, help_text: str) -> None:
+    parser = subparsers.add_parser(name, help=help_text, description=help_text)
+    parser.set_defaults(_module=module)
+    try:
+        import_module(module).add_arguments(parser)
+    except ModuleNotFoundError as exc:  # a command whose module is not installed
+        parser.set_defaults(_missing=str(exc))
+
+
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """Build the argument parser; only the module of the chosen command is imported."""
+    argv = sys.argv[1:] if argv is None else argv
+    parser = argparse.ArgumentParser(
+        prog="drake-dmp",
+        description="Generalized DMPs and DMP-based MPC on Drake (Krug & Dimitrov 2015).",
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    chosen = next((a for a in argv if not a.startswith("-")), None)
+    for name, (module, help_text) in _COMMANDS.items():
+        if name == chosen:
+            _add(sub, name, module, help_text)
+        else:
+            sub.add_parser(name, help=help_text)
+    bench = sub.add_parser("bench", help="benchmarks (print a table, write JSON)")
+    bench_sub = bench.add_subparsers(dest="bench", metavar="BENCHMARK", required=True)
+    rest = argv[argv.index("bench") + 1 :] if chosen == "bench" else []
+    bench_chosen = next((a for a in rest if not a.startswith("-")), None)
+    for name, (module, help_text) in _BENCH.items():
+        if name == bench_chosen:
+            _add(bench_sub, name, module, help_text)
+        else:
+            bench_sub.add_parser(name, help=help_text)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``drake-dmp`` console script."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    if args.command is None:
+        parser.print_help()
+        return 2
+    if getattr(args, "_missing", None):
+        parser.error(f"command unavailable: {args._missing}")
+    return int(import_module(args._module).run(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
