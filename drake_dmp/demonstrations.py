@@ -331,10 +331,12 @@ class DemonstrationSet:
             except ValueError as err:
                 raise ValueError(f"demonstration {d}: {err}") from err
             seg = preprocessing.find_motion_segment(v, threshold=threshold)
-            if seg is None:
+            scale = 1.0 + float(np.max(np.abs(q)))
+            if seg is None or seg.peak_speed * demo.duration <= 1e-12 * scale:
                 raise ValueError(
-                    f"demonstration {d} does not move: its velocity is zero in every DoF "
-                    f"({', '.join(map(repr, self._dof_names))}); expected a point-to-point motion"
+                    f"demonstration {d} does not move: its velocity is zero (to round-off) in "
+                    f"every DoF ({', '.join(map(repr, self._dof_names))}); "
+                    "expected a point-to-point motion"
                 )
             i0, i1 = (seg.start, seg.stop) if segment else (0, demo.n_samples - 1)
             if i1 - i0 + 1 < MIN_SAMPLES:
