@@ -127,27 +127,36 @@ class PrimitiveSet:
         psi = gaussian_basis(s[..., None], self.centers, self.widths)  # (S..., F, N)
         return np.einsum("...fn,fdn->...fd", psi, self.weights)
 
-    def simulate_references(self, t_end: float = 1.0, *, step: float | None = None):
-        """Integrate every learned DS from its own demonstration's initial state.
+    def simulate_references(
+        self,
+        t_end: float = 1.0,
+        *,
+        step: float | None = None,
+        demos: slice | list[int] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Integrate the learned DS from their own demonstrations' initial states.
 
         Args:
             t_end: Final normalised time (phase); values beyond 1 show the settling.
             step: Integration step in normalised time (default: a quarter of the
                 narrowest basis width, at most 1e-3).
+            demos: Which demonstrations to integrate (default: all D).
 
         Returns:
-            ``(s, x)``: phases (S,) and states (S, F, D, 2) in normalised time.
+            ``(s, x)``: phases (S,) and states (S, F, D', 2) in normalised time.
         """
         if step is None:
             step = min(1e-3, float(self.widths.min()) / 4)
-        F, D = self.n_dofs, self.n_demos
+        index = slice(None) if demos is None else demos
+        weights = self.weights[:, index]
+        x0 = self.initial_states[:, index]
+        F, D = weights.shape[:2]
 
         def forcing(s: np.ndarray) -> np.ndarray:
-            return self.forcing(s).reshape(len(s), F * D)
+            psi = gaussian_basis(s[:, None], self.centers, self.widths)  # (S, F, N)
+            return np.einsum("sfn,fdn->sfd", psi, weights).reshape(len(s), F * D)
 
-        s, x = simulate(
-            forcing, self.initial_states.reshape(F * D, 2), t_end, config=self.config, step=step
-        )
+        s, x = simulate(forcing, x0.reshape(F * D, 2), t_end, config=self.config, step=step)
         return s, x.reshape(len(s), F, D, 2)
 
     def reproduce(
@@ -170,8 +179,8 @@ class PrimitiveSet:
         if times.ndim != 1 or np.any(times < 0):
             raise ValueError("times must be a 1-D array of non-negative seconds")
         t_end = max(1.0, float(times.max()) / T) if times.size else 1.0
-        s, x = self.simulate_references(t_end)
-        xq = hermite_resample(s, x[:, :, d, :], times / T)  # (Q, F, 2)
+        s, x = self.simulate_references(t_end, demos=[d])
+        xq = hermite_resample(s, x[:, :, 0, :], times / T)  # (Q, F, 2)
         return Trajectory(
             times=times,
             positions=xq[..., 0] + self.goals[d],
