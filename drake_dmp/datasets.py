@@ -63,7 +63,10 @@ def load_lasa(name: str, *, include_derivatives: bool = False) -> DemonstrationS
     """
     names = lasa_names()
     if name not in names:
-        close = difflib.get_close_matches(str(name), names, n=3)
+        same_case = [n for n in names if n.lower() == str(name).lower()]
+        close = same_case + [
+            n for n in difflib.get_close_matches(str(name), names, n=3) if n not in same_case
+        ]
         hint = f" (did you mean {', '.join(map(repr, close))}?)" if close else ""
         raise ValueError(f"unknown LASA shape {name!r}{hint}; expected one of {names}")
     data = loadmat(_lasa_directory() / f"{name}.mat")

@@ -36,6 +36,8 @@ def _read_csv(path: Path, time_column: str, delimiter: str) -> tuple[list[str], 
             header = [name.strip() for name in next(reader)]
         except StopIteration:
             raise ValueError(f"{path}: file is empty; expected a header row") from None
+        if time_column not in header:
+            raise ValueError(f"{path}: no time column {time_column!r}; header is {header}")
         rows = []
         for line, row in enumerate(reader, start=2):
             if not row or all(not cell.strip() for cell in row):
@@ -50,8 +52,6 @@ def _read_csv(path: Path, time_column: str, delimiter: str) -> tuple[list[str], 
                 raise ValueError(
                     f"{path}, line {line}: non-numeric value in {row}; expected numbers"
                 ) from None
-    if time_column not in header:
-        raise ValueError(f"{path}: no time column {time_column!r}; header is {header}")
     if len(header) < 2:
         raise ValueError(f"{path}: header {header} has no DoF column besides {time_column!r}")
     duplicates = sorted({h for h in header if header.count(h) > 1})
