@@ -106,6 +106,8 @@ def smooth_and_differentiate(
         and keeps the shape of fast human motions.
         ``"spline"``: cubic smoothing spline (``scipy.interpolate.make_smoothing_spline``)
         per DoF; ``spline_lambda=None`` picks the smoothing by generalised cross-validation.
+        Its natural end conditions force zero acceleration at both ends of the record, which
+        is right for motions padded with rest but biases records that end in motion (LASA).
         ``"none"``: positions unchanged, second-order finite differences (``np.gradient``).
 
     Given velocities/accelerations are used as they are; missing accelerations are then
