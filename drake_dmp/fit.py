@@ -30,7 +30,13 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from drake_dmp.basis import basis_jacobians, constraint_violation, fixed_basis, linear_constraints
+from drake_dmp.basis import (
+    basis_jacobians,
+    constraint_violation,
+    fixed_basis,
+    gaussian_basis,
+    linear_constraints,
+)
 from drake_dmp.config import DmpConfig
 from drake_dmp.dynamics import _GL_NODES, _GL_WEIGHTS, system_matrices
 
@@ -140,20 +146,30 @@ class _Problem:
         self.operator = operator
         self.scale = 1.0
 
-    def weights_and_residual(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple]:
+    def _basis(self, p: np.ndarray, with_jacobians: bool) -> tuple[np.ndarray, ...]:
         c, sig = p[: self.n], p[self.n :]
-        phi, dc, ds = basis_jacobians(self.s_eval, c, sig)
-        if self.operator is not None:
-            phi, dc, ds = self.operator @ phi, self.operator @ dc, self.operator @ ds
+        if with_jacobians:
+            mats = basis_jacobians(self.s_eval, c, sig)
+        else:
+            mats = (gaussian_basis(self.s_eval, c, sig),)
+        if self.operator is not None:  # one product for Φ and both Jacobians
+            stacked = self.operator @ np.hstack(mats)
+            mats = tuple(np.hsplit(stacked, len(mats)))
+        return mats
+
+    def weights_and_residual(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        phi = self._basis(p, with_jacobians=False)[0]
         w = _lstsq(phi, self.targets)
-        return w, phi @ w - self.targets, (dc, ds)
+        return w, phi @ w - self.targets
 
     def value(self, p: np.ndarray) -> float:
-        _, r, _ = self.weights_and_residual(p)
+        _, r = self.weights_and_residual(p)
         return 0.5 * float(np.sum(r * r))
 
     def __call__(self, p: np.ndarray) -> tuple[float, np.ndarray]:
-        w, r, (dc, ds) = self.weights_and_residual(p)
+        phi, dc, ds = self._basis(p, with_jacobians=True)
+        w = _lstsq(phi, self.targets)
+        r = phi @ w - self.targets
         g = r @ w.T  # (M, N)
         grad = np.concatenate([np.sum(g * dc, axis=0), np.sum(g * ds, axis=0)])
         return 0.5 * float(np.sum(r * r)) / self.scale, grad / self.scale
@@ -206,7 +222,7 @@ def fit_dof(
     optimize_basis: bool = True,
     refine: bool = False,
     max_iter: int = 200,
-    substeps: int = 8,
+    substeps: int = 2,
     name: str = "q0",
 ) -> DofFit:
     """Learn the shared basis and D weight vectors of one DoF.
@@ -221,7 +237,8 @@ def fit_dof(
         optimize_basis: Solve the NLP (6); otherwise keep the fixed basis (a linear fit).
         refine: After (6), minimise the reproduced position error (needs uniform phases).
         max_iter: Iteration limit of each SLSQP stage.
-        substeps: Integration sub-steps per sample interval for the refinement.
+        substeps: Integration sub-steps per sample interval for the refinement (2 gives
+            a relative error of 1e-8 against 32 for the narrowest admissible basis).
         name: DoF name used in messages.
 
     Returns:
@@ -233,7 +250,7 @@ def fit_dof(
     p0 = np.concatenate([centers, widths])
     targets = acceleration_targets(positions, velocities, accelerations, config)
     accel = _Problem(phase, targets, n_basis, None)
-    weights, r, _ = accel.weights_and_residual(p0)
+    weights, r = accel.weights_and_residual(p0)
     fixed_objective = 0.5 * float(np.sum(r * r))
     p, objective, status, success, iterations, method = (
         p0,
