@@ -16,6 +16,7 @@ _EXPORTS = {
     "DmpConfig": "drake_dmp.config",
     "Demonstration": "drake_dmp.demonstrations",
     "DemonstrationSet": "drake_dmp.demonstrations",
+    "DemonstrationWarning": "drake_dmp.demonstrations",
     "ProcessedDemonstrations": "drake_dmp.demonstrations",
     "learn": "drake_dmp.learning",
     "PrimitiveSet": "drake_dmp.primitives",
