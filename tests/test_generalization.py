@@ -1,0 +1,93 @@
+"""Tests for drake_dmp.generalization: the implicit DS (8), Proposition 1, reproduction."""
+
+import numpy as np
+import pytest
+
+from drake_dmp import learn
+from drake_dmp.generalization import generalize
+from drake_dmp.references import ReferenceTable
+from drake_dmp.synthetic import minimum_jerk_set
+
+STARTS = np.array([[0.0, 0.0], [0.2, 0.5], [0.5, 0.1], [-0.2, 0.3], [0.3, -0.2], [0.1, 0.6]])
+GOAL = np.array([1.0, 1.0])
+
+
+@pytest.fixture(scope="module")
+def primitives():
+    demos = minimum_jerk_set(STARTS, GOAL, duration=1.0)
+    return learn(demos, 5, optimize_basis=True)
+
+
+@pytest.mark.parametrize("d", range(6))
+def test_reproduces_demonstration_from_its_start(primitives, d):
+    table = ReferenceTable(primitives, dt=0.01)
+    x0 = primitives.initial_states[:, d]
+    out = generalize(primitives, x0[:, 0] + GOAL, x0[:, 1], goal=GOAL, references=table)
+    ref = table.reference_trajectory(d, len(out.trajectory.times) - 1, goal=GOAL)
+    np.testing.assert_allclose(out.trajectory.positions, ref.positions, atol=1e-9)
+    np.testing.assert_allclose(out.residuals, 0.0, atol=1e-9)
+    # and the analytic minimum-jerk demonstration itself (learned with N = 5)
+    t = out.trajectory.times
+    s = np.clip(t, 0, 1)
+    shape = 10 * s**3 - 15 * s**4 + 6 * s**5
+    q_true = STARTS[d] + shape[:, None] * (GOAL - STARTS[d])
+    extent = np.abs(GOAL - STARTS[d]).max()
+    assert np.abs(out.trajectory.positions - q_true).max() < 0.02 * extent + 1e-3
+
+
+def test_proposition_1_residual_decays_with_A_bar(primitives):
+    """x[k+1] - R[k+1] λ*[k] = Ā (x[k] - R[k] λ*[k]) at every step, from outside the hull."""
+    table = ReferenceTable(primitives, dt=0.01)
+    out = generalize(primitives, [2.0, -0.5], [1.0, -2.0], goal=GOAL, references=table, kappa=0.0)
+    K = len(out.trajectory.times) - 1
+    R = table.states(K)
+    lam = out.weights
+    pred = np.einsum("kfd,kfdi->kfi", lam[:-1], R[1:])  # R[k+1] λ*[k]
+    lhs = out.states[1:] - pred
+    rhs = out.residuals[:-1] @ table.A_d.T
+    np.testing.assert_allclose(lhs, rhs, rtol=0, atol=1e-12)
+    assert np.abs(out.residuals[0]).max() > 0.1  # it did start outside
+    # the re-optimised residual is never larger than the propagated one (H = I)
+    assert np.all(
+        np.linalg.norm(out.residuals[1:], axis=-1) <= np.linalg.norm(rhs, axis=-1) + 1e-12
+    )
+
+
+@pytest.mark.parametrize(("kappa", "tol"), [(0.0, 1e-10), (1e-6, 1e-5)])
+def test_inside_hull_stays_convex_combination(primitives, kappa, tol):
+    """Exact for κ = 0; κ > 0 trades an O(κ) residual for the distance term."""
+    table = ReferenceTable(primitives, dt=0.01)
+    lam0 = np.array([0.1, 0.3, 0.0, 0.2, 0.4, 0.0])
+    x0 = np.einsum("d,fdi->fi", lam0, table.window(0)[0][0])
+    out = generalize(
+        primitives, x0[:, 0] + GOAL, x0[:, 1], goal=GOAL, references=table, kappa=kappa
+    )
+    K = len(out.trajectory.times) - 1
+    np.testing.assert_allclose(out.residuals, 0.0, atol=tol)
+    # x[k+1] = R[k+1] λ*[k]
+    R = table.states(K)
+    pred = np.einsum("kfd,kfdi->kfi", out.weights[:-1], R[1:])
+    np.testing.assert_allclose(out.states[1:], pred, atol=tol)
+
+
+@pytest.mark.parametrize("start", [[2.0, -0.5], [-1.0, 2.0], [0.3, 0.4]])
+def test_settles_at_goal(primitives, start):
+    goal = np.array([0.5, -2.0])  # a goal other than the demonstrations'
+    out = generalize(primitives, start, [0.0, 0.0], goal=goal, duration=0.8)
+    assert out.trajectory.times[-1] == pytest.approx(1.2)
+    np.testing.assert_allclose(out.trajectory.positions[-1], goal, atol=1e-2)
+    assert np.all(np.isfinite(out.weights))
+    np.testing.assert_allclose(out.weights.sum(axis=-1), 1.0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"q0": [1.0]}, r"q0 must be a finite array of shape \(2,\)"),
+        ({"q0": [1.0, 1.0], "qd0": [np.nan, 0.0]}, "qd0 must be a finite"),
+        ({"q0": [1.0, 1.0], "t_end": -1.0}, "t_end must be a positive"),
+    ],
+)
+def test_errors(primitives, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        generalize(primitives, **kwargs)

@@ -1,0 +1,99 @@
+"""Tests for drake_dmp.projector: the exact projector (10) against Clarabel and geometry."""
+
+import numpy as np
+import pytest
+
+from drake_dmp.projector import project, project_qp
+
+
+def _random_problem(rng, trial, F=3):
+    D = int(rng.integers(1, 8))
+    R = rng.standard_normal((F, D, 2)) * rng.uniform(0.01, 3.0)
+    x = rng.standard_normal((F, 2)) * 2.0
+    if trial % 3 == 0:  # inside the hull
+        x = np.einsum("fd,fdi->fi", rng.dirichlet(np.ones(D), F), R)
+    if trial % 7 == 0:  # coincident references (end of a motion)
+        R[:] = R[:, :1]
+    if trial % 5 == 0:  # collinear references
+        R[..., 1] = 2.0 * R[..., 0]
+    H = np.diag(rng.uniform(0.1, 100.0, 2)) if trial % 2 else np.eye(2)
+    if trial % 11 == 0:
+        H = np.diag([1.0, 0.0])  # PSD, singular
+    kappa = [0.0, 1e-6, 1e-2, 1.0][trial % 4]
+    return x, R, H, kappa
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_matches_clarabel(seed):
+    rng = np.random.default_rng(seed)
+    for trial in range(40):
+        x, R, H, kappa = _random_problem(rng, trial)
+        ours = project(x, R, H=H, kappa=kappa)
+        ref = project_qp(x, R, H=H, kappa=kappa, backend="clarabel")
+        np.testing.assert_allclose(ours.weights.sum(axis=1), 1.0, atol=1e-12)
+        assert np.all(ours.weights >= 0)
+        # never worse than the interior-point optimum (up to its own accuracy)
+        assert np.all(ours.objective <= ref.objective + 1e-9 * (1 + np.abs(ref.objective)))
+        assert np.all(ours.objective >= ref.objective - 1e-6 * (1 + np.abs(ref.objective)))
+
+
+def test_inside_hull_zero_residual_and_nearest_tie_break():
+    R = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    x = np.array([0.5, 0.5])  # centre of the square: many exact combinations
+    out = project(x, R, kappa=1e-3)
+    np.testing.assert_allclose(out.residual, 0.0, atol=1e-12)
+    # all four are equally far: the objective must equal κ·l for any exact combination
+    np.testing.assert_allclose(out.objective, 1e-3 * np.sqrt(0.5))
+    x = np.array([0.2, 0.1])
+    np.testing.assert_allclose(project(x, R).residual, 0.0, atol=1e-12)  # κ = 0: exact
+    out = project(x, R, kappa=1e-8)  # κ > 0 trades O(κ) residual for the nearest reference
+    assert np.abs(out.residual).max() < 1e-7
+    assert out.weights[0, 0] == pytest.approx(out.weights.max())
+
+
+def test_outside_hull_projects_onto_segment():
+    R = np.array([[0.0, 0.0], [2.0, 0.0]])
+    out = project(np.array([0.5, 3.0]), R)
+    np.testing.assert_allclose(out.weights, [[0.75, 0.25]])
+    np.testing.assert_allclose(out.residual, [[0.0, 3.0]])
+
+
+def test_single_dof_shapes():
+    rng = np.random.default_rng(3)
+    out = project(rng.standard_normal(2), rng.standard_normal((5, 2)))
+    assert out.weights.shape == (1, 5)
+    assert out.residual.shape == (1, 2)
+
+
+@pytest.mark.parametrize("backend", ["osqp", "daqp", "mathprog"])
+def test_qp_backends_agree_with_clarabel(backend):
+    rng = np.random.default_rng(7)
+    R = rng.standard_normal((4, 5, 2))
+    x = rng.standard_normal((4, 2))
+    ref = project_qp(x, R, kappa=1e-2, backend="clarabel")
+    out = project_qp(x, R, kappa=1e-2, backend=backend)
+    np.testing.assert_allclose(out.objective, ref.objective, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(project(x, R, kappa=1e-2).objective, ref.objective, rtol=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"H": np.eye(3)}, r"H must be a finite \(2, 2\)"),
+        ({"H": np.array([[1.0, 2.0], [0.0, 1.0]])}, "H must be symmetric"),
+        ({"H": np.diag([1.0, -1.0])}, "H must be positive semidefinite"),
+        ({"kappa": -1.0}, "kappa must be a finite number >= 0"),
+    ],
+)
+def test_option_errors(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        project(np.zeros((1, 2)), np.ones((1, 3, 2)), **kwargs)
+
+
+def test_shape_errors():
+    with pytest.raises(ValueError, match=r"x must have shape \(F, 2\)"):
+        project(np.zeros((2, 3)), np.zeros((2, 4, 2)))
+    with pytest.raises(ValueError, match=r"R must have shape \(F, D, 2\)"):
+        project(np.zeros((2, 2)), np.zeros((3, 4, 2)))
+    with pytest.raises(ValueError, match="must be finite"):
+        project(np.full((1, 2), np.nan), np.zeros((1, 4, 2)))
