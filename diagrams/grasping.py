@@ -1,0 +1,709 @@
+"""The grasping diagram: learned grasp primitives driving a simulated Shadow hand (paper Sec. 6.2).
+
+Data flow (one ``Diagram``, run by a ``Simulator``)::
+
+    CanonicalSystem (phase s, shared by all 20 DoF)
+      -> DmpBank (reference states R[k] and forcing u[k] of the 20 x 4 learned DS)
+      -> motion generator (100 Hz): the MPC (11)-(15) with joint-limit state constraints when
+         drake_dmp.systems provides DmpMpcController, otherwise the generalized DMP (8)
+         (GeneralizedDmp + ConvexCombinationProjector)
+      -> HandCommand: desired state [q_d, v_d] of the 20 controlled DoF and the gravity
+         feed-forward torque at q_d (J0 gravity mapped to J1 through the couplers)
+      -> MultibodyPlant (discrete, SAP): Shadow hand with PD position control on its 20
+         actuators, the table and the cylinder standing where the grasp wants it
+      -> MeshcatVisualizer (optional, with recording for the HTML replay).
+
+Modes (:data:`MODES`):
+
+- ``"open-loop"``: the paper's hardware runs. The motion generator integrates its own state
+  and its output is the PD reference; the plant's state is not fed back.
+- ``"closed-loop"``: state feedback. Every control step the motion generator starts from the
+  measured hand state (controlled DoF, shifted by the goal), and the PD reference is its
+  one-step-ahead state.
+
+The motion's duration τ and its goal (default: the grasp's final configuration on the chosen
+object) are parameters. :func:`run_grasp` builds, runs and evaluates one grasp and returns a
+:class:`GraspResult` with the JSON fields of the ``drake-dmp grasp`` command.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
+from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import LogVectorOutput
+
+from drake_dmp.grasp_library import learn_grasps
+from drake_dmp.grasps import GraspLibrary, load_grasps
+from drake_dmp.primitives import PrimitiveSet
+from drake_dmp.references import ReferenceTable
+from drake_dmp.scene import CYLINDERS, add_scene, set_camera
+from drake_dmp.shadow_hand import CONTROLLED_DOF_NAMES, FINGERS, JOINT_PREFIX, add_shadow_hand
+from drake_dmp.systems.canonical import CanonicalSystem
+from drake_dmp.systems.dmp_bank import DmpBank
+from drake_dmp.systems.generalized_dmp import GeneralizedDmp
+
+__all__ = [
+    "MODES",
+    "GraspDiagram",
+    "GraspResult",
+    "GraspSettings",
+    "HandCommand",
+    "build_grasp_diagram",
+    "run_grasp",
+    "run_grasps",
+]
+
+_log = logging.getLogger(__name__)
+
+#: Motion-generation modes.
+MODES: tuple[str, ...] = ("open-loop", "closed-loop")
+
+
+@dataclass(frozen=True)
+class GraspSettings:
+    """Simulation and control settings.
+
+    Attributes:
+        time_step: Plant time step, s (discrete SAP plant; 5 ms runs ≈ 4x faster than real
+            time with contact and keeps the joint limits to < 1e-3 rad).
+        contact_model: ``MultibodyPlantConfig.contact_model`` (the cylinders are compliant
+            hydroelastic, the table rigid; the hand's capsules fall back to point contact).
+        control_period: Period of the motion generator, s (paper: 100 Hz).
+        duration: Motion duration τ, s; None: the mean demonstration duration.
+        settle_time: Simulated time after τ, s (the DS settle within ≈ 0.5 τ).
+        kp_scale: Factor on the MJCF position gains.
+        kd: Derivative gain of every actuator, N·m·s/rad (the joints also have the MJCF
+            damping).
+        horizon: MPC preview window P, steps.
+        contact_distance: A fingertip touches the object when its signed distance is at most
+            this, m.
+        gravity_feedforward: Add the gravity torque at the reference configuration.
+        damping_feedforward: Add the joint-damping torque at the reference velocity (the
+            MJCF joints have 0.1-0.5 N·m·s/rad of damping against PD gains of 1-5 N·m/rad,
+            which would otherwise make the hand lag by ~0.2 rad during the motion).
+    """
+
+    time_step: float = 5e-3
+    contact_model: str = "hydroelastic_with_fallback"
+    control_period: float = 0.01
+    duration: float | None = None
+    settle_time: float = 0.6
+    kp_scale: float = 1.0
+    kd: float = 0.0
+    horizon: int = 5
+    contact_distance: float = 1e-3
+    gravity_feedforward: bool = True
+    damping_feedforward: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("time_step", "control_period"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"GraspSettings.{name} must be > 0 s; got {value}")
+        if self.duration is not None and not (np.isfinite(self.duration) and self.duration > 0):
+            raise ValueError(f"GraspSettings.duration must be > 0 s or None; got {self.duration}")
+        if not self.settle_time >= 0:
+            raise ValueError(f"GraspSettings.settle_time must be >= 0 s; got {self.settle_time}")
+        ratio = self.control_period / self.time_step
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise ValueError(
+                f"GraspSettings.control_period ({self.control_period}) must be a multiple of "
+                f"time_step ({self.time_step})"
+            )
+
+
+@dataclass(frozen=True)
+class GraspResult:
+    """Outcome of one simulated grasp (the first fields are the JSON of ``drake-dmp grasp``).
+
+    Attributes:
+        grasp: Grasp key.
+        object: ``"large"`` or ``"small"``.
+        start: Start configuration name (or ``"custom"``).
+        final_joint_error_rad: Max over the 20 DoF of |q(T) - final configuration|.
+        max_joint_limit_violation_rad: Largest excursion of any controlled DoF beyond its
+            limits over the run (0 if none).
+        fingers_in_contact: Fingertips within ``contact_distance`` of the object at the end.
+        object_displacement_m: Distance the cylinder moved, m.
+        sim_seconds: Simulated time, s.
+        wall_seconds: Wall time of ``Simulator.AdvanceTo``, s.
+        realtime_factor: sim_seconds / wall_seconds.
+        mode: ``"open-loop"`` or ``"closed-loop"``.
+        generator: ``"mpc"`` or ``"generalized-dmp"``.
+        duration: τ used, s.
+        contact_fingers: The grasp's contact fingertips (from the library).
+        times: Log times (T,), s.
+        positions: Measured controlled DoF (T, 20), rad.
+        desired: Commanded controlled DoF (T, 20), rad.
+        goal: Goal (20,), rad.
+    """
+
+    grasp: str
+    object: str
+    start: str
+    final_joint_error_rad: float
+    max_joint_limit_violation_rad: float
+    fingers_in_contact: list[str]
+    object_displacement_m: float
+    sim_seconds: float
+    wall_seconds: float
+    realtime_factor: float
+    mode: str = "open-loop"
+    generator: str = "generalized-dmp"
+    duration: float = 0.0
+    contact_fingers: tuple[str, ...] = ()
+    times: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 20)), repr=False)
+    desired: np.ndarray = field(default_factory=lambda: np.zeros((0, 20)), repr=False)
+    goal: np.ndarray = field(default_factory=lambda: np.zeros(20), repr=False)
+
+    _JSON_FIELDS = (
+        "grasp",
+        "object",
+        "start",
+        "final_joint_error_rad",
+        "max_joint_limit_violation_rad",
+        "fingers_in_contact",
+        "object_displacement_m",
+        "sim_seconds",
+        "wall_seconds",
+        "realtime_factor",
+    )
+
+    @property
+    def all_contacts(self) -> bool:
+        """Whether every contact fingertip of the grasp touches the object."""
+        return set(self.contact_fingers) <= set(self.fingers_in_contact)
+
+    def to_json_dict(self) -> dict:
+        """The JSON fields of issue 4 (plus mode, generator and duration)."""
+        data = asdict(self)
+        out = {k: data[k] for k in self._JSON_FIELDS}
+        out["fingers_in_contact"] = list(self.fingers_in_contact)
+        out.update(mode=self.mode, generator=self.generator, duration=self.duration)
+        return out
+
+    def to_json(self) -> str:
+        """JSON text of :meth:`to_json_dict`."""
+        return json.dumps(self.to_json_dict(), indent=2)
+
+
+class HandCommand(LeafSystem):
+    """From the motion generator's state to the hand's PD reference and gravity feed-forward.
+
+    .. pydrake_system::
+
+        name: HandCommand
+        input_ports:
+        - dmp_state
+        output_ports:
+        - desired_state
+        - feedforward
+
+    ``dmp_state`` (F, 2) flattened in C order, shifted coordinates ``[q_f - g_f, q̇_f]``;
+    the goal g (20,) is a numeric parameter. ``desired_state`` = ``[q_d (20), v_d (20)]`` in
+    actuator order (the plant's desired-state input); ``feedforward`` (20) = the actuation
+    that cancels gravity at ``q_d``: ``-Cᵀ τ_g(C q_d)`` with the coupling C (24 x 20), so the
+    gravity torque on each coupled J0 is carried by its J1 actuator. Both outputs depend on
+    the input and the parameter only (they are recomputed at the control rate, not at every
+    plant step).
+
+    Args:
+        hand: The :class:`drake_dmp.shadow_hand.ShadowHand` of a finalized plant.
+        goal: Default goal (20,).
+        gravity: Compensate gravity.
+        damping: Compensate the joint damping.
+    """
+
+    def __init__(
+        self, hand, *, goal: np.ndarray, gravity: bool = True, damping: bool = True
+    ) -> None:
+        super().__init__()
+        self._hand = hand
+        self._plant = hand.plant
+        self._plant_context = self._plant.CreateDefaultContext()
+        self._gravity = bool(gravity)
+        names = hand.position_names
+        self._damping = (
+            np.array([hand.joint(n).default_damping() for n in names])
+            if damping
+            else np.zeros(len(names))
+        )
+        F = len(CONTROLLED_DOF_NAMES)
+        self._goal_index = self.DeclareNumericParameter(BasicVector(np.asarray(goal, float)))
+        self._input = self.DeclareVectorInputPort("dmp_state", 2 * F)
+        deps = {self.all_input_ports_ticket(), self.all_parameters_ticket()}
+        self.DeclareVectorOutputPort("desired_state", 2 * F, self._calc_desired, deps)
+        self.DeclareVectorOutputPort("feedforward", F, self._calc_feedforward, deps)
+
+    def set_goal(self, context, goal: np.ndarray) -> None:
+        """Store the goal (20,) in ``context``."""
+        context.get_mutable_numeric_parameter(self._goal_index).SetFromVector(goal)
+
+    def _q_v(self, context) -> tuple[np.ndarray, np.ndarray]:
+        x = self._input.Eval(context).reshape(-1, 2)
+        goal = context.get_numeric_parameter(self._goal_index).value()
+        return x[:, 0] + goal, x[:, 1]
+
+    def _calc_desired(self, context, output) -> None:
+        q, v = self._q_v(context)
+        output.SetFromVector(np.concatenate([q, v]))
+
+    def _calc_feedforward(self, context, output) -> None:
+        q, v = self._q_v(context)
+        C = self._hand.coupling
+        tau = self._damping * (C @ v)
+        if self._gravity:
+            instance = self._hand.model_instance
+            self._plant.SetPositions(self._plant_context, instance, C @ q)
+            tau_g = self._plant.CalcGravityGeneralizedForces(self._plant_context)
+            tau = tau - self._plant.GetVelocitiesFromArray(instance, tau_g)
+        output.SetFromVector(C.T @ tau)
+
+
+class MeasuredDmpState(LeafSystem):
+    """The plant's controlled DoF as a motion-generator state ``[q - g, q̇]`` (F, 2) flattened.
+
+    .. pydrake_system::
+
+        name: MeasuredDmpState
+        input_ports:
+        - hand_state
+        output_ports:
+        - dmp_state
+
+    ``hand_state`` is the plant's state output of the hand instance (24 positions, 24
+    velocities); the goal is a numeric parameter.
+    """
+
+    def __init__(self, hand, *, goal: np.ndarray) -> None:
+        super().__init__()
+        self._hand = hand
+        F = len(CONTROLLED_DOF_NAMES)
+        self._goal_index = self.DeclareNumericParameter(BasicVector(np.asarray(goal, float)))
+        self._input = self.DeclareVectorInputPort("hand_state", 2 * hand.selection.shape[1])
+        self.DeclareVectorOutputPort(
+            "dmp_state",
+            2 * F,
+            self._calc,
+            {self.all_input_ports_ticket(), self.all_parameters_ticket()},
+        )
+
+    def set_goal(self, context, goal: np.ndarray) -> None:
+        """Store the goal (20,) in ``context``."""
+        context.get_mutable_numeric_parameter(self._goal_index).SetFromVector(goal)
+
+    def _calc(self, context, output) -> None:
+        x = self._input.Eval(context)
+        n = self._hand.selection.shape[1]
+        q = self._hand.selection @ x[:n]
+        v = self._hand.selection @ x[n:]
+        goal = context.get_numeric_parameter(self._goal_index).value()
+        output.SetFromVector(np.column_stack([q - goal, v]).ravel())
+
+
+@dataclass
+class GraspDiagram:
+    """A built grasping diagram and handles to its parts (see :func:`build_grasp_diagram`)."""
+
+    diagram: object
+    plant: object
+    scene_graph: object
+    hand: object
+    object_body: object
+    canonical: CanonicalSystem
+    bank: DmpBank
+    generator: object
+    command: HandCommand
+    measured: MeasuredDmpState | None
+    visualizer: MeshcatVisualizer | None
+    state_log: object
+    desired_log: object
+    references: ReferenceTable
+    primitives: PrimitiveSet
+    goal: np.ndarray
+    mode: str
+    generator_name: str
+    settings: GraspSettings
+
+    def initialize(self, context, q0: np.ndarray, *, object_position=None) -> None:
+        """Set the hand (plant and motion generator) to ``q0`` at rest, phase 0."""
+        plant_context = self.plant.GetMyMutableContextFromRoot(context)
+        instance = self.hand.model_instance
+        self.plant.SetPositions(plant_context, instance, self.hand.to_positions(q0))
+        self.plant.SetVelocities(plant_context, instance, np.zeros(self.hand.selection.shape[1]))
+        generator_context = self.generator.GetMyMutableContextFromRoot(context)
+        if hasattr(self.generator, "set_goal"):
+            self.generator.set_goal(generator_context, self.goal)
+        if hasattr(self.generator, "set_state"):
+            self.generator.set_state(generator_context, np.asarray(q0, float))
+
+
+def _add_generator(builder, bank, hand, goal, mode, settings, plant):
+    """The motion generator; returns (system, dmp-state output port, measured, name)."""
+    measured = None
+    if mode == "closed-loop":
+        measured = builder.AddSystem(MeasuredDmpState(hand, goal=goal))
+        builder.Connect(plant.get_state_output_port(hand.model_instance), measured.get_input_port())
+    try:  # the MPC with joint-limit constraints, when the systems provide it
+        from drake_dmp.systems.mpc import DmpMpcController
+    except ImportError:
+        DmpMpcController = None
+    if DmpMpcController is not None:  # pragma: no cover - wired once the MPC system lands
+        raise NotImplementedError("DmpMpcController wiring")
+    if mode == "closed-loop":
+        generator = builder.AddSystem(_ClosedLoopStep(bank.references, goal=goal))
+        builder.Connect(measured.get_output_port(), generator.GetInputPort("state"))
+        builder.Connect(bank.GetOutputPort("reference_states"), generator.GetInputPort("R"))
+        builder.Connect(bank.GetOutputPort("forcing"), generator.GetInputPort("forcing"))
+        return generator, generator.GetOutputPort("state"), measured, "generalized-dmp"
+    dmp, _ = GeneralizedDmp.AddToBuilder(builder, bank, goal=goal)
+    return dmp, dmp.GetOutputPort("state"), None, "generalized-dmp"
+
+
+class _ClosedLoopStep(LeafSystem):
+    """Closed-loop generalized DMP: x_d[k+1] = Ā x_meas[k] + B̄ uᵀλ (λ from QP (10) at x_meas)."""
+
+    def __init__(self, references: ReferenceTable, *, goal: np.ndarray) -> None:
+        super().__init__()
+        from drake_dmp.generalization import generalized_step
+
+        self._step = generalized_step
+        self.references = references
+        prim = references.primitives
+        F, D = prim.n_dofs, prim.n_demos
+        self._F, self._D = F, D
+        self._state_in = self.DeclareVectorInputPort("state", 2 * F)
+        self._R_in = self.DeclareVectorInputPort("R", 2 * F * D)
+        self._u_in = self.DeclareVectorInputPort("forcing", F * D)
+        x0 = prim.initial_states[:, 0, :].copy()
+        x0[:, 1] /= references.duration
+        self._xd = self.DeclareDiscreteState(x0.ravel())
+        self.DeclarePeriodicDiscreteUpdateEvent(references.dt, 0.0, self._update)
+        self.DeclareStateOutputPort("state", self._xd)
+
+    def _update(self, context, discrete_state):
+        x = self._state_in.Eval(context).reshape(self._F, 2)
+        R = self._R_in.Eval(context).reshape(self._F, self._D, 2)
+        u = self._u_in.Eval(context).reshape(self._F, self._D)
+        ref = self.references
+        x_next, _ = self._step(x, R, u, ref.A_d, ref.B_d)
+        discrete_state.get_mutable_vector(self._xd).SetFromVector(x_next.ravel())
+
+
+def build_grasp_diagram(
+    primitives: PrimitiveSet,
+    grasp: str,
+    object: str,
+    *,
+    mode: str = "open-loop",
+    goal: np.ndarray | None = None,
+    settings: GraspSettings | None = None,
+    library: GraspLibrary | None = None,
+    meshcat: Meshcat | None = None,
+) -> GraspDiagram:
+    """Build the grasping diagram for one grasp on one cylinder.
+
+    Args:
+        primitives: The grasp's learned primitives (20 DoF).
+        grasp: Grasp key or name (for the object's position and the default goal).
+        object: ``"large"`` or ``"small"``.
+        mode: ``"open-loop"`` or ``"closed-loop"``.
+        goal: Goal (20,); default the grasp's final configuration on ``object``.
+        settings: Simulation settings.
+        library: Grasp library (default: the packaged one).
+        meshcat: Add a MeshcatVisualizer on it.
+
+    Returns:
+        The diagram and handles.
+
+    Raises:
+        ValueError: For an unknown mode or object, or a goal of the wrong shape.
+    """
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}; got {mode!r}")
+    if object not in CYLINDERS:
+        raise ValueError(f"object must be one of {sorted(CYLINDERS)}; got {object!r}")
+    settings = GraspSettings() if settings is None else settings
+    library = load_grasps() if library is None else library
+    g = library.grasp(grasp)
+    F = len(CONTROLLED_DOF_NAMES)
+    if primitives.dof_names != CONTROLLED_DOF_NAMES:
+        raise ValueError(
+            f"primitives must cover the 20 controlled DoF {CONTROLLED_DOF_NAMES}; "
+            f"got {primitives.dof_names}"
+        )
+    goal = g.final(object) if goal is None else np.asarray(goal, dtype=float)
+    if goal.shape != (F,) or not np.all(np.isfinite(goal)):
+        raise ValueError(f"goal must be a finite array of shape ({F},); got {goal.shape}")
+    duration = primitives.duration if settings.duration is None else settings.duration
+
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(
+            time_step=settings.time_step,
+            discrete_contact_approximation="sap",
+            contact_model=settings.contact_model,
+        ),
+        builder,
+    )
+    hand = add_shadow_hand(plant, scene_graph, kp_scale=settings.kp_scale, kd=settings.kd)
+    body = add_scene(plant, object=object, position=g.object_position(object))
+    plant.Finalize()
+
+    references = ReferenceTable(primitives, dt=settings.control_period, duration=duration)
+    canonical = builder.AddSystem(CanonicalSystem(duration=duration))
+    bank = builder.AddSystem(DmpBank(primitives, references=references, horizon=settings.horizon))
+    builder.Connect(canonical.get_phase_output_port(), bank.get_phase_input_port())
+    generator, state_port, measured, name = _add_generator(
+        builder, bank, hand, goal, mode, settings, plant
+    )
+    command = builder.AddSystem(
+        HandCommand(
+            hand,
+            goal=goal,
+            gravity=settings.gravity_feedforward,
+            damping=settings.damping_feedforward,
+        )
+    )
+    builder.Connect(state_port, command.GetInputPort("dmp_state"))
+    builder.Connect(
+        command.GetOutputPort("desired_state"),
+        plant.get_desired_state_input_port(hand.model_instance),
+    )
+    builder.Connect(
+        command.GetOutputPort("feedforward"), plant.get_actuation_input_port(hand.model_instance)
+    )
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration)
+        )
+    state_log = LogVectorOutput(
+        plant.get_state_output_port(hand.model_instance), builder, settings.control_period
+    )
+    desired_log = LogVectorOutput(
+        command.GetOutputPort("desired_state"), builder, settings.control_period
+    )
+    diagram = builder.Build()
+    diagram.set_name(f"grasping_{g.key}_{object}")
+    return GraspDiagram(
+        diagram=diagram,
+        plant=plant,
+        scene_graph=scene_graph,
+        hand=hand,
+        object_body=body,
+        canonical=canonical,
+        bank=bank,
+        generator=generator,
+        command=command,
+        measured=measured,
+        visualizer=visualizer,
+        state_log=state_log,
+        desired_log=desired_log,
+        references=references,
+        primitives=primitives,
+        goal=goal,
+        mode=mode,
+        generator_name=name,
+        settings=settings,
+    )
+
+
+def _fingertip_distances(gd: GraspDiagram, context) -> dict[str, float]:
+    """Signed distance of each fingertip body's collision geometry to the object, m."""
+    plant, sg = gd.plant, gd.scene_graph
+    query = plant.get_geometry_query_input_port().Eval(plant.GetMyContextFromRoot(context))
+    inspector = query.inspector()
+    object_ids = plant.GetCollisionGeometriesForBody(gd.object_body)
+    del sg
+    result = {}
+    for finger, body_name in FINGERS.items():
+        body = plant.GetBodyByName(JOINT_PREFIX + body_name, gd.hand.model_instance)
+        distances = [
+            query.ComputeSignedDistancePairClosestPoints(a, b).distance
+            for a in plant.GetCollisionGeometriesForBody(body)
+            for b in object_ids
+            if inspector.GetProximityProperties(a) is not None
+        ]
+        result[finger] = min(distances) if distances else np.inf
+    return result
+
+
+def _reset(gd: GraspDiagram, context, q0: np.ndarray, X_WO) -> None:
+    """Start a new motion at the current time: hand at ``q0``, object at ``X_WO``, phase 0."""
+    gd.initialize(context, q0)
+    plant_context = gd.plant.GetMyMutableContextFromRoot(context)
+    gd.plant.SetFreeBodyPose(plant_context, gd.object_body, X_WO)
+    gd.plant.SetFreeBodySpatialVelocity(plant_context, gd.object_body, SpatialVelocity.Zero())
+    canonical_context = gd.canonical.GetMyMutableContextFromRoot(context)
+    canonical_context.get_mutable_continuous_state_vector().SetAtIndex(0, 0.0)
+
+
+def run_grasps(
+    grasp: str,
+    object: str,
+    starts: Sequence[str | np.ndarray],
+    *,
+    mode: str = "open-loop",
+    meshcat: Meshcat | None = None,
+    html: str | Path | None = None,
+    primitives: PrimitiveSet | None = None,
+    goal: np.ndarray | None = None,
+    settings: GraspSettings | None = None,
+    library: GraspLibrary | None = None,
+    realtime_rate: float = 0.0,
+) -> list[GraspResult]:
+    """Simulate one grasp from several starts, one after the other in one diagram.
+
+    Each motion runs for τ + ``settle_time`` (rounded up to the control period); then hand,
+    object and phase are reset for the next start, so a Meshcat recording (and the HTML
+    replay) shows all motions in sequence.
+
+    Args:
+        grasp: Grasp key or name.
+        object: ``"large"`` or ``"small"``.
+        starts: Each ``"open"``, ``"closed"``, ``"pronated"`` or a configuration (20,).
+        mode: ``"open-loop"`` or ``"closed-loop"``.
+        meshcat: Show the runs in this Meshcat (recorded; see ``html``).
+        html: Write a self-contained HTML replay here (needs ``meshcat``).
+        primitives: The grasp's primitives (default: learned/cached by
+            :func:`drake_dmp.grasp_library.learn_grasps`).
+        goal: Goal (20,); default the grasp's final configuration on ``object``.
+        settings: Simulation settings.
+        library: Grasp library.
+        realtime_rate: Simulator target realtime rate (0: as fast as possible).
+
+    Returns:
+        One :class:`GraspResult` per start.
+
+    Raises:
+        ValueError: For ``html`` without ``meshcat``, no starts or a bad start.
+    """
+    if html is not None and meshcat is None:
+        raise ValueError("html needs a meshcat instance to record; got meshcat=None")
+    if len(starts) == 0:
+        raise ValueError("starts is empty; expected at least one start configuration")
+    settings = GraspSettings() if settings is None else settings
+    library = load_grasps() if library is None else library
+    g = library.grasp(grasp)
+    if primitives is None:
+        primitives = learn_grasps(library=library)[g.key]
+    named = []
+    for start in starts:
+        if isinstance(start, str):
+            named.append((start, library.start(start)))
+        else:
+            q = np.asarray(start, dtype=float)
+            if q.shape != (len(CONTROLLED_DOF_NAMES),) or not np.all(np.isfinite(q)):
+                raise ValueError(f"start must be a start name or a finite (20,) array; got {q}")
+            named.append(("custom", q))
+    gd = build_grasp_diagram(
+        primitives, g.key, object, mode=mode, goal=goal, settings=settings, library=library,
+        meshcat=meshcat,
+    )  # fmt: skip
+    context = gd.diagram.CreateDefaultContext()
+    plant = gd.plant
+    X_WO = plant.EvalBodyPoseInWorld(plant.GetMyContextFromRoot(context), gd.object_body)
+    X_WO = RigidTransform(X_WO)
+    simulator = Simulator(gd.diagram, context)
+    simulator.set_target_realtime_rate(realtime_rate)
+    if meshcat is not None:
+        set_camera(meshcat)
+        gd.visualizer.StartRecording(True)
+    period = settings.control_period
+    segment = np.ceil((gd.references.duration + settings.settle_time) / period - 1e-9) * period
+    hand = gd.hand
+    n = hand.selection.shape[1]
+    results = []
+    for i, (start_name, q0) in enumerate(named):
+        t0 = i * segment
+        _reset(gd, context, q0, X_WO)
+        if i == 0:
+            simulator.Initialize()
+        wall = time.perf_counter()
+        simulator.AdvanceTo(t0 + segment)
+        wall = time.perf_counter() - wall
+        plant_context = plant.GetMyContextFromRoot(context)
+        X1 = plant.EvalBodyPoseInWorld(plant_context, gd.object_body).translation()
+        q_end = hand.to_controlled(plant.GetPositions(plant_context, hand.model_instance))
+        log = gd.state_log.FindLog(context)
+        keep = (log.sample_times() >= t0 - 1e-9) & (log.sample_times() <= t0 + segment + 1e-9)
+        q_log = (hand.selection @ log.data()[:n, keep]).T
+        desired_log = gd.desired_log.FindLog(context)
+        keep_d = (desired_log.sample_times() >= t0 - 1e-9) & (
+            desired_log.sample_times() <= t0 + segment + 1e-9
+        )
+        desired = desired_log.data()[: len(CONTROLLED_DOF_NAMES), keep_d].T
+        over = np.maximum(hand.position_lower - q_log, q_log - hand.position_upper)
+        violation = float(max(0.0, over.max())) if over.size else 0.0
+        distances = _fingertip_distances(gd, context)
+        touching = [f for f, d in distances.items() if d <= settings.contact_distance]
+        results.append(
+            GraspResult(
+                grasp=g.key,
+                object=object,
+                start=start_name,
+                final_joint_error_rad=float(np.max(np.abs(q_end - gd.goal))),
+                max_joint_limit_violation_rad=violation,
+                fingers_in_contact=touching,
+                object_displacement_m=float(np.linalg.norm(X1 - X_WO.translation())),
+                sim_seconds=float(segment),
+                wall_seconds=float(wall),
+                realtime_factor=float(segment / wall) if wall > 0 else float("inf"),
+                mode=mode,
+                generator=gd.generator_name,
+                duration=float(gd.references.duration),
+                contact_fingers=tuple(g.contact_fingers),
+                times=log.sample_times()[keep] - t0,
+                positions=q_log,
+                desired=desired,
+                goal=gd.goal.copy(),
+            )
+        )
+    if meshcat is not None:
+        gd.visualizer.StopRecording()
+        gd.visualizer.PublishRecording()
+        if html is not None:
+            Path(html).write_text(meshcat.StaticHtml())
+    return results
+
+
+def run_grasp(
+    grasp: str,
+    object: str,
+    start: str | np.ndarray,
+    *,
+    mode: str = "open-loop",
+    meshcat: Meshcat | None = None,
+    html: str | Path | None = None,
+    **kwargs,
+) -> GraspResult:
+    """Simulate one grasp from one start and evaluate it (see :func:`run_grasps`).
+
+    Args:
+        grasp: Grasp key or name.
+        object: ``"large"`` or ``"small"``.
+        start: ``"open"``, ``"closed"``, ``"pronated"`` or a configuration (20,).
+        mode: ``"open-loop"`` or ``"closed-loop"``.
+        meshcat: Show the run in this Meshcat.
+        html: Write a self-contained HTML replay here (needs ``meshcat``).
+        **kwargs: ``primitives``, ``goal``, ``settings``, ``library``, ``realtime_rate`` of
+            :func:`run_grasps`.
+
+    Returns:
+        The evaluation, with the JSON fields of ``drake-dmp grasp``.
+    """
+    return run_grasps(grasp, object, [start], mode=mode, meshcat=meshcat, html=html, **kwargs)[0]
