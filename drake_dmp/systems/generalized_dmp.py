@@ -27,8 +27,9 @@ class GeneralizedDmp(LeafSystem):
     State (discrete, periodic update every ``dt`` from t = 0): ``x`` (F, 2) flattened in C
     order, ``[q_1 - g_1, q̇_1, q_2 - g_2, q̇_2, ...]`` (shifted coordinates, velocities per
     second). The goal g (F,) is a numeric parameter of the Context; ``position`` gives
-    ``q`` in the task's units. Both outputs depend on the state (and the goal) only, so
-    closing the loop through a projector or an MPC controller builds.
+    ``q`` and ``task_state`` ``[q_1, q̇_1, ...]`` in the task's units (the input of a
+    :class:`~drake_dmp.systems.DmpMpcController`). The outputs depend on the state (and
+    the goal) only, so closing the loop through a projector or an MPC controller builds.
 
     .. pydrake_system::
 
@@ -39,6 +40,7 @@ class GeneralizedDmp(LeafSystem):
         - auxiliary (optional)
         output_ports:
         - state
+        - task_state
         - position
 
     ``weights`` λ (F, D), ``forcing`` u[k] (F, D) (a :class:`DmpBank` ``forcing`` output),
@@ -73,6 +75,13 @@ class GeneralizedDmp(LeafSystem):
             "position",
             F,
             self._calc_position,
+            {self.xd_ticket(), self.all_parameters_ticket()},
+        )
+
+        self._task_state_output = self.DeclareVectorOutputPort(
+            "task_state",
+            F * 2,
+            self._calc_task_state,
             {self.xd_ticket(), self.all_parameters_ticket()},
         )
 
@@ -131,6 +140,11 @@ class GeneralizedDmp(LeafSystem):
 
     def _calc_position(self, context, output) -> None:
         output.SetFromVector(self.get_state(context)[:, 0] + self.goal(context))
+
+    def _calc_task_state(self, context, output) -> None:
+        x = self.get_state(context)
+        x[:, 0] += self.goal(context)
+        output.SetFromVector(x.ravel())
 
     def _update(self, context, discrete_state):
         F, D = self.n_dofs, self.n_demos

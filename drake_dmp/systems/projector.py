@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from drake_dmp.generalization import DEFAULT_KAPPA
-from drake_dmp.projector import check_weight_matrix, project
+from drake_dmp.projector import ProjectionResult, check_weight_matrix, project
 
 
 class ConvexCombinationProjector(LeafSystem):
@@ -91,10 +93,20 @@ class ConvexCombinationProjector(LeafSystem):
     def _calc_projection(self, context, value) -> None:
         x = self._state_input.Eval(context).reshape(self.n_dofs, 2)
         R = self._R_input.Eval(context).reshape(self.n_dofs, self.n_demos, 2)
-        value.set_value(project(x, R, H=self.H, kappa=self.kappa))
+        t0 = time.perf_counter()
+        result = project(x, R, H=self.H, kappa=self.kappa)
+        value.set_value((result, 1e3 * (time.perf_counter() - t0)))
+
+    def projection(self, context) -> ProjectionResult:
+        """The solution of (10) for the inputs in ``context`` (cached)."""
+        return self._solution.Eval(context)[0]
+
+    def solve_ms(self, context) -> float:
+        """Wall time (ms) of the solve that produced the cached solution (diagnostics)."""
+        return float(self._solution.Eval(context)[1])
 
     def _calc_weights(self, context, output) -> None:
-        output.SetFromVector(self._solution.Eval(context).weights.ravel())
+        output.SetFromVector(self.projection(context).weights.ravel())
 
     def _calc_residual(self, context, output) -> None:
-        output.SetFromVector(self._solution.Eval(context).residual.ravel())
+        output.SetFromVector(self.projection(context).residual.ravel())

@@ -1,0 +1,235 @@
+"""The DMP-based MPC (13)-(15) as a Drake system (a thin wrapper of :class:`drake_dmp.mpc.DmpMpc`).
+
+Status codes on the ``status`` output (element 0; element 1 is the main QP's status):
+
+====  ==========================  ====================================================
+code  MpcStatus / QpStatus        meaning
+====  ==========================  ====================================================
+0     SOLVED / solved             the hard-constrained QP (14)/(15) was solved
+1     FALLBACK_SHIFTED            QP failed; previous plan shifted by one step
+2     FALLBACK_SOFT               QP failed; constraints softened by penalised slacks
+3     FALLBACK_PROJECTOR          both failed; projector DS (8) (λ from (10), λ̃ = 0)
+4     INVALID_INPUT               non-finite state input; λ uniform, λ̃ = 0, the state
+                                  is held (no NaN leaves the controller)
+====  ==========================  ====================================================
+
+QP status codes (element 1): 0 solved, 1 solved inaccurate, 2 infeasible, 3 max_iter,
+4 failed, -1 none (invalid input).
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
+
+from drake_dmp.mpc import DmpMpc, MpcStatus
+from drake_dmp.qp import QpStatus
+from drake_dmp.systems.generalized_dmp import _step
+
+logger = logging.getLogger(__name__)
+
+STATUS_CODES = {
+    MpcStatus.SOLVED: 0,
+    MpcStatus.FALLBACK_SHIFTED: 1,
+    MpcStatus.FALLBACK_SOFT: 2,
+    MpcStatus.FALLBACK_PROJECTOR: 3,
+}
+INVALID_INPUT = 4
+QP_CODES = {
+    QpStatus.SOLVED: 0,
+    QpStatus.SOLVED_INACCURATE: 1,
+    QpStatus.INFEASIBLE: 2,
+    QpStatus.MAX_ITER: 3,
+    QpStatus.FAILED: 4,
+}
+
+
+class DmpMpcController(LeafSystem):
+    """Receding-horizon MPC (14)/(15) over learned primitives, solved at every step.
+
+    Ports (flattened in C order; F DoF, D demonstrations, P = horizon, C = constraint
+    slots): ``state`` x[k] (F, 2) = ``[q_f, q̇_f]`` in the task's units;
+    ``reference_window`` (P+1, F, D, 2) and ``forcing_window`` (P+1, F, D) from a
+    :class:`~drake_dmp.systems.DmpBank` with the same horizon; optional ``constraints``
+    ``[H (P, C, F), E (P, C)]`` for steps k+1..k+P, ``Hᵀq + E ≤ 0`` on task positions,
+    all-zero rows inactive (e.g. from an :class:`ObstacleConstraintExtractor`).
+    Outputs: ``weights`` λ[k] (F, D), ``auxiliary`` λ̃[k] (F,), ``next_state`` x[k+1]
+    (F, 2), ``predicted_states`` x[k+1..k+P+1] ((P+1), F, 2) (the last one continues the
+    plan by its last input, for the ray cast (16)), ``status`` (2,) (module docstring).
+
+    .. pydrake_system::
+
+        name: DmpMpcController
+        input_ports:
+        - state
+        - reference_window
+        - forcing_window
+        - constraints (optional)
+        output_ports:
+        - weights
+        - auxiliary
+        - next_state
+        - predicted_states
+        - status
+
+    All outputs share one solve per step (a cache entry); they depend on the inputs, so
+    the plant (e.g. a :class:`GeneralizedDmp`) and the extractor must not feed through
+    (they do not). The step index is ``round(t / dt)`` of the Context time (constraint
+    activity times of ``mpc.constraints`` refer to it). The core object keeps its solver
+    workspace (warm start) and the previous plan (for the shifted fallback) outside the
+    Context; an initialization event resets them, so use one controller per simulation at
+    a time. Solver failures never raise: see the status codes.
+
+    Args:
+        mpc: The core controller, built with ``obstacles=()`` (obstacle constraints come
+            through the ``constraints`` port) and ``n_extra_constraints`` slots.
+    """
+
+    def __init__(self, mpc: DmpMpc) -> None:
+        super().__init__()
+        if mpc.obstacles:
+            raise ValueError(
+                "mpc must be built with obstacles=(); got "
+                f"{len(mpc.obstacles)} obstacles (use an ObstacleConstraintExtractor)"
+            )
+        self.mpc = mpc
+        F, D, P, C = mpc.F, mpc.D, mpc.P, mpc.n_extra
+        self.n_dofs, self.n_demos, self.horizon, self.n_constraints = F, D, P, C
+        self._state_input = self.DeclareVectorInputPort("state", F * 2)
+        self._R_input = self.DeclareVectorInputPort("reference_window", (P + 1) * F * D * 2)
+        self._u_input = self.DeclareVectorInputPort("forcing_window", (P + 1) * F * D)
+        self._constraints_input = (
+            self.DeclareVectorInputPort("constraints", P * C * (F + 1)) if C > 0 else None
+        )
+        self._solution = self.DeclareCacheEntry(
+            "mpc_step",
+            ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_step),
+            {self.all_input_ports_ticket(), self.time_ticket()},
+        )
+        dep = {self._solution.ticket()}
+        self._weights_output = self.DeclareVectorOutputPort(
+            "weights", F * D, lambda c, o: o.SetFromVector(self._get(c)["weights"]), dep
+        )
+        self._aux_output = self.DeclareVectorOutputPort(
+            "auxiliary", F, lambda c, o: o.SetFromVector(self._get(c)["aux"]), dep
+        )
+        self._next_output = self.DeclareVectorOutputPort(
+            "next_state", F * 2, lambda c, o: o.SetFromVector(self._get(c)["next"]), dep
+        )
+        self._pred_output = self.DeclareVectorOutputPort(
+            "predicted_states",
+            (P + 1) * F * 2,
+            lambda c, o: o.SetFromVector(self._get(c)["predicted"]),
+            dep,
+        )
+        self._status_output = self.DeclareVectorOutputPort(
+            "status", 2, lambda c, o: o.SetFromVector(self._get(c)["status"]), dep
+        )
+        self.DeclareInitializationPublishEvent(self._reset)
+
+    @staticmethod
+    def AddToBuilder(builder, mpc, bank, plant, *, extractor=None):
+        """Close the loop ``bank -> controller <-> plant`` (and ``<-> extractor``).
+
+        Args:
+            builder: A ``DiagramBuilder``.
+            mpc: The core controller (see the class).
+            bank: A :class:`DmpBank` with ``horizon == mpc.P``.
+            plant: A :class:`GeneralizedDmp` driven by the controller's λ and λ̃.
+            extractor: Optional :class:`ObstacleConstraintExtractor` (then ``mpc`` needs
+                ``n_extra_constraints == extractor.n_constraints``).
+
+        Returns:
+            The controller.
+        """
+        if bank.horizon != mpc.P:
+            raise ValueError(f"bank.horizon must equal mpc.P={mpc.P}; got {bank.horizon}")
+        ctrl = builder.AddSystem(DmpMpcController(mpc))
+        builder.Connect(plant.GetOutputPort("task_state"), ctrl.GetInputPort("state"))
+        for name in ("reference_window", "forcing_window"):
+            builder.Connect(bank.GetOutputPort(name), ctrl.GetInputPort(name))
+        builder.Connect(ctrl.GetOutputPort("weights"), plant.GetInputPort("weights"))
+        builder.Connect(ctrl.GetOutputPort("auxiliary"), plant.GetInputPort("auxiliary"))
+        builder.Connect(bank.GetOutputPort("forcing"), plant.GetInputPort("forcing"))
+        if extractor is not None:
+            builder.Connect(
+                ctrl.GetOutputPort("predicted_states"), extractor.GetInputPort("predicted_states")
+            )
+            builder.Connect(
+                extractor.GetOutputPort("constraints"), ctrl.GetInputPort("constraints")
+            )
+        return ctrl
+
+    # -- queries --------------------------------------------------------------------------
+    def step_result(self, context):
+        """The core :class:`~drake_dmp.mpc.MpcStep` of this context (None on invalid input)."""
+        return self._get(context)["step"]
+
+    def solve_ms(self, context) -> float:
+        """Wall time (ms) of the QP solve(s) of this context's step (diagnostics)."""
+        return float(self._get(context)["solve_ms"])
+
+    # -- internals ------------------------------------------------------------------------
+    def _get(self, context) -> dict:
+        return self._solution.Eval(context)
+
+    def _reset(self, context) -> EventStatus:
+        self.mpc.reset()
+        return EventStatus.Succeeded()
+
+    def _calc_step(self, context, value) -> None:
+        F, D, P, C = self.n_dofs, self.n_demos, self.horizon, self.n_constraints
+        k = max(0, round(context.get_time() / self.mpc.dt))
+        x = self._state_input.Eval(context).reshape(F, 2)
+        R = self._R_input.Eval(context).reshape(P + 1, F, D, 2)
+        u = self._u_input.Eval(context).reshape(P + 1, F, D)
+        extra = None
+        if self._constraints_input is not None and self._constraints_input.HasValue(context):
+            c = self._constraints_input.Eval(context)
+            Hc = c[: P * C * F].reshape(P, C, F).copy()
+            Ec = c[P * C * F :].reshape(P, C).copy()
+            bad = ~(np.all(np.isfinite(Hc), axis=-1) & np.isfinite(Ec))
+            if np.any(bad):
+                logger.warning("MPC step %d: %d non-finite constraint rows ignored", k, bad.sum())
+                Hc[bad], Ec[bad] = 0.0, 0.0
+            extra = (Hc, Ec)
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(R)) and np.all(np.isfinite(u))):
+            logger.warning("MPC step %d: non-finite input; holding the state", k)
+            hold = np.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0)
+            value.set_value(
+                {
+                    "step": None,
+                    "weights": np.full(F * D, 1.0 / D),
+                    "aux": np.zeros(F),
+                    "next": hold.ravel(),
+                    "predicted": np.tile(hold.ravel(), P + 1),
+                    "status": np.array([INVALID_INPUT, -1.0]),
+                    "solve_ms": 0.0,
+                }
+            )
+            return
+        step = self.mpc.step(k, x, references=(R, u), extra_constraints=extra)
+        # continue the plan one step (x[k+P+1]) for the ray cast (16)
+        g = self.mpc.goal
+        last = step.predicted_states[-1].copy()
+        last[:, 0] -= g
+        gam = step.plan[P]  # (F, D+1)
+        x_end = _step(
+            last, gam[:, :D], u[P], gam[:, D], self.mpc.references.A_d, self.mpc.references.B_d
+        )
+        x_end[:, 0] += g
+        predicted = np.concatenate([step.predicted_states, x_end[None]])
+        value.set_value(
+            {
+                "step": step,
+                "weights": step.weights.ravel(),
+                "aux": step.aux.copy(),
+                "next": step.next_state.ravel(),
+                "predicted": predicted.ravel(),
+                "status": np.array([STATUS_CODES[step.status], QP_CODES[step.qp_status]], float),
+                "solve_ms": step.solve_ms,
+            }
+        )

@@ -1,0 +1,132 @@
+"""Constraint extraction for obstacles by the ray cast (16), as a Drake system."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from pydrake.systems.framework import EventStatus, LeafSystem
+
+from drake_dmp.obstacles import Polytope, ray_cast
+
+
+class ObstacleConstraintExtractor(LeafSystem):
+    """Picks, per obstacle, the face hit by the ray from the planned end of the window (16).
+
+    At every step k (periodic update at ``dt``) the ray ``q + ξ q̇`` from the last
+    predicted state x[k+1+P] (relative to the obstacle's velocity) is cast at every
+    obstacle with :func:`drake_dmp.obstacles.ray_cast`; a hit face becomes that obstacle's
+    constraint for the absolute step k+1+P, a miss leaves that step free. The faces are
+    remembered per step in the discrete state (a ring of P+1 steps), so a constraint stays
+    attached to its time as the window slides. At initialization the rays are cast from
+    every predicted state of the controller's first (unconstrained) plan, so obstacles near
+    the start are covered from step 0 (the controller then re-plans with them).
+
+    ``constraints`` holds ``[H (P, C, F), E (P, C)]`` for steps k+1..k+P with C = number
+    of obstacles, in the paper's form ``hᵀq + e ≤ 0`` (``h = -n_face``, ``e = b_face`` at
+    that step's time for a moving obstacle); inactive rows are zero. It depends on the
+    state and the time only (no direct feedthrough), so the controller loop builds.
+
+    .. pydrake_system::
+
+        name: ObstacleConstraintExtractor
+        input_ports:
+        - predicted_states
+        output_ports:
+        - constraints
+
+    Args:
+        obstacles: Convex obstacles of dimension F (static or moving).
+        dt: Control period (s).
+        horizon: Preview window P.
+    """
+
+    def __init__(self, obstacles: Sequence[Polytope], *, dt: float, horizon: int) -> None:
+        super().__init__()
+        self.obstacles = tuple(obstacles)
+        if not self.obstacles:
+            raise ValueError("obstacles must hold at least one Polytope; got none")
+        F = self.obstacles[0].dim
+        for i, ob in enumerate(self.obstacles):
+            if not isinstance(ob, Polytope) or ob.dim != F:
+                raise ValueError(f"obstacles[{i}] must be a Polytope of dimension {F}")
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive number of seconds; got {dt}")
+        if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
+            raise ValueError(f"horizon must be an integer >= 1; got {horizon!r}")
+        self.dt, self.horizon, self.n_dofs = float(dt), int(horizon), F
+        self.n_constraints = C = len(self.obstacles)
+        P = self.horizon
+        self._predicted_input = self.DeclareVectorInputPort("predicted_states", (P + 1) * F * 2)
+        # ring[o, j]: step index whose face is stored in face[o, j] (-1: empty)
+        self._ring_index = self.DeclareDiscreteState(np.full(C * (P + 1), -1.0))
+        self._face_index = self.DeclareDiscreteState(np.full(C * (P + 1), -1.0))
+        self.DeclarePeriodicDiscreteUpdateEvent(self.dt, 0.0, self._update)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        self._constraints_output = self.DeclareVectorOutputPort(
+            "constraints",
+            P * C * (F + 1),
+            self._calc_constraints,
+            {self.xd_ticket(), self.time_ticket()},
+        )
+
+    def _memory(self, context) -> tuple[np.ndarray, np.ndarray]:
+        shape = (self.n_constraints, self.horizon + 1)
+        ring = context.get_discrete_state(self._ring_index).get_value().reshape(shape)
+        face = context.get_discrete_state(self._face_index).get_value().reshape(shape)
+        return ring.astype(int), face.astype(int)
+
+    def _calc_constraints(self, context, output) -> None:
+        P, C, F = self.horizon, self.n_constraints, self.n_dofs
+        k = max(0, round(context.get_time() / self.dt))
+        ring, face = self._memory(context)
+        H = np.zeros((P, C, F))
+        E = np.zeros((P, C))
+        for p in range(P):
+            t_index = k + 1 + p
+            j = t_index % (P + 1)
+            for o, ob in enumerate(self.obstacles):
+                if ring[o, j] == t_index and face[o, j] >= 0:
+                    h, e = ob.at_time(t_index * self.dt).paper_form()
+                    H[p, o], E[p, o] = h[face[o, j]], e[face[o, j]]
+        output.SetFromVector(np.concatenate([H.ravel(), E.ravel()]))
+
+    def _cast(self, ring, face, t_index: int, x: np.ndarray) -> None:
+        j = t_index % (self.horizon + 1)
+        for o, ob in enumerate(self.obstacles):
+            hit = ray_cast(ob.at_time(t_index * self.dt), x[:, 0], x[:, 1] - ob.velocity)
+            ring[o, j] = t_index
+            face[o, j] = -1 if hit is None else hit.face
+
+    def _store(self, discrete_state, ring, face) -> None:
+        discrete_state.get_mutable_vector(self._ring_index).SetFromVector(
+            ring.ravel().astype(float)
+        )
+        discrete_state.get_mutable_vector(self._face_index).SetFromVector(
+            face.ravel().astype(float)
+        )
+
+    def _predicted(self, context) -> np.ndarray | None:
+        X = self._predicted_input.Eval(context).reshape(self.horizon + 1, self.n_dofs, 2)
+        return X if np.all(np.isfinite(X)) else None
+
+    def _update(self, context, discrete_state) -> EventStatus:
+        k = max(0, round(context.get_time() / self.dt))
+        ring, face = self._memory(context)
+        X = self._predicted(context)
+        if X is None:  # keep the memory; the controller reports the fault
+            return EventStatus.DidNothing()
+        self._cast(ring, face, k + 1 + self.horizon, X[-1])
+        self._store(discrete_state, ring, face)
+        return EventStatus.Succeeded()
+
+    def _initialize(self, context, discrete_state) -> EventStatus:
+        k = max(0, round(context.get_time() / self.dt))
+        ring, face = self._memory(context)
+        ring[:], face[:] = -1, -1
+        X = self._predicted(context)
+        if X is not None:
+            for p in range(self.horizon):  # steps k+1..k+P (k+P+1 is cast after step k)
+                self._cast(ring, face, k + 1 + p, X[p])
+        self._store(discrete_state, ring, face)
+        return EventStatus.Succeeded()
