@@ -6,7 +6,7 @@ the cylinder's (x, y) on the table (its orientation and height fixed, upright on
 
 - couplers ``q_J0 = ρ q_J1`` as linear equalities, joint limits as bounds;
 - each contact fingertip's distal capsule within [CONTACT_MIN, CONTACT_MAX] of the cylinder,
-  the palm box within 15 mm (large diameter) or 25 mm (power sphere), every non-contact
+  the palm box within 15 mm for the large-diameter grasp, every non-contact
   fingertip at least 5 mm away;
 - every other collision pair (hand-object, hand-table) at least CONTACT_MIN apart;
 - cost: weighted squared distance to a pre-shape that looks like the taxonomy's grasp
@@ -150,8 +150,8 @@ PRESHAPES: dict[str, GraspSpec] = {
         (0.03, 0.06),
     ),
     "power_sphere": GraspSpec(
-        ("th", "ff", "mf", "rf", "lf"),
-        0.025,
+        ("th", "ff", "mf", "rf"),
+        None,
         _config(
             ff=(0.25, 0.9, 0.8),
             mf=(0, 0.9, 0.8),
