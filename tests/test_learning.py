@@ -78,3 +78,16 @@ def test_learned_file_round_trip(demos, tmp_path):
     np.testing.assert_array_equal(loaded.weights, prims.weights)
     a, b = loaded.reproduce(1), prims.reproduce(1)
     np.testing.assert_array_equal(a.positions, b.positions)
+
+
+def test_generalize_method_runs_the_implicit_ds(demos):
+    from drake_dmp.generalization import generalize
+
+    prims = drake_dmp.learn(demos, n_basis=5)
+    start = np.array([1.1, 0.0])
+    a = prims.generalize(start, dt=0.01)
+    b = generalize(prims, start, dt=0.01)
+    np.testing.assert_array_equal(a.trajectory.positions, b.trajectory.positions)
+    # The blend starts where asked and settles at the goal.
+    np.testing.assert_allclose(a.trajectory.positions[0], start)
+    np.testing.assert_allclose(a.trajectory.positions[-1], prims.goal, atol=1e-2)
