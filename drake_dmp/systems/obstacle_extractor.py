@@ -39,9 +39,13 @@ class ObstacleConstraintExtractor(LeafSystem):
         obstacles: Convex obstacles of dimension F (static or moving).
         dt: Control period (s).
         horizon: Preview window P.
+        margin: Clearance ≥ 0 added to every extracted constraint (``hᵀq + e + margin ≤
+            0``), so rounding cannot put q on the wrong side of a face (0: the paper).
     """
 
-    def __init__(self, obstacles: Sequence[Polytope], *, dt: float, horizon: int) -> None:
+    def __init__(
+        self, obstacles: Sequence[Polytope], *, dt: float, horizon: int, margin: float = 0.0
+    ) -> None:
         super().__init__()
         self.obstacles = tuple(obstacles)
         if not self.obstacles:
@@ -54,7 +58,10 @@ class ObstacleConstraintExtractor(LeafSystem):
             raise ValueError(f"dt must be a positive number of seconds; got {dt}")
         if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
             raise ValueError(f"horizon must be an integer >= 1; got {horizon!r}")
+        if not (np.isfinite(margin) and margin >= 0):
+            raise ValueError(f"margin must be a finite number >= 0; got {margin}")
         self.dt, self.horizon, self.n_dofs = float(dt), int(horizon), F
+        self.margin = float(margin)
         self.n_constraints = C = len(self.obstacles)
         P = self.horizon
         self._predicted_input = self.DeclareVectorInputPort("predicted_states", (P + 1) * F * 2)
@@ -88,7 +95,7 @@ class ObstacleConstraintExtractor(LeafSystem):
             for o, ob in enumerate(self.obstacles):
                 if ring[o, j] == t_index and face[o, j] >= 0:
                     h, e = ob.at_time(t_index * self.dt).paper_form()
-                    H[p, o], E[p, o] = h[face[o, j]], e[face[o, j]]
+                    H[p, o], E[p, o] = h[face[o, j]], e[face[o, j]] + self.margin
         output.SetFromVector(np.concatenate([H.ravel(), E.ravel()]))
 
     def _cast(self, ring, face, t_index: int, x: np.ndarray) -> None:

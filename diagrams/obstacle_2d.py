@@ -1,0 +1,678 @@
+"""The paper's simulated examples as Drake diagrams: Fig. 8 (generalisation), 10 and 11 (MPC).
+
+Each scenario builds one diagram, runs it with Drake's ``Simulator`` from several start
+states (one Context per run) and returns a :class:`ScenarioResult`; :func:`plot_scenario`
+draws it in the paper's style (pink demonstrations, dashed black controller positions,
+grey obstacle / constraint) and :func:`summary` gives the CLI's JSON.
+
+- ``fig8``: one DoF, D = 4 minimum-jerk demonstrations (two from "closed", two from
+  "open" starts, two through via points), the implicit DS (8) with the projector (10)
+  from starts on, between and outside the demonstrations, and pushes in position,
+  velocity and both.
+- ``fig10``: F = 2 primitives learned from the same D = 6 minimum-jerk demonstrations,
+  Table 3 parameters, MPC (14) with P = 10, one half-plane constraint active until
+  t = 0.7 s, then released.
+- ``fig11``: a convex polygon obstacle, P = 5, constraints from the ray cast (16),
+  eight start states.
+
+Positions in the task's units (the goal is added back), time in seconds, dt = 0.01 s (the
+paper's 100 Hz).
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from drake_dmp.demonstrations import DemonstrationSet
+from drake_dmp.generalization import DEFAULT_KAPPA
+from drake_dmp.learning import learn
+from drake_dmp.mpc import DmpMpc, StateConstraint
+from drake_dmp.obstacles import Polytope
+from drake_dmp.primitives import PrimitiveSet
+from drake_dmp.synthetic import minimum_jerk
+from drake_dmp.systems import (
+    CanonicalSystem,
+    ConvexCombinationProjector,
+    DmpBank,
+    DmpMpcController,
+    GeneralizedDmp,
+    ObstacleConstraintExtractor,
+)
+
+DT = 0.01  #: Control period (s), the paper's 100 Hz.
+SCENARIOS = ("fig8", "fig10", "fig11")
+#: QP backend of the core MPC used by the scenarios.
+MPC_BACKEND = "daqp"
+
+
+# -- demonstrations and primitives ------------------------------------------------------------
+@functools.cache
+def fig8_primitives() -> PrimitiveSet:
+    """One DoF ("MCP"), D = 4 minimum-jerk demonstrations of 1 s to the goal 0.8 rad."""
+    specs = [  # (start, via points, via times): two "closed", two "open" hand starts
+        (1.5, [[1.0]], [0.35]),
+        (1.3, None, None),
+        (0.0, None, None),
+        (0.25, [[0.2]], [0.5]),
+    ]
+    demos = [
+        minimum_jerk([q0], [0.8], duration=1.0, via_points=v, via_times=vt) for q0, v, vt in specs
+    ]
+    return learn(DemonstrationSet(demos, dof_names=["MCP"]), 5, progress=False)
+
+
+#: Start angles (degrees) of the D = 6 two-dimensional demonstrations (radius 1, goal 0).
+PLANAR_ANGLES = (100.0, 115.0, 130.0, 145.0, 160.0, 175.0)
+
+
+@functools.cache
+def planar_primitives() -> PrimitiveSet:
+    """F = 2 primitives learned from the same D = 6 minimum-jerk demonstrations (Sec. 6.3).
+
+    The demonstrations start on a unit circle around the goal (the origin) and bow
+    clockwise through a via point at half time, 0.2 to the side of the straight line.
+    """
+    demos = []
+    for angle in np.deg2rad(PLANAR_ANGLES):
+        start = np.array([np.cos(angle), np.sin(angle)])
+        side = np.array([start[1], -start[0]])  # start rotated by -90 degrees
+        via = 0.5 * start + 0.2 * side
+        demos.append(minimum_jerk(start, [0.0, 0.0], duration=1.0, via_points=[via]))
+    return learn(DemonstrationSet(demos, dof_names=["x", "y"]), 5, progress=False)
+
+
+# -- results ----------------------------------------------------------------------------------
+@dataclass
+class Run:
+    """One simulated motion.
+
+    Attributes:
+        label: What the run shows.
+        start: Start state ``[q (F), q̇ (F)]`` in task units.
+        times: Step times (K+1,).
+        positions: (K+1, F) in task units.
+        velocities: (K+1, F) per second.
+        solve_ms: Wall time of the step's QP solve (K+1,) (diagnostics).
+        status: Solver status code of each step (K+1,) (0 = solved).
+        signed_distance: Signed distance to the obstacle / forbidden half-plane per step
+            (K+1,), or None when the scenario has none.
+        violation: Constraint violation ``max(0, hᵀq + e)`` per step (K+1,) (0 when none).
+        pushes: Times of the applied disturbances.
+    """
+
+    label: str
+    start: np.ndarray
+    times: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    solve_ms: np.ndarray
+    status: np.ndarray
+    signed_distance: np.ndarray | None = None
+    violation: np.ndarray | None = None
+    pushes: tuple[float, ...] = ()
+
+
+@dataclass
+class ScenarioResult:
+    """All runs of one scenario and what the plot needs."""
+
+    scenario: str
+    primitives: PrimitiveSet
+    goal: np.ndarray
+    runs: list[Run]
+    demos: list[tuple[np.ndarray, np.ndarray, np.ndarray]]  # (times, q, q̇) per demonstration
+    extent: float
+    info: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Push:
+    """A state disturbance applied at ``time`` (s): q += dq, q̇ += dqd, or onto a reference.
+
+    ``to_demo``: when given, the state is set to demonstration ``to_demo``'s reference
+    state at that step (the paper's Fig. 8(d) push onto x̄_1), ignoring dq/dqd.
+    """
+
+    time: float
+    dq: float | np.ndarray = 0.0
+    dqd: float | np.ndarray = 0.0
+    to_demo: int | None = None
+
+
+def _demo_curves(primitives: PrimitiveSet, t_end: float):
+    n = round(t_end / DT) + 1
+    times = np.arange(n) * DT
+    curves = []
+    for d in range(primitives.n_demos):
+        r = primitives.reproduce(d, times=times)
+        curves.append((r.times, r.positions, r.velocities))
+    return curves
+
+
+def _extent(curves, goal) -> float:
+    q = np.concatenate([c[1] for c in curves])
+    return float(np.linalg.norm(q.max(axis=0) - q.min(axis=0)))
+
+
+# -- the implicit DS (8) diagram --------------------------------------------------------------
+@dataclass
+class GeneralizedDiagram:
+    """Canonical system -> DMP bank -> projector (10) <-> generalized DMP (8)."""
+
+    diagram: object
+    canonical: CanonicalSystem
+    bank: DmpBank
+    dmp: GeneralizedDmp
+    projector: ConvexCombinationProjector
+
+
+def build_generalized_diagram(
+    primitives: PrimitiveSet,
+    *,
+    dt: float = DT,
+    H: np.ndarray | None = None,
+    kappa: float = DEFAULT_KAPPA,
+) -> GeneralizedDiagram:
+    """The implicit DS (8) as a diagram (phase, references, projector, DMP)."""
+    builder = DiagramBuilder()
+    canonical = builder.AddSystem(CanonicalSystem(duration=primitives.duration))
+    bank = builder.AddSystem(DmpBank(primitives, dt=dt))
+    builder.Connect(canonical.get_phase_output_port(), bank.get_phase_input_port())
+    dmp, projector = GeneralizedDmp.AddToBuilder(builder, bank, H=H, kappa=kappa)
+    return GeneralizedDiagram(builder.Build(), canonical, bank, dmp, projector)
+
+
+def simulate_generalized(
+    gd: GeneralizedDiagram,
+    q0: np.ndarray,
+    qd0: np.ndarray | None = None,
+    *,
+    t_end: float,
+    pushes: tuple[Push, ...] = (),
+    label: str = "",
+) -> Run:
+    """Run the implicit DS (8) with the Simulator from ``(q0, qd0)``, applying ``pushes``."""
+    sim = Simulator(gd.diagram)
+    root = sim.get_mutable_context()
+    ctx = gd.dmp.GetMyMutableContextFromRoot(root)
+    F = gd.dmp.n_dofs
+    q0 = np.asarray(q0, dtype=float).reshape(F)
+    qd0 = np.zeros(F) if qd0 is None else np.asarray(qd0, dtype=float).reshape(F)
+    gd.dmp.set_state(ctx, q0, qd0)
+    sim.Initialize()
+    pctx = gd.projector.GetMyContextFromRoot(root)
+    push_at = {round(p.time / DT): p for p in pushes}
+    K = round(t_end / gd.bank.references.dt)
+    X = np.empty((K + 1, F, 2))
+    ms = np.empty(K + 1)
+    for k in range(K + 1):
+        if k > 0:  # AdvanceTo(t) leaves x[k]; the update at t_k runs in the next call
+            sim.AdvanceTo(k * gd.bank.references.dt)
+        if k in push_at:
+            X[k] = gd.dmp.get_state(ctx)
+            p = push_at[k]
+            if p.to_demo is not None:
+                x = gd.bank.references.states(k)[k, :, p.to_demo, :]
+            else:
+                x = X[k] + np.column_stack([np.broadcast_to(p.dq, F), np.broadcast_to(p.dqd, F)])
+            g = gd.dmp.goal(ctx)
+            gd.dmp.set_state(ctx, x[:, 0] + g, x[:, 1])
+        X[k] = gd.dmp.get_state(ctx)
+        ms[k] = gd.projector.solve_ms(pctx)
+    goal = gd.dmp.goal(ctx)
+    return Run(
+        label=label,
+        start=np.r_[q0, qd0],
+        times=np.arange(K + 1) * gd.bank.references.dt,
+        positions=X[..., 0] + goal,
+        velocities=X[..., 1].copy(),
+        solve_ms=ms,
+        status=np.zeros(K + 1, dtype=int),
+        violation=np.zeros(K + 1),
+        pushes=tuple(p.time for p in pushes),
+    )
+
+
+def run_fig8(*, t_end: float = 1.5) -> ScenarioResult:
+    """Fig. 8: generalisation from new starts (a-c) and disturbance rejection (d)."""
+    ps = fig8_primitives()
+    gd = build_generalized_diagram(ps)
+    goal = ps.goal
+    x0 = ps.initial_states[0, :, :]  # (D, 2) in shifted, normalised-time coordinates
+    tau = ps.duration
+    runs = []
+    for d in range(ps.n_demos):
+        q, v = x0[d, 0] + goal[0], x0[d, 1] / tau
+        runs.append(simulate_generalized(gd, [q], [v], t_end=t_end, label=f"demo {d + 1} start"))
+    for label, q, v in [
+        ("between", 1.0, 0.0),
+        ("between", 0.55, 0.0),
+        ("outside", 1.8, 0.0),
+        ("outside", -0.3, 0.0),
+        ("outside", 0.8, 3.0),
+    ]:
+        runs.append(simulate_generalized(gd, [q], [v], t_end=t_end, label=label))
+    q1, v1 = x0[1, 0] + goal[0], x0[1, 1] / tau
+    for label, push in [
+        ("push: position", Push(0.25, dq=-0.35)),
+        ("push: velocity", Push(0.25, dqd=2.5)),
+        ("push: both, onto demo 1", Push(0.25, to_demo=0)),
+    ]:
+        runs.append(simulate_generalized(gd, [q1], [v1], t_end=t_end, pushes=(push,), label=label))
+    curves = _demo_curves(ps, t_end)
+    return ScenarioResult("fig8", ps, goal, runs, curves, _extent(curves, goal))
+
+
+# -- plots (the paper's style) ----------------------------------------------------------------
+PINK = "#f4a6c6"
+
+
+def _plot_demos(ax, curves, x: int, y: int | None = None) -> None:
+    """Pink demonstration curves: ``x``/``y`` pick (times, q, q̇) columns as (index, dof)."""
+    for c in curves:
+        if y is None:
+            ax.plot(c[0], x(c), color=PINK, lw=2.5, zorder=1)
+        else:
+            ax.plot(x(c), y(c), color=PINK, lw=2.5, zorder=1)
+
+
+def plot_fig8(result: ScenarioResult, path: str) -> None:
+    """Fig. 8: (a) position, (b) velocity, (c) phase plane; (d)-(f) the same under pushes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7.5))
+    free = [r for r in result.runs if not r.pushes]
+    pushed = [r for r in result.runs if r.pushes]
+    for row, runs in ((0, free), (1, pushed)):
+        ax_q, ax_v, ax_p = axes[row]
+        _plot_demos(ax_q, result.demos, lambda c: c[1][:, 0])
+        _plot_demos(ax_v, result.demos, lambda c: c[2][:, 0])
+        _plot_demos(ax_p, result.demos, lambda c: c[1][:, 0], lambda c: c[2][:, 0])
+        for r in runs:
+            ax_q.plot(r.times, r.positions[:, 0], "k--", lw=1.2)
+            ax_v.plot(r.times, r.velocities[:, 0], "k--", lw=1.2)
+            ax_p.plot(r.positions[:, 0], r.velocities[:, 0], "k--", lw=1.2)
+            ax_p.plot(r.positions[0, 0], r.velocities[0, 0], "ko", ms=3)
+            for t in r.pushes:
+                k = round(t / DT)
+                for ax, y in ((ax_q, r.positions[k, 0]), (ax_v, r.velocities[k, 0])):
+                    ax.plot(t, y, "kx", ms=7)
+                ax_p.plot(r.positions[k, 0], r.velocities[k, 0], "kx", ms=7)
+        ax_q.set(xlabel="t [s]", ylabel="q [rad]")
+        ax_v.set(xlabel="t [s]", ylabel="q̇ [rad/s]")
+        ax_p.set(xlabel="q [rad]", ylabel="q̇ [rad/s]")
+    titles = [
+        "(a) position",
+        "(b) velocity",
+        "(c) phase plane",
+        "(d) pushes: position",
+        "(e) pushes: velocity",
+        "(f) pushes: phase plane",
+    ]
+    for ax, title in zip(axes.ravel(), titles, strict=True):
+        ax.set_title(title, fontsize=10)
+        ax.grid(alpha=0.3)
+    fig.suptitle(
+        "Fig. 8: implicit DS (8) from new starts and under pushes "
+        "(pink: demonstrations, dashed: DS (8), x: push)",
+        fontsize=11,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+# -- the MPC diagram --------------------------------------------------------------------------
+@dataclass
+class MpcDiagram:
+    """Canonical -> bank (window P) -> MPC controller <-> GeneralizedDmp (<-> extractor)."""
+
+    diagram: object
+    canonical: CanonicalSystem
+    bank: DmpBank
+    dmp: GeneralizedDmp
+    controller: DmpMpcController
+    extractor: ObstacleConstraintExtractor | None
+    mpc: DmpMpc
+
+
+def build_mpc_diagram(
+    primitives: PrimitiveSet,
+    *,
+    horizon: int,
+    dt: float = DT,
+    constraints: tuple[StateConstraint, ...] = (),
+    obstacles: tuple[Polytope, ...] = (),
+    duration: float | None = None,
+    margin: float = 0.0,
+    backend: str = MPC_BACKEND,
+    **mpc_options,
+) -> MpcDiagram:
+    """The MPC (14)/(15) closed around a GeneralizedDmp; obstacles through LP (16).
+
+    Args:
+        primitives: Learned primitives.
+        horizon: Preview window P.
+        dt: Control period (s).
+        constraints: Fixed half-spaces with activity intervals (given to the core MPC).
+        obstacles: Convex obstacles; an :class:`ObstacleConstraintExtractor` feeds their
+            faces to the controller.
+        duration: Motion duration τ (s) (default ``primitives.duration``).
+        margin: Clearance of the extracted obstacle constraints.
+        backend: QP backend of :class:`drake_dmp.mpc.DmpMpc`.
+        **mpc_options: Further keyword options of :class:`drake_dmp.mpc.DmpMpc`
+            (Table 3 defaults otherwise).
+    """
+    builder = DiagramBuilder()
+    tau = primitives.duration if duration is None else float(duration)
+    canonical = builder.AddSystem(CanonicalSystem(duration=tau))
+    bank = builder.AddSystem(DmpBank(primitives, dt=dt, duration=tau, horizon=horizon))
+    builder.Connect(canonical.get_phase_output_port(), bank.get_phase_input_port())
+    dmp = builder.AddSystem(GeneralizedDmp(bank.references))
+    mpc = DmpMpc(
+        primitives,
+        dt=dt,
+        horizon=horizon,
+        references=bank.references,
+        constraints=constraints,
+        n_extra_constraints=len(obstacles),
+        backend=backend,
+        **mpc_options,
+    )
+    extractor = None
+    if obstacles:
+        extractor = builder.AddSystem(
+            ObstacleConstraintExtractor(obstacles, dt=dt, horizon=horizon, margin=margin)
+        )
+    controller = DmpMpcController.AddToBuilder(builder, mpc, bank, dmp, extractor=extractor)
+    return MpcDiagram(builder.Build(), canonical, bank, dmp, controller, extractor, mpc)
+
+
+def simulate_mpc(
+    md: MpcDiagram,
+    q0: np.ndarray,
+    qd0: np.ndarray | None = None,
+    *,
+    t_end: float,
+    label: str = "",
+    snapshot_times: tuple[float, ...] = (),
+) -> tuple[Run, dict[float, np.ndarray]]:
+    """Run the MPC diagram with the Simulator; returns the run and predicted windows.
+
+    The predicted windows (P+1, F) of positions at ``snapshot_times`` are for the plot.
+    """
+    sim = Simulator(md.diagram)
+    root = sim.get_mutable_context()
+    ctx = md.dmp.GetMyMutableContextFromRoot(root)
+    cctx = md.controller.GetMyContextFromRoot(root)
+    F = md.dmp.n_dofs
+    q0 = np.asarray(q0, dtype=float).reshape(F)
+    qd0 = np.zeros(F) if qd0 is None else np.asarray(qd0, dtype=float).reshape(F)
+    md.dmp.set_state(ctx, q0, qd0)
+    sim.Initialize()
+    dt = md.bank.references.dt
+    K = round(t_end / dt)
+    snaps = {round(t / dt): t for t in snapshot_times}
+    X = np.empty((K + 1, F, 2))
+    ms = np.zeros(K + 1)
+    status = np.zeros(K + 1, dtype=int)
+    rows: list[tuple[np.ndarray, np.ndarray] | None] = []
+    windows = {}
+    for k in range(K + 1):
+        if k > 0:  # AdvanceTo(t) leaves x[k]; the update at t_k runs in the next call
+            sim.AdvanceTo(k * dt)
+        X[k] = md.dmp.get_state(ctx)
+        st = md.controller.GetOutputPort("status").Eval(cctx)
+        status[k] = int(st[0])
+        ms[k] = md.controller.solve_ms(cctx)
+        step = md.controller.step_result(cctx)
+        rows.append(None if step is None else _first_rows(step))
+        if k in snaps:
+            pred = md.controller.GetOutputPort("predicted_states").Eval(cctx)
+            windows[snaps[k]] = pred.reshape(-1, F, 2)[:, :, 0]
+    goal = md.dmp.goal(ctx)
+    positions = X[..., 0] + goal
+    # violation of the constraints imposed on x[k] (planned at step k-1 for k)
+    violation = np.zeros(K + 1)
+    for k in range(1, K + 1):
+        if rows[k - 1] is not None:
+            h, e = rows[k - 1]
+            if len(e):
+                violation[k] = max(0.0, float(np.max(h @ positions[k] + e)))
+    run = Run(
+        label=label,
+        start=np.r_[q0, qd0],
+        times=np.arange(K + 1) * dt,
+        positions=positions,
+        velocities=X[..., 1].copy(),
+        solve_ms=ms,
+        status=status,
+        violation=violation,
+    )
+    return run, windows
+
+
+def _first_rows(step) -> tuple[np.ndarray, np.ndarray]:
+    """Active constraint rows ``(h (C', F), e (C',))`` that the step imposed on x[k+1]."""
+    act = step.constraint_active[0]
+    return step.constraint_normals[0][act], step.constraint_offsets[0][act]
+
+
+def _pack(scenario, primitives, runs, t_end, info) -> ScenarioResult:
+    curves = _demo_curves(primitives, t_end)
+    return ScenarioResult(
+        scenario, primitives, primitives.goal, runs, curves, _extent(curves, None), info
+    )
+
+
+#: fig10: the half-plane y >= 0.4 (it blocks the goal), active for t < 0.7 s.
+FIG10_CONSTRAINT = StateConstraint(normal=np.array([0.0, -1.0]), offset=0.4, t_end=0.7)
+FIG10_STARTS = ((-0.85, 0.55), (-0.45, 0.85))
+
+
+def run_fig10(*, t_end: float = 1.5, starts=FIG10_STARTS) -> ScenarioResult:
+    """Fig. 10: MPC with P = 10 under one half-plane constraint until t = 0.7 s."""
+    ps = planar_primitives()
+    md = build_mpc_diagram(ps, horizon=10, constraints=(FIG10_CONSTRAINT,))
+    c = FIG10_CONSTRAINT
+    runs, windows = [], {}
+    for i, q0 in enumerate(starts):
+        run, win = simulate_mpc(
+            md, q0, t_end=t_end, label=f"start {i + 1}", snapshot_times=(0.2, 0.45, 0.7, 0.9)
+        )
+        active = run.times < c.t_end - 1e-9
+        h = c.normal / np.linalg.norm(c.normal)
+        e = c.offset / np.linalg.norm(c.normal)
+        run.signed_distance = np.where(active, -(run.positions @ h + e), np.inf)
+        runs.append(run)
+        windows[i] = win
+    info = {"constraint": c, "windows": windows, "horizon": 10}
+    return _pack("fig10", ps, runs, t_end, info)
+
+
+#: fig11: a convex pentagon between the demonstrations and the goal.
+FIG11_OBSTACLE_VERTICES = np.array(
+    [[-0.62, 0.22], [-0.42, 0.16], [-0.3, 0.32], [-0.42, 0.5], [-0.62, 0.44]]
+)
+
+
+def fig11_starts() -> np.ndarray:
+    """Eight start positions around the demonstrations' starts."""
+    angles = np.deg2rad(np.linspace(105.0, 175.0, 8))
+    radii = np.array([1.0, 0.9, 1.1, 0.95, 1.05, 0.9, 1.0, 1.1])
+    return np.column_stack([radii * np.cos(angles), radii * np.sin(angles)])
+
+
+#: fig11 motion duration τ (s): with P = 5 at 100 Hz the window sees 50 ms ahead; at the
+#: demonstrations' τ = 1 s the fastest start (1.7 units/s) meets the obstacle's corner with
+#: too little look-ahead and the QP fails for a few steps (1 cm penetration).
+FIG11_DURATION = 1.5
+FIG11_MARGIN = 1e-4
+
+
+def run_fig11(
+    *,
+    t_end: float | None = None,
+    starts: np.ndarray | None = None,
+    duration: float = FIG11_DURATION,
+) -> ScenarioResult:
+    """Fig. 11: MPC with P = 5, constraints from the ray cast (16), eight starts."""
+    ps = planar_primitives()
+    obstacle = Polytope.from_vertices_2d(FIG11_OBSTACLE_VERTICES)
+    t_end = 1.5 * duration if t_end is None else t_end
+    md = build_mpc_diagram(
+        ps, horizon=5, obstacles=(obstacle,), duration=duration, margin=FIG11_MARGIN
+    )
+    runs = []
+    for i, q0 in enumerate(fig11_starts() if starts is None else starts):
+        run, _ = simulate_mpc(md, q0, t_end=t_end, label=f"start {i + 1}")
+        run.signed_distance = obstacle.signed_distance(run.positions)
+        runs.append(run)
+    info = {"obstacle": obstacle, "horizon": 5, "duration": duration}
+    return _pack("fig11", ps, runs, t_end, info)
+
+
+def run_scenario(name: str) -> ScenarioResult:
+    """Run ``fig8``, ``fig10`` or ``fig11``."""
+    runners = {"fig8": run_fig8, "fig10": run_fig10, "fig11": run_fig11}
+    if name not in runners:
+        raise ValueError(f"scenario must be one of {sorted(runners)}; got {name!r}")
+    return runners[name]()
+
+
+def summary(result: ScenarioResult) -> dict:
+    """The CLI's JSON: per run start, distances, violation and solve-time statistics.
+
+    ``min_signed_distance`` is None when the scenario has no obstacle or constraint
+    (fig8); ``final_goal_distance`` is in the task's units; ``extent`` is the diagonal of
+    the demonstrations' bounding box (the 1 % criterion's reference length).
+    """
+    runs = []
+    for r in result.runs:
+        sd = r.signed_distance
+        sd = (
+            None
+            if sd is None or not np.any(np.isfinite(sd))
+            else float(np.min(sd[np.isfinite(sd)]))
+        )
+        ms = r.solve_ms[1:] if len(r.solve_ms) > 1 else r.solve_ms
+        runs.append(
+            {
+                "label": r.label,
+                "start": [float(v) for v in r.start],
+                "min_signed_distance": sd,
+                "final_goal_distance": float(np.linalg.norm(r.positions[-1] - result.goal)),
+                "max_constraint_violation": float(np.max(r.violation))
+                if r.violation is not None
+                else 0.0,
+                "solve_ms": {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95))},
+                "fallback_steps": int(np.sum(r.status != 0)),
+            }
+        )
+    return {
+        "scenario": result.scenario,
+        "extent": result.extent,
+        "goal": [float(v) for v in result.goal],
+        "runs": runs,
+    }
+
+
+def _plane_axes(ax, result: ScenarioResult) -> None:
+    for _, q, _ in result.demos:
+        ax.plot(q[:, 0], q[:, 1], color=PINK, lw=2.5, zorder=1)
+    ax.plot(*result.goal, "k*", ms=10, zorder=5)
+    ax.set(xlabel="x", ylabel="y")
+    ax.set_aspect("equal")
+    ax.grid(alpha=0.3)
+
+
+def plot_fig10(result: ScenarioResult, path: str) -> None:
+    """Fig. 10: (a) obstacle space with the constraint and predicted windows, (b) positions."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    c = result.info["constraint"]
+    fig, (ax, axq) = plt.subplots(1, 2, figsize=(13, 5.5), gridspec_kw={"width_ratios": [1, 1.2]})
+    _plane_axes(ax, result)
+    # forbidden side h^T q + e > 0 of the constraint line, shaded
+    xs = np.array([-1.3, 0.3])
+    h, e = c.normal, c.offset
+    ys = -(e + h[0] * xs) / h[1]
+    far = 1.3 if h[1] > 0 else -0.15
+    ax.fill_between(xs, ys, far, color="0.85", zorder=0, label="forbidden for t < 0.7 s")
+    ax.plot(xs, ys, color="0.4", lw=1.5)
+    for i, r in enumerate(result.runs):
+        ax.plot(r.positions[:, 0], r.positions[:, 1], "k--", lw=1.3, zorder=3)
+        ax.plot(r.positions[0, 0], r.positions[0, 1], "ko", ms=4)
+        for t, w in result.info["windows"][i].items():
+            ax.plot(w[:, 0], w[:, 1], "-", color="tab:blue", lw=1.5, alpha=0.8, zorder=4)
+            k = round(t / DT)
+            ax.plot(*r.positions[k], "o", color="tab:blue", ms=3, zorder=4)
+    ax.plot([], [], "-", color="tab:blue", label="predicted window (P = 10)")
+    ax.plot([], [], "k--", label="controller q")
+    ax.plot([], [], color=PINK, lw=2.5, label="demonstrations q_d")
+    ax.set(xlim=(-1.3, 0.3), ylim=(-0.15, 1.2), title="(a) obstacle space")
+    ax.legend(loc="upper right", fontsize=8)
+    for _, q, _ in result.demos:
+        axq.plot(result.demos[0][0], q[:, 0], color=PINK, lw=2.5)
+        axq.plot(result.demos[0][0], q[:, 1], color=PINK, lw=2.5)
+    for r in result.runs:
+        axq.plot(r.times, r.positions[:, 0], "k--", lw=1.2)
+        axq.plot(r.times, r.positions[:, 1], "k:", lw=1.2)
+    axq.axvspan(0.0, c.t_end, color="0.92", zorder=0)
+    axq.axvline(c.t_end, color="0.4", lw=1)
+    axq.text(c.t_end + 0.02, 0.9, "constraint released", fontsize=8)
+    axq.plot([], [], "k--", label="x")
+    axq.plot([], [], "k:", label="y")
+    axq.legend(fontsize=8)
+    axq.set(xlabel="t [s]", ylabel="q", title="(b) positions")
+    axq.grid(alpha=0.3)
+    fig.suptitle("Fig. 10: MPC (14) with one half-plane constraint, P = 10", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_fig11(result: ScenarioResult, path: str) -> None:
+    """Fig. 11: obstacle avoidance with constraints from the ray cast (16), eight starts."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Polygon
+
+    fig, ax = plt.subplots(figsize=(7.5, 6.5))
+    _plane_axes(ax, result)
+    ob = result.info["obstacle"]
+    verts = FIG11_OBSTACLE_VERTICES
+    ax.add_patch(Polygon(verts, closed=True, fc="0.75", ec="0.3", lw=1.5, zorder=2))
+    for r in result.runs:
+        ax.plot(r.positions[:, 0], r.positions[:, 1], "k--", lw=1.3, zorder=3)
+        ax.plot(r.positions[0, 0], r.positions[0, 1], "ko", ms=4)
+    ax.plot([], [], "k--", label="controller q")
+    ax.plot([], [], color=PINK, lw=2.5, label="demonstrations q_d")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set(xlim=(-1.25, 0.25), ylim=(-0.15, 1.2))
+    del ob
+    ax.set_title("Fig. 11: automatic constraint update by (16), P = 5", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+PLOTS = {"fig8": plot_fig8, "fig10": plot_fig10, "fig11": plot_fig11}
+
+
+def plot_scenario(result: ScenarioResult, path: str) -> None:
+    """Draw ``result`` in the paper's style to ``path`` (PNG)."""
+    PLOTS[result.scenario](result, path)
