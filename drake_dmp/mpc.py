@@ -1,0 +1,837 @@
+"""DMP-based model predictive control (11)-(15) with polyhedral state constraints.
+
+Notation (paper Sec. 5.2-5.3): F DoF, D demonstrations per DoF, preview window of P steps.
+Per DoF the augmented system (11) is ``x[k+1] = Ā x[k] + B̄ μ[k]ᵀ γ[k]`` with
+``μ[k] = [u[k]; 1]`` (D+1) and ``γ[k] = [λ[k]; λ̃[k]]`` (D+1); ``Γ_f`` stacks
+``γ_f[k] … γ_f[k+P]`` ((D+1)(P+1)). ``Ā``, ``B̄``, ``u`` and the reference states ``R`` come
+from one :class:`~drake_dmp.references.ReferenceTable` (exact ZOH), positions are shifted
+(``q - goal``) inside, velocities per second; everything the caller sees is in the task's
+absolute coordinates.
+
+The QP solved every step is (14)/(15):
+
+    minimise  Σ_f ‖ΔX_f‖²_H + κ l_f[k]ᵀλ_f[k] + ν Σ_p λ̃_f[k+p]² (+ ρ Σ_p ‖λ_f[k+p] - λ_f[k+p-1]‖²)
+    s.t.      1ᵀλ_f[k+p] = 1, λ_f[k+p] ≥ 0                     p = 0..P
+              Hᵀ[k+p] q[k+p] + E[k+p] ≤ 0                      p = 1..P  (couples the DoF)
+              joint position / velocity limits on x_f[k+p]      p = 1..P  (beyond the paper)
+
+``ΔX_f = Φ x_f[k] + Z Γ_f`` (12) and ``X_f = Φ₁ x_f[k] + Υ Γ_f``; :func:`prediction_Z` and
+:func:`prediction_upsilon` build them. The solver gets the equivalent *sparse* form: the
+predicted states ``x_f[k+1..k+P]`` are extra variables tied by the dynamics (11) as
+equality rows, so every row and the Hessian stay banded and OSQP's factorisation is cheap
+(the condensed Hessian ``ZᵀH̃Z`` is dense per DoF). The κ term acts on the current
+weights λ[k] only, as in (13); ``ρ`` (``smoothing``, default 1e-9) is ours: it makes the
+otherwise non-unique future weights inside the hull unique (constant), without changing
+the applied input in any measurable way.
+
+Constraint slots: the sparsity pattern is fixed at construction, so every prediction step
+has the same number of coupling rows, ``len(constraints) + len(obstacles) +
+n_extra_constraints``; an inactive slot has zero coefficients and bounds ±inf.
+
+Obstacles (Sec. 5.3, LP (16)): after each step the ray from the planned ``q[k+1+P]``
+along its velocity (relative to the obstacle's) is cast at every obstacle
+(:func:`drake_dmp.obstacles.ray_cast`); a hit face becomes the constraint for that
+obstacle at the absolute time index ``k+1+P``, and constraints stay attached to their
+time index as the window slides (one face per obstacle and time; a miss leaves that time
+unconstrained). On the first step the faces are cast from every predicted state of an
+unconstrained first plan, so obstacles close to the start are covered too.
+
+Faults (never NaN, never an exception inside :meth:`DmpMpc.step`): when the QP is not
+solved the controller falls back, in this order, to (1) the previous hard-constrained plan
+shifted by the steps since it was made (at most P), (2) the same QP with every state and
+limit row softened by a slack with a large quadratic penalty (logged as a warning),
+(3) the projector DS (8) (λ from (10), λ̃ = 0). :class:`MpcStatus` reports which.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from drake_dmp.obstacles import Polytope, ray_cast
+from drake_dmp.primitives import PrimitiveSet, Trajectory
+from drake_dmp.projector import check_weight_matrix, project
+from drake_dmp.qp import QpStatus, make_qp_solver
+from drake_dmp.references import ReferenceTable
+
+logger = logging.getLogger(__name__)
+
+#: Table 3 of the paper.
+DEFAULT_KAPPA = 1e-6
+DEFAULT_NU = 1e4
+
+
+# ---------------------------------------------------------------------------------------
+# prediction matrices (12) and Υ, for one DoF
+# ---------------------------------------------------------------------------------------
+def _mu(u: np.ndarray) -> np.ndarray:
+    u = np.asarray(u, dtype=float)
+    return np.concatenate([u, np.ones((*u.shape[:-1], 1))], axis=-1)
+
+
+def state_powers(A_d: np.ndarray, P: int, *, start: int = 0) -> np.ndarray:
+    """Stacked powers ``[Ā^start; …; Ā^P]``, shape (2 (P - start + 1), 2)."""
+    out = [np.linalg.matrix_power(A_d, p) for p in range(start, P + 1)]
+    return np.vstack(out)
+
+
+def _input_blocks(u: np.ndarray, A_d: np.ndarray, B_d: np.ndarray) -> np.ndarray:
+    """``Ā^{p-1-j} B̄ μ[j]ᵀ`` for p = 1..P, j < p as (P, P+1, 2, D+1) (zero for j ≥ p)."""
+    mu = _mu(u)  # (P+1, D+1)
+    P1, D1 = mu.shape
+    P = P1 - 1
+    powB = np.empty((max(P, 1), 2))  # Ā^i B̄
+    v = np.asarray(B_d, dtype=float).copy()
+    for i in range(P):
+        powB[i] = v
+        v = A_d @ v
+    out = np.zeros((P, P1, 2, D1))
+    for p in range(1, P + 1):
+        for j in range(p):
+            out[p - 1, j] = np.outer(powB[p - 1 - j], mu[j])
+    return out
+
+
+def prediction_Z(R: np.ndarray, u: np.ndarray, A_d: np.ndarray, B_d: np.ndarray) -> np.ndarray:
+    """The matrix Z of (12) for one DoF: ``ΔX = [Ā⁰; …; Ā^P] x[k] + Z Γ``.
+
+    Args:
+        R: Reference states over the window, (P+1, D, 2) (``R[p]ᵀ`` is the paper's R[k+p]).
+        u: Forcing values over the window, (P+1, D).
+        A_d: Ā (2, 2).
+        B_d: B̄ (2,).
+
+    Returns:
+        Z of shape (2 (P+1), (D+1)(P+1)).
+    """
+    R = np.asarray(R, dtype=float)
+    P1, D, _ = R.shape
+    blocks = np.zeros((P1, P1, 2, D + 1))
+    blocks[1:] = _input_blocks(u, A_d, B_d)
+    for p in range(P1):
+        blocks[p, p, :, :D] = -R[p].T
+    return blocks.transpose(0, 2, 1, 3).reshape(2 * P1, P1 * (D + 1))
+
+
+def prediction_upsilon(u: np.ndarray, A_d: np.ndarray, B_d: np.ndarray) -> np.ndarray:
+    """The matrix Υ of Sec. 5.3 for one DoF: ``[x[k+1]; …; x[k+P]] = [Ā; …; Ā^P] x[k] + Υ Γ``.
+
+    Args:
+        u: Forcing values over the window, (P+1, D).
+        A_d: Ā (2, 2).
+        B_d: B̄ (2,).
+
+    Returns:
+        Υ of shape (2P, (D+1)(P+1)).
+    """
+    blocks = _input_blocks(u, A_d, B_d)
+    P, P1, _, D1 = blocks.shape
+    return blocks.transpose(0, 2, 1, 3).reshape(2 * P, P1 * D1)
+
+
+# ---------------------------------------------------------------------------------------
+# constraints, results
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class StateConstraint:
+    """A half-space ``normalᵀ q + offset ≤ 0`` on the absolute positions (15).
+
+    Attributes:
+        normal: (F,) normal h (any length; the constraint is used as given).
+        offset: Offset e.
+        t_start: Active for times ``t_start ≤ t < t_end`` (seconds of the step grid).
+        t_end: End of the active interval.
+    """
+
+    normal: np.ndarray
+    offset: float
+    t_start: float = 0.0
+    t_end: float = math.inf
+
+    def __post_init__(self) -> None:
+        """Validate and freeze the normal."""
+        h = np.asarray(self.normal, dtype=float).reshape(-1)
+        if not (np.all(np.isfinite(h)) and np.any(h != 0)):
+            raise ValueError(f"normal must be finite and non-zero; got {h}")
+        if not np.isfinite(self.offset):
+            raise ValueError(f"offset must be finite; got {self.offset}")
+        if not self.t_start < self.t_end:
+            raise ValueError(f"t_start must be < t_end; got {self.t_start} and {self.t_end}")
+        h.setflags(write=False)
+        object.__setattr__(self, "normal", h)
+        object.__setattr__(self, "offset", float(self.offset))
+
+
+class MpcStatus(enum.Enum):
+    """What produced the applied input."""
+
+    SOLVED = "solved"
+    FALLBACK_SHIFTED = "fallback_shifted"  # previous plan, shifted
+    FALLBACK_SOFT = "fallback_soft"  # constraints softened with penalised slacks
+    FALLBACK_PROJECTOR = "fallback_projector"  # the projector DS (8)
+
+
+@dataclass(frozen=True)
+class MpcStep:
+    """Result of one :meth:`DmpMpc.step` (absolute coordinates, seconds).
+
+    Attributes:
+        weights: λ[k] (F, D) applied over this step.
+        aux: λ̃[k] (F,).
+        next_state: x[k+1] (F, 2) = [q, q̇] under the applied input.
+        predicted_states: Planned x[k+1..k+P] (P, F, 2).
+        plan: Planned γ[k..k+P] (P+1, F, D+1).
+        status: Which path produced the input.
+        qp_status: Status of the main QP solve.
+        solve_ms: Wall time of the QP solve(s) in ms.
+        step_ms: Wall time of the whole step in ms.
+        constraint_normals: (P, C, F) normals h of the coupling slots at k+1..k+P.
+        constraint_offsets: (P, C) offsets e (``hᵀq + e ≤ 0``).
+        constraint_active: (P, C) which slots were imposed.
+    """
+
+    weights: np.ndarray
+    aux: np.ndarray
+    next_state: np.ndarray
+    predicted_states: np.ndarray
+    plan: np.ndarray
+    status: MpcStatus
+    qp_status: QpStatus
+    solve_ms: float
+    step_ms: float
+    constraint_normals: np.ndarray
+    constraint_offsets: np.ndarray
+    constraint_active: np.ndarray
+
+
+@dataclass(frozen=True)
+class MpcRollout:
+    """A closed-loop run of :meth:`DmpMpc.run`.
+
+    Attributes:
+        trajectory: Positions and velocities at the K+1 step times.
+        weights: (K, F, D) applied λ.
+        aux: (K, F) applied λ̃.
+        statuses: K statuses.
+        solve_ms: (K,) QP solve times.
+        step_ms: (K,) step times.
+        steps: The K :class:`MpcStep` results.
+    """
+
+    trajectory: Trajectory
+    weights: np.ndarray
+    aux: np.ndarray
+    statuses: tuple[MpcStatus, ...]
+    solve_ms: np.ndarray
+    step_ms: np.ndarray
+    steps: tuple[MpcStep, ...] = field(repr=False)
+
+
+# ---------------------------------------------------------------------------------------
+# the sparse QP
+# ---------------------------------------------------------------------------------------
+class _SparseQp:
+    """Index bookkeeping and value assembly of the sparse form of (14)/(15)."""
+
+    def __init__(
+        self, F, D, P, C, *, has_pos, has_vel, smoothing, nu, aux_scale, soft_penalty=None
+    ):
+        self.F, self.D, self.P, self.C = F, D, P, C
+        self.aux_scale = aux_scale  # λ̃ = aux_scale · (solver variable), for conditioning
+        self.D1 = D + 1
+        self.ng = (P + 1) * self.D1
+        self.nf = self.ng + 2 * P
+        self.soft = soft_penalty is not None
+        self.smoothing, self.nu = smoothing, nu
+        f = np.arange(F)
+        # variable indices
+        base = f[:, None, None] * self.nf
+        self.i_gam = base + np.arange(P + 1)[None, :, None] * self.D1 + np.arange(self.D1)
+        self.i_x = base + self.ng + np.arange(P)[None, :, None] * 2 + np.arange(2)
+        n = F * self.nf
+        lam = self.i_gam[..., :D]
+        # ---- P pattern (upper triangle), in value order
+        iu, ju = np.triu_indices(D)
+        self._iu, self._ju = iu, ju
+        rows = [lam[:, :, iu].ravel(), self.i_gam[..., D].ravel()]
+        cols = [lam[:, :, ju].ravel(), self.i_gam[..., D].ravel()]
+        hu, hv = np.triu_indices(2)
+        self._hu, self._hv = hu, hv
+        if P > 0:
+            rows += [self.i_x[:, :, hu].ravel(), np.repeat(lam[:, 1:, :, None], 2, axis=3).ravel()]
+            cols += [
+                self.i_x[:, :, hv].ravel(),
+                np.repeat(self.i_x[:, :, None, :], D, axis=2).ravel(),
+            ]
+            if smoothing > 0:
+                rows.append(lam[:, :-1, :].ravel())
+                cols.append(lam[:, 1:, :].ravel())
+        # ---- A pattern, rows in blocks
+        arows, acols = [], []
+        r = 0
+        # dynamics: x[p+1] - Ā x[p] - B̄ μ[p]ᵀ γ[p] = rhs, rows (F, P, 2)
+        self.r_dyn = r + np.arange(F * P * 2).reshape(F, P, 2)
+        r += F * P * 2
+        if P > 0:
+            arows.append(self.r_dyn.ravel())
+            acols.append(self.i_x.ravel())  # identity on x[p+1]
+            ar = np.repeat(self.r_dyn[:, 1:, :, None], 2, axis=3)  # (F, P-1, 2, 2)
+            ac = np.repeat(self.i_x[:, :-1, None, :], 2, axis=2)
+            arows.append(ar.ravel())
+            acols.append(ac.ravel())
+            arows.append(np.repeat(self.r_dyn[..., None], self.D1, axis=3).ravel())
+            acols.append(np.repeat(self.i_gam[:, :-1, None, :], 2, axis=2).ravel())
+        self._n_const_dyn = F * P * 2 + F * max(P - 1, 0) * 4
+        # simplex sums (F, P+1), non-negativity (F, P+1, D)
+        self.r_sum = r + np.arange(F * (P + 1)).reshape(F, P + 1)
+        r += F * (P + 1)
+        arows.append(np.repeat(self.r_sum[..., None], D, axis=2).ravel())
+        acols.append(lam.ravel())
+        self.r_pos = r + np.arange(F * (P + 1) * D).reshape(F, P + 1, D)
+        r += F * (P + 1) * D
+        arows.append(self.r_pos.ravel())
+        acols.append(lam.ravel())
+        # limits (F, P) each
+        soft_rows = []
+        self.r_qlim = self.r_vlim = None
+        if has_pos:
+            self.r_qlim = r + np.arange(F * P).reshape(F, P)
+            r += F * P
+            arows.append(self.r_qlim.ravel())
+            acols.append(self.i_x[..., 0].ravel())
+            soft_rows.append(self.r_qlim.ravel())
+        if has_vel:
+            self.r_vlim = r + np.arange(F * P).reshape(F, P)
+            r += F * P
+            arows.append(self.r_vlim.ravel())
+            acols.append(self.i_x[..., 1].ravel())
+            soft_rows.append(self.r_vlim.ravel())
+        # coupling (P, C) rows with F entries each
+        self.r_cpl = r + np.arange(P * C).reshape(P, C)
+        r += P * C
+        if C > 0 and P > 0:
+            arows.append(np.repeat(self.r_cpl[..., None], F, axis=2).ravel())
+            acols.append(np.broadcast_to(self.i_x[:, :, 0].T[:, None, :], (P, C, F)).ravel())
+            soft_rows.append(self.r_cpl.ravel())
+        self.n_const_rows = r
+        # soft slacks: one free variable per softened row, penalty soft_penalty/2 s²
+        self.n_slack = 0
+        if self.soft:
+            srows = np.concatenate(soft_rows) if soft_rows else np.zeros(0, dtype=int)
+            self.n_slack = len(srows)
+            self.i_slack = n + np.arange(self.n_slack)
+            arows.append(srows)
+            acols.append(self.i_slack)
+            rows.append(self.i_slack)
+            cols.append(self.i_slack)
+            self.soft_penalty = float(soft_penalty)
+        self.n = n + self.n_slack
+        self.m = r
+        self._P_perm, self.P_indptr, self.P_indices = _pattern(rows, cols, self.n, self.n)
+        self._A_perm, self.A_indptr, self.A_indices = _pattern(arows, acols, self.m, self.n)
+        # constant value pieces
+        self._Pn = sum(len(x) for x in rows)
+        self._An = sum(len(x) for x in arows)
+
+    # -- values -----------------------------------------------------------------------
+    def P_values(self, R, H):
+        """Hessian values for references R (P+1, F, D, 2) and weight H."""
+        F, D, P = self.F, self.D, self.P
+        HR = R @ H  # (P+1, F, D, 2)
+        M = 2.0 * np.einsum("pfdi,pfei->fpde", HR, R)  # (F, P+1, D, D)
+        if self.smoothing > 0 and P > 0:
+            mult = np.full(P + 1, 2.0)
+            mult[[0, -1]] = 1.0
+            idx = np.arange(D)
+            M[:, :, idx, idx] += 2.0 * self.smoothing * mult[None, :, None]
+        vals = [
+            M[:, :, self._iu, self._ju].ravel(),
+            np.full(F * (P + 1), 2.0 * self.nu * self.aux_scale**2),
+        ]
+        if P > 0:
+            vals.append(np.broadcast_to(2.0 * H[self._hu, self._hv], (F, P, 3)).ravel())
+            vals.append((-2.0 * HR[1:].transpose(1, 0, 2, 3)).ravel())  # (F, P, D, 2)
+            if self.smoothing > 0:
+                vals.append(np.full(F * P * D, -2.0 * self.smoothing))
+        if self.soft:
+            vals.append(np.full(self.n_slack, self.soft_penalty))
+        return np.concatenate(vals)[self._P_perm]
+
+    def A_values(self, u, A_d, B_d, Hc):
+        """Constraint values: forcing u (P+1, F, D), coupling normals Hc (P, C, F)."""
+        F, P = self.F, self.P
+        vals = []
+        if P > 0:
+            vals.append(np.ones(F * P * 2))
+            vals.append(np.broadcast_to(-A_d, (F, P - 1, 2, 2)).ravel())
+            mu = _mu(u[:P].transpose(1, 0, 2))  # (F, P, D+1)
+            mu[..., -1] = self.aux_scale
+            vals.append((-B_d[None, None, :, None] * mu[:, :, None, :]).ravel())
+        vals.append(np.ones(F * (P + 1) * self.D * 2))
+        if self.r_qlim is not None:
+            vals.append(np.ones(F * P))
+        if self.r_vlim is not None:
+            vals.append(np.ones(F * P))
+        if self.C > 0 and P > 0:
+            vals.append(Hc.ravel())
+        if self.soft:
+            vals.append(np.ones(self.n_slack))
+        return np.concatenate(vals)[self._A_perm]
+
+    def P_matrix(self, values):
+        return sp.csc_matrix((values, self.P_indices, self.P_indptr), shape=(self.n, self.n))
+
+    def A_matrix(self, values):
+        return sp.csc_matrix((values, self.A_indices, self.A_indptr), shape=(self.m, self.n))
+
+
+def _pattern(rows, cols, m, n):
+    """CSC pattern of the triplets and the permutation from triplet order to CSC data."""
+    r = np.concatenate(rows).astype(np.int64)
+    c = np.concatenate(cols).astype(np.int64)
+    order = np.lexsort((r, c))
+    key = c[order] * m + r[order]
+    if np.any(np.diff(key) == 0):
+        raise AssertionError("duplicate entries in the QP pattern")  # internal invariant
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(c, minlength=n))])
+    return order, indptr, r[order]
+
+
+# ---------------------------------------------------------------------------------------
+# the controller
+# ---------------------------------------------------------------------------------------
+class DmpMpc:
+    """Receding-horizon controller (14)/(15) over learned primitives.
+
+    Args:
+        primitives: Learned primitives (F DoF x D demonstrations).
+        dt: Control period (s).
+        horizon: Preview window P (steps, ≥ 1).
+        H: (2, 2) weight of the residuals (default identity, Table 3).
+        kappa: κ of the distance term on λ[k].
+        nu: Penalty ν on the auxiliary input λ̃.
+        duration: Motion duration τ (s) (default ``primitives.duration``).
+        goal: Goal (F,) (default ``primitives.goal``).
+        backend: :mod:`drake_dmp.qp` backend name (``"osqp"`` keeps its workspace).
+        backend_options: Options for that backend.
+        position_limits: (F, 2) lower/upper position limits (±inf allowed).
+        velocity_limits: (F,) symmetric or (F, 2) lower/upper velocity limits (per s).
+        obstacles: Convex obstacles (static or moving); constraints by LP (16).
+        constraints: Fixed half-spaces with activity intervals.
+        n_extra_constraints: Slots per step for constraints passed to :meth:`step`.
+        smoothing: ρ ≥ 0, see the module docstring.
+        soft_penalty: Quadratic slack penalty of the softened fallback QP.
+        references: A prebuilt table of ``primitives`` (its dt and duration are used).
+    """
+
+    def __init__(
+        self,
+        primitives: PrimitiveSet,
+        *,
+        dt: float,
+        horizon: int,
+        H: np.ndarray | None = None,
+        kappa: float = DEFAULT_KAPPA,
+        nu: float = DEFAULT_NU,
+        duration: float | None = None,
+        goal: np.ndarray | None = None,
+        backend: str = "daqp",
+        backend_options: dict | None = None,
+        position_limits: np.ndarray | None = None,
+        velocity_limits: np.ndarray | None = None,
+        obstacles: Sequence[Polytope] = (),
+        constraints: Sequence[StateConstraint] = (),
+        n_extra_constraints: int = 0,
+        smoothing: float = 1e-9,
+        soft_penalty: float = 1e6,
+        references: ReferenceTable | None = None,
+    ) -> None:
+        F, D = primitives.n_dofs, primitives.n_demos
+        if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
+            raise ValueError(f"horizon must be an integer >= 1; got {horizon!r}")
+        self.P = P = int(horizon)
+        for name, value in (("kappa", kappa), ("nu", nu), ("smoothing", smoothing)):
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0; got {value}")
+        if not nu > 0:
+            raise ValueError(f"nu must be > 0 (λ̃ is otherwise free); got {nu}")
+        if references is None:
+            references = ReferenceTable(primitives, dt=dt, duration=duration)
+        elif references.primitives is not primitives:
+            raise ValueError("references must be a ReferenceTable built from primitives")
+        self.references = references
+        self.primitives = primitives
+        self.dt = references.dt
+        self.F, self.D = F, D
+        self.H = check_weight_matrix(H)
+        self.kappa, self.nu = float(kappa), float(nu)
+        self.goal = primitives.goal.copy() if goal is None else np.asarray(goal, dtype=float)
+        if self.goal.shape != (F,) or not np.all(np.isfinite(self.goal)):
+            raise ValueError(f"goal must be a finite array of shape ({F},); got {self.goal.shape}")
+        self.position_limits = _limits(position_limits, F, "position_limits", symmetric=False)
+        self.velocity_limits = _limits(velocity_limits, F, "velocity_limits", symmetric=True)
+        self.obstacles = tuple(obstacles)
+        for i, ob in enumerate(self.obstacles):
+            if not isinstance(ob, Polytope) or ob.dim != F:
+                raise ValueError(f"obstacles[{i}] must be a Polytope of dimension {F}")
+        self.constraints = tuple(constraints)
+        for i, c in enumerate(self.constraints):
+            if not isinstance(c, StateConstraint) or c.normal.shape != (F,):
+                raise ValueError(f"constraints[{i}] must be a StateConstraint with a ({F},) normal")
+        if isinstance(n_extra_constraints, bool) or int(n_extra_constraints) < 0:
+            raise ValueError(f"n_extra_constraints must be >= 0; got {n_extra_constraints!r}")
+        self.n_extra = int(n_extra_constraints)
+        self.C = len(self.constraints) + len(self.obstacles) + self.n_extra
+        self._soft_penalty = float(soft_penalty)
+        self._layout_args = dict(
+            has_pos=self.position_limits is not None,
+            has_vel=self.velocity_limits is not None,
+            smoothing=float(smoothing),
+            nu=self.nu,
+            aux_scale=1.0,
+        )
+        self._backend_name = backend
+        self._backend_options = dict(backend_options or {})
+        # without coupling slots the F DoF are independent: F small QPs (one layout)
+        self.decoupled = self.C == 0
+        self._qp = _SparseQp(1 if self.decoupled else F, D, P, self.C, **self._layout_args)
+        n_solvers = F if self.decoupled else 1
+        self._solvers = [make_qp_solver(backend, **self._backend_options) for _ in range(n_solvers)]
+        self._setup_done = [False] * n_solvers
+        self._soft_qp: _SparseQp | None = None
+        self._soft_solver = None
+        self.reset()
+
+    # -- public -----------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the previous plan and the obstacle constraint memory."""
+        self._plan: tuple[int, np.ndarray, np.ndarray, bool] | None = None  # k, Γ, X, hard
+        self._faces: list[dict[int, int]] = [{} for _ in self.obstacles]
+        self._first = True
+
+    def step(
+        self,
+        k: int,
+        x: np.ndarray,
+        *,
+        references: tuple[np.ndarray, np.ndarray] | None = None,
+        extra_constraints: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> MpcStep:
+        """Solve the MPC at step k for the state x and return the first input.
+
+        Args:
+            k: Step index (time ``k dt``; phase ``k dt / τ``).
+            x: State (F, 2) = [q, q̇] in absolute coordinates.
+            references: Optional window ``(R (P+1, F, D, 2), u (P+1, F, D))`` in shifted
+                coordinates (default: from the reference table).
+            extra_constraints: Optional ``(H (P, n_extra, F), E (P, n_extra))`` for steps
+                k+1..k+P, ``Hᵀq + E ≤ 0`` in absolute positions; all-zero rows are inactive.
+
+        Returns:
+            The step result (see :class:`MpcStep`).
+
+        Raises:
+            ValueError: For malformed inputs (shapes, non-finite state); solver failures
+                never raise.
+        """
+        t0 = time.perf_counter()
+        k = int(k)
+        if k < 0:
+            raise ValueError(f"k must be a non-negative step index; got {k}")
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.F, 2) or not np.all(np.isfinite(x)):
+            raise ValueError(f"x must be a finite array of shape ({self.F}, 2); got {x.shape}")
+        xs = x.copy()
+        xs[:, 0] -= self.goal
+        if references is None:
+            R, u = self.references.window(k, self.P)
+        else:
+            R, u = (np.asarray(a, dtype=float) for a in references)
+            want = ((self.P + 1, self.F, self.D, 2), (self.P + 1, self.F, self.D))
+            if (R.shape, u.shape) != want:
+                raise ValueError(f"references must have shapes {want}; got {(R.shape, u.shape)}")
+        extra = self._check_extra(extra_constraints)
+        solve_ms = 0.0
+        if self._first and self.obstacles:
+            # first plan without obstacle faces, then cast from every predicted state
+            Hc, Ec, act = self._constraints(k, extra)
+            ok, _, _, _, X, ms = self._main_solve(xs, R, u, Hc, Ec, act)
+            solve_ms += ms
+            if ok:
+                for p in range(1, self.P + 1):
+                    self._cast(k + p, X[:, p - 1])
+        self._first = False
+        Hc, Ec, act = self._constraints(k, extra)
+        ok, qp_status, raw, G, X, ms = self._main_solve(xs, R, u, Hc, Ec, act)
+        solve_ms += ms
+        if ok:
+            status = MpcStatus.SOLVED
+            self._plan = (k, G, X, True)
+        else:
+            G, X, status, ms = self._fallback(k, xs, R, u, Hc, Ec, act, raw)
+            solve_ms += ms
+        # applied input and exact next state
+        lam0, aux0 = G[:, 0, : self.D], G[:, 0, self.D]
+        drive = np.sum(u[0] * lam0, axis=1) + aux0
+        x_next = xs @ self.references.A_d.T + drive[:, None] * self.references.B_d
+        # constraint for time k+1+P from the planned q[k+1+P]
+        if self.obstacles:
+            drive_end = np.sum(u[self.P] * G[:, self.P, : self.D], axis=1) + G[:, self.P, self.D]
+            x_end = X[:, -1] @ self.references.A_d.T + drive_end[:, None] * self.references.B_d
+            self._cast(k + 1 + self.P, x_end)
+            for faces in self._faces:
+                for t in [t for t in faces if t <= k + 1]:
+                    del faces[t]
+        pred = X.transpose(1, 0, 2).copy()  # (P, F, 2)
+        pred[..., 0] += self.goal
+        x_next[:, 0] += self.goal
+        Hn, En = Hc.copy(), Ec.copy()
+        En = En - Hn @ self.goal  # back to absolute: hᵀq + (e_s - hᵀg)
+        return MpcStep(
+            weights=lam0.copy(),
+            aux=aux0.copy(),
+            next_state=x_next,
+            predicted_states=pred,
+            plan=G.transpose(1, 0, 2).copy(),
+            status=status,
+            qp_status=qp_status,
+            solve_ms=solve_ms,
+            step_ms=(time.perf_counter() - t0) * 1e3,
+            constraint_normals=Hn,
+            constraint_offsets=np.where(act, En, 0.0),
+            constraint_active=act,
+        )
+
+    def run(self, x0: np.ndarray, n_steps: int, *, k0: int = 0) -> MpcRollout:
+        """Closed-loop rollout from x0 (F, 2) for n_steps steps (resets the memory first)."""
+        self.reset()
+        x = np.asarray(x0, dtype=float)
+        if x.shape != (self.F, 2):
+            raise ValueError(f"x0 must have shape ({self.F}, 2); got {x.shape}")
+        states = [x.copy()]
+        steps = []
+        for i in range(int(n_steps)):
+            s = self.step(k0 + i, x)
+            steps.append(s)
+            x = s.next_state
+            states.append(x.copy())
+        X = np.array(states)
+        traj = Trajectory(
+            times=(k0 + np.arange(len(X))) * self.dt,
+            positions=X[..., 0],
+            velocities=X[..., 1],
+            dof_names=self.primitives.dof_names,
+        )
+        if steps:
+            W = np.array([s.weights for s in steps])
+            A = np.array([s.aux for s in steps])
+        else:
+            W, A = np.zeros((0, self.F, self.D)), np.zeros((0, self.F))
+        return MpcRollout(
+            trajectory=traj,
+            weights=W,
+            aux=A,
+            statuses=tuple(s.status for s in steps),
+            solve_ms=np.array([s.solve_ms for s in steps]),
+            step_ms=np.array([s.step_ms for s in steps]),
+            steps=tuple(steps),
+        )
+
+    # -- internals --------------------------------------------------------------------
+    def _check_extra(self, extra):
+        if extra is None:
+            return None
+        if self.n_extra == 0:
+            raise ValueError("extra_constraints given but n_extra_constraints is 0")
+        Hx, Ex = (np.asarray(a, dtype=float) for a in extra)
+        want = ((self.P, self.n_extra, self.F), (self.P, self.n_extra))
+        if (Hx.shape, Ex.shape) != want or not (
+            np.all(np.isfinite(Hx)) and np.all(np.isfinite(Ex))
+        ):
+            raise ValueError(
+                f"extra_constraints must be finite with shapes {want}; got {(Hx.shape, Ex.shape)}"
+            )
+        return Hx, Ex
+
+    def _constraints(self, k, extra):
+        """Slots (P, C, F), offsets (P, C) in shifted coordinates and the active mask."""
+        P, C, F = self.P, self.C, self.F
+        Hc = np.zeros((P, C, F))
+        Ec = np.zeros((P, C))
+        act = np.zeros((P, C), dtype=bool)
+        t = (k + 1 + np.arange(P)) * self.dt
+        c = 0
+        for con in self.constraints:
+            on = (t >= con.t_start - 1e-12) & (t < con.t_end - 1e-12)
+            Hc[on, c] = con.normal
+            Ec[on, c] = con.offset
+            act[on, c] = True
+            c += 1
+        for o, ob in enumerate(self.obstacles):
+            faces = self._faces[o]
+            for p in range(P):
+                face = faces.get(k + 1 + p)
+                if face is not None:
+                    n = ob.normals[face]
+                    Hc[p, c] = -n
+                    Ec[p, c] = ob.offsets[face] + n @ ob.velocity * t[p]
+                    act[p, c] = True
+            c += 1
+        if extra is not None:
+            Hx, Ex = extra
+            on = np.any(Hx != 0, axis=-1)
+            Hc[:, c:] = Hx
+            Ec[:, c:] = np.where(on, Ex, 0.0)
+            act[:, c:] = on
+        Ec = Ec + Hc @ self.goal  # to shifted coordinates
+        return Hc, Ec, act
+
+    def _cast(self, t_index: int, x_s: np.ndarray) -> None:
+        """Ray-cast LP (16) from a planned shifted state (F, 2) for absolute time t_index."""
+        q = x_s[:, 0] + self.goal
+        t = t_index * self.dt
+        for o, ob in enumerate(self.obstacles):
+            moving = np.any(ob.velocity != 0)
+            poly = ob.at_time(t) if moving else ob
+            hit = ray_cast(poly, q, x_s[:, 1] - ob.velocity)
+            if hit is None:
+                self._faces[o].pop(t_index, None)
+            else:
+                self._faces[o][t_index] = hit.face
+
+    def _bounds(self, qp: _SparseQp, xs, Ec, act, sl=slice(None)):
+        lo = np.empty(qp.m)
+        hi = np.empty(qp.m)
+        F, P = qp.F, self.P
+        dyn = np.zeros((F, P, 2))
+        dyn[:, 0] = xs @ self.references.A_d.T
+        lo[qp.r_dyn] = hi[qp.r_dyn] = dyn
+        lo[qp.r_sum] = hi[qp.r_sum] = 1.0
+        lo[qp.r_pos] = 0.0
+        hi[qp.r_pos] = np.inf
+        if qp.r_qlim is not None:
+            lim = self.position_limits[sl] - self.goal[sl, None]
+            lo[qp.r_qlim] = lim[:, :1]
+            hi[qp.r_qlim] = lim[:, 1:]
+        if qp.r_vlim is not None:
+            lo[qp.r_vlim] = self.velocity_limits[sl, :1]
+            hi[qp.r_vlim] = self.velocity_limits[sl, 1:]
+        lo[qp.r_cpl] = -np.inf
+        hi[qp.r_cpl] = np.where(act, -Ec, np.inf)
+        return lo, hi
+
+    def _values(self, qp, xs, R, u, Hc, Ec, act, sl=slice(None)):
+        """QP data ``(P, q, A, l, u)`` for the DoF ``sl``."""
+        R, u, xs = R[:, sl], u[:, sl], xs[sl]
+        Pv = qp.P_values(R, self.H)
+        Hz = np.where(act[..., None], Hc, 0.0)
+        Av = qp.A_values(u, self.references.A_d, self.references.B_d, Hz)
+        qv = np.zeros(qp.n)
+        dist = np.linalg.norm(xs[:, None, :] - R[0], axis=-1)
+        lin = -2.0 * np.einsum("fdi,fi->fd", R[0] @ self.H, xs) + self.kappa * dist
+        qv[qp.i_gam[:, 0, : self.D]] = lin
+        lo, hi = self._bounds(qp, xs, Ec, act, sl)
+        return qp.P_matrix(Pv), qv, qp.A_matrix(Av), lo, hi
+
+    @staticmethod
+    def _run_solver(solver, data, done):
+        P, q, A, lo, hi = data
+        if not done:
+            solver.setup(P, q, A, lo, hi)
+        else:
+            solver.update(q=q, l=lo, u=hi, P=P, A=A)
+        return solver.solve()
+
+    def _main_solve(self, xs, R, u, Hc, Ec, act):
+        """Solve the hard QP: ``(ok, status, raw_status, Γ, X, ms)``."""
+        qp = self._qp
+        if not self.decoupled:
+            res = self._run_solver(
+                self._solvers[0], self._values(qp, xs, R, u, Hc, Ec, act), self._setup_done[0]
+            )
+            self._setup_done[0] = True
+            G, X = self._unpack(qp, res.x)
+            return res.ok, res.status, res.raw_status, G, X, res.solve_ms
+        Gs, Xs, ms = [], [], 0.0
+        status, raw, ok = QpStatus.SOLVED, "", True
+        for f, solver in enumerate(self._solvers):
+            sl = slice(f, f + 1)
+            res = self._run_solver(
+                solver, self._values(qp, xs, R, u, Hc, Ec, act, sl), self._setup_done[f]
+            )
+            self._setup_done[f] = True
+            ms += res.solve_ms
+            G, X = self._unpack(qp, res.x)
+            Gs.append(G)
+            Xs.append(X)
+            if not res.ok and ok:
+                ok, status, raw = False, res.status, f"DoF {f}: {res.raw_status}"
+        return ok, status, raw, np.concatenate(Gs), np.concatenate(Xs), ms
+
+    def _unpack(self, qp, z):
+        G = z[qp.i_gam]  # (F, P+1, D+1)
+        G[..., -1] *= qp.aux_scale
+        return G, z[qp.i_x]  # (F, P, 2)
+
+    def _fallback(self, k, xs, R, u, Hc, Ec, act, why):
+        plan = self._plan
+        if plan is not None and plan[3] and 0 < k - plan[0] < self.P:
+            i = k - plan[0]
+            G = np.concatenate([plan[1][:, i:], np.repeat(plan[1][:, -1:], i, axis=1)], axis=1)
+            X = np.concatenate([plan[2][:, i:], np.repeat(plan[2][:, -1:], i, axis=1)], axis=1)
+            logger.info(
+                "MPC step %d: QP not solved (%s); using the plan of step %d", k, why, plan[0]
+            )
+            return G, X, MpcStatus.FALLBACK_SHIFTED, 0.0
+        if self._soft_qp is None:
+            self._soft_qp = _SparseQp(
+                self.F, self.D, self.P, self.C, soft_penalty=self._soft_penalty, **self._layout_args
+            )
+            self._soft_solver = make_qp_solver(self._backend_name, **self._backend_options)
+            self._soft_setup = False
+        qp = self._soft_qp
+        res = self._run_solver(
+            self._soft_solver, self._values(qp, xs, R, u, Hc, Ec, act), self._soft_setup
+        )
+        self._soft_setup = True
+        if res.ok:
+            logger.warning(
+                "MPC step %d: QP not solved (%s); state constraints softened (penalty %g)",
+                k, why, self._soft_penalty,
+            )  # fmt: skip
+            G, X = self._unpack(qp, res.x)
+            self._plan = (k, G, X, False)
+            return G, X, MpcStatus.FALLBACK_SOFT, res.solve_ms
+        logger.warning("MPC step %d: QP and softened QP failed (%s); projector DS (8)", k, why)
+        proj = project(xs, R[0], H=self.H, kappa=self.kappa)
+        G = np.zeros((self.F, self.P + 1, self.D + 1))
+        G[..., : self.D] = proj.weights[:, None, :]
+        X = np.empty((self.F, self.P, 2))
+        xp = xs
+        for p in range(self.P):
+            drive = np.sum(u[p] * proj.weights, axis=1)
+            xp = xp @ self.references.A_d.T + drive[:, None] * self.references.B_d
+            X[:, p] = xp
+        self._plan = None
+        return G, X, MpcStatus.FALLBACK_PROJECTOR, res.solve_ms
+
+
+def _limits(value, F, name, *, symmetric):
+    if value is None:
+        return None
+    a = np.asarray(value, dtype=float)
+    if symmetric and a.shape == (F,):
+        if np.any(~(a > 0)):
+            raise ValueError(f"{name} must be positive; got {a}")
+        a = np.column_stack([-a, a])
+    if a.shape != (F, 2) or np.isnan(a).any() or np.any(a[:, 0] >= a[:, 1]):
+        shape = f"({F},) or ({F}, 2)" if symmetric else f"({F}, 2)"
+        raise ValueError(f"{name} must have shape {shape} with lower < upper; got {a.tolist()}")
+    return a
