@@ -42,7 +42,7 @@ from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import LogVectorOutput
+from pydrake.systems.primitives import LogVectorOutput, ZeroOrderHold
 
 from drake_dmp.grasp_library import learn_grasps
 from drake_dmp.grasps import GraspLibrary, load_grasps
@@ -69,6 +69,8 @@ _log = logging.getLogger(__name__)
 
 #: Motion-generation modes.
 MODES: tuple[str, ...] = ("open-loop", "closed-loop")
+#: Motion generators.
+GENERATORS: tuple[str, ...] = ("mpc", "generalized-dmp")
 
 
 @dataclass(frozen=True)
@@ -87,6 +89,10 @@ class GraspSettings:
         kd: Derivative gain of every actuator, N·m·s/rad (the joints also have the MJCF
             damping).
         horizon: MPC preview window P, steps.
+        generator: ``"mpc"``: the MPC (14)/(15) with the joint limits as state constraints;
+            ``"generalized-dmp"``: the implicit DS (8) alone (no constraints).
+        limit_margin: The MPC keeps positions this far inside the joint limits, rad (room
+            for the PD tracking error).
         contact_distance: A fingertip touches the object when its signed distance is at most
             this, m.
         gravity_feedforward: Add the gravity torque at the reference configuration.
@@ -103,6 +109,8 @@ class GraspSettings:
     kp_scale: float = 1.0
     kd: float = 0.0
     horizon: int = 5
+    generator: str = "generalized-dmp"
+    limit_margin: float = 0.0
     contact_distance: float = 1e-3
     gravity_feedforward: bool = True
     damping_feedforward: bool = True
@@ -116,6 +124,10 @@ class GraspSettings:
             raise ValueError(f"GraspSettings.duration must be > 0 s or None; got {self.duration}")
         if not self.settle_time >= 0:
             raise ValueError(f"GraspSettings.settle_time must be >= 0 s; got {self.settle_time}")
+        if self.generator not in GENERATORS:
+            raise ValueError(
+                f"GraspSettings.generator must be one of {GENERATORS}; got {self.generator!r}"
+            )
         ratio = self.control_period / self.time_step
         if abs(ratio - round(ratio)) > 1e-9:
             raise ValueError(
@@ -225,12 +237,21 @@ class HandCommand(LeafSystem):
         goal: Default goal (20,).
         gravity: Compensate gravity.
         damping: Compensate the joint damping.
+        absolute: The input is ``[q_f, q̇_f]`` in task units (an MPC's ``next_state``), not
+            shifted by the goal.
     """
 
     def __init__(
-        self, hand, *, goal: np.ndarray, gravity: bool = True, damping: bool = True
+        self,
+        hand,
+        *,
+        goal: np.ndarray,
+        gravity: bool = True,
+        damping: bool = True,
+        absolute: bool = False,
     ) -> None:
         super().__init__()
+        self._absolute = bool(absolute)
         self._hand = hand
         self._plant = hand.plant
         self._plant_context = self._plant.CreateDefaultContext()
@@ -254,6 +275,8 @@ class HandCommand(LeafSystem):
 
     def _q_v(self, context) -> tuple[np.ndarray, np.ndarray]:
         x = self._input.Eval(context).reshape(-1, 2)
+        if self._absolute:
+            return x[:, 0], x[:, 1]
         goal = context.get_numeric_parameter(self._goal_index).value()
         return x[:, 0] + goal, x[:, 1]
 
@@ -285,12 +308,14 @@ class MeasuredDmpState(LeafSystem):
         - dmp_state
 
     ``hand_state`` is the plant's state output of the hand instance (24 positions, 24
-    velocities); the goal is a numeric parameter.
+    velocities); the goal is a numeric parameter. With ``absolute`` the output is
+    ``[q, q̇]`` in task units (the ``state`` input of a DmpMpcController).
     """
 
-    def __init__(self, hand, *, goal: np.ndarray) -> None:
+    def __init__(self, hand, *, goal: np.ndarray, absolute: bool = False) -> None:
         super().__init__()
         self._hand = hand
+        self._absolute = bool(absolute)
         F = len(CONTROLLED_DOF_NAMES)
         self._goal_index = self.DeclareNumericParameter(BasicVector(np.asarray(goal, float)))
         self._input = self.DeclareVectorInputPort("hand_state", 2 * hand.selection.shape[1])
@@ -310,7 +335,7 @@ class MeasuredDmpState(LeafSystem):
         n = self._hand.selection.shape[1]
         q = self._hand.selection @ x[:n]
         v = self._hand.selection @ x[n:]
-        goal = context.get_numeric_parameter(self._goal_index).value()
+        goal = 0.0 if self._absolute else context.get_numeric_parameter(self._goal_index).value()
         output.SetFromVector(np.column_stack([q - goal, v]).ravel())
 
 
@@ -326,6 +351,7 @@ class GraspDiagram:
     canonical: CanonicalSystem
     bank: DmpBank
     generator: object
+    controller: object
     command: HandCommand
     measured: MeasuredDmpState | None
     visualizer: MeshcatVisualizer | None
@@ -338,7 +364,7 @@ class GraspDiagram:
     generator_name: str
     settings: GraspSettings
 
-    def initialize(self, context, q0: np.ndarray, *, object_position=None) -> None:
+    def initialize(self, context, q0: np.ndarray) -> None:
         """Set the hand (plant and motion generator) to ``q0`` at rest, phase 0."""
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
         instance = self.hand.model_instance
@@ -352,25 +378,51 @@ class GraspDiagram:
 
 
 def _add_generator(builder, bank, hand, goal, mode, settings, plant):
-    """The motion generator; returns (system, dmp-state output port, measured, name)."""
+    """The motion generator.
+
+    Returns:
+        (generator system, desired-state port, whether that port is in task units,
+        measured-state system or None, MPC controller or None, name).
+    """
     measured = None
     if mode == "closed-loop":
-        measured = builder.AddSystem(MeasuredDmpState(hand, goal=goal))
+        measured = builder.AddSystem(
+            MeasuredDmpState(hand, goal=goal, absolute=settings.generator == "mpc")
+        )
         builder.Connect(plant.get_state_output_port(hand.model_instance), measured.get_input_port())
-    try:  # the MPC with joint-limit constraints, when the systems provide it
-        from drake_dmp.systems.mpc import DmpMpcController
-    except ImportError:
-        DmpMpcController = None
-    if DmpMpcController is not None:  # pragma: no cover - wired once the MPC system lands
-        raise NotImplementedError("DmpMpcController wiring")
+    if settings.generator == "mpc":
+        from drake_dmp.mpc import DmpMpc
+        from drake_dmp.systems.mpc_controller import DmpMpcController
+
+        margin = settings.limit_margin
+        limits = np.column_stack([hand.position_lower + margin, hand.position_upper - margin])
+        mpc = DmpMpc(
+            bank.references.primitives,
+            dt=bank.references.dt,
+            horizon=settings.horizon,
+            goal=goal,
+            position_limits=limits,
+            references=bank.references,
+        )
+        if mode == "open-loop":
+            dmp = builder.AddSystem(GeneralizedDmp(bank.references, goal=goal))
+            ctrl = DmpMpcController.AddToBuilder(builder, mpc, bank, dmp)
+            return dmp, dmp.GetOutputPort("state"), False, None, ctrl, "mpc"
+        ctrl = builder.AddSystem(DmpMpcController(mpc))
+        builder.Connect(measured.get_output_port(), ctrl.GetInputPort("state"))
+        for name in ("reference_window", "forcing_window"):
+            builder.Connect(bank.GetOutputPort(name), ctrl.GetInputPort(name))
+        hold = builder.AddSystem(ZeroOrderHold(bank.references.dt, 2 * bank.n_dofs))
+        builder.Connect(ctrl.GetOutputPort("next_state"), hold.get_input_port())
+        return hold, hold.get_output_port(), True, measured, ctrl, "mpc"
     if mode == "closed-loop":
         generator = builder.AddSystem(_ClosedLoopStep(bank.references, goal=goal))
         builder.Connect(measured.get_output_port(), generator.GetInputPort("state"))
         builder.Connect(bank.GetOutputPort("reference_states"), generator.GetInputPort("R"))
         builder.Connect(bank.GetOutputPort("forcing"), generator.GetInputPort("forcing"))
-        return generator, generator.GetOutputPort("state"), measured, "generalized-dmp"
+        return generator, generator.GetOutputPort("state"), False, measured, None, "generalized-dmp"
     dmp, _ = GeneralizedDmp.AddToBuilder(builder, bank, goal=goal)
-    return dmp, dmp.GetOutputPort("state"), None, "generalized-dmp"
+    return dmp, dmp.GetOutputPort("state"), False, None, None, "generalized-dmp"
 
 
 class _ClosedLoopStep(LeafSystem):
@@ -467,7 +519,7 @@ def build_grasp_diagram(
     canonical = builder.AddSystem(CanonicalSystem(duration=duration))
     bank = builder.AddSystem(DmpBank(primitives, references=references, horizon=settings.horizon))
     builder.Connect(canonical.get_phase_output_port(), bank.get_phase_input_port())
-    generator, state_port, measured, name = _add_generator(
+    generator, state_port, absolute, measured, controller, name = _add_generator(
         builder, bank, hand, goal, mode, settings, plant
     )
     command = builder.AddSystem(
@@ -476,6 +528,7 @@ def build_grasp_diagram(
             goal=goal,
             gravity=settings.gravity_feedforward,
             damping=settings.damping_feedforward,
+            absolute=absolute,
         )
     )
     builder.Connect(state_port, command.GetInputPort("dmp_state"))
@@ -508,6 +561,7 @@ def build_grasp_diagram(
         canonical=canonical,
         bank=bank,
         generator=generator,
+        controller=controller,
         command=command,
         measured=measured,
         visualizer=visualizer,
@@ -550,6 +604,12 @@ def _reset(gd: GraspDiagram, context, q0: np.ndarray, X_WO) -> None:
     gd.plant.SetFreeBodySpatialVelocity(plant_context, gd.object_body, SpatialVelocity.Zero())
     canonical_context = gd.canonical.GetMyMutableContextFromRoot(context)
     canonical_context.get_mutable_continuous_state_vector().SetAtIndex(0, 0.0)
+    if gd.controller is not None:
+        gd.controller.mpc.reset()
+    if gd.mode == "closed-loop" and gd.generator_name == "mpc":  # the held reference
+        hold_context = gd.generator.GetMyMutableContextFromRoot(context)
+        x = np.column_stack([q0, np.zeros_like(q0)]).ravel()
+        hold_context.get_mutable_discrete_state(0).SetFromVector(x)
 
 
 def run_grasps(
