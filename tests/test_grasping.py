@@ -1,0 +1,145 @@
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+from drake_dmp.diagrams.grasping import GraspSettings, run_grasp, run_grasps
+
+from drake_dmp.grasp_library import learn_grasps
+from drake_dmp.grasps import load_grasps
+
+# Grasps whose final configurations are reached, but whose non-contact fingers (lf/mf
+# distal) sweep through the cylinder on the way, or whose closed start penetrates it, so the
+# object is knocked over: a grasp-data issue (the object stands at its final pose from t = 0
+# and the hand has no arm approach), reported in issue 4.
+KNOCKS_OBJECT = {
+    "tripod", "parallel_extension", "palmar_pinch", "large_diameter", "small_diameter",
+    "lateral", "precision_sphere", "power_sphere",
+}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def library():
+    return load_grasps()
+
+
+@pytest.fixture(scope="module")
+def learned(library):
+    return learn_grasps(library=library)
+
+
+def _check(result, library):
+    assert result.final_joint_error_rad < 0.05
+    assert result.max_joint_limit_violation_rad < 1e-3
+    assert set(library.grasp(result.grasp).contact_fingers) <= set(result.fingers_in_contact)
+    assert result.object_displacement_m < 0.02
+
+
+def _finish_times(result, fraction=0.05):
+    """Time at which each moving DoF enters (for good) a band of 5 % of its motion."""
+    q, t = result.positions, result.times
+    span = np.abs(q[0] - result.goal)
+    times = []
+    for f in np.flatnonzero(span > 0.2):
+        outside = np.flatnonzero(np.abs(q[:, f] - result.goal[f]) > fraction * span[f])
+        times.append(t[outside[-1] + 1] if len(outside) else t[0])
+    return np.array(times)
+
+
+@pytest.mark.parametrize("start", ["open", "closed"])
+def test_inferior_pincer_reaches_grasp_and_joints_finish_together(library, learned, start):
+    result = run_grasp("inferior_pincer", "large", start, primitives=learned["inferior_pincer"])
+    _check(result, library)
+    finish = _finish_times(result)
+    assert len(finish) >= 3
+    # common phase: every DoF settles within one window around the end of the motion τ
+    assert np.all(finish > 0.4 * result.duration)
+    assert np.all(finish < 1.2 * result.duration)
+    assert np.ptp(finish) < 0.6 * result.duration
+
+
+def test_pronated_start_converges(library, learned):
+    result = run_grasp(
+        "inferior_pincer", "large", "pronated", primitives=learned["inferior_pincer"]
+    )
+    _check(result, library)
+
+
+def test_closed_loop_mode(library, learned):
+    result = run_grasp(
+        "inferior_pincer", "large", "closed", mode="closed-loop",
+        primitives=learned["inferior_pincer"],
+    )  # fmt: skip
+    assert result.final_joint_error_rad < 0.05
+    assert result.max_joint_limit_violation_rad < 1e-3
+
+
+def test_json_fields(learned):
+    result = run_grasp("inferior_pincer", "small", "open", primitives=learned["inferior_pincer"])
+    data = result.to_json_dict()
+    for key in (
+        "grasp", "object", "start", "final_joint_error_rad", "max_joint_limit_violation_rad",
+        "fingers_in_contact", "object_displacement_m", "sim_seconds", "wall_seconds",
+        "realtime_factor",
+    ):  # fmt: skip
+        assert key in data
+    assert data["sim_seconds"] > 0
+    assert data["realtime_factor"] > 0
+
+
+def test_invalid_arguments(learned):
+    with pytest.raises(ValueError, match="mode must be one of"):
+        run_grasp("tripod", "large", "open", mode="sideways", primitives=learned["tripod"])
+    with pytest.raises(ValueError, match="html needs a meshcat"):
+        run_grasp("tripod", "large", "open", html="x.html", primitives=learned["tripod"])
+    with pytest.raises(ValueError, match="generator must be one of"):
+        GraspSettings(generator="magic")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("grasp", sorted(load_grasps().names))
+@pytest.mark.parametrize("obj", ["large", "small"])
+def test_every_grasp_from_open_and_closed(library, learned, grasp, obj):
+    if grasp in KNOCKS_OBJECT:
+        pytest.xfail("non-contact fingers sweep through the cylinder (grasp data, issue 4)")
+    for result in run_grasps(grasp, obj, ["open", "closed"], primitives=learned[grasp]):
+        _check(result, library)
+
+
+@pytest.mark.slow
+def test_html_replay_renders_the_hand(tmp_path, learned):
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("chromium not installed (apt-get install -y chromium)")
+    from pydrake.geometry import StartMeshcat
+
+    html = tmp_path / "replay.html"
+    run_grasp(
+        "inferior_pincer", "large", "open", meshcat=StartMeshcat(), html=html,
+        primitives=learned["inferior_pincer"], settings=GraspSettings(settle_time=0.1),
+    )  # fmt: skip
+    png = tmp_path / "shot.png"
+    subprocess.run(
+        [
+            chromium,
+            "--headless",
+            "--no-sandbox",
+            "--use-angle=swiftshader",
+            "--enable-unsafe-swiftshader",
+            "--disable-background-networking",
+            f"--user-data-dir={tmp_path / 'profile'}",
+            "--window-size=1200,900",
+            "--virtual-time-budget=15000",
+            f"--screenshot={png}",
+            html.as_uri(),
+        ],
+        check=True,
+        timeout=120,
+        capture_output=True,
+    )
+    import matplotlib.image
+
+    image = matplotlib.image.imread(png)[..., :3]
+    background = np.median(image.reshape(-1, 3), axis=0)
+    changed = np.abs(image - background).sum(axis=-1) > 0.15
+    assert changed.mean() > 0.05  # the hand and the cylinder fill a visible part of the view
