@@ -9,10 +9,14 @@ Proposition 1 holds to rounding. λ comes from a
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from drake_dmp.references import ReferenceTable
+
+logger = logging.getLogger(__name__)
 
 
 def _step(x, lam, u, lam_aux, A_d, B_d):
@@ -44,9 +48,10 @@ class GeneralizedDmp(LeafSystem):
         - position
 
     ``weights`` λ (F, D), ``forcing`` u[k] (F, D) (a :class:`DmpBank` ``forcing`` output),
-    ``auxiliary`` λ̃ (F,) (zero when unconnected). A non-finite input makes the update
-    fail with a message naming the port (the Simulator then raises) rather than
-    propagating NaN.
+    ``auxiliary`` λ̃ (F,) (zero when unconnected). A non-finite input holds the state
+    for that step and logs a warning naming the port, so NaN never enters the state and
+    the Simulator does not stop (returning ``EventStatus.Failed`` from a Python periodic
+    discrete update segfaults pydrake 1.51.1 here).
 
     Args:
         references: The table whose ``Ā``, ``B̄``, ``dt``, F and D are used.
@@ -153,7 +158,10 @@ class GeneralizedDmp(LeafSystem):
         aux = self._aux_input.Eval(context) if self._aux_input.HasValue(context) else np.zeros(F)
         for name, value in (("weights", lam), ("forcing", u), ("auxiliary", aux)):
             if not np.all(np.isfinite(value)):
-                return EventStatus.Failed(self, f"input port '{name}' is not finite: {value}")
+                logger.warning(
+                    "t=%.4f: input port '%s' is not finite; state held", context.get_time(), name
+                )
+                return EventStatus.DidNothing()
         x = self.get_state(context)
         ref = self.references
         x_next = _step(x, lam, u, aux, ref.A_d, ref.B_d)
