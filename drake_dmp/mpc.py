@@ -16,13 +16,23 @@ The QP solved every step is (14)/(15):
               joint position / velocity limits on x_f[k+p]      p = 1..P  (beyond the paper)
 
 ``ΔX_f = Φ x_f[k] + Z Γ_f`` (12) and ``X_f = Φ₁ x_f[k] + Υ Γ_f``; :func:`prediction_Z` and
-:func:`prediction_upsilon` build them. The solver gets the equivalent *sparse* form: the
-predicted states ``x_f[k+1..k+P]`` are extra variables tied by the dynamics (11) as
-equality rows, so every row and the Hessian stay banded and OSQP's factorisation is cheap
-(the condensed Hessian ``ZᵀH̃Z`` is dense per DoF). The κ term acts on the current
-weights λ[k] only, as in (13); ``ρ`` (``smoothing``, default 1e-9) is ours: it makes the
-otherwise non-unique future weights inside the hull unique (constant), without changing
-the applied input in any measurable way.
+:func:`prediction_upsilon` build them. Two formulations of the same QP:
+
+- ``backend="daqp_condensed"`` (default, the fast path): the condensed QP over Γ only, with
+  Z and Υ built vectorised over the F DoF, solved by DAQP (dual active set, exact) with
+  λ ≥ 0 as simple bounds and one kept ``daqp.Model`` per problem (warm-started working
+  set). A Tikhonov term 1e-10 ‖λ‖² makes its Hessian positive definite.
+- any :mod:`drake_dmp.qp` backend (``"daqp"``, ``"osqp"``, ``"mathprog"``, ``"clarabel"``):
+  the *sparse* form, with the predicted states as extra variables tied by the dynamics
+  (11) as equality rows (banded KKT), values updated in a fixed sparsity pattern.
+  OSQP (first order) reaches its iteration limit on constrained problems with ν = 1e4
+  (the auxiliary input needs values ~50 to act through B̄ ~ 1e-4): use it only unconstrained.
+
+Without coupling slots (no constraints, obstacles or extra slots) the F DoF are
+independent and are solved as F small QPs. The κ term acts on the current weights λ[k]
+only, as in (13); ``ρ`` (``smoothing``, default 1e-9) is ours: it makes the otherwise
+non-unique future weights inside the hull unique (constant), without changing the
+applied input measurably.
 
 Constraint slots: the sparsity pattern is fixed at construction, so every prediction step
 has the same number of coupling rows, ``len(constraints) + len(obstacles) +
@@ -63,9 +73,13 @@ from drake_dmp.references import ReferenceTable
 
 logger = logging.getLogger(__name__)
 
+#: The fast path: condensed QP on DAQP with kept models (the default backend).
+FAST_BACKEND = "daqp_condensed"
+
 #: Table 3 of the paper.
 DEFAULT_KAPPA = 1e-6
 DEFAULT_NU = 1e4
+_BIG = 1e30  # finite stand-in for ±inf bounds (DAQP)
 
 
 # ---------------------------------------------------------------------------------------
@@ -442,7 +456,7 @@ class DmpMpc:
         nu: float = DEFAULT_NU,
         duration: float | None = None,
         goal: np.ndarray | None = None,
-        backend: str = "daqp",
+        backend: str = FAST_BACKEND,
         backend_options: dict | None = None,
         position_limits: np.ndarray | None = None,
         velocity_limits: np.ndarray | None = None,
@@ -503,7 +517,15 @@ class DmpMpc:
         self.decoupled = self.C == 0
         self._qp = _SparseQp(1 if self.decoupled else F, D, P, self.C, **self._layout_args)
         n_solvers = F if self.decoupled else 1
-        self._solvers = [make_qp_solver(backend, **self._backend_options) for _ in range(n_solvers)]
+        self._fast = None
+        if backend == FAST_BACKEND:
+            self._fast = _CondensedDaqp(self, **self._backend_options)
+            self._backend_name, self._backend_options = "daqp", {}  # softened fallback QP
+            self._solvers = []
+        else:
+            self._solvers = [
+                make_qp_solver(backend, **self._backend_options) for _ in range(n_solvers)
+            ]
         self._setup_done = [False] * n_solvers
         self._soft_qp: _SparseQp | None = None
         self._soft_solver = None
@@ -752,6 +774,8 @@ class DmpMpc:
     def _main_solve(self, xs, R, u, Hc, Ec, act):
         """Solve the hard QP: ``(ok, status, raw_status, Γ, X, ms)``."""
         qp = self._qp
+        if self._fast is not None:
+            return self._fast.solve(xs, R, u, Hc, Ec, act)
         if not self.decoupled:
             res = self._run_solver(
                 self._solvers[0], self._values(qp, xs, R, u, Hc, Ec, act), self._setup_done[0]
@@ -835,3 +859,190 @@ def _limits(value, F, name, *, symmetric):
         shape = f"({F},) or ({F}, 2)" if symmetric else f"({F}, 2)"
         raise ValueError(f"{name} must have shape {shape} with lower < upper; got {a.tolist()}")
     return a
+
+
+# ---------------------------------------------------------------------------------------
+# condensed form on DAQP (the fast path)
+# ---------------------------------------------------------------------------------------
+def _z_upsilon_batch(R, u, A_d, B_d):
+    """Z (F, 2(P+1), n_Γ) and Υ (F, 2P, n_Γ) for every DoF, vectorised over F."""
+    P1, F, D, _ = R.shape
+    P, D1 = P1 - 1, D + 1
+    powB = np.empty((max(P, 1), 2))
+    v = np.asarray(B_d, dtype=float).copy()
+    for i in range(P):
+        powB[i] = v
+        v = A_d @ v
+    mu = _mu(u.transpose(1, 0, 2))  # (F, P+1, D+1)
+    p_idx, j_idx = np.tril_indices(P, 0)  # block row p-1 = p_idx, column j ≤ p-1
+    Y = np.zeros((F, P, P1, 2, D1))
+    Y[:, p_idx, j_idx] = powB[p_idx - j_idx][None, :, :, None] * mu[:, j_idx, None, :]
+    Zb = np.zeros((F, P1, P1, 2, D1))
+    Zb[:, 1:] = Y
+    ar = np.arange(P1)
+    Zb[:, ar, ar, :, :D] = -R.transpose(1, 0, 3, 2)  # -R[p]ᵀ: (F, P+1, 2, D)
+    Z = Zb.transpose(0, 1, 3, 2, 4).reshape(F, 2 * P1, P1 * D1)
+    U = Y.transpose(0, 1, 3, 2, 4).reshape(F, 2 * P, P1 * D1)
+    return Z, U
+
+
+class _CondensedDaqp:
+    """The condensed QP (14)/(15) over Γ only, solved by DAQP with λ ≥ 0 as simple bounds.
+
+    One problem with all F DoF when coupling slots exist, else F one-DoF problems (each
+    with its own ``daqp.Model``, so the working set warm-starts every step). A Tikhonov
+    term ``tikhonov ‖λ‖²`` (default 1e-10) makes the Hessian positive definite.
+    """
+
+    def __init__(self, mpc: DmpMpc, *, tikhonov: float = 1e-10, **settings) -> None:
+        self.mpc = mpc
+        F, D, P, C = mpc.F, mpc.D, mpc.P, mpc.C
+        self.Fp = 1 if mpc.decoupled else F  # DoF per problem
+        self.B = F if mpc.decoupled else 1  # number of problems
+        self.P1, self.D1 = P + 1, D + 1
+        self.ng = self.P1 * self.D1
+        self.n_lam = self.Fp * self.P1 * D
+        self.n = self.Fp * self.ng
+        # Γ_f entry (p, j) -> variable index
+        p, j = np.meshgrid(np.arange(self.P1), np.arange(self.D1), indexing="ij")
+        f = np.arange(self.Fp)[:, None, None]
+        idx = np.where(
+            j < D, f * self.P1 * D + p * D + j, self.n_lam + f * self.P1 + p
+        )  # (Fp, P+1, D+1)
+        self.idx = idx.reshape(self.Fp, self.ng)
+        self.has_pos = mpc.position_limits is not None
+        self.has_vel = mpc.velocity_limits is not None
+        self.m_gen = self.Fp * self.P1 + self.Fp * P * (self.has_pos + self.has_vel) + P * C
+        self.tikhonov = float(tikhonov)
+        self.settings = {"primal_tol": 1e-9, "iter_limit": 10000, **settings}
+        self.models = [None] * self.B
+        self.z_good = np.zeros((self.B, self.n))
+        A0 = np.zeros((self.m_gen, self.n))
+        for ff in range(self.Fp):
+            for pp in range(self.P1):
+                A0[ff * self.P1 + pp, self.idx[ff].reshape(self.P1, self.D1)[pp, :D]] = 1.0
+        self.A0 = A0
+        self.PhiQ = state_powers(mpc.references.A_d, P, start=1)  # (2P, 2)
+
+    def solve(self, xs, R, u, Hc, Ec, act):
+        """Return ``(ok, status, raw, Γ (F, P+1, D+1), X (F, P, 2), ms)``."""
+        import daqp
+
+        mpc = self.mpc
+        F, D, P = mpc.F, mpc.D, mpc.P
+        Ad, Bd = mpc.references.A_d, mpc.references.B_d
+        Z, U = _z_upsilon_batch(R, u, Ad, Bd)  # (F, 2(P+1), ng), (F, 2P, ng)
+        Hw = np.kron(np.eye(self.P1), mpc.H)
+        HZ = np.einsum("ij,fjk->fik", Hw, Z)
+        Hf = 2.0 * np.einsum("fij,fik->fjk", Z, HZ)  # (F, ng, ng)
+        Phi = state_powers(Ad, P)  # (2(P+1), 2)
+        free = np.einsum("ij,fj->fi", Phi, xs)  # Φ x_f, (F, 2(P+1))
+        qf = 2.0 * np.einsum("fi,fik->fk", free, HZ)  # (F, ng)
+        dist = np.linalg.norm(xs[:, None, :] - R[0], axis=-1)
+        qf[:, :D] += mpc.kappa * dist
+        lam_i = np.arange(self.ng).reshape(self.P1, self.D1)[:, :D]
+        aux_i = np.arange(self.ng).reshape(self.P1, self.D1)[:, D]
+        Hf[:, aux_i, aux_i] += 2.0 * mpc.nu
+        di = lam_i.ravel()
+        Hf[:, di, di] += 2.0 * self.tikhonov
+        rho = mpc._layout_args["smoothing"]
+        if rho > 0:
+            a, b = lam_i[:-1].ravel(), lam_i[1:].ravel()
+            np.add.at(Hf, (slice(None), a, a), 2.0 * rho)
+            np.add.at(Hf, (slice(None), b, b), 2.0 * rho)
+            Hf[:, a, b] -= 2.0 * rho
+            Hf[:, b, a] -= 2.0 * rho
+        xfree = np.einsum("ij,fj->fi", self.PhiQ, xs).reshape(F, P, 2)  # free response
+        Uq, Uv = U[:, 0::2], U[:, 1::2]  # (F, P, ng)
+        B, Fp = self.B, self.Fp
+        Hz = np.zeros((B, self.n, self.n))
+        qz = np.zeros((B, self.n))
+        Az = np.broadcast_to(self.A0, (B, self.m_gen, self.n)).copy()
+        lo = np.empty((B, self.n_lam + self.m_gen))
+        hi = np.empty((B, self.n_lam + self.m_gen))
+        lo[:, : self.n_lam] = 0.0
+        hi[:, : self.n_lam] = _BIG
+        s0 = self.n_lam
+        lo[:, s0 : s0 + Fp * self.P1] = hi[:, s0 : s0 + Fp * self.P1] = 1.0
+        r = Fp * self.P1
+        g = mpc.goal
+        if B > 1:  # F one-DoF problems
+            ix = self.idx[0]
+            Hz[:, ix[:, None], ix[None, :]] = Hf
+            qz[:, ix] = qf
+            if self.has_pos:
+                Az[:, r : r + P][:, :, ix] = Uq
+                lim = mpc.position_limits - g[:, None]
+                lo[:, s0 + r : s0 + r + P] = lim[:, :1] - xfree[..., 0]
+                hi[:, s0 + r : s0 + r + P] = lim[:, 1:] - xfree[..., 0]
+                r += P
+            if self.has_vel:
+                Az[:, r : r + P][:, :, ix] = Uv
+                lo[:, s0 + r : s0 + r + P] = mpc.velocity_limits[:, :1] - xfree[..., 1]
+                hi[:, s0 + r : s0 + r + P] = mpc.velocity_limits[:, 1:] - xfree[..., 1]
+                r += P
+        else:
+            for f in range(F):
+                ix = self.idx[f]
+                Hz[0][np.ix_(ix, ix)] = Hf[f]
+                qz[0, ix] = qf[f]
+            for rows, Uc, col, lim in (
+                (
+                    self.has_pos,
+                    Uq,
+                    0,
+                    None if not self.has_pos else mpc.position_limits - g[:, None],
+                ),
+                (self.has_vel, Uv, 1, mpc.velocity_limits),
+            ):
+                if not rows:
+                    continue
+                for f in range(F):
+                    Az[0, r : r + P][:, self.idx[f]] = Uc[f]
+                    lo[0, s0 + r : s0 + r + P] = lim[f, 0] - xfree[f, :, col]
+                    hi[0, s0 + r : s0 + r + P] = lim[f, 1] - xfree[f, :, col]
+                    r += P
+            C = mpc.C
+            Hzc = np.where(act[..., None], Hc, 0.0)  # (P, C, F)
+            for f in range(F):
+                # row (p, c): Σ_f h_pcf (Uq_f[p] Γ_f)
+                Az[0, r : r + P * C][:, self.idx[f]] = (
+                    Hzc[:, :, f, None] * Uq[f][:, None, :]
+                ).reshape(P * C, -1)
+            bound = -Ec - np.einsum("pcf,fp->pc", Hzc, xfree[..., 0])
+            lo[0, s0 + r : s0 + r + P * C] = -_BIG
+            hi[0, s0 + r : s0 + r + P * C] = np.where(act, bound, _BIG).ravel()
+            r += P * C
+        sense = np.zeros(self.n_lam + self.m_gen, dtype=np.intc)
+        sense[s0 : s0 + Fp * self.P1] = 5
+        z = np.empty((B, self.n))
+        status, raw, total = QpStatus.SOLVED, "", 0.0
+        for b in range(B):
+            t0 = time.perf_counter()
+            model = self.models[b]
+            if model is None:
+                model = self.models[b] = daqp.Model()
+                flag = model.setup(Hz[b], qz[b], Az[b], hi[b], lo[b], sense.copy())
+                st = model.settings
+                st.update(self.settings)
+                model.settings = st
+            else:
+                model.update(H=Hz[b], f=qz[b], A=Az[b], bupper=hi[b], blower=lo[b])
+            x, _fval, flag, _info = model.solve()
+            total += (time.perf_counter() - t0) * 1e3
+            x = np.asarray(x, dtype=float)
+            if flag in (1, 2) and x.shape == (self.n,) and np.all(np.isfinite(x)):
+                z[b] = self.z_good[b] = x
+                continue
+            z[b] = self.z_good[b]
+            if status is QpStatus.SOLVED:
+                status = QpStatus.INFEASIBLE if flag == -1 else QpStatus.FAILED
+                raw = f"problem {b}: DAQP exitflag {flag}"
+            model.update(sense=sense.copy())  # drop the failed working set
+        if B > 1:
+            G = z[:, self.idx[0]].reshape(F, self.P1, self.D1)
+        else:
+            G = z[0][self.idx].reshape(F, self.P1, self.D1)
+        X = xfree + np.einsum("fik,fk->fi", U, G.reshape(F, -1)).reshape(F, P, 2)
+        ok = status is QpStatus.SOLVED
+        return ok, status, raw, G, X, total

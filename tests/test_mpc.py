@@ -16,6 +16,7 @@ from drake_dmp.mpc import (
     state_powers,
 )
 from drake_dmp.obstacles import Polytope
+from drake_dmp.qp import QpStatus
 from drake_dmp.references import ReferenceTable
 from drake_dmp.synthetic import minimum_jerk_set
 
@@ -126,7 +127,8 @@ def test_moving_obstacle_avoided(primitives):
     assert min(dist) >= -1e-6
 
 
-def test_limits_hold(primitives):
+@pytest.mark.parametrize("coupled", [False, True])
+def test_limits_hold(primitives, coupled):
     x0 = _start(primitives, 3)  # starts at q_x = -0.2
     free = DmpMpc(primitives, dt=0.01, horizon=10, goal=GOAL).run(x0, N_STEPS)
     v_free = np.abs(free.trajectory.velocities).max()
@@ -139,6 +141,7 @@ def test_limits_hold(primitives):
         goal=[0.9, 1.0],
         position_limits=lim,
         velocity_limits=[vmax, vmax],
+        constraints=[StateConstraint(np.array([1.0, 1.0]), -50.0)] if coupled else (),
     )
     roll = mpc.run(x0, N_STEPS)
     q, v = roll.trajectory.positions, roll.trajectory.velocities
@@ -147,15 +150,30 @@ def test_limits_hold(primitives):
     assert set(roll.statuses) == {MpcStatus.SOLVED}
 
 
-def test_start_inside_obstacle_falls_back(primitives, caplog):
+def test_start_inside_obstacle_escapes(primitives):
+    """Unbounded λ̃ makes leaving the obstacle feasible: one large auxiliary input."""
     box = Polytope.box([-0.5, -0.5], [0.5, 0.5])
     x0 = np.array([[0.2, 0.0], [0.1, 0.0]])  # inside
-    mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, obstacles=[box])
-    with caplog.at_level(logging.WARNING, logger="drake_dmp.mpc"):
-        roll = mpc.run(x0, N_STEPS)
+    roll = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, obstacles=[box]).run(x0, N_STEPS)
     assert np.all(np.isfinite(roll.trajectory.positions))
-    assert roll.statuses[0] is not MpcStatus.SOLVED
-    assert "softened" in caplog.text or "projector" in caplog.text
+    assert np.all(box.signed_distance(roll.trajectory.positions[1:]) >= -1e-6)
+    np.testing.assert_allclose(roll.trajectory.positions[-1], GOAL, atol=1e-2)
+
+
+def test_start_inside_obstacle_with_velocity_limits_falls_back(primitives, caplog):
+    """Leaving within the horizon is impossible at 0.5/s: softened constraints, warned."""
+    box = Polytope.box([-0.5, -0.5], [0.5, 0.5])
+    x0 = np.array([[0.2, 0.0], [0.1, 0.0]])  # inside
+    mpc = DmpMpc(
+        primitives, dt=0.01, horizon=5, goal=GOAL, obstacles=[box], velocity_limits=[3.0, 3.0]
+    )
+    with caplog.at_level(logging.WARNING, logger="drake_dmp.mpc"):
+        roll = mpc.run(x0, 200)
+    assert np.all(np.isfinite(roll.trajectory.positions))
+    assert roll.statuses[0] is MpcStatus.FALLBACK_SOFT
+    assert roll.steps[0].qp_status is not QpStatus.SOLVED
+    assert "softened" in caplog.text
+    assert box.signed_distance(roll.trajectory.positions[-1]) > 0
     np.testing.assert_allclose(roll.trajectory.positions[-1], GOAL, atol=2e-2)
 
 
@@ -185,12 +203,12 @@ def test_transient_infeasibility_uses_shifted_plan(primitives):
     assert good.status is MpcStatus.SOLVED
 
 
-@pytest.mark.parametrize("backend", ["osqp", "mathprog"])
+@pytest.mark.parametrize("backend", ["daqp", "osqp", "mathprog"])
 def test_backends_agree_with_clarabel(primitives, backend):
     x0 = _start(primitives, 1)
     con = StateConstraint(np.array([0.0, 1.0]), -0.55)
     steps = {}
-    for name in ("clarabel", "daqp", backend):
+    for name in ("clarabel", "daqp_condensed", backend):
         mpc = DmpMpc(primitives, dt=0.01, horizon=10, goal=GOAL, constraints=[con], backend=name)
         x = x0
         for k in range(15):  # the constraint becomes active on the way
@@ -199,7 +217,7 @@ def test_backends_agree_with_clarabel(primitives, backend):
         steps[name] = s
     ref = steps["clarabel"]
     assert ref.status is MpcStatus.SOLVED
-    for name in ("daqp", backend):
+    for name in ("daqp_condensed", backend):
         s = steps[name]
         assert s.status is MpcStatus.SOLVED, name
         np.testing.assert_allclose(s.next_state, ref.next_state, atol=1e-5)
@@ -212,7 +230,7 @@ def test_references_override_and_shapes(primitives):
     x0 = _start(primitives, 0)
     a = mpc.step(3, x0)
     b = mpc.step(3, x0, references=table.window(3, 4))
-    np.testing.assert_allclose(a.next_state, b.next_state)
+    np.testing.assert_allclose(a.next_state, b.next_state, atol=1e-7)  # warm start
     assert a.weights.shape == (2, 6)
     assert a.aux.shape == (2,)
     assert a.predicted_states.shape == (4, 2, 2)
