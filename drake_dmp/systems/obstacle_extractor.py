@@ -34,6 +34,12 @@ class ObstacleConstraintExtractor(LeafSystem):
         - predicted_states
         output_ports:
         - constraints
+        - inside
+
+    ``inside`` (C,) is 1 for an obstacle that contained a predicted state of the window
+    seen at the last update (e.g. a start inside the obstacle: the ray cast then returns
+    ξ = 0 and its nearest face, and the controller pushes the state out through it), else
+    0; it also depends on the state only.
 
     Args:
         obstacles: Convex obstacles of dimension F (static or moving).
@@ -68,6 +74,7 @@ class ObstacleConstraintExtractor(LeafSystem):
         # ring[o, j]: step index whose face is stored in face[o, j] (-1: empty)
         self._ring_index = self.DeclareDiscreteState(np.full(C * (P + 1), -1.0))
         self._face_index = self.DeclareDiscreteState(np.full(C * (P + 1), -1.0))
+        self._inside_index = self.DeclareDiscreteState(np.zeros(C))
         self.DeclarePeriodicDiscreteUpdateEvent(self.dt, 0.0, self._update)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self._constraints_output = self.DeclareVectorOutputPort(
@@ -76,6 +83,7 @@ class ObstacleConstraintExtractor(LeafSystem):
             self._calc_constraints,
             {self.xd_ticket(), self.time_ticket()},
         )
+        self._inside_output = self.DeclareStateOutputPort("inside", self._inside_index)
 
     def _memory(self, context) -> tuple[np.ndarray, np.ndarray]:
         shape = (self.n_constraints, self.horizon + 1)
@@ -105,6 +113,13 @@ class ObstacleConstraintExtractor(LeafSystem):
             ring[o, j] = t_index
             face[o, j] = -1 if hit is None else hit.face
 
+    def _store_inside(self, discrete_state, X, k: int) -> None:
+        inside = [
+            float(any(ob.at_time((k + 1 + p) * self.dt).contains(x[:, 0]) for p, x in enumerate(X)))
+            for ob in self.obstacles
+        ]
+        discrete_state.get_mutable_vector(self._inside_index).SetFromVector(inside)
+
     def _store(self, discrete_state, ring, face) -> None:
         discrete_state.get_mutable_vector(self._ring_index).SetFromVector(
             ring.ravel().astype(float)
@@ -125,6 +140,7 @@ class ObstacleConstraintExtractor(LeafSystem):
             return EventStatus.DidNothing()
         self._cast(ring, face, k + 1 + self.horizon, X[-1])
         self._store(discrete_state, ring, face)
+        self._store_inside(discrete_state, X, k)
         return EventStatus.Succeeded()
 
     def _initialize(self, context, discrete_state) -> EventStatus:
@@ -135,5 +151,6 @@ class ObstacleConstraintExtractor(LeafSystem):
         if X is not None:
             for p in range(self.horizon):  # steps k+1..k+P (k+P+1 is cast after step k)
                 self._cast(ring, face, k + 1 + p, X[p])
+            self._store_inside(discrete_state, X, k)
         self._store(discrete_state, ring, face)
         return EventStatus.Succeeded()
