@@ -664,7 +664,8 @@ def plot_fig11(result: ScenarioResult, path: str) -> None:
     ax.legend(loc="upper right", fontsize=8)
     ax.set(xlim=(-1.25, 0.25), ylim=(-0.15, 1.2))
     del ob
-    ax.set_title("Fig. 11: automatic constraint update by (16), P = 5", fontsize=11)
+    tau = result.info["duration"]
+    ax.set_title(f"Fig. 11: automatic constraint update by (16), P = 5, τ = {tau:g} s", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
