@@ -923,6 +923,7 @@ class _CondensedDaqp:
                 A0[ff * self.P1 + pp, self.idx[ff].reshape(self.P1, self.D1)[pp, :D]] = 1.0
         self.A0 = A0
         self.PhiQ = state_powers(mpc.references.A_d, P, start=1)  # (2P, 2)
+        self.Phi = state_powers(mpc.references.A_d, P)  # (2(P+1), 2)
 
     def solve(self, xs, R, u, Hc, Ec, act):
         """Return ``(ok, status, raw, Γ (F, P+1, D+1), X (F, P, 2), ms)``."""
@@ -932,12 +933,10 @@ class _CondensedDaqp:
         F, D, P = mpc.F, mpc.D, mpc.P
         Ad, Bd = mpc.references.A_d, mpc.references.B_d
         Z, U = _z_upsilon_batch(R, u, Ad, Bd)  # (F, 2(P+1), ng), (F, 2P, ng)
-        Hw = np.kron(np.eye(self.P1), mpc.H)
-        HZ = np.einsum("ij,fjk->fik", Hw, Z)
-        Hf = 2.0 * np.einsum("fij,fik->fjk", Z, HZ)  # (F, ng, ng)
-        Phi = state_powers(Ad, P)  # (2(P+1), 2)
-        free = np.einsum("ij,fj->fi", Phi, xs)  # Φ x_f, (F, 2(P+1))
-        qf = 2.0 * np.einsum("fi,fik->fk", free, HZ)  # (F, ng)
+        HZ = np.matmul(mpc.H, Z.reshape(F, self.P1, 2, self.ng)).reshape(Z.shape)
+        Hf = 2.0 * np.matmul(Z.transpose(0, 2, 1), HZ)  # (F, ng, ng)
+        free = xs @ self.Phi.T  # Φ x_f, (F, 2(P+1))
+        qf = 2.0 * np.matmul(free[:, None, :], HZ)[:, 0]  # (F, ng)
         dist = np.linalg.norm(xs[:, None, :] - R[0], axis=-1)
         qf[:, :D] += mpc.kappa * dist
         lam_i = np.arange(self.ng).reshape(self.P1, self.D1)[:, :D]
@@ -952,7 +951,7 @@ class _CondensedDaqp:
             np.add.at(Hf, (slice(None), b, b), 2.0 * rho)
             Hf[:, a, b] -= 2.0 * rho
             Hf[:, b, a] -= 2.0 * rho
-        xfree = np.einsum("ij,fj->fi", self.PhiQ, xs).reshape(F, P, 2)  # free response
+        xfree = (xs @ self.PhiQ.T).reshape(F, P, 2)  # free response
         Uq, Uv = U[:, 0::2], U[:, 1::2]  # (F, P, ng)
         B, Fp = self.B, self.Fp
         Hz = np.zeros((B, self.n, self.n))
@@ -1043,6 +1042,6 @@ class _CondensedDaqp:
             G = z[:, self.idx[0]].reshape(F, self.P1, self.D1)
         else:
             G = z[0][self.idx].reshape(F, self.P1, self.D1)
-        X = xfree + np.einsum("fik,fk->fi", U, G.reshape(F, -1)).reshape(F, P, 2)
+        X = xfree + np.matmul(U, G.reshape(F, -1, 1)).reshape(F, P, 2)
         ok = status is QpStatus.SOLVED
         return ok, status, raw, G, X, total
