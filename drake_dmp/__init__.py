@@ -19,6 +19,10 @@ _EXPORTS = {
     "DemonstrationWarning": "drake_dmp.demonstrations",
     "ProcessedDemonstrations": "drake_dmp.demonstrations",
     "learn": "drake_dmp.learning",
+    "generalize": "drake_dmp.generalization",
+    "DmpMpc": "drake_dmp.mpc",
+    "StateConstraint": "drake_dmp.mpc",
+    "Polytope": "drake_dmp.obstacles",
     "PrimitiveSet": "drake_dmp.primitives",
     "Trajectory": "drake_dmp.primitives",
 }
