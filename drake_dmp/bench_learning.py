@@ -470,7 +470,11 @@ def done_when_checks(result: BenchmarkResult) -> dict[str, Any]:
 
 
 def diagnostics(result: BenchmarkResult, *, slowest: int = 5) -> dict[str, Any]:
-    """Cases worth a look: optimised worse than fixed, fallbacks, warnings, slow fits."""
+    """Cases worth a look: optimised worse than fixed, fallbacks, warnings, slow fits.
+
+    A fallback is a case in which some DoF kept the parameters of the previous stage
+    (``fit_info["method"]`` of that DoF differs from the requested method).
+    """
     by_key = {(c.shape, c.n_basis, c.method): c for c in result.cases}
     worse: dict[str, list[dict[str, Any]]] = {}
     for method in ("optimized", "refined"):
@@ -490,7 +494,7 @@ def diagnostics(result: BenchmarkResult, *, slowest: int = 5) -> dict[str, Any]:
     fallbacks = [
         {"shape": c.shape, "n_basis": c.n_basis, "method": c.method, "fit_methods": c.fit_methods}
         for c in result.cases
-        if c.method in ("optimized", "refined") and c.fit_methods and c.method not in c.fit_methods
+        if c.method in ("optimized", "refined") and any(m != c.method for m in c.fit_methods or ())
     ]
     warned = [
         {"shape": c.shape, "n_basis": c.n_basis, "method": c.method, "warnings": c.warnings}
