@@ -185,9 +185,28 @@ def _repair(p: np.ndarray, n: int, config: DmpConfig, n_samples: int) -> np.ndar
 
 
 def _minimize(problem: _Problem, p0: np.ndarray, config: DmpConfig, n_samples: int, max_iter: int):
+    """SLSQP from the feasible ``p0``; returns the best feasible point it visited.
+
+    SLSQP iterates may leave the feasible set, and at its iteration limit the last iterate
+    need not be the best one, so every iterate is repaired, checked against (5) and kept
+    if it is the best so far. Never returns a point worse than ``p0``.
+    """
     G, g = linear_constraints(problem.n, config, n_samples)
     f0 = problem.value(p0)
     problem.scale = f0 if f0 > 0 else 1.0
+    best = [p0, f0]
+
+    def consider(p: np.ndarray) -> None:
+        if not np.all(np.isfinite(p)):
+            return
+        if np.max(G @ p - g) > 0:
+            p = _repair(p, problem.n, config, n_samples)
+        if np.max(G @ p - g) > FEASIBILITY_TOL:
+            return
+        f = problem.value(p)
+        if f < best[1]:
+            best[:] = [p.copy(), f]
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         res = scipy.optimize.minimize(
@@ -197,18 +216,11 @@ def _minimize(problem: _Problem, p0: np.ndarray, config: DmpConfig, n_samples: i
             method="SLSQP",
             constraints=[{"type": "ineq", "fun": lambda p: g - G @ p, "jac": lambda p: -G}],
             options={"maxiter": max_iter, "ftol": 1e-12},
+            callback=consider,
         )
-    p = res.x
-    if not np.all(np.isfinite(p)):
-        return p0, f0, res, False
-    if np.max(G @ p - g) > 0:
-        p = _repair(p, problem.n, config, n_samples)
-    if np.max(G @ p - g) > FEASIBILITY_TOL:
-        return p0, f0, res, False
-    f = problem.value(p)
-    if not f <= f0:
-        return p0, f0, res, False
-    return p, f, res, True
+    consider(res.x)
+    p, f = best
+    return p, f, res, p is not p0
 
 
 def fit_dof(

@@ -6,6 +6,7 @@ import logging
 import sys
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
 from drake_dmp.basis import fixed_basis
@@ -67,24 +68,27 @@ def learn(
     fixed_basis(n_basis, config, M)  # validates that n_basis fits the constraints
     refine = bool(refine and optimize_basis)
     show = progress if progress is not None else sys.stderr.isatty()
+    # The problems are tiny: a multi-threaded BLAS only adds overhead, and on a loaded
+    # machine it slowed the fits down 10-50x (measured by the learning benchmark).
     fits = []
-    for f in tqdm(
-        range(demos.n_dofs), desc="learning DMPs", unit="DoF", disable=not show, delay=1.0
-    ):
-        fits.append(
-            fit_dof(
-                demos.positions[f],
-                demos.velocities[f],
-                demos.accelerations[f],
-                demos.phase,
-                n_basis=n_basis,
-                config=config,
-                optimize_basis=optimize_basis,
-                refine=refine,
-                max_iter=max_iter,
-                name=demos.dof_names[f],
+    with threadpool_limits(limits=1, user_api="blas"):
+        for f in tqdm(
+            range(demos.n_dofs), desc="learning DMPs", unit="DoF", disable=not show, delay=1.0
+        ):
+            fits.append(
+                fit_dof(
+                    demos.positions[f],
+                    demos.velocities[f],
+                    demos.accelerations[f],
+                    demos.phase,
+                    n_basis=n_basis,
+                    config=config,
+                    optimize_basis=optimize_basis,
+                    refine=refine,
+                    max_iter=max_iter,
+                    name=demos.dof_names[f],
+                )
             )
-        )
     info = tuple(
         {
             "dof": name,

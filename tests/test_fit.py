@@ -138,3 +138,13 @@ def test_infeasible_solver_output_is_never_returned(data, monkeypatch):
         fit = fit_dof(q, v, a, PHASE, n_basis=4, config=CFG)
     assert constraint_violation(fit.centers, fit.widths, CFG, M) <= 1e-9
     assert fit.objective <= fit.fixed_objective
+
+
+def test_iteration_limit_keeps_the_best_feasible_iterate(data):
+    q, v, a = data
+    fit = fit_dof(q, v, a, PHASE, n_basis=4, config=CFG, max_iter=3)
+    assert not fit.success
+    assert "Iteration limit" in fit.status
+    assert fit.method == "optimized"  # an improvement was found and kept
+    assert fit.objective < fit.fixed_objective
+    assert constraint_violation(fit.centers, fit.widths, CFG, M) <= 1e-9
