@@ -886,162 +886,307 @@ def _z_upsilon_batch(R, u, A_d, B_d):
     return Z, U
 
 
-class _CondensedDaqp:
-    """The condensed QP (14)/(15) over Γ only, solved by DAQP with λ ≥ 0 as simple bounds.
+class _DaqpProblem:
+    """One kept ``daqp.Model`` for a fixed group of DoF, with the last data it was given."""
 
-    One problem with all F DoF when coupling slots exist, else F one-DoF problems (each
-    with its own ``daqp.Model``, so the working set warm-starts every step). A Tikhonov
-    term ``tikhonov ‖λ‖²`` (default 1e-10) makes the Hessian positive definite.
+    def __init__(self, dofs: tuple[int, ...]) -> None:
+        self.dofs = dofs
+        self.model = None
+        self.H = self.A = None  # last matrices passed (skip unchanged refactorisations)
+
+
+class _CondensedDaqp:
+    """The condensed QP (14)/(15) over Γ only, solved by DAQP.
+
+    Per DoF the equalities ``1ᵀλ[k+p] = 1`` are eliminated by substitution,
+    ``λ_D[k+p] = 1 - Σ_{d<D} λ_d[k+p]``: the variables are ``y = (λ_1..λ_{D-1} per step,
+    λ̃ per step)``, ``λ_d ≥ 0`` (d < D) are DAQP simple bounds and ``λ_D ≥ 0`` is the row
+    ``Σ_{d<D} λ_d ≤ 1``; ``Γ_f = T y_f + t₀`` (fixed ``T``, ``t₀``), and the condensed data
+    ``Z T``, ``Υ T`` are built vectorised over the F DoF.
+
+    The objective (14) is separable per DoF, and so is every constraint row whose normal
+    has a single non-zero component (joint limits, ``q_y ≥ 0.4``, axis-aligned obstacle
+    faces): such rows become bounds on that DoF's predicted positions. Only DoF joined by
+    an active row with several non-zero components go into one joint QP (the connected
+    components of these rows); every other DoF is its own small QP. Each group of DoF keeps
+    its own ``daqp.Model`` (warm-started working set; the Hessian is refactorised only
+    when it changed). A Tikhonov term ``tikhonov ‖λ‖²`` (default 1e-10) makes the Hessian
+    positive definite.
     """
 
     def __init__(self, mpc: DmpMpc, *, tikhonov: float = 1e-10, **settings) -> None:
         self.mpc = mpc
-        F, D, P, C = mpc.F, mpc.D, mpc.P, mpc.C
-        self.Fp = 1 if mpc.decoupled else F  # DoF per problem
-        self.B = F if mpc.decoupled else 1  # number of problems
-        self.P1, self.D1 = P + 1, D + 1
-        self.ng = self.P1 * self.D1
-        self.n_lam = self.Fp * self.P1 * D
-        self.n = self.Fp * self.ng
-        # Γ_f entry (p, j) -> variable index
-        p, j = np.meshgrid(np.arange(self.P1), np.arange(self.D1), indexing="ij")
-        f = np.arange(self.Fp)[:, None, None]
-        idx = np.where(
-            j < D, f * self.P1 * D + p * D + j, self.n_lam + f * self.P1 + p
-        )  # (Fp, P+1, D+1)
-        self.idx = idx.reshape(self.Fp, self.ng)
+        F, D, P = mpc.F, mpc.D, mpc.P
+        P1, D1 = P + 1, D + 1
+        self.P1, self.D1 = P1, D1
+        self.ng = P1 * D1
+        Dm = D - 1
+        self.nly = P1 * Dm  # free λ per DoF (simple bounds ≥ 0)
+        self.ny = self.nly + P1  # variables per DoF
+        self.n_sum = P1 if Dm > 0 else 0  # rows Σ_{d<D} λ_d ≤ 1
         self.has_pos = mpc.position_limits is not None
         self.has_vel = mpc.velocity_limits is not None
-        self.m_gen = self.Fp * self.P1 + self.Fp * P * (self.has_pos + self.has_vel) + P * C
+        self.pos_rows = self.has_pos or mpc.C > 0  # single-DoF rows tighten these
         self.tikhonov = float(tikhonov)
         self.settings = {"primal_tol": 1e-9, "iter_limit": 10000, **settings}
-        self.models = [None] * self.B
-        self.z_good = np.zeros((self.B, self.n))
-        A0 = np.zeros((self.m_gen, self.n))
-        for ff in range(self.Fp):
-            for pp in range(self.P1):
-                A0[ff * self.P1 + pp, self.idx[ff].reshape(self.P1, self.D1)[pp, :D]] = 1.0
-        self.A0 = A0
+        g = np.arange(self.ng).reshape(P1, D1)
+        self.col = np.r_[g[:, :Dm].ravel(), g[:, D]].astype(np.intp)  # Γ index of y
+        self.lastc = g[:, Dm].copy()  # Γ index of the eliminated λ_D[k+p]
+        T = np.zeros((self.ng, self.ny))
+        T[self.col, np.arange(self.ny)] = 1.0
+        T[np.repeat(self.lastc, Dm), np.arange(self.nly)] -= 1.0
+        t0 = np.zeros(self.ng)
+        t0[self.lastc] = 1.0
+        self.T, self.t0 = T, t0
+        lam_g, aux_g = g[:, :D].ravel(), g[:, D]
+        Hreg = np.zeros((self.ng, self.ng))
+        Hreg[aux_g, aux_g] += 2.0 * mpc.nu
+        Hreg[lam_g, lam_g] += 2.0 * self.tikhonov
+        rho = mpc._layout_args["smoothing"]
+        if rho > 0:
+            a, b = g[:-1, :D].ravel(), g[1:, :D].ravel()
+            np.add.at(Hreg, (a, a), 2.0 * rho)
+            np.add.at(Hreg, (b, b), 2.0 * rho)
+            Hreg[a, b] -= 2.0 * rho
+            Hreg[b, a] -= 2.0 * rho
+        self.Hreg_y = T.T @ Hreg @ T
+        self.freg_y = T.T @ (Hreg @ t0)
+        S = np.zeros((self.n_sum, self.ny))
+        if self.n_sum:
+            S[np.repeat(np.arange(P1), Dm), np.arange(self.nly)] = 1.0
+        self.S = S
         self.PhiQ = state_powers(mpc.references.A_d, P, start=1)  # (2P, 2)
         self.Phi = state_powers(mpc.references.A_d, P)  # (2(P+1), 2)
+        self.problems: dict[tuple[int, ...], _DaqpProblem] = {}
+        self.y_good = np.zeros((F, self.ny))
+        if Dm > 0:
+            self.y_good[:, : self.nly] = 1.0 / D
+        if self.has_pos:
+            self.qlim = mpc.position_limits - mpc.goal[:, None]  # shifted
+        if self.has_vel:
+            self.vlim = mpc.velocity_limits
+
+    def _reduce(self, M: np.ndarray) -> np.ndarray:
+        """``M T`` for a stack of matrices over Γ (..., ng) -> (..., ny)."""
+        My = M[..., self.col]
+        Dm = self.D1 - 2
+        if Dm > 0:
+            My[..., : self.nly] -= np.repeat(M[..., self.lastc], Dm, axis=-1)
+        return My
+
+    def _run(self, prob: _DaqpProblem, H, f, A, hi, lo):
+        """Set up or update the kept model and solve: ``(y or None, flag, ms)``."""
+        import daqp
+
+        t0 = time.perf_counter()
+        if prob.model is None:
+            prob.model = daqp.Model()
+            prob.model.setup(H, f, A, hi, lo, np.zeros(len(hi), dtype=np.intc))
+            st = prob.model.settings
+            st.update(self.settings)
+            prob.model.settings = st
+            prob.H, prob.A = H.copy(), A.copy()
+        else:
+            kw = {"f": f, "bupper": hi, "blower": lo}
+            if not np.array_equal(H, prob.H):
+                kw["H"] = prob.H = H.copy()
+            if not np.array_equal(A, prob.A):
+                kw["A"] = prob.A = A.copy()
+            prob.model.update(**kw)
+        x, _fval, flag, _info = prob.model.solve()
+        ms = (time.perf_counter() - t0) * 1e3
+        x = np.asarray(x, dtype=float)
+        if flag in (1, 2) and np.all(np.isfinite(x)):
+            return x, flag, ms
+        prob.model.update(sense=np.zeros(len(hi), dtype=np.intc))  # drop the working set
+        return None, flag, ms
 
     def solve(self, xs, R, u, Hc, Ec, act):
         """Return ``(ok, status, raw, Γ (F, P+1, D+1), X (F, P, 2), ms)``."""
-        import daqp
-
         mpc = self.mpc
         F, D, P = mpc.F, mpc.D, mpc.P
-        Ad, Bd = mpc.references.A_d, mpc.references.B_d
-        Z, U = _z_upsilon_batch(R, u, Ad, Bd)  # (F, 2(P+1), ng), (F, 2P, ng)
-        HZ = np.matmul(mpc.H, Z.reshape(F, self.P1, 2, self.ng)).reshape(Z.shape)
-        Hf = 2.0 * np.matmul(Z.transpose(0, 2, 1), HZ)  # (F, ng, ng)
-        free = xs @ self.Phi.T  # Φ x_f, (F, 2(P+1))
-        qf = 2.0 * np.matmul(free[:, None, :], HZ)[:, 0]  # (F, ng)
-        dist = np.linalg.norm(xs[:, None, :] - R[0], axis=-1)
-        qf[:, :D] += mpc.kappa * dist
-        lam_i = np.arange(self.ng).reshape(self.P1, self.D1)[:, :D]
-        aux_i = np.arange(self.ng).reshape(self.P1, self.D1)[:, D]
-        Hf[:, aux_i, aux_i] += 2.0 * mpc.nu
-        di = lam_i.ravel()
-        Hf[:, di, di] += 2.0 * self.tikhonov
-        rho = mpc._layout_args["smoothing"]
-        if rho > 0:
-            a, b = lam_i[:-1].ravel(), lam_i[1:].ravel()
-            np.add.at(Hf, (slice(None), a, a), 2.0 * rho)
-            np.add.at(Hf, (slice(None), b, b), 2.0 * rho)
-            Hf[:, a, b] -= 2.0 * rho
-            Hf[:, b, a] -= 2.0 * rho
-        xfree = (xs @ self.PhiQ.T).reshape(F, P, 2)  # free response
-        Uq, Uv = U[:, 0::2], U[:, 1::2]  # (F, P, ng)
-        B, Fp = self.B, self.Fp
-        Hz = np.zeros((B, self.n, self.n))
-        qz = np.zeros((B, self.n))
-        Az = np.broadcast_to(self.A0, (B, self.m_gen, self.n)).copy()
-        lo = np.empty((B, self.n_lam + self.m_gen))
-        hi = np.empty((B, self.n_lam + self.m_gen))
-        lo[:, : self.n_lam] = 0.0
-        hi[:, : self.n_lam] = _BIG
-        s0 = self.n_lam
-        lo[:, s0 : s0 + Fp * self.P1] = hi[:, s0 : s0 + Fp * self.P1] = 1.0
-        r = Fp * self.P1
-        g = mpc.goal
-        if B > 1:  # F one-DoF problems
-            ix = self.idx[0]
-            Hz[:, ix[:, None], ix[None, :]] = Hf
-            qz[:, ix] = qf
-            if self.has_pos:
-                Az[:, r : r + P][:, :, ix] = Uq
-                lim = mpc.position_limits - g[:, None]
-                lo[:, s0 + r : s0 + r + P] = lim[:, :1] - xfree[..., 0]
-                hi[:, s0 + r : s0 + r + P] = lim[:, 1:] - xfree[..., 0]
-                r += P
-            if self.has_vel:
-                Az[:, r : r + P][:, :, ix] = Uv
-                lo[:, s0 + r : s0 + r + P] = mpc.velocity_limits[:, :1] - xfree[..., 1]
-                hi[:, s0 + r : s0 + r + P] = mpc.velocity_limits[:, 1:] - xfree[..., 1]
-                r += P
-        else:
-            for f in range(F):
-                ix = self.idx[f]
-                Hz[0][np.ix_(ix, ix)] = Hf[f]
-                qz[0, ix] = qf[f]
-            for rows, Uc, col, lim in (
-                (
-                    self.has_pos,
-                    Uq,
-                    0,
-                    None if not self.has_pos else mpc.position_limits - g[:, None],
-                ),
-                (self.has_vel, Uv, 1, mpc.velocity_limits),
-            ):
-                if not rows:
-                    continue
-                for f in range(F):
-                    Az[0, r : r + P][:, self.idx[f]] = Uc[f]
-                    lo[0, s0 + r : s0 + r + P] = lim[f, 0] - xfree[f, :, col]
-                    hi[0, s0 + r : s0 + r + P] = lim[f, 1] - xfree[f, :, col]
-                    r += P
-            C = mpc.C
-            Hzc = np.where(act[..., None], Hc, 0.0)  # (P, C, F)
-            for f in range(F):
-                # row (p, c): Σ_f h_pcf (Uq_f[p] Γ_f)
-                Az[0, r : r + P * C][:, self.idx[f]] = (
-                    Hzc[:, :, f, None] * Uq[f][:, None, :]
-                ).reshape(P * C, -1)
-            bound = -Ec - np.einsum("pcf,fp->pc", Hzc, xfree[..., 0])
-            lo[0, s0 + r : s0 + r + P * C] = -_BIG
-            hi[0, s0 + r : s0 + r + P * C] = np.where(act, bound, _BIG).ravel()
-            r += P * C
-        sense = np.zeros(self.n_lam + self.m_gen, dtype=np.intc)
-        sense[s0 : s0 + Fp * self.P1] = 5
-        z = np.empty((B, self.n))
+        P1, ny, nly = self.P1, self.ny, self.nly
+        Z, U = _z_upsilon_batch(R, u, mpc.references.A_d, mpc.references.B_d)
+        Zy, Uy = self._reduce(Z), self._reduce(U)  # (F, 2(P+1), ny), (F, 2P, ny)
+        HZ = np.matmul(mpc.H, Zy.reshape(F, P1, 2, ny)).reshape(Zy.shape)
+        Hy = 2.0 * np.matmul(Zy.transpose(0, 2, 1), HZ)  # (F, ny, ny)
+        Hy += self.Hreg_y
+        free = xs @ self.Phi.T + Z[..., self.lastc].sum(axis=-1)  # Φ x_f + Z t₀
+        fy = 2.0 * np.matmul(free[:, None, :], HZ)[:, 0] + self.freg_y  # (F, ny)
+        dist = np.linalg.norm(xs[:, None, :] - R[0], axis=-1)  # κ lᵀλ[k]
+        fy[:, : D - 1] += mpc.kappa * (dist[:, :-1] - dist[:, -1:])
+        xfree = (xs @ self.PhiQ.T + U[..., self.lastc].sum(axis=-1)).reshape(F, P, 2)
+        Uq, Uv = Uy[:, 0::2], Uy[:, 1::2]  # (F, P, ny)
+        # bounds on the predicted positions (shifted), tightened by single-DoF rows
+        qlo = np.full((F, P), -_BIG)
+        qhi = np.full((F, P), _BIG)
+        if self.has_pos:
+            qlo[:] = self.qlim[:, :1]
+            qhi[:] = self.qlim[:, 1:]
+        groups: list[tuple[int, ...]] = []
+        multi = np.zeros(act.shape, dtype=bool)
+        if act.any():
+            nz = (Hc != 0) & act[..., None]  # (P, C, F)
+            cnt = nz.sum(axis=-1)
+            single = cnt == 1
+            if single.any():
+                p, c = np.nonzero(single)
+                f = np.argmax(nz[p, c], axis=-1)
+                h = Hc[p, c, f]
+                b = -Ec[p, c] / h  # h q + e ≤ 0
+                up = h > 0
+                np.minimum.at(qhi, (f[up], p[up]), b[up])
+                np.maximum.at(qlo, (f[~up], p[~up]), b[~up])
+            multi = cnt > 1
+            if multi.any():
+                groups = _components(F, nz[multi])
+        in_group = np.zeros(F, dtype=bool)
+        for grp in groups:
+            in_group[list(grp)] = True
+        Y = self.y_good.copy()
         status, raw, total = QpStatus.SOLVED, "", 0.0
-        for b in range(B):
-            t0 = time.perf_counter()
-            model = self.models[b]
-            if model is None:
-                model = self.models[b] = daqp.Model()
-                flag = model.setup(Hz[b], qz[b], Az[b], hi[b], lo[b], sense.copy())
-                st = model.settings
-                st.update(self.settings)
-                model.settings = st
-            else:
-                model.update(H=Hz[b], f=qz[b], A=Az[b], bupper=hi[b], blower=lo[b])
-            x, _fval, flag, _info = model.solve()
-            total += (time.perf_counter() - t0) * 1e3
-            x = np.asarray(x, dtype=float)
-            if flag in (1, 2) and x.shape == (self.n,) and np.all(np.isfinite(x)):
-                z[b] = self.z_good[b] = x
-                continue
-            z[b] = self.z_good[b]
+
+        def fail(flag, what):
+            nonlocal status, raw
             if status is QpStatus.SOLVED:
                 status = QpStatus.INFEASIBLE if flag == -1 else QpStatus.FAILED
-                raw = f"problem {b}: DAQP exitflag {flag}"
-            model.update(sense=sense.copy())  # drop the failed working set
-        if B > 1:
-            G = z[:, self.idx[0]].reshape(F, self.P1, self.D1)
-        else:
-            G = z[0][self.idx].reshape(F, self.P1, self.D1)
-        X = xfree + np.matmul(U, G.reshape(F, -1, 1)).reshape(F, P, 2)
+                raw = f"{what}: DAQP exitflag {flag}"
+
+        # ---- one-DoF problems, assembled for all of them at once
+        S = np.flatnonzero(~in_group)
+        if S.size:
+            all_dofs = S.size == F
+            pick = (lambda a: a) if all_dofs else (lambda a: a[S])
+            rows = [np.broadcast_to(self.S, (S.size, *self.S.shape))]
+            lo_parts = [np.zeros((S.size, nly)), np.full((S.size, self.n_sum), -_BIG)]
+            hi_parts = [np.full((S.size, nly), _BIG), np.ones((S.size, self.n_sum))]
+            xf = pick(xfree)
+            if self.pos_rows:
+                rows.append(pick(Uq))
+                lo_parts.append(pick(qlo) - xf[..., 0])
+                hi_parts.append(pick(qhi) - xf[..., 0])
+            if self.has_vel:
+                rows.append(pick(Uv))
+                lo_parts.append(self.vlim[S, :1] - xf[..., 1])
+                hi_parts.append(self.vlim[S, 1:] - xf[..., 1])
+            As = np.concatenate(rows, axis=1)
+            los = np.concatenate(lo_parts, axis=1)
+            his = np.concatenate(hi_parts, axis=1)
+            Hs, fs = pick(Hy), pick(fy)
+            bad = np.any(los > his, axis=1)
+            for i, f in enumerate(S.tolist()):
+                if bad[i]:
+                    fail(-1, f"DoF {f}: contradictory bounds, not solved; problem")
+                    continue
+                prob = self.problems.get((f,))
+                if prob is None:
+                    prob = self.problems[(f,)] = _DaqpProblem((f,))
+                x, flag, ms = self._run(prob, Hs[i], fs[i], As[i], his[i], los[i])
+                total += ms
+                if x is None:
+                    fail(flag, f"DoF {f}")
+                else:
+                    Y[f] = x
+        # ---- joint problems of coupled DoF
+        for grp in groups:
+            x, flag, ms = self._solve_group(
+                grp, Hy, fy, Uq, Uv, xfree, qlo, qhi, Hc, Ec, act & multi
+            )
+            total += ms
+            if x is None:
+                fail(flag, f"DoF {list(grp)}")
+            else:
+                Y[list(grp)] = x[self._idx(len(grp))]
         ok = status is QpStatus.SOLVED
+        if ok:
+            self.y_good = Y
+        G = (Y @ self.T.T + self.t0).reshape(F, P1, self.D1)
+        X = xfree + np.matmul(Uy, Y[..., None]).reshape(F, P, 2)
         return ok, status, raw, G, X, total
+
+    def _idx(self, Fp: int) -> np.ndarray:
+        """Group variable index of each DoF's y entries, (Fp, ny)."""
+        i = np.arange(Fp)[:, None]
+        return np.concatenate(
+            [i * self.nly + np.arange(self.nly), Fp * self.nly + i * self.P1 + np.arange(self.P1)],
+            axis=1,
+        )
+
+    def _solve_group(self, grp, Hy, fy, Uq, Uv, xfree, qlo, qhi, Hc, Ec, act):
+        """One joint QP over the DoF ``grp`` with the multi-DoF rows ``act``."""
+        mpc = self.mpc
+        P, C = mpc.P, mpc.C
+        Fp = len(grp)
+        gl = list(grp)
+        idx = self._idx(Fp)
+        n = Fp * self.ny
+        H = np.zeros((n, n))
+        f = np.zeros(n)
+        for i, d in enumerate(gl):
+            H[np.ix_(idx[i], idx[i])] = Hy[d]
+            f[idx[i]] = fy[d]
+        blocks, lo, hi = [], [np.zeros(Fp * self.nly)], [np.full(Fp * self.nly, _BIG)]
+        for i in range(Fp):
+            A = np.zeros((self.n_sum, n))
+            A[:, idx[i]] = self.S
+            blocks.append(A)
+            lo.append(np.full(self.n_sum, -_BIG))
+            hi.append(np.ones(self.n_sum))
+        for use, Uc, col, blo, bhi in (
+            (self.pos_rows, Uq, 0, qlo, qhi),
+            (
+                self.has_vel,
+                Uv,
+                1,
+                self.vlim[:, :1] if self.has_vel else None,
+                self.vlim[:, 1:] if self.has_vel else None,
+            ),
+        ):
+            if not use:
+                continue
+            for i, d in enumerate(gl):
+                A = np.zeros((P, n))
+                A[:, idx[i]] = Uc[d]
+                blocks.append(A)
+                lo.append(np.broadcast_to(blo[d], (P,)) - xfree[d, :, col])
+                hi.append(np.broadcast_to(bhi[d], (P,)) - xfree[d, :, col])
+        # coupling rows (p, c): Σ_f h_pcf (Uq_f[p] y_f) ≤ -e - Σ_f h_pcf xfree_f[p]
+        Hz = np.where(act[..., None], Hc, 0.0)[..., gl]  # (P, C, Fp)
+        A = np.zeros((P, C, n))
+        for i, d in enumerate(gl):
+            A[..., idx[i]] += Hz[:, :, i, None] * Uq[d][:, None, :]
+        blocks.append(A.reshape(P * C, n))
+        bound = -Ec - np.einsum("pcf,fp->pc", Hz, xfree[gl, :, 0])
+        lo.append(np.full(P * C, -_BIG))
+        hi.append(np.where(act, bound, _BIG).ravel())
+        A = np.concatenate(blocks)
+        lo, hi = np.concatenate(lo), np.concatenate(hi)
+        if np.any(lo > hi):
+            return None, -1, 0.0
+        prob = self.problems.get(grp)
+        if prob is None:
+            prob = self.problems[grp] = _DaqpProblem(grp)
+        return self._run(prob, H, f, A, hi, lo)
+
+
+def _components(F: int, rows: np.ndarray) -> list[tuple[int, ...]]:
+    """Connected components (size ≥ 2) of the DoF joined by rows (R, F) of a nonzero mask."""
+    parent = list(range(F))
+
+    def root(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for r in rows:
+        dofs = np.flatnonzero(r)
+        a = root(int(dofs[0]))
+        for d in dofs[1:]:
+            b = root(int(d))
+            if b != a:
+                parent[b] = a
+    comp: dict[int, list[int]] = {}
+    for i in range(F):
+        comp.setdefault(root(i), []).append(i)
+    return sorted(tuple(c) for c in comp.values() if len(c) > 1)
