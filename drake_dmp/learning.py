@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 from threadpoolctl import threadpool_limits
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 from drake_dmp.basis import fixed_basis
 from drake_dmp.config import DmpConfig
