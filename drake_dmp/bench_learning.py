@@ -343,7 +343,7 @@ def run_benchmark(
     cases: list[Case] = []
     prep_warnings: dict[str, list[str]] = {}
     method_seconds = dict.fromkeys(methods, 0.0)
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     for shape in tqdm(shapes, desc="LASA shapes", disable=not progress):
         with warnings.catch_warnings(record=True) as caught:
