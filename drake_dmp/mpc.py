@@ -957,7 +957,18 @@ class _CondensedDaqp:
         self.S = S
         self.PhiQ = state_powers(mpc.references.A_d, P, start=1)  # (2P, 2)
         self.Phi = state_powers(mpc.references.A_d, P)  # (2(P+1), 2)
+        # W[p-1, i, j] = (Ā^{p-1-j} B̄)_i for j < p (zero otherwise): Υ = W ⊗ μ per DoF
+        W = np.zeros((P, 2, P1))
+        v = np.asarray(mpc.references.B_d, dtype=float).copy()
+        for i in range(P):
+            for p in range(i + 1, P + 1):
+                W[p - 1, :, p - 1 - i] = v
+            v = mpc.references.A_d @ v
+        self.W = W
+        self.W2 = W.reshape(2 * P, P1)
+        self.H_identity = bool(np.array_equal(mpc.H, np.eye(2)))
         self.problems: dict[tuple[int, ...], _DaqpProblem] = {}
+        self._last_HA = None  # (Hy, Uy) of the previous one-DoF batch
         self.y_good = np.zeros((F, self.ny))
         if Dm > 0:
             self.y_good[:, : self.nly] = 1.0 / D
@@ -974,8 +985,12 @@ class _CondensedDaqp:
             My[..., : self.nly] -= np.repeat(M[..., self.lastc], Dm, axis=-1)
         return My
 
-    def _run(self, prob: _DaqpProblem, H, f, A, hi, lo):
-        """Set up or update the kept model and solve: ``(y or None, flag, ms)``."""
+    def _run(self, prob: _DaqpProblem, H, f, A, hi, lo, *, new_H=None, new_A=None):
+        """Set up or update the kept model and solve: ``(y or None, flag, ms)``.
+
+        ``new_H``/``new_A``: whether H/A differ from the last ones given to this model
+        (None: compare).
+        """
         import daqp
 
         t0 = time.perf_counter()
@@ -985,18 +1000,21 @@ class _CondensedDaqp:
             st = prob.model.settings
             st.update(self.settings)
             prob.model.settings = st
-            prob.H, prob.A = H.copy(), A.copy()
+            prob.H, prob.A = H, A
         else:
             kw = {"f": f, "bupper": hi, "blower": lo}
-            if not np.array_equal(H, prob.H):
-                kw["H"] = prob.H = H.copy()
-            if not np.array_equal(A, prob.A):
-                kw["A"] = prob.A = A.copy()
+            if new_H is None:
+                new_H = not np.array_equal(H, prob.H)
+            if new_A is None:
+                new_A = not np.array_equal(A, prob.A)
+            if new_H:
+                kw["H"] = prob.H = H
+            if new_A:
+                kw["A"] = prob.A = A
             prob.model.update(**kw)
         x, _fval, flag, _info = prob.model.solve()
         ms = (time.perf_counter() - t0) * 1e3
-        x = np.asarray(x, dtype=float)
-        if flag in (1, 2) and np.all(np.isfinite(x)):
+        if flag in (1, 2) and np.isfinite(x).all():
             return x, flag, ms
         prob.model.update(sense=np.zeros(len(hi), dtype=np.intc))  # drop the working set
         return None, flag, ms
@@ -1006,16 +1024,33 @@ class _CondensedDaqp:
         mpc = self.mpc
         F, D, P = mpc.F, mpc.D, mpc.P
         P1, ny, nly = self.P1, self.ny, self.nly
-        Z, U = _z_upsilon_batch(R, u, mpc.references.A_d, mpc.references.B_d)
-        Zy, Uy = self._reduce(Z), self._reduce(U)  # (F, 2(P+1), ny), (F, 2P, ny)
-        HZ = np.matmul(mpc.H, Zy.reshape(F, P1, 2, ny)).reshape(Zy.shape)
-        Hy = 2.0 * np.matmul(Zy.transpose(0, 2, 1), HZ)  # (F, ny, ny)
+        Dm = D - 1
+        # reduced prediction matrices Υ T (F, 2P, ny), Z T (F, 2(P+1), ny) and Υ t₀, Z t₀
+        uT = u.transpose(1, 0, 2)  # (F, P+1, D)
+        du = uT[..., :Dm] - uT[..., Dm:]  # μ in the reduced variables
+        Uy = np.empty((F, P, 2, ny))
+        Uy[..., :nly] = (self.W[None, :, :, :, None] * du[:, None, None]).reshape(F, P, 2, nly)
+        Uy[..., nly:] = self.W
+        Zy = np.zeros((F, P1, 2, ny))
+        Zy[:, 1:] = Uy
+        RT = R.transpose(1, 0, 3, 2)  # (F, P+1, 2, D)
+        ar = np.arange(P1)
+        blk = ar[:, None] * Dm + np.arange(Dm)  # (P+1, D-1): columns of λ_{<D}[k+p]
+        Zy[:, ar[:, None], :, blk] = -(RT[..., :Dm] - RT[..., Dm:]).transpose(1, 3, 0, 2)
+        Zy = Zy.reshape(F, 2 * P1, ny)
+        Uy = Uy.reshape(F, 2 * P, ny)
+        Ut0 = uT[..., Dm] @ self.W2.T  # (F, 2P)
+        Zt0 = -RT[..., Dm].reshape(F, 2 * P1)
+        Zt0[:, 2:] += Ut0
+        HZ = Zy if self.H_identity else np.matmul(mpc.H, Zy.reshape(F, P1, 2, ny)).reshape(Zy.shape)
+        Hy = np.matmul(Zy.transpose(0, 2, 1), HZ)  # (F, ny, ny)
+        Hy *= 2.0
         Hy += self.Hreg_y
-        free = xs @ self.Phi.T + Z[..., self.lastc].sum(axis=-1)  # Φ x_f + Z t₀
+        free = xs @ self.Phi.T + Zt0  # Φ x_f + Z t₀
         fy = 2.0 * np.matmul(free[:, None, :], HZ)[:, 0] + self.freg_y  # (F, ny)
         dist = np.linalg.norm(xs[:, None, :] - R[0], axis=-1)  # κ lᵀλ[k]
-        fy[:, : D - 1] += mpc.kappa * (dist[:, :-1] - dist[:, -1:])
-        xfree = (xs @ self.PhiQ.T + U[..., self.lastc].sum(axis=-1)).reshape(F, P, 2)
+        fy[:, :Dm] += mpc.kappa * (dist[:, :-1] - dist[:, -1:])
+        xfree = (xs @ self.PhiQ.T + Ut0).reshape(F, P, 2)
         Uq, Uv = Uy[:, 0::2], Uy[:, 1::2]  # (F, P, ny)
         # bounds on the predicted positions (shifted), tightened by single-DoF rows
         qlo = np.full((F, P), -_BIG)
@@ -1074,6 +1109,12 @@ class _CondensedDaqp:
             his = np.concatenate(hi_parts, axis=1)
             Hs, fs = pick(Hy), pick(fy)
             bad = np.any(los > his, axis=1)
+            # refactorise only if the data changed since the last batch of the same DoF
+            last = self._last_HA
+            same = last is not None and np.array_equal(last[0], S) and not bad.any()
+            new_H = not (same and np.array_equal(last[1], Hs))
+            new_A = not (same and np.array_equal(last[2], As))
+            self._last_HA = None if bad.any() else (S, Hs, As)
             for i, f in enumerate(S.tolist()):
                 if bad[i]:
                     fail(-1, f"DoF {f}: contradictory bounds, not solved; problem")
@@ -1081,7 +1122,9 @@ class _CondensedDaqp:
                 prob = self.problems.get((f,))
                 if prob is None:
                     prob = self.problems[(f,)] = _DaqpProblem((f,))
-                x, flag, ms = self._run(prob, Hs[i], fs[i], As[i], his[i], los[i])
+                x, flag, ms = self._run(
+                    prob, Hs[i], fs[i], As[i], his[i], los[i], new_H=new_H, new_A=new_A
+                )
                 total += ms
                 if x is None:
                     fail(flag, f"DoF {f}")
