@@ -48,14 +48,23 @@ from pydrake.geometry import CollisionFilterDeclaration, SceneGraph
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import DiscreteContactSolver, MultibodyPlant
-from pydrake.multibody.tree import Joint, ModelInstanceIndex, PdControllerGains
+from pydrake.multibody.tree import (
+    Joint,
+    ModelInstanceIndex,
+    PdControllerGains,
+    PrismaticJoint,
+    SpatialInertia,
+    WeldJoint,
+)
 
 __all__ = [
+    "ARM_JOINT_NAME",
     "CONTROLLED_DOF_NAMES",
     "FINGERS",
     "JOINT_NAMES",
     "JOINT_PREFIX",
     "MOUNT_POSE",
+    "ApproachArm",
     "ShadowHand",
     "ShadowHandAssets",
     "ShadowHandModel",
@@ -102,6 +111,11 @@ MOUNT_POSE = RigidTransform(
     RotationMatrix(np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])),
     [0.0, 0.30, 0.11],
 )
+
+#: The approach "arm" (optional, see :func:`add_shadow_hand`): one vertical prismatic joint
+#: between the world and the hand mount; its position is the mount's height above
+#: :data:`MOUNT_POSE`, m.
+ARM_JOINT_NAME = "ARMZ"
 
 _CONVERTER_VERSION = "1"  # bump when the generated files change
 _MODEL_NAME = "shadow_hand"
@@ -359,6 +373,34 @@ def _actuator_data(mjcf: Path) -> dict[str, tuple[float, float]]:
 
 
 @dataclass(frozen=True)
+class ApproachArm:
+    """A position-controlled vertical lift carrying the hand (the arm of the paper's Fig. 1).
+
+    The paper's arm moved the hand to the object with spline trajectories of the same duration
+    as the hand motion (Sec. 6.2). Here one prismatic joint :data:`ARM_JOINT_NAME` along the
+    world z axis carries a light carriage body to which the hand mount is welded at
+    :data:`MOUNT_POSE`; ``q_arm = 0`` is the grasp pose, ``q_arm > 0`` lifts the hand.
+
+    Attributes:
+        model_instance: The arm's model instance (``approach_arm``); the hand's own model
+            instance keeps exactly its 24 joints.
+        joint: The prismatic joint.
+        kp: PD stiffness, N/m.
+        kd: PD damping, N·s/m.
+        effort_limit: Force limit of the actuator, N.
+        carried_mass: Mass the joint lifts (carriage + hand), kg; ``carried_mass * g`` is the
+            gravity feed-forward.
+    """
+
+    model_instance: ModelInstanceIndex
+    joint: PrismaticJoint
+    kp: float
+    kd: float
+    effort_limit: float
+    carried_mass: float
+
+
+@dataclass(frozen=True)
 class ShadowHand:
     """Handles and maps for a Shadow hand added to a plant (see :func:`add_shadow_hand`).
 
@@ -372,6 +414,7 @@ class ShadowHand:
         position_upper: Shape (20,), upper limits of the controlled DoF, rad. For the coupled
             J1 joints this is tightened so that J0 = ρ J1 stays within J0's own limit
             (1.571 / ρ ≈ 1.376 rad).
+        arm: The approach arm, or None when the hand is welded at :data:`MOUNT_POSE`.
 
     The 20-vectors are in :data:`CONTROLLED_DOF_NAMES` order, which is also the actuator
     order of the hand's desired-state and actuation input ports.
@@ -384,6 +427,7 @@ class ShadowHand:
     kp: np.ndarray
     position_lower: np.ndarray
     position_upper: np.ndarray
+    arm: ApproachArm | None = None
 
     def joint(self, name: str) -> Joint:
         """The plant joint for a short name such as ``"FFJ3"``."""
@@ -443,11 +487,17 @@ def add_shadow_hand(
     parser: Parser | None = None,
     kp_scale: float = 1.0,
     kd: float = 0.0,
+    arm: bool = False,
+    arm_kp: float = 2.0e4,
+    arm_effort_limit: float = 500.0,
 ) -> ShadowHand:
     """Adds the Shadow hand, welded at :data:`MOUNT_POSE`, and fixes the MJCF parser gaps.
 
     Call before ``plant.Finalize()``. Adds four coupler constraints, sets effort limits and PD
-    gains on the 20 actuators and filters collisions within the hand.
+    gains on the 20 actuators and filters collisions within the hand. With ``arm`` the mount
+    is not welded to the world but carried by a vertical prismatic joint (see
+    :class:`ApproachArm`), PD position-controlled (critically damped for the carried mass)
+    through the arm instance's own desired-state and actuation input ports.
 
     Args:
         plant: A discrete plant using the SAP contact solver (couplers need it).
@@ -455,6 +505,9 @@ def add_shadow_hand(
         parser: Parser to use (one is made for ``plant`` if None).
         kp_scale: Factor on the MJCF ``kp`` gains.
         kd: Derivative gain for every actuator, N·m·s/rad.
+        arm: Carry the hand on the approach arm instead of welding it.
+        arm_kp: The arm's PD stiffness, N/m.
+        arm_effort_limit: The arm actuator's force limit, N.
 
     Returns:
         The hand's handles and the controlled-DoF/position maps.
@@ -486,6 +539,8 @@ def add_shadow_hand(
     def joint(short: str):
         return plant.GetJointByName(JOINT_PREFIX + short, instance)
 
+    # Before the couplers: MultibodyPlant.RemoveJoint refuses once constraints exist.
+    approach_arm = _add_arm(plant, instance, arm_kp, arm_effort_limit) if arm else None
     tendons = _coupler_tendons(model.mjcf)
     for t in tendons:
         plant.AddCouplerConstraint(joint(t.j0), joint(t.j1), gear_ratio=t.ratio)
@@ -518,4 +573,48 @@ def add_shadow_hand(
         kp=np.array(kp),
         position_lower=lower,
         position_upper=upper,
+        arm=approach_arm,
+    )
+
+
+def _add_arm(
+    plant: MultibodyPlant, hand: ModelInstanceIndex, kp: float, effort_limit: float
+) -> ApproachArm:
+    """Replaces the world-mount weld of the parsed hand by a PD-controlled vertical lift."""
+    if not (np.isfinite(kp) and kp > 0):
+        raise ValueError(f"arm_kp must be > 0 N/m; got {kp}")
+    if not (np.isfinite(effort_limit) and effort_limit > 0):
+        raise ValueError(f"arm_effort_limit must be > 0 N; got {effort_limit}")
+    mount = plant.GetBodyByName(JOINT_PREFIX + "hand mount", hand)
+    (weld,) = [
+        plant.get_joint(j)
+        for j in plant.GetJointIndices(hand)
+        if plant.get_joint(j).child_body().index() == mount.index()
+    ]
+    plant.RemoveJoint(weld)
+    instance = plant.AddModelInstance("approach_arm")
+    carriage_mass = 0.5
+    carriage = plant.AddRigidBody(
+        "arm_carriage", instance, SpatialInertia.SolidBoxWithMass(carriage_mass, 0.05, 0.05, 0.05)
+    )
+    joint = plant.AddJoint(
+        PrismaticJoint(ARM_JOINT_NAME, plant.world_frame(), carriage.body_frame(), [0.0, 0.0, 1.0])
+    )
+    joint.set_position_limits([-0.05], [0.5])
+    plant.AddJoint(
+        WeldJoint("arm_carriage_welds_to_hand_mount", carriage.body_frame(), mount.body_frame(),
+                  MOUNT_POSE)
+    )  # fmt: skip
+    hand_mass = sum(plant.get_body(b).default_mass() for b in plant.GetBodyIndices(hand))
+    mass = carriage_mass + hand_mass
+    kd = 2.0 * np.sqrt(kp * mass)  # critically damped
+    actuator = plant.AddJointActuator("A_" + ARM_JOINT_NAME, joint, effort_limit)
+    actuator.set_controller_gains(PdControllerGains(p=kp, d=kd))
+    return ApproachArm(
+        model_instance=instance,
+        joint=joint,
+        kp=float(kp),
+        kd=float(kd),
+        effort_limit=float(effort_limit),
+        carried_mass=float(mass),
     )
