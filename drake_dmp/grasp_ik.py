@@ -5,7 +5,8 @@ Used by ``python -m drake_dmp.grasps --regenerate``; the result is committed to
 the cylinder's (x, y) on the table (its orientation and height fixed, upright on the table):
 
 - couplers ``q_J0 = ρ q_J1`` as linear equalities, joint limits as bounds;
-- each contact fingertip's distal capsule within [CONTACT_MIN, CONTACT_MAX] of the cylinder,
+- each contact fingertip's distal capsule within [CONTACT_MIN, TIGHT_CONTACT_MAX] of the
+  cylinder where feasible, else within [CONTACT_MIN, CONTACT_MAX],
   the palm box within 15 mm for the large-diameter grasp, every non-contact
   fingertip at least 5 mm away;
 - every other collision pair (hand-object, hand-table) at least CONTACT_MIN apart;
@@ -35,6 +36,9 @@ _log = logging.getLogger(__name__)
 
 #: Non-contact fingertips keep at least this distance from the object, m.
 NON_CONTACT_CLEARANCE = 0.005
+#: Upper end of the contact band tried first, m (below the 1 mm "touching" distance of the
+#: grasping diagram); grasps without a solution in it fall back to CONTACT_MAX.
+TIGHT_CONTACT_MAX = 0.0008
 
 
 def _config(
@@ -270,6 +274,12 @@ def solve_grasp(scene: GraspScene, key: str, *, seed: int = 0, attempts: int = 1
         RuntimeError: If no attempt satisfies the constraints.
     """
     spec = PRESHAPES[key]
+    try:  # fingertips within 0.8 mm where feasible: "touching" without any squeeze
+        return _solve(
+            scene, key, spec, seed=seed, attempts=attempts, initial=None, band=TIGHT_CONTACT_MAX
+        )
+    except RuntimeError:
+        _log.info("grasp %s on %s: no solution with the tight contact band", key, scene.object)
     try:
         return _solve(scene, key, spec, seed=seed, attempts=attempts, initial=None)
     except RuntimeError:
@@ -280,7 +290,9 @@ def solve_grasp(scene: GraspScene, key: str, *, seed: int = 0, attempts: int = 1
     return _solve(scene, key, spec, seed=seed, attempts=attempts, initial=(q, xy))
 
 
-def _solve(scene: GraspScene, key: str, spec: GraspSpec, *, seed, attempts, initial):
+def _solve(
+    scene: GraspScene, key: str, spec: GraspSpec, *, seed, attempts, initial, band=CONTACT_MAX
+):
     plant, hand = scene.plant, scene.hand
     radius = scene.cylinder.radius
     ik = InverseKinematics(plant, scene.plant_context, with_joint_limits=True)
@@ -302,7 +314,7 @@ def _solve(scene: GraspScene, key: str, spec: GraspSpec, *, seed, attempts, init
     for finger, body in FINGERS.items():
         pair = (scene.geometry(body), scene.object_geometry)
         if finger in spec.contact_fingers:
-            ik.AddDistanceConstraint(pair, CONTACT_MIN, CONTACT_MAX)
+            ik.AddDistanceConstraint(pair, CONTACT_MIN, band)
         else:
             ik.AddDistanceConstraint(pair, NON_CONTACT_CLEARANCE, np.inf)
     if spec.palm_gap_max is not None:

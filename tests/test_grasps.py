@@ -112,30 +112,46 @@ def test_final_configuration_matches_geometry(library, scenes, key, obj):
         assert to_object["C_palm0"] < grasp.palm_gap_max + 1e-4
 
 
-@pytest.mark.parametrize(
-    "start",
-    [
-        "open",
-        *(
-            pytest.param(
-                s,
-                marks=pytest.mark.xfail(
-                    strict=True,
-                    reason="known: curled start "
-                    "fingers reach into the cylinder placed against the palm for power grasps",
-                ),
-            )
-            for s in ("closed", "pronated")
-        ),
-    ],
-)
-def test_starts_within_limits_and_clear_of_objects(library, scenes, start):
+#: Retreat height of the approach arm (drake_dmp.diagrams.grasping.GraspSettings).
+APPROACH_HEIGHT = 0.12
+
+
+def _lower_object(scene, xy, dz):
+    """Cylinder at (x, y), dz below the table: the hand dz above its grasp pose."""
+    instance = scene.plant.GetModelInstanceByName(f"cylinder_{scene.object}")
+    z = scene.cylinder.height / 2 - dz
+    scene.plant.SetPositions(scene.plant_context, instance, np.r_[1.0, 0, 0, 0, xy, z])
+
+
+def _hand_object_min(scene):
+    distances = scene.signed_distances(0.05)
+    pairs = [d for (a, b), d in distances.items() if ("cylinder" in a) != ("cylinder" in b)]
+    return min(pairs, default=np.inf)
+
+
+@pytest.mark.parametrize("start", g.START_NAMES)
+def test_starts_within_limits_and_clear_of_objects_at_the_retreat(library, scenes, start):
+    """The hand starts at the arm's retreat height, where no start reaches either cylinder."""
     q = library.start(start)
     for obj, scene in scenes.items():
         lower, upper = _limits(scene)
         assert np.all(q >= lower - 1e-9)
         assert np.all(q <= upper + 1e-9)
         for grasp in library.grasps.values():
-            scene.set_configuration(q, grasp.object_position(obj))
-            worst = min(scene.signed_distances(0.02).values(), default=np.inf)
-            assert worst > 0.0, f"start {start!r} touches the {obj} cylinder placed for {grasp.key}"
+            xy = grasp.object_position(obj)
+            scene.set_configuration(q, xy)
+            _lower_object(scene, xy, APPROACH_HEIGHT)
+            worst = _hand_object_min(scene)
+            assert worst > 0.01, f"start {start!r} within 1 cm of the {obj} cylinder ({grasp.key})"
+
+
+@pytest.mark.parametrize("obj", g.OBJECTS)
+def test_descent_with_final_configuration_is_clear(library, scenes, obj):
+    """Lowering the hand along the cylinder's axis in its final configuration never penetrates."""
+    scene = scenes[obj]
+    for grasp in library.grasps.values():
+        xy = grasp.object_position(obj)
+        scene.set_configuration(grasp.final(obj), xy)
+        for dz in np.linspace(0.0, APPROACH_HEIGHT, 13):
+            _lower_object(scene, xy, dz)
+            assert _hand_object_min(scene) > -TOL_PENETRATION, f"{grasp.key} at {dz:.3f} m"
