@@ -56,6 +56,7 @@ from drake_dmp.systems.generalized_dmp import GeneralizedDmp
 
 __all__ = [
     "MODES",
+    "ApproachCommand",
     "GraspDiagram",
     "GraspResult",
     "GraspSettings",
@@ -63,6 +64,7 @@ __all__ = [
     "build_grasp_diagram",
     "run_grasp",
     "run_grasps",
+    "squeeze_increment",
 ]
 
 _log = logging.getLogger(__name__)
@@ -99,6 +101,30 @@ class GraspSettings:
         damping_feedforward: Add the joint-damping torque at the reference velocity (the
             MJCF joints have 0.1-0.5 N·m·s/rad of damping against PD gains of 1-5 N·m/rad,
             which would otherwise make the hand lag by ~0.2 rad during the motion).
+        approach: Carry the hand on the approach arm (:class:`drake_dmp.shadow_hand.
+            ApproachArm`) and bring it to the object as the paper's arm did (Sec. 6.2):
+            the hand starts ``approach_height`` above its grasp pose, where the cylinder is
+            out of the fingers' reach, and descends along the cylinder's axis with a
+            minimum-jerk profile on the common phase. Along that axis the object's cross
+            section is constant, so a final configuration that clears the object clears it
+            during the whole descent. False: the hand is welded at the grasp pose.
+        approach_height: Retreat height of the hand above the grasp pose, m (at 0.12 m every
+            start configuration is > 20 mm above the top of either cylinder).
+        approach_start: Phase s at which the descent starts.
+        approach_end: Phase s at which the hand arrives (the fingers' DMP are then within a
+            few percent of their goal and are only slightly more open than the grasp).
+        approach_clearance: During the descent the contact fingertips are held this far
+            (m) further from the object along their contact normals (pre-grasp aperture: the
+            final configuration grazes the cylinder at 0.2-1 mm), ramped in before the descent
+            starts and out after the arrival.
+        squeeze_depth: The paper's "empiric small increment" past the final configuration
+            (Sec. 6.2): after the arrival the contact fingers' joints are commanded on,
+            ramped in over ``squeeze_phase``, by the least-norm joint increment that moves
+            each contact fingertip this far (plus its remaining gap) into the object along
+            the contact normal, m. 0: no squeeze.
+        squeeze_max_step: Largest squeeze increment of one joint, rad (a free finger then
+            ends at most this far from the final configuration).
+        squeeze_phase: Phase duration of the squeeze ramp.
     """
 
     time_step: float = 5e-3
@@ -114,6 +140,21 @@ class GraspSettings:
     contact_distance: float = 1e-3
     gravity_feedforward: bool = True
     damping_feedforward: bool = True
+    approach: bool = True
+    approach_height: float = 0.12
+    approach_start: float = 0.6
+    approach_end: float = 1.3
+    approach_clearance: float = 0.003
+    squeeze_depth: float = 0.002
+    squeeze_max_step: float = 0.04
+    squeeze_phase: float = 0.15
+
+    @property
+    def motion_phase(self) -> float:
+        """Phase at which the commanded motion (fingers, arm, squeeze) is complete."""
+        if not self.approach:
+            return 1.0
+        return max(1.0, self.approach_end + self.squeeze_phase)
 
     def __post_init__(self) -> None:
         for name in ("time_step", "control_period"):
@@ -128,6 +169,21 @@ class GraspSettings:
             raise ValueError(
                 f"GraspSettings.generator must be one of {GENERATORS}; got {self.generator!r}"
             )
+        if not (np.isfinite(self.approach_height) and self.approach_height >= 0):
+            raise ValueError(
+                f"GraspSettings.approach_height must be >= 0 m; got {self.approach_height}"
+            )
+        if not (0 <= self.approach_start < self.approach_end):
+            raise ValueError(
+                "GraspSettings.approach_start and approach_end must satisfy "
+                f"0 <= start < end; got {self.approach_start}, {self.approach_end}"
+            )
+        if not (np.isfinite(self.squeeze_depth) and self.squeeze_depth >= 0):
+            raise ValueError(
+                f"GraspSettings.squeeze_depth must be >= 0 m; got {self.squeeze_depth}"
+            )
+        if not self.squeeze_phase > 0:
+            raise ValueError(f"GraspSettings.squeeze_phase must be > 0; got {self.squeeze_phase}")
         ratio = self.control_period / self.time_step
         if abs(ratio - round(ratio)) > 1e-9:
             raise ValueError(
@@ -220,6 +276,7 @@ class HandCommand(LeafSystem):
         name: HandCommand
         input_ports:
         - dmp_state
+        - offset (optional)
         output_ports:
         - desired_state
         - feedforward
@@ -239,6 +296,8 @@ class HandCommand(LeafSystem):
         damping: Compensate the joint damping.
         absolute: The input is ``[q_f, q̇_f]`` in task units (an MPC's ``next_state``), not
             shifted by the goal.
+        offset: Declare an ``offset`` input (20), added to the commanded positions (the
+            squeeze of :class:`ApproachCommand`).
     """
 
     def __init__(
@@ -249,6 +308,7 @@ class HandCommand(LeafSystem):
         gravity: bool = True,
         damping: bool = True,
         absolute: bool = False,
+        offset: bool = False,
     ) -> None:
         super().__init__()
         self._absolute = bool(absolute)
@@ -265,6 +325,7 @@ class HandCommand(LeafSystem):
         F = len(CONTROLLED_DOF_NAMES)
         self._goal_index = self.DeclareNumericParameter(BasicVector(np.asarray(goal, float)))
         self._input = self.DeclareVectorInputPort("dmp_state", 2 * F)
+        self._offset = self.DeclareVectorInputPort("offset", F) if offset else None
         deps = {self.all_input_ports_ticket(), self.all_parameters_ticket()}
         self.DeclareVectorOutputPort("desired_state", 2 * F, self._calc_desired, deps)
         self.DeclareVectorOutputPort("feedforward", F, self._calc_feedforward, deps)
@@ -275,10 +336,12 @@ class HandCommand(LeafSystem):
 
     def _q_v(self, context) -> tuple[np.ndarray, np.ndarray]:
         x = self._input.Eval(context).reshape(-1, 2)
-        if self._absolute:
-            return x[:, 0], x[:, 1]
-        goal = context.get_numeric_parameter(self._goal_index).value()
-        return x[:, 0] + goal, x[:, 1]
+        q = x[:, 0].copy()
+        if not self._absolute:
+            q += context.get_numeric_parameter(self._goal_index).value()
+        if self._offset is not None:
+            q += self._offset.Eval(context)
+        return q, x[:, 1]
 
     def _calc_desired(self, context, output) -> None:
         q, v = self._q_v(context)
@@ -309,16 +372,21 @@ class MeasuredDmpState(LeafSystem):
 
     ``hand_state`` is the plant's state output of the hand instance (24 positions, 24
     velocities); the goal is a numeric parameter. With ``absolute`` the output is
-    ``[q, q̇]`` in task units (the ``state`` input of a DmpMpcController).
+    ``[q, q̇]`` in task units (the ``state`` input of a DmpMpcController). With ``offset``
+    an ``offset`` input (20) is subtracted from q (the finger offset that
+    :class:`HandCommand` adds to the reference).
     """
 
-    def __init__(self, hand, *, goal: np.ndarray, absolute: bool = False) -> None:
+    def __init__(
+        self, hand, *, goal: np.ndarray, absolute: bool = False, offset: bool = False
+    ) -> None:
         super().__init__()
         self._hand = hand
         self._absolute = bool(absolute)
         F = len(CONTROLLED_DOF_NAMES)
         self._goal_index = self.DeclareNumericParameter(BasicVector(np.asarray(goal, float)))
         self._input = self.DeclareVectorInputPort("hand_state", 2 * hand.selection.shape[1])
+        self._offset = self.DeclareVectorInputPort("offset", F) if offset else None
         self.DeclareVectorOutputPort(
             "dmp_state",
             2 * F,
@@ -336,7 +404,236 @@ class MeasuredDmpState(LeafSystem):
         q = self._hand.selection @ x[:n]
         v = self._hand.selection @ x[n:]
         goal = 0.0 if self._absolute else context.get_numeric_parameter(self._goal_index).value()
+        if self._offset is not None:  # the motion generator's own state excludes the offset
+            q = q - self._offset.Eval(context)
         output.SetFromVector(np.column_stack([q - goal, v]).ravel())
+
+
+def _min_jerk(u: float) -> tuple[float, float, float]:
+    """Minimum-jerk profile on [0, 1] (clipped) and its first two derivatives in u."""
+    if u <= 0.0:
+        return 0.0, 0.0, 0.0
+    if u >= 1.0:
+        return 1.0, 0.0, 0.0
+    return (
+        u**3 * (10 - 15 * u + 6 * u**2),
+        30 * u**2 * (1 - u) ** 2,
+        60 * u * (1 - u) * (1 - 2 * u),
+    )
+
+
+class ApproachCommand(LeafSystem):
+    """The arm's approach and the squeeze, both on the common phase s.
+
+    .. pydrake_system::
+
+        name: ApproachCommand
+        input_ports:
+        - phase
+        output_ports:
+        - arm_desired_state
+        - arm_feedforward
+        - finger_offset
+
+    ``arm_desired_state`` = ``[z, ż]`` of the approach arm: ``z = h (1 - m(u))`` with the
+    minimum-jerk profile m and ``u = (s - s_0) / (s_1 - s_0)``, so the hand descends by the
+    retreat height h between the phases s_0 and s_1 (ṡ = 1 / τ). ``arm_feedforward`` is the
+    force that carries the hand's weight and its commanded acceleration. ``finger_offset``
+    (20) is the squeeze increment Δq ramped in with m((s - s_1) / Δs) after the arrival.
+
+    Args:
+        duration: τ, s.
+        height: Retreat height h, m.
+        start: s_0.
+        end: s_1.
+        mass: Carried mass, kg.
+        gravity: Magnitude of gravity, m/s².
+        squeeze: Δq (20,), rad.
+        squeeze_phase: Δs.
+    """
+
+    def __init__(
+        self,
+        *,
+        duration: float,
+        height: float,
+        start: float,
+        end: float,
+        mass: float,
+        gravity: float,
+        squeeze: np.ndarray,
+        squeeze_phase: float,
+    ) -> None:
+        super().__init__()
+        self._tau, self._h = float(duration), float(height)
+        self._s0, self._s1 = float(start), float(end)
+        self._mass, self._g = float(mass), float(gravity)
+        self._squeeze = np.asarray(squeeze, dtype=float).copy()
+        self._opening = np.zeros_like(self._squeeze)
+        self._ds = float(squeeze_phase)
+        self._phase = self.DeclareVectorInputPort("phase", 1)
+        deps = {self.all_input_ports_ticket()}
+        self.DeclareVectorOutputPort("arm_desired_state", 2, self._calc_arm, deps)
+        self.DeclareVectorOutputPort("arm_feedforward", 1, self._calc_force, deps)
+        self.DeclareVectorOutputPort("finger_offset", len(self._squeeze), self._calc_offset, deps)
+
+    @property
+    def squeeze(self) -> np.ndarray:
+        """The squeeze increment Δq (20,), rad."""
+        return self._squeeze.copy()
+
+    @property
+    def opening(self) -> np.ndarray:
+        """The pre-grasp clearance offset (20,), rad, held during the approach."""
+        return self._opening.copy()
+
+    def set_offsets(self, opening: np.ndarray, squeeze: np.ndarray) -> None:
+        """Replace the clearance offset and Δq (20,); call before creating contexts."""
+        for name, value in (("opening", opening), ("squeeze", squeeze)):
+            value = np.asarray(value, dtype=float)
+            if value.shape != self._squeeze.shape or not np.all(np.isfinite(value)):
+                raise ValueError(
+                    f"{name} must be finite with shape {self._squeeze.shape}; got {value.shape}"
+                )
+        self._opening = np.asarray(opening, dtype=float).copy()
+        self._squeeze = np.asarray(squeeze, dtype=float).copy()
+
+    def arm_height(self, phase: float) -> tuple[float, float, float]:
+        """``(z, ż, z̈)`` of the arm at phase s, m, m/s, m/s²."""
+        span = (self._s1 - self._s0) * self._tau
+        m, dm, ddm = _min_jerk((phase - self._s0) / (self._s1 - self._s0))
+        return self._h * (1 - m), -self._h * dm / span, -self._h * ddm / span**2
+
+    def _s(self, context) -> float:
+        return float(self._phase.Eval(context)[0])
+
+    def _calc_arm(self, context, output) -> None:
+        z, zd, _ = self.arm_height(self._s(context))
+        output.SetFromVector([z, zd])
+
+    def _calc_force(self, context, output) -> None:
+        _, _, zdd = self.arm_height(self._s(context))
+        output.SetFromVector([self._mass * (self._g + zdd)])
+
+    def offset(self, phase: float) -> np.ndarray:
+        """Finger offset (20,) at phase s.
+
+        The clearance is ramped in before the descent and out after the arrival, the
+        squeeze ramped in after the arrival.
+        """
+        ramp_in = _min_jerk(phase / self._s0)[0] if self._s0 > 0 else 1.0
+        close = _min_jerk((phase - self._s1) / self._ds)[0]
+        return (ramp_in - close) * self._opening + close * self._squeeze
+
+    def _calc_offset(self, context, output) -> None:
+        output.SetFromVector(self.offset(self._s(context)))
+
+
+def fingertip_normal_increments(
+    plant, hand, object_body, plant_context, q_final: np.ndarray, fingers
+) -> tuple[np.ndarray, np.ndarray]:
+    """Joint increments that move each contact fingertip along its contact normal.
+
+    For each contact fingertip at the final configuration: the closest points between its
+    distal capsule and the object, the contact normal n (object to fingertip) and the
+    translational Jacobian J of the fingertip's closest point over that finger's flexion
+    joints (controlled DoF, J0 through the coupler; abduction J3/LFJ4 excluded, all thumb
+    joints). ``-Jᵀn / |Jᵀn|²`` is the least-norm increment per metre towards the object.
+
+    Args:
+        plant: Finalized plant.
+        hand: :class:`drake_dmp.shadow_hand.ShadowHand`.
+        object_body: The cylinder's body.
+        plant_context: A plant context (of a diagram with the SceneGraph) with the object at
+            its grasp pose and the arm (if any) at 0; the hand positions are overwritten.
+        q_final: Final configuration (20,).
+        fingers: Contact fingertip keys.
+
+    Returns:
+        ``(per_metre, gaps)``: shape (K, 20) increments per metre of motion into the object
+        and the K fingertips' signed distances, m.
+    """
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    instance = hand.model_instance
+    plant.SetPositions(plant_context, instance, hand.to_positions(q_final))
+    query = plant.get_geometry_query_input_port().Eval(plant_context)
+    inspector = query.inspector()
+    (object_id,) = plant.GetCollisionGeometriesForBody(object_body)
+    per_metre, gaps = np.zeros((len(fingers), len(CONTROLLED_DOF_NAMES))), np.zeros(len(fingers))
+    for k, finger in enumerate(fingers):
+        body = plant.GetBodyByName(JOINT_PREFIX + FINGERS[finger], instance)
+        (tip_id,) = plant.GetCollisionGeometriesForBody(body)
+        r = query.ComputeSignedDistancePairClosestPoints(tip_id, object_id)
+        # nhat_BA_W points from B to A.
+        if r.id_A == tip_id:
+            p_GC, normal = r.p_ACa, np.asarray(r.nhat_BA_W)
+        else:
+            p_GC, normal = r.p_BCb, -np.asarray(r.nhat_BA_W)
+        p_BC = inspector.GetPoseInFrame(tip_id) @ p_GC
+        J = plant.CalcJacobianTranslationalVelocity(
+            plant_context, JacobianWrtVariable.kV, body.body_frame(), p_BC,
+            plant.world_frame(), plant.world_frame(),
+        )  # fmt: skip
+        J_hand = np.column_stack([plant.GetVelocitiesFromArray(instance, row) for row in J]).T
+        J_c = J_hand @ hand.coupling  # 3 x 20 controlled DoF
+        prefix = finger.upper()
+        mask = np.array(
+            [
+                n.startswith(prefix) and (prefix == "TH" or n[2:] not in ("J3", "J4"))
+                for n in CONTROLLED_DOF_NAMES
+            ]
+        )
+        grad = J_c[:, mask].T @ normal  # d(normal distance)/dq
+        gaps[k] = r.distance
+        if np.any(grad):
+            per_metre[k, mask] = -grad / (grad @ grad)
+        _log.debug("%s: gap %.2e m, |dn/dq| %.3f m/rad", finger, r.distance, np.linalg.norm(grad))
+    return per_metre, gaps
+
+
+def _capped(rows: np.ndarray, distances: np.ndarray, max_step: float) -> np.ndarray:
+    """Σ_k rows[k] distances[k], each finger's step scaled to at most ``max_step`` per joint."""
+    total = np.zeros(rows.shape[1])
+    for row, d in zip(rows, distances, strict=True):
+        step = row * d
+        largest = np.abs(step).max(initial=0.0)
+        total += step if largest <= max_step else step * (max_step / largest)
+    return total
+
+
+def squeeze_increment(
+    plant,
+    hand,
+    object_body,
+    plant_context,
+    q_final: np.ndarray,
+    fingers,
+    depth: float,
+    *,
+    clearance: float = 0.0,
+    max_step: float = 0.04,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The pre-grasp clearance and the squeeze Δq (20,) of the contact ``fingers``.
+
+    See :func:`fingertip_normal_increments`. The clearance moves each contact fingertip
+    ``clearance`` away from the object along the normal (held during the approach), the
+    squeeze moves it its remaining gap plus ``depth`` into it (the paper's "empiric small
+    increment", Sec. 6.2). Each finger's step is scaled down to at most ``max_step`` per joint
+    (a fingertip whose joints hardly move it along the normal would otherwise get a large
+    increment); the squeezed configuration is clipped to the joint limits.
+
+    Returns:
+        ``(open_offset, squeeze)``, each (20,), rad, relative to ``q_final``.
+    """
+    rows, gaps = fingertip_normal_increments(
+        plant, hand, object_body, plant_context, q_final, fingers
+    )
+    opening = _capped(rows, np.full(len(gaps), -float(clearance)), max_step)
+    squeeze = _capped(rows, np.maximum(gaps, 0.0) + depth, max_step)
+    squeeze = np.clip(q_final + squeeze, hand.position_lower, hand.position_upper) - q_final
+    opening = np.clip(q_final + opening, hand.position_lower, hand.position_upper) - q_final
+    return opening, squeeze
 
 
 @dataclass
@@ -363,13 +660,22 @@ class GraspDiagram:
     mode: str
     generator_name: str
     settings: GraspSettings
+    approach: ApproachCommand | None = None
 
     def initialize(self, context, q0: np.ndarray) -> None:
-        """Set the hand (plant and motion generator) to ``q0`` at rest, phase 0."""
+        """Set the hand (plant and motion generator) to ``q0`` at rest, phase 0.
+
+        With the approach arm, the arm is put at its retreat height, at rest.
+        """
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
         instance = self.hand.model_instance
         self.plant.SetPositions(plant_context, instance, self.hand.to_positions(q0))
         self.plant.SetVelocities(plant_context, instance, np.zeros(self.hand.selection.shape[1]))
+        if self.hand.arm is not None:
+            arm = self.hand.arm.model_instance
+            z0 = self.approach.arm_height(0.0)[0] if self.approach is not None else 0.0
+            self.plant.SetPositions(plant_context, arm, [z0])
+            self.plant.SetVelocities(plant_context, arm, [0.0])
         generator_context = self.generator.GetMyMutableContextFromRoot(context)
         if hasattr(self.generator, "set_goal"):
             self.generator.set_goal(generator_context, self.goal)
@@ -387,9 +693,16 @@ def _add_generator(builder, bank, hand, goal, mode, settings, plant):
     measured = None
     if mode == "closed-loop":
         measured = builder.AddSystem(
-            MeasuredDmpState(hand, goal=goal, absolute=settings.generator == "mpc")
+            MeasuredDmpState(
+                hand,
+                goal=goal,
+                absolute=settings.generator == "mpc",
+                offset=settings.approach or settings.squeeze_depth > 0,
+            )
         )
-        builder.Connect(plant.get_state_output_port(hand.model_instance), measured.get_input_port())
+        builder.Connect(
+            plant.get_state_output_port(hand.model_instance), measured.GetInputPort("hand_state")
+        )
     if settings.generator == "mpc":
         from drake_dmp.mpc import DmpMpc
         from drake_dmp.systems.mpc_controller import DmpMpcController
@@ -511,7 +824,9 @@ def build_grasp_diagram(
         ),
         builder,
     )
-    hand = add_shadow_hand(plant, scene_graph, kp_scale=settings.kp_scale, kd=settings.kd)
+    hand = add_shadow_hand(
+        plant, scene_graph, kp_scale=settings.kp_scale, kd=settings.kd, arm=settings.approach
+    )
     body = add_scene(plant, object=object, position=g.object_position(object))
     plant.Finalize()
 
@@ -529,9 +844,39 @@ def build_grasp_diagram(
             gravity=settings.gravity_feedforward,
             damping=settings.damping_feedforward,
             absolute=absolute,
+            offset=settings.approach or settings.squeeze_depth > 0,
         )
     )
     builder.Connect(state_port, command.GetInputPort("dmp_state"))
+    approach = None
+    if settings.approach or settings.squeeze_depth > 0:
+        approach = builder.AddSystem(
+            ApproachCommand(
+                duration=duration,
+                height=settings.approach_height if settings.approach else 0.0,
+                start=settings.approach_start if settings.approach else 0.0,
+                end=settings.approach_end if settings.approach else 1.0,
+                mass=hand.arm.carried_mass if hand.arm is not None else 0.0,
+                gravity=float(np.linalg.norm(plant.gravity_field().gravity_vector())),
+                squeeze=np.zeros(F),  # set below, once the geometry can be queried
+                squeeze_phase=settings.squeeze_phase,
+            )
+        )
+        builder.Connect(canonical.get_phase_output_port(), approach.GetInputPort("phase"))
+        builder.Connect(approach.GetOutputPort("finger_offset"), command.GetInputPort("offset"))
+        if measured is not None:
+            builder.Connect(
+                approach.GetOutputPort("finger_offset"), measured.GetInputPort("offset")
+            )
+        if hand.arm is not None:
+            arm = hand.arm.model_instance
+            builder.Connect(
+                approach.GetOutputPort("arm_desired_state"),
+                plant.get_desired_state_input_port(arm),
+            )
+            builder.Connect(
+                approach.GetOutputPort("arm_feedforward"), plant.get_actuation_input_port(arm)
+            )
     builder.Connect(
         command.GetOutputPort("desired_state"),
         plant.get_desired_state_input_port(hand.model_instance),
@@ -552,6 +897,15 @@ def build_grasp_diagram(
     )
     diagram = builder.Build()
     diagram.set_name(f"grasping_{g.key}_{object}")
+    if approach is not None and settings.squeeze_depth > 0:
+        plant_context = plant.GetMyMutableContextFromRoot(diagram.CreateDefaultContext())
+        approach.set_offsets(
+            *squeeze_increment(
+                plant, hand, body, plant_context, goal, g.contact_fingers,
+                settings.squeeze_depth, clearance=settings.approach_clearance,
+                max_step=settings.squeeze_max_step,
+            )
+        )  # fmt: skip
     return GraspDiagram(
         diagram=diagram,
         plant=plant,
@@ -573,6 +927,7 @@ def build_grasp_diagram(
         mode=mode,
         generator_name=name,
         settings=settings,
+        approach=approach,
     )
 
 
@@ -684,7 +1039,8 @@ def run_grasps(
         set_camera(meshcat)
         gd.visualizer.StartRecording(True)
     period = settings.control_period
-    segment = np.ceil((gd.references.duration + settings.settle_time) / period - 1e-9) * period
+    motion = gd.references.duration * settings.motion_phase
+    segment = np.ceil((motion + settings.settle_time) / period - 1e-9) * period
     hand = gd.hand
     n = hand.selection.shape[1]
     results = []

@@ -8,13 +8,11 @@ from drake_dmp.diagrams.grasping import GraspSettings, run_grasp, run_grasps
 from drake_dmp.grasp_library import learn_grasps
 from drake_dmp.grasps import load_grasps
 
-# Grasps whose final configurations are reached, but whose non-contact fingers (lf/mf
-# distal) sweep through the cylinder on the way, or whose closed start penetrates it, so the
-# object is knocked over: a grasp-data issue (the object stands at its final pose from t = 0
-# and the hand has no arm approach), reported in issue 4.
-KNOCKS_OBJECT = {
-    "tripod", "parallel_extension", "palmar_pinch", "large_diameter", "small_diameter",
-    "lateral", "precision_sphere", "power_sphere",
+# (grasp, object) cases that still fail a threshold with the arm approach and the squeeze.
+STILL_FAILING = {
+    ("parallel_extension", "large"), ("parallel_extension", "small"),
+    ("small_diameter", "large"), ("lateral", "large"), ("precision_sphere", "small"),
+    ("power_sphere", "small"),
 }  # fmt: skip
 
 
@@ -36,20 +34,36 @@ def _check(result, library):
 
 
 def _finish_times(result, fraction=0.05):
-    """Time at which each moving DoF enters (for good) a band of 5 % of its motion."""
+    """Time at which each moving DoF enters (for good) a band of 5 % of its motion.
+
+    The band is centred on the goal and widened by the DoF's final residual (the squeeze
+    increment of the contact fingers ends the motion slightly past the goal).
+    """
     q, t = result.positions, result.times
     span = np.abs(q[0] - result.goal)
+    residual = np.abs(q[-1] - result.goal)
     times = []
     for f in np.flatnonzero(span > 0.2):
-        outside = np.flatnonzero(np.abs(q[:, f] - result.goal[f]) > fraction * span[f])
-        times.append(t[outside[-1] + 1] if len(outside) else t[0])
+        band = fraction * span[f] + residual[f]
+        outside = np.flatnonzero(np.abs(q[:, f] - result.goal[f]) > band)
+        times.append(t[min(outside[-1] + 1, len(t) - 1)] if len(outside) else t[0])
     return np.array(times)
 
 
 @pytest.mark.parametrize("start", ["open", "closed"])
-def test_inferior_pincer_reaches_grasp_and_joints_finish_together(library, learned, start):
+def test_inferior_pincer_reaches_grasp(library, learned, start):
     result = run_grasp("inferior_pincer", "large", start, primitives=learned["inferior_pincer"])
     _check(result, library)
+
+
+@pytest.mark.parametrize("start", ["open", "closed"])
+def test_joints_finish_together(learned, start):
+    # The DMP part alone (no pre-grasp clearance or squeeze offsets on the joints).
+    settings = GraspSettings(approach=False, squeeze_depth=0.0)
+    result = run_grasp(
+        "inferior_pincer", "large", start, primitives=learned["inferior_pincer"],
+        settings=settings,
+    )  # fmt: skip
     finish = _finish_times(result)
     assert len(finish) >= 3
     # common phase: every DoF settles within one window around the end of the motion τ
@@ -100,8 +114,8 @@ def test_invalid_arguments(learned):
 @pytest.mark.parametrize("grasp", sorted(load_grasps().names))
 @pytest.mark.parametrize("obj", ["large", "small"])
 def test_every_grasp_from_open_and_closed(library, learned, grasp, obj):
-    if grasp in KNOCKS_OBJECT or (grasp, obj) == ("inferior_pincer", "small"):
-        pytest.xfail("non-contact fingers sweep through the cylinder (grasp data, issue 4)")
+    if (grasp, obj) in STILL_FAILING:
+        pytest.xfail("a contact fingertip misses or the object is pushed (issue 4)")
     for result in run_grasps(grasp, obj, ["open", "closed"], primitives=learned[grasp]):
         _check(result, library)
 
