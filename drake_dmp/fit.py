@@ -296,8 +296,15 @@ def fit_dof(
         traj_targets = (positions - x0 @ prop.free.T).T  # (M, D)
         traj = _Problem(prop.nodes, traj_targets, n_basis, prop.L)
         traj_obj0 = traj.value(p)
+        # The reproduced-motion landscape has poor local minima: start from both the
+        # acceleration fit and the fixed basis and keep the better result.
         p_ref, traj_obj, res, improved = _minimize(traj, p, config, M, max_iter)
         iterations += int(res.nit)
+        if method != "fixed":
+            p_alt, obj_alt, res_alt, _ = _minimize(traj, p0, config, M, max_iter)
+            iterations += int(res_alt.nit)
+            if obj_alt < traj_obj:
+                p_ref, traj_obj, res, improved = p_alt, obj_alt, res_alt, True
         if improved:
             p, method, status, success = p_ref, "refined", str(res.message), bool(res.success)
             objective = accel.value(p)
