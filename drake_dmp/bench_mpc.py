@@ -1,7 +1,7 @@
 """``drake-dmp bench mpc``: per-step latency of the MPC (14)/(15) and the projector (10).
 
-Cases (each measured for the fast path and for the reference path, interleaved step by
-step in the same process so that the machine's load hits both alike):
+Cases (each measured for the fast path and for the reference path in the same process,
+taking turns run by run so that the machine's load hits both alike):
 
 - ``fig10``: the Fig. 10 problem, F = 2 DoF, D = 6 demonstrations, P = 10, with its
   half-plane ``q_y ≥ 0.4`` active (only steps with t < 0.7 s, from both Fig. 10 starts,
@@ -107,27 +107,30 @@ def _stats(ms: list[float]) -> dict[str, float]:
 
 
 def _time_mpcs(mpcs: dict[str, Any], starts: np.ndarray, k_max: int, n_steps: int):
-    """Closed loops of every controller, interleaved per step; ``(times, statuses)``."""
+    """Closed loops of every controller; ``(times, statuses)``.
+
+    The controllers take turns run by run (same start, k = 0 .. k_max-1 each), so both
+    see the same machine load while neither evicts the other's caches every step.
+    """
     times = {name: [] for name in mpcs}
     statuses = {name: set() for name in mpcs}
     run = 0
     while min(len(t) for t in times.values()) < n_steps:
-        x = {name: starts[run % len(starts)].copy() for name in mpcs}
-        for mpc in mpcs.values():
+        for name, mpc in mpcs.items():
+            x = starts[run % len(starts)].copy()
             mpc.reset()
-        for k in range(k_max):
-            for name, mpc in mpcs.items():
+            for k in range(k_max):
+                if len(times[name]) >= n_steps:
+                    break
                 t0 = time.perf_counter()
-                step = mpc.step(k, x[name])
+                step = mpc.step(k, x)
                 ms = (time.perf_counter() - t0) * 1e3
                 if run > 0 or k > 0:  # the very first step sets the solvers up
                     times[name].append(ms)
                 statuses[name].add(step.status.value)
-                x[name] = step.next_state
-            if min(len(t) for t in times.values()) >= n_steps:
-                break
+                x = step.next_state
         run += 1
-    return {n: t[:n_steps] for n, t in times.items()}, {n: sorted(s) for n, s in statuses.items()}
+    return times, {n: sorted(s) for n, s in statuses.items()}
 
 
 def bench_fig10(n_steps: int) -> list[dict[str, Any]]:

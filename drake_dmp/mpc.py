@@ -968,12 +968,13 @@ class _CondensedDaqp:
         self.W2 = W.reshape(2 * P, P1)
         self.H_identity = bool(np.array_equal(mpc.H, np.eye(2)))
         self.problems: dict[tuple[int, ...], _DaqpProblem] = {}
-        self._last_HA = None  # (Hy, Uy) of the previous one-DoF batch
+        self.free_problems: dict[tuple[int, ...], _DaqpProblem] = {}  # no state rows
+        self._last_HA: dict[str, tuple | None] = {}  # (S, H, A) of the last batch per kind
         self.y_good = np.zeros((F, self.ny))
         if Dm > 0:
             self.y_good[:, : self.nly] = 1.0 / D
         if self.has_pos:
-            self.qlim = mpc.position_limits - mpc.goal[:, None]  # shifted
+            self.qlim = np.clip(mpc.position_limits - mpc.goal[:, None], -_BIG, _BIG)
         if self.has_vel:
             self.vlim = mpc.velocity_limits
 
@@ -1087,49 +1088,24 @@ class _CondensedDaqp:
                 status = QpStatus.INFEASIBLE if flag == -1 else QpStatus.FAILED
                 raw = f"{what}: DAQP exitflag {flag}"
 
-        # ---- one-DoF problems, assembled for all of them at once
+        # ---- one-DoF problems, assembled per kind for all of them at once: DoF without
+        # any finite state bound get a model without the position rows
         S = np.flatnonzero(~in_group)
         if S.size:
-            all_dofs = S.size == F
-            pick = (lambda a: a) if all_dofs else (lambda a: a[S])
-            rows = [np.broadcast_to(self.S, (S.size, *self.S.shape))]
-            lo_parts = [np.zeros((S.size, nly)), np.full((S.size, self.n_sum), -_BIG)]
-            hi_parts = [np.full((S.size, nly), _BIG), np.ones((S.size, self.n_sum))]
-            xf = pick(xfree)
-            if self.pos_rows:
-                rows.append(pick(Uq))
-                lo_parts.append(pick(qlo) - xf[..., 0])
-                hi_parts.append(pick(qhi) - xf[..., 0])
-            if self.has_vel:
-                rows.append(pick(Uv))
-                lo_parts.append(self.vlim[S, :1] - xf[..., 1])
-                hi_parts.append(self.vlim[S, 1:] - xf[..., 1])
-            As = np.concatenate(rows, axis=1)
-            los = np.concatenate(lo_parts, axis=1)
-            his = np.concatenate(hi_parts, axis=1)
-            Hs, fs = pick(Hy), pick(fy)
-            bad = np.any(los > his, axis=1)
-            # refactorise only if the data changed since the last batch of the same DoF
-            last = self._last_HA
-            same = last is not None and np.array_equal(last[0], S) and not bad.any()
-            new_H = not (same and np.array_equal(last[1], Hs))
-            new_A = not (same and np.array_equal(last[2], As))
-            self._last_HA = None if bad.any() else (S, Hs, As)
-            for i, f in enumerate(S.tolist()):
-                if bad[i]:
-                    fail(-1, f"DoF {f}: contradictory bounds, not solved; problem")
+            if self.pos_rows and not self.has_vel:
+                free = np.all(qlo[S] <= -_BIG, axis=1) & np.all(qhi[S] >= _BIG, axis=1)
+            else:
+                free = np.zeros(S.size, dtype=bool)
+            for kind, Sk in (("free", S[free]), ("bounded", S[~free])):
+                if Sk.size == 0:
                     continue
-                prob = self.problems.get((f,))
-                if prob is None:
-                    prob = self.problems[(f,)] = _DaqpProblem((f,))
-                x, flag, ms = self._run(
-                    prob, Hs[i], fs[i], As[i], his[i], los[i], new_H=new_H, new_A=new_A
-                )
-                total += ms
-                if x is None:
-                    fail(flag, f"DoF {f}")
-                else:
-                    Y[f] = x
+                args = (Sk, kind == "bounded", Hy, fy, Uq, Uv, xfree, qlo, qhi)
+                for f, x, flag, ms in self._solve_batch(kind, *args):
+                    total += ms
+                    if x is None:
+                        fail(flag, f"DoF {f}")
+                    else:
+                        Y[f] = x
         # ---- joint problems of coupled DoF
         for grp in groups:
             x, flag, ms = self._solve_group(
@@ -1146,6 +1122,52 @@ class _CondensedDaqp:
         G = (Y @ self.T.T + self.t0).reshape(F, P1, self.D1)
         X = xfree + np.matmul(Uy, Y[..., None]).reshape(F, P, 2)
         return ok, status, raw, G, X, total
+
+    def _solve_batch(self, kind, S, bounded, Hy, fy, Uq, Uv, xfree, qlo, qhi):
+        """One-DoF QPs of the DoF S (same layout), yields ``(f, y or None, flag, ms)``."""
+        F = self.mpc.F
+        nly, n_sum = self.nly, self.n_sum
+        all_dofs = S.size == F
+
+        def pick(a):
+            return a if all_dofs else a[S]
+
+        rows = [np.broadcast_to(self.S, (S.size, *self.S.shape))]
+        lo_parts = [np.zeros((S.size, nly)), np.full((S.size, n_sum), -_BIG)]
+        hi_parts = [np.full((S.size, nly), _BIG), np.ones((S.size, n_sum))]
+        if bounded:
+            xf = pick(xfree)
+            if self.pos_rows:
+                rows.append(pick(Uq))
+                lo_parts.append(pick(qlo) - xf[..., 0])
+                hi_parts.append(pick(qhi) - xf[..., 0])
+            if self.has_vel:
+                rows.append(pick(Uv))
+                lo_parts.append(self.vlim[S, :1] - xf[..., 1])
+                hi_parts.append(self.vlim[S, 1:] - xf[..., 1])
+        As = np.concatenate(rows, axis=1) if len(rows) > 1 else rows[0].copy()
+        los = np.concatenate(lo_parts, axis=1)
+        his = np.concatenate(hi_parts, axis=1)
+        Hs, fs = pick(Hy), pick(fy)
+        bad = np.any(los > his, axis=1)
+        # refactorise only if the data changed since the last batch of the same DoF
+        last = self._last_HA.get(kind)
+        same = last is not None and np.array_equal(last[0], S) and not bad.any()
+        new_H = not (same and np.array_equal(last[1], Hs))
+        new_A = not (same and np.array_equal(last[2], As))
+        self._last_HA[kind] = None if bad.any() else (S, Hs, As)
+        problems = self.problems if bounded else self.free_problems
+        for i, f in enumerate(S.tolist()):
+            if bad[i]:
+                yield f, None, -1, 0.0  # contradictory bounds: infeasible, not solved
+                continue
+            prob = problems.get((f,))
+            if prob is None:
+                prob = problems[(f,)] = _DaqpProblem((f,))
+            x, flag, ms = self._run(
+                prob, Hs[i], fs[i], As[i], his[i], los[i], new_H=new_H, new_A=new_A
+            )
+            yield f, x, flag, ms
 
     def _idx(self, Fp: int) -> np.ndarray:
         """Group variable index of each DoF's y entries, (Fp, ny)."""
