@@ -46,8 +46,8 @@ from drake_dmp.systems import (
 
 DT = 0.01  #: Control period (s), the paper's 100 Hz.
 SCENARIOS = ("fig8", "fig10", "fig11")
-#: QP backend of the core MPC used by the scenarios.
-MPC_BACKEND = "daqp"
+#: QP backend of the core MPC used by the scenarios (the condensed fast path).
+MPC_BACKEND = "daqp_condensed"
 
 
 # -- demonstrations and primitives ------------------------------------------------------------
@@ -511,10 +511,11 @@ def fig11_starts() -> np.ndarray:
     return np.column_stack([radii * np.cos(angles), radii * np.sin(angles)])
 
 
-#: fig11 motion duration τ (s): with P = 5 at 100 Hz the window sees 50 ms ahead; at the
-#: demonstrations' τ = 1 s the fastest start (1.7 units/s) meets the obstacle's corner with
-#: too little look-ahead and the QP fails for a few steps (1 cm penetration).
-FIG11_DURATION = 1.5
+#: fig11 motion duration τ (s): the demonstrations' own. (With the sparse ``"daqp"``
+#: backend the fastest start, 2.7 units/s near the corner, got DAQP exitflag -1 for a few
+#: steps and penetrated 1 cm: numerical, from the badly scaled dynamics rows (λ̃ ~ 200
+#: through B̄ ~ 5e-5), not a lack of look-ahead; the condensed fast path solves every step.)
+FIG11_DURATION = 1.0
 FIG11_MARGIN = 1e-4
 
 
