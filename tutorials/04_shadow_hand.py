@@ -102,7 +102,7 @@ library = load_grasps()
 grasp = library.grasp(GRASP)
 print(f"{grasp.name}: contact fingertips {grasp.contact_fingers}")
 raw = grasp_demonstrations(GRASP, library=library)
-JOINTS = ["FFJ2", "MFJ2", "MFJ1", "THJ1"] if not FAST else ["MFJ2", "THJ1"]
+JOINTS = ["FFJ2", "MFJ2", "MFJ1", "THJ1"]
 fig, axes = plt.subplots(1, len(JOINTS), figsize=(3.4 * len(JOINTS), 3.0), sharex=True)
 for ax, name in zip(axes, JOINTS, strict=True):
     f = CONTROLLED_DOF_NAMES.index(name)
@@ -217,7 +217,10 @@ fig8_axes(
 )
 for ax, title in zip(axes, ("(a) position", "(b) velocity", "(c) phase plane"), strict=True):
     ax.set_title(title, fontsize=10)
-fig.suptitle("Fig. 8 (a-c): tripod grasp, MCP joint MFJ2, DS (8) from different starts")
+fig.suptitle(
+    "Fig. 8 (a-c): tripod grasp, MCP joint MFJ2; pink: demonstrations, dashed: DS (8) "
+    "from different starts"
+)
 fig.tight_layout()
 for (q0, qd0), r in zip(STARTS, runs, strict=True):
     q_end = r.trajectory.positions[-1, 0]
@@ -248,8 +251,6 @@ PUSHES = [
     ("velocity", lambda x, k: x + np.array([[0.0, 2.0]])),
     ("onto d=1", lambda x, k: R_all[k, :, 0]),
 ]
-if FAST:
-    PUSHES = PUSHES[2:]
 
 
 def pushed_run(push):
