@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import zipfile
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -120,6 +121,39 @@ class PrimitiveSet:
     def goal(self) -> np.ndarray:
         """Default goal: the mean of the demonstrations' goals (F,)."""
         return self.goals.mean(axis=0)
+
+    def select(self, dofs: Sequence[str | int]) -> PrimitiveSet:
+        """Return the primitives of a subset of DoF (by name or index), in the given order.
+
+        Raises:
+            ValueError: For an unknown name, an index out of range, or an empty selection.
+        """
+        if len(dofs) == 0:
+            raise ValueError("select needs at least one DoF")
+        index = []
+        for dof in dofs:
+            if isinstance(dof, str):
+                if dof not in self.dof_names:
+                    raise ValueError(f"unknown DoF {dof!r}; expected one of {list(self.dof_names)}")
+                index.append(self.dof_names.index(dof))
+            elif isinstance(dof, (int, np.integer)) and 0 <= dof < self.n_dofs:
+                index.append(int(dof))
+            else:
+                raise ValueError(f"DoF index {dof!r} out of range [0, {self.n_dofs})")
+        by_name = {info.get("dof"): info for info in self.fit_info}
+        return PrimitiveSet(
+            centers=self.centers[index],
+            widths=self.widths[index],
+            weights=self.weights[index],
+            initial_states=self.initial_states[index],
+            durations=self.durations,
+            goals=self.goals[:, index],
+            dof_names=tuple(self.dof_names[i] for i in index),
+            config=self.config,
+            fit_info=tuple(
+                by_name[self.dof_names[i]] for i in index if self.dof_names[i] in by_name
+            ),
+        )
 
     def forcing(self, s: np.ndarray) -> np.ndarray:
         """Forcing terms u_fd(s) of all F x D systems, shape (S..., F, D)."""

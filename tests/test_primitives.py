@@ -140,3 +140,19 @@ def test_load_never_unpickles(tmp_path):
     np.savez(evil, meta=np.array([{"format": "drake-dmp-primitives"}], dtype=object))
     with pytest.raises(ValueError, match="drake-dmp primitives file"):
         PrimitiveSet.load(evil)
+
+
+def test_select_picks_dofs_by_name_and_index():
+    prims = _primitives(F=3)
+    sub = prims.select(["j2", 0])
+    assert sub.dof_names == ("j2", "j0")
+    np.testing.assert_array_equal(sub.weights, prims.weights[[2, 0]])
+    np.testing.assert_array_equal(sub.goals, prims.goals[:, [2, 0]])
+    full, part = prims.reproduce(1), sub.reproduce(1)
+    np.testing.assert_allclose(part.positions, full.positions[:, [2, 0]])
+    with pytest.raises(ValueError, match="unknown DoF 'x'"):
+        prims.select(["x"])
+    with pytest.raises(ValueError, match=r"DoF index 3 out of range \[0, 3\)"):
+        prims.select([3])
+    with pytest.raises(ValueError, match="at least one DoF"):
+        prims.select([])
