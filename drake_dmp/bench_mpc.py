@@ -107,13 +107,13 @@ def _stats(ms: list[float]) -> dict[str, float]:
 
 
 def _time_mpcs(mpcs: dict[str, Any], starts: np.ndarray, k_max: int, n_steps: int):
-    """Closed loops of every controller; ``(times, statuses)``.
+    """Closed loops of every controller; ``(times, status counts)``.
 
     The controllers take turns run by run (same start, k = 0 .. k_max-1 each), so both
     see the same machine load while neither evicts the other's caches every step.
     """
     times = {name: [] for name in mpcs}
-    statuses = {name: set() for name in mpcs}
+    statuses = {name: {} for name in mpcs}
     run = 0
     while min(len(t) for t in times.values()) < n_steps:
         for name, mpc in mpcs.items():
@@ -127,10 +127,11 @@ def _time_mpcs(mpcs: dict[str, Any], starts: np.ndarray, k_max: int, n_steps: in
                 ms = (time.perf_counter() - t0) * 1e3
                 if run > 0 or k > 0:  # the very first step sets the solvers up
                     times[name].append(ms)
-                statuses[name].add(step.status.value)
+                count = statuses[name]
+                count[step.status.value] = count.get(step.status.value, 0) + 1
                 x = step.next_state
         run += 1
-    return times, {n: sorted(s) for n, s in statuses.items()}
+    return times, {n: dict(sorted(s.items())) for n, s in statuses.items()}
 
 
 def bench_fig10(n_steps: int) -> list[dict[str, Any]]:
@@ -248,13 +249,19 @@ def ratios(cases: list[dict[str, Any]]) -> dict[str, float]:
 
 
 def table(cases: list[dict[str, Any]], ratio: dict[str, float]) -> str:
-    """The printed table."""
-    lines = [f"{'case':<10} {'backend':<15} {'median ms':>10} {'p95 ms':>9} {'ratio':>7}"]
+    """The printed table (``solved``: share of steps whose QP was solved, no fallback)."""
+    head = (
+        f"{'case':<10} {'backend':<15} {'median ms':>10} {'p95 ms':>9} {'ratio':>7} {'solved':>7}"
+    )
+    lines = [head]
     for c in cases:
         fast = c["backend"] in (FAST, PROJECTOR_FAST)
         r = "" if fast else f"{ratio.get(c['name'], float('nan')):6.1f}x"
+        st = c.get("statuses")
+        solved = f"{st.get('solved', 0) / max(1, sum(st.values())):6.0%}" if st else ""
         lines.append(
-            f"{c['name']:<10} {c['backend']:<15} {c['median_ms']:10.3f} {c['p95_ms']:9.3f} {r:>7}"
+            f"{c['name']:<10} {c['backend']:<15} {c['median_ms']:10.3f} {c['p95_ms']:9.3f} "
+            f"{r:>7} {solved:>7}"
         )
     return "\n".join(lines)
 

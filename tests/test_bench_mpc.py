@@ -52,7 +52,10 @@ def test_numbers_are_finite(report):
         assert math.isfinite(r)
         assert r > 0
     fast = [c for c in report["cases"] if c["backend"] == bench_mpc.FAST]
-    assert all(c["statuses"] == ["solved"] for c in fast)
+    assert all(set(c["statuses"]) == {"solved"} for c in fast)
+    for c in report["cases"]:
+        if c["name"] != "projector":
+            assert sum(c["statuses"].values()) >= c["steps"]
 
 
 def test_projector_paths_agree(report):
