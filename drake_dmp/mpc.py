@@ -886,6 +886,22 @@ def _z_upsilon_batch(R, u, A_d, B_d):
     return Z, U
 
 
+def _normalise_rows(A, lo, hi, n_bounds):
+    """Scale the general rows ``lo ≤ A y ≤ hi`` to unit norm (batched over leading axes).
+
+    The position rows carry B̄-sized coefficients (1e-5): unscaled, DAQP reported feasible
+    problems that need a large λ̃ as infeasible (exitflag -1, seen in closed-loop grasps).
+    Bounds at ±_BIG stay there; ``lo``/``hi`` hold the ``n_bounds`` simple bounds first.
+    """
+    norm = np.sqrt(np.einsum("...ij,...ij->...i", A, A))
+    sc = np.where(norm > 0, 1.0 / np.where(norm > 0, norm, 1.0), 1.0)
+    A = A * sc[..., None]
+    for b in (lo, hi):
+        g = b[..., n_bounds:]
+        g[...] = np.where(np.abs(g) >= _BIG, g, g * sc)
+    return A
+
+
 class _DaqpProblem:
     """One kept ``daqp.Model`` for a fixed group of DoF, with the last data it was given."""
 
@@ -1150,6 +1166,7 @@ class _CondensedDaqp:
         his = np.concatenate(hi_parts, axis=1)
         Hs, fs = pick(Hy), pick(fy)
         bad = np.any(los > his, axis=1)
+        As = _normalise_rows(As, los, his, nly)
         # refactorise only if the data changed since the last batch of the same DoF
         last = self._last_HA.get(kind)
         same = last is not None and np.array_equal(last[0], S) and not bad.any()
@@ -1228,6 +1245,7 @@ class _CondensedDaqp:
         lo, hi = np.concatenate(lo), np.concatenate(hi)
         if np.any(lo > hi):
             return None, -1, 0.0
+        A = _normalise_rows(A, lo, hi, Fp * self.nly)
         prob = self.problems.get(grp)
         if prob is None:
             prob = self.problems[grp] = _DaqpProblem(grp)
