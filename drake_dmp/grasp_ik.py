@@ -9,13 +9,19 @@ the cylinder's (x, y) on the table (its orientation and height fixed, upright on
   cylinder where feasible, else within [CONTACT_MIN, CONTACT_MAX],
   the palm box within 15 mm for the large-diameter grasp, every non-contact
   fingertip at least 5 mm away;
-- every other collision pair (hand-object, hand-table) at least CONTACT_MIN apart;
+- every other hand link at least LINK_CLEARANCE from the object, every other collision pair
+  (hand-table) at least CONTACT_MIN apart;
+- accepted only if every contact lies on the cylinder's side surface (not its top face) and
+  the fingertip's own flexion joints push it along the contact normal at least
+  MIN_NORMAL_GAIN m/rad (:func:`contact_quality`; other solutions are rejected, restarts
+  continue);
 - cost: weighted squared distance to a pre-shape that looks like the taxonomy's grasp
   (``PRESHAPES``) plus a small pull of the cylinder towards a nominal spot.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass
 
@@ -30,7 +36,15 @@ from drake_dmp.grasps import CONTACT_MAX, CONTACT_MIN, GRASP_TYPES
 from drake_dmp.scene import CYLINDERS, TABLE_HEIGHT, add_scene
 from drake_dmp.shadow_hand import CONTROLLED_DOF_NAMES, FINGERS, JOINT_PREFIX, add_shadow_hand
 
-__all__ = ["PRESHAPES", "STARTS", "GraspScene", "GraspSpec", "solve_grasp"]
+__all__ = [
+    "PRESHAPES",
+    "STARTS",
+    "ContactQuality",
+    "GraspScene",
+    "GraspSpec",
+    "contact_quality",
+    "solve_grasp",
+]
 
 _log = logging.getLogger(__name__)
 
@@ -39,6 +53,15 @@ NON_CONTACT_CLEARANCE = 0.005
 #: Upper end of the contact band tried first, m (below the 1 mm "touching" distance of the
 #: grasping diagram); grasps without a solution in it fall back to CONTACT_MAX.
 TIGHT_CONTACT_MAX = 0.0008
+#: Every hand link other than the contact fingertips keeps at least this distance from the
+#: object, m (a link that grazes it at the final configuration catches it during the motion).
+LINK_CLEARANCE = 0.002
+#: Smallest rate at which a contact fingertip's own flexion joints move it along its contact
+#: normal, m/rad: |Jₙ| over those joints. Below it the grasping diagram's squeeze (at most
+#: 0.04 rad per joint) cannot close the contact (e.g. a thumb touching with its tip's end cap).
+MIN_NORMAL_GAIN = 0.025
+#: Contact points must lie on the cylinder's side, at least this far below its top face, m.
+SIDE_MARGIN = 0.004
 
 
 def _config(
@@ -65,6 +88,19 @@ class GraspSpec:
     palm_gap_max: float | None
     preshape: tuple[float, ...]
     object_offset: tuple[float, float]
+    link_clearance: float = LINK_CLEARANCE
+    pad_fingers: tuple[str, ...] = ()
+
+
+#: A point on each distal capsule's pad, in the distal body frame, m: the capsule's axis is the
+#: body's z from 0 to 24 mm (thumb 26 mm); the finger pads face -y, the thumb's pad +x. The
+#: ``pad_fingers`` of a spec touch with it (the pad point within 2 mm of the cylinder's side),
+#: not with the tip's end cap, where the finger's own joints cannot push along the normal.
+PAD_POINTS: dict[str, tuple[float, float, float]] = {
+    "th": (0.00918, 0.0, 0.019),
+    **{f: (0.0, -0.00705, 0.017) for f in ("ff", "mf", "rf", "lf")},
+}
+PAD_BAND = 0.002
 
 
 _POWER_PALM_GAP = 0.015
@@ -116,6 +152,7 @@ PRESHAPES: dict[str, GraspSpec] = {
             th=(1.0, 1.1, 0.0, 0.3, -0.3),
         ),
         (0.0, 0.0),
+        link_clearance=0.001,  # wraps the 65 mm cylinder with the palm within 15 mm
     ),
     "small_diameter": GraspSpec(
         ("th", "ff", "mf", "rf", "lf"),
@@ -152,6 +189,7 @@ PRESHAPES: dict[str, GraspSpec] = {
             th=_THUMB_OPPOSED,
         ),
         (0.03, 0.06),
+        pad_fingers=("th",),
     ),
     "power_sphere": GraspSpec(
         ("th", "ff", "mf", "rf"),
@@ -261,7 +299,83 @@ class GraspScene:
         }
 
 
-def solve_grasp(scene: GraspScene, key: str, *, seed: int = 0, attempts: int = 12):
+@dataclass(frozen=True)
+class ContactQuality:
+    """How one contact fingertip touches the cylinder (see :func:`contact_quality`).
+
+    Attributes:
+        finger: Finger key.
+        gap: Signed distance, m.
+        normal_gain: |Jₙ|: rate at which the finger's own flexion joints (controlled DoF,
+            J0 through its coupler; abduction excluded; all thumb joints) move the fingertip
+            along the contact normal, m/rad.
+        height: Height of the contact point on the cylinder above its centre, m.
+        on_side: The contact point lies on the side surface, at least SIDE_MARGIN below the
+            top face (and above the bottom one).
+    """
+
+    finger: str
+    gap: float
+    normal_gain: float
+    height: float
+    on_side: bool
+
+    @property
+    def ok(self) -> bool:
+        """Pushable along the normal: ``normal_gain >= MIN_NORMAL_GAIN``.
+
+        A contact on the top face is accepted when the finger can press down on it (the
+        lateral grasp's thumb does, with the hand mounted thumb up); the gain is what
+        decides whether the squeeze can close the contact.
+        """
+        return self.normal_gain >= MIN_NORMAL_GAIN
+
+
+def contact_quality(scene: GraspScene, fingers) -> list[ContactQuality]:
+    """Contact geometry of ``fingers`` at the configuration currently set in ``scene``."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    plant, hand = scene.plant, scene.hand
+    query = scene.scene_graph.get_query_output_port().Eval(
+        scene.scene_graph.GetMyContextFromRoot(scene.context)
+    )
+    inspector = scene.scene_graph.model_inspector()
+    half = 0.5 * scene.cylinder.height
+    out = []
+    for finger in fingers:
+        tip = scene.geometry(FINGERS[finger])
+        r = query.ComputeSignedDistancePairClosestPoints(tip, scene.object_geometry)
+        if r.id_A == tip:  # nhat_BA_W points from B to A
+            p_tip, p_obj, normal = r.p_ACa, r.p_BCb, np.asarray(r.nhat_BA_W)
+        else:
+            p_tip, p_obj, normal = r.p_BCb, r.p_ACa, -np.asarray(r.nhat_BA_W)
+        body = plant.GetBodyByName(JOINT_PREFIX + FINGERS[finger], hand.model_instance)
+        p_BC = inspector.GetPoseInFrame(tip) @ p_tip
+        J = plant.CalcJacobianTranslationalVelocity(
+            scene.plant_context, JacobianWrtVariable.kV, body.body_frame(), p_BC,
+            plant.world_frame(), plant.world_frame(),
+        )  # fmt: skip
+        J_hand = np.column_stack(
+            [plant.GetVelocitiesFromArray(hand.model_instance, row) for row in J]
+        ).T
+        J_c = J_hand @ hand.coupling
+        prefix = finger.upper()
+        mask = np.array(
+            [
+                n.startswith(prefix) and (prefix == "TH" or n[2:] not in ("J3", "J4"))
+                for n in CONTROLLED_DOF_NAMES
+            ]
+        )
+        gain = float(np.linalg.norm(J_c[:, mask].T @ normal))
+        height = float(p_obj[2])  # object geometry frame: centre, axis along z
+        out.append(
+            ContactQuality(finger, float(r.distance), gain, height,
+                           abs(height) < half - SIDE_MARGIN)
+        )  # fmt: skip
+    return out
+
+
+def solve_grasp(scene: GraspScene, key: str, *, seed: int = 0, attempts: int = 30):
     """Solves the IK for one grasp on ``scene``'s object.
 
     Tries random restarts around the pre-shape; for power grasps that fail, first solves
@@ -285,7 +399,7 @@ def solve_grasp(scene: GraspScene, key: str, *, seed: int = 0, attempts: int = 1
     except RuntimeError:
         if spec.palm_gap_max is None:
             raise
-    relaxed = GraspSpec(spec.contact_fingers, None, spec.preshape, spec.object_offset)
+    relaxed = dataclasses.replace(spec, palm_gap_max=None)
     q, xy = _solve(scene, key, relaxed, seed=seed, attempts=attempts, initial=None)
     return _solve(scene, key, spec, seed=seed, attempts=attempts, initial=(q, xy))
 
@@ -311,15 +425,29 @@ def _solve(
     prog.AddBoundingBoxConstraint(z, z, q[obj_start + 6])
     prog.AddBoundingBoxConstraint([radius, -0.25], [0.2, 0.05], q[obj_start + 4 : obj_start + 6])
     ik.AddMinimumDistanceLowerBoundConstraint(CONTACT_MIN, 0.01)
+    contact_tips = {scene.geometry(FINGERS[f]) for f in spec.contact_fingers}
+    for body_index in plant.GetBodyIndices(hand.model_instance):
+        for geometry in plant.GetCollisionGeometriesForBody(plant.get_body(body_index)):
+            if geometry in contact_tips:
+                continue
+            if spec.palm_gap_max is not None and geometry == scene.geometry("palm"):
+                continue
+            ik.AddDistanceConstraint((geometry, scene.object_geometry), spec.link_clearance, np.inf)
     for finger, body in FINGERS.items():
         pair = (scene.geometry(body), scene.object_geometry)
         if finger in spec.contact_fingers:
             ik.AddDistanceConstraint(pair, CONTACT_MIN, band)
         else:
             ik.AddDistanceConstraint(pair, NON_CONTACT_CLEARANCE, np.inf)
+    for finger in spec.pad_fingers:
+        tip = plant.GetBodyByName(JOINT_PREFIX + FINGERS[finger], hand.model_instance)
+        ik.AddPointToLineDistanceConstraint(
+            tip.body_frame(), PAD_POINTS[finger], scene.body.body_frame(), [0.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0], 0.0, radius + PAD_BAND,
+        )  # fmt: skip
     if spec.palm_gap_max is not None:
         palm = (scene.geometry("palm"), scene.object_geometry)
-        ik.AddDistanceConstraint(palm, CONTACT_MIN, spec.palm_gap_max)
+        ik.AddDistanceConstraint(palm, spec.link_clearance, spec.palm_gap_max)
 
     # Cost: pre-shape in controlled coordinates, cylinder near a nominal spot.
     preshape = np.array(spec.preshape)
@@ -334,7 +462,7 @@ def _solve(
 
     rng = np.random.default_rng(seed)
     solver = SnoptSolver()
-    best = None
+    best, accepted = None, 0
     for attempt in range(attempts):
         guess = plant.GetPositions(scene.plant_context).copy()
         noise = 0.0 if attempt == 0 else 0.15
@@ -346,12 +474,20 @@ def _solve(
         xy0 = nominal_xy if initial is None else initial[1]
         guess[obj_start : obj_start + 7] = [1, 0, 0, 0, *xy0, z]
         result = solver.Solve(prog, guess)
-        if result.is_success():
-            cost = result.get_optimal_cost()
-            if best is None or cost < best[0]:
-                best = (cost, result.GetSolution(q))
-            if attempt >= 2:
-                break
+        if not result.is_success():
+            continue
+        plant.SetPositions(scene.plant_context, result.GetSolution(q))
+        quality = contact_quality(scene, spec.contact_fingers)
+        if not all(c.ok for c in quality):
+            _log.debug("grasp %s on %s: attempt %d rejected: %s", key, scene.object, attempt,
+                       [c for c in quality if not c.ok])  # fmt: skip
+            continue
+        cost = result.get_optimal_cost()
+        if best is None or cost < best[0]:
+            best = (cost, result.GetSolution(q))
+        accepted += 1
+        if accepted >= 3:
+            break
     if best is None:
         raise RuntimeError(f"IK failed for grasp {key!r} on the {scene.object} cylinder")
     q_sol = best[1]

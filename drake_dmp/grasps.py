@@ -254,12 +254,29 @@ def _load_default() -> GraspLibrary:
     return _parse(yaml.safe_load(path.read_text()), str(path))
 
 
-def regenerate(path: str | Path | None = None, *, seed: int = 0) -> GraspLibrary:
+@functools.cache
+def _scene(obj: str):
+    from drake_dmp import grasp_ik
+
+    return grasp_ik.GraspScene(obj)
+
+
+def _solve_one(key: str, obj: str, seed: int) -> dict:
+    from drake_dmp import grasp_ik
+
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    q, xy = grasp_ik.solve_grasp(_scene(obj), key, seed=seed)
+    return {"q": [round(float(v), 5) for v in q],
+            "object_position": [round(float(v), 5) for v in xy]}  # fmt: skip
+
+
+def regenerate(path: str | Path | None = None, *, seed: int = 0, jobs: int = 2) -> GraspLibrary:
     """Re-solves every grasp's IK (see :mod:`drake_dmp.grasp_ik`) and rewrites the YAML.
 
     Args:
         path: Output file (default: the packaged ``models/grasps.yaml``).
         seed: Seed of the IK restarts.
+        jobs: Worker processes (each problem is independent and seeded: same result).
 
     Returns:
         The library that was written.
@@ -267,15 +284,19 @@ def regenerate(path: str | Path | None = None, *, seed: int = 0) -> GraspLibrary
     from drake_dmp import grasp_ik  # IK needs a plant; keep plain loading light
 
     path = Path(path) if path is not None else default_path()
-    scenes = {obj: grasp_ik.GraspScene(obj) for obj in OBJECTS}
+    cases = [(key, obj) for key in GRASP_TYPES for obj in OBJECTS]
+    if jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(jobs) as pool:
+            futures = {c: pool.submit(_solve_one, *c, seed) for c in cases}
+            solved = {c: f.result() for c, f in futures.items()}
+    else:
+        solved = {c: _solve_one(*c, seed) for c in cases}
     grasps = {}
     for key, name in GRASP_TYPES.items():
         spec = grasp_ik.PRESHAPES[key]
-        final = {}
-        for obj, scene in scenes.items():
-            q, xy = grasp_ik.solve_grasp(scene, key, seed=seed)
-            final[obj] = {"q": [round(float(v), 5) for v in q],
-                          "object_position": [round(float(v), 5) for v in xy]}  # fmt: skip
+        final = {obj: solved[key, obj] for obj in OBJECTS}
         grasps[key] = {
             "name": name,
             "contact_fingers": list(spec.contact_fingers),
@@ -306,9 +327,13 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m drake_dmp.grasps", description=__doc__)
     parser.add_argument("--regenerate", action="store_true", help="re-solve IK, rewrite YAML")
     parser.add_argument("--output", type=Path, default=None, help="YAML file to write")
+    parser.add_argument("--jobs", type=int, default=2, help="IK worker processes")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    library = regenerate(args.output) if args.regenerate else load_grasps(args.output)
+    if args.regenerate:
+        library = regenerate(args.output, jobs=args.jobs)
+    else:
+        library = load_grasps(args.output)
     for grasp in library.grasps.values():
         _log.info("%-20s contacts %s", grasp.name, ", ".join(grasp.contact_fingers))
 

@@ -8,13 +8,6 @@ from drake_dmp.diagrams.grasping import GraspSettings, run_grasp, run_grasps
 from drake_dmp.grasp_library import learn_grasps
 from drake_dmp.grasps import load_grasps
 
-# (grasp, object) cases that still fail a threshold with the arm approach and the squeeze.
-STILL_FAILING = {
-    ("parallel_extension", "large"), ("parallel_extension", "small"),
-    ("small_diameter", "large"), ("lateral", "large"), ("precision_sphere", "small"),
-    ("power_sphere", "small"),
-}  # fmt: skip
-
 
 @pytest.fixture(scope="module")
 def library():
@@ -113,10 +106,8 @@ def test_invalid_arguments(learned):
 @pytest.mark.slow
 @pytest.mark.parametrize("grasp", sorted(load_grasps().names))
 @pytest.mark.parametrize("obj", ["large", "small"])
-def test_every_grasp_from_open_and_closed(library, learned, grasp, obj):
-    if (grasp, obj) in STILL_FAILING:
-        pytest.xfail("a contact fingertip misses or the object is pushed (issue 4)")
-    for result in run_grasps(grasp, obj, ["open", "closed"], primitives=learned[grasp]):
+def test_every_grasp_from_every_start(library, learned, grasp, obj):
+    for result in run_grasps(grasp, obj, ["open", "closed", "pronated"], primitives=learned[grasp]):
         _check(result, library)
 
 
