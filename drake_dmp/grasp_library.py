@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 from drake_dmp.config import DmpConfig
 from drake_dmp.demonstrations import ProcessedDemonstrations
