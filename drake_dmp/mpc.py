@@ -18,18 +18,24 @@ The QP solved every step is (14)/(15):
 ``ΔX_f = Φ x_f[k] + Z Γ_f`` (12) and ``X_f = Φ₁ x_f[k] + Υ Γ_f``; :func:`prediction_Z` and
 :func:`prediction_upsilon` build them. Two formulations of the same QP:
 
-- ``backend="daqp_condensed"`` (default, the fast path): the condensed QP over Γ only, with
-  Z and Υ built vectorised over the F DoF, solved by DAQP (dual active set, exact) with
-  λ ≥ 0 as simple bounds and one kept ``daqp.Model`` per problem (warm-started working
-  set). A Tikhonov term 1e-10 ‖λ‖² makes its Hessian positive definite.
+- ``backend="daqp_condensed"`` (default, the fast path): the condensed QP over Γ only,
+  per DoF, with the equalities ``1ᵀλ = 1`` eliminated by substitution (λ_D = 1 - Σ λ_d),
+  prediction matrices built vectorised over the F DoF, unit-norm constraint rows, and
+  solved by DAQP (dual active set, exact) with one kept ``daqp.Model`` per problem
+  (warm-started working set; H and A are passed again only when they changed). The
+  objective (14) is separable per DoF, and every constraint row whose normal has a single
+  non-zero component (joint limits, ``q_y ≥ 0.4``, axis-aligned faces) is a bound on one
+  DoF's predicted positions; only DoF joined by an active row with several non-zero
+  components are solved as one joint QP. A Tikhonov term 1e-10 ‖λ‖² makes the Hessian
+  positive definite.
 - any :mod:`drake_dmp.qp` backend (``"daqp"``, ``"osqp"``, ``"mathprog"``, ``"clarabel"``):
   the *sparse* form, with the predicted states as extra variables tied by the dynamics
   (11) as equality rows (banded KKT), values updated in a fixed sparsity pattern.
   OSQP (first order) reaches its iteration limit on constrained problems with ν = 1e4
   (the auxiliary input needs values ~50 to act through B̄ ~ 1e-4): use it only unconstrained.
 
-Without coupling slots (no constraints, obstacles or extra slots) the F DoF are
-independent and are solved as F small QPs. The κ term acts on the current weights λ[k]
+In the sparse form, without coupling slots (no constraints, obstacles or extra slots) the
+F DoF are independent and are solved as F small QPs. The κ term acts on the current weights λ[k]
 only, as in (13); ``ρ`` (``smoothing``, default 1e-9) is ours: it makes the otherwise
 non-unique future weights inside the hull unique (constant), without changing the
 applied input measurably.
@@ -891,7 +897,8 @@ def _normalise_rows(A, lo, hi, n_bounds):
 
     The position rows carry B̄-sized coefficients (1e-5): unscaled, DAQP reported feasible
     problems that need a large λ̃ as infeasible (exitflag -1, seen in closed-loop grasps).
-    Bounds at ±_BIG stay there; ``lo``/``hi`` hold the ``n_bounds`` simple bounds first.
+    Bounds at ±_BIG stay there; ``lo``/``hi`` hold the ``n_bounds`` simple bounds first
+    (scaled in place). Returns the scaled A and the row scales.
     """
     norm = np.sqrt(np.einsum("...ij,...ij->...i", A, A))
     sc = np.where(norm > 0, 1.0 / np.where(norm > 0, norm, 1.0), 1.0)
@@ -899,7 +906,7 @@ def _normalise_rows(A, lo, hi, n_bounds):
     for b in (lo, hi):
         g = b[..., n_bounds:]
         g[...] = np.where(np.abs(g) >= _BIG, g, g * sc)
-    return A
+    return A, sc
 
 
 class _DaqpProblem:
@@ -986,6 +993,7 @@ class _CondensedDaqp:
         self.problems: dict[tuple[int, ...], _DaqpProblem] = {}
         self.free_problems: dict[tuple[int, ...], _DaqpProblem] = {}  # no state rows
         self._last_HA: dict[str, tuple | None] = {}  # (S, H, A) of the last batch per kind
+        self._class_key = self._class_val = None  # last (Hc, Ec, act) and _classify of it
         self.y_good = np.zeros((F, self.ny))
         if Dm > 0:
             self.y_good[:, : self.nly] = 1.0 / D
@@ -1002,11 +1010,15 @@ class _CondensedDaqp:
             My[..., : self.nly] -= np.repeat(M[..., self.lastc], Dm, axis=-1)
         return My
 
-    def _run(self, prob: _DaqpProblem, H, f, A, hi, lo, *, new_H=None, new_A=None):
+    def _run(self, prob: _DaqpProblem, H, f, A, hi, lo, *, new_H=None, new_A=None, scale=None):
         """Set up or update the kept model and solve: ``(y or None, flag, ms)``.
 
         ``new_H``/``new_A``: whether H/A differ from the last ones given to this model
-        (None: compare).
+        (None: compare). ``scale``: the row scales of :func:`_normalise_rows`. When the kept
+        model fails (DAQP can cycle or report infeasible on the feasible but badly scaled
+        problems that need a large λ̃), the problem is retried cold with the unscaled rows
+        and then with DAQP's default tolerance; a retry counts only if its solution meets
+        the original rows within 1e-8 (absolute) and λ ≥ -1e-7.
         """
         import daqp
 
@@ -1030,11 +1042,42 @@ class _CondensedDaqp:
                 kw["A"] = prob.A = A
             prob.model.update(**kw)
         x, _fval, flag, _info = prob.model.solve()
-        ms = (time.perf_counter() - t0) * 1e3
         if flag in (1, 2) and np.isfinite(x).all():
-            return x, flag, ms
+            return x, flag, (time.perf_counter() - t0) * 1e3
         prob.model.update(sense=np.zeros(len(hi), dtype=np.intc))  # drop the working set
-        return None, flag, ms
+        x = self._retry(H, f, A, hi, lo, scale, n_bounds=len(hi) - A.shape[0])
+        ms = (time.perf_counter() - t0) * 1e3
+        return (x, 1, ms) if x is not None else (None, flag, ms)
+
+    def _retry(self, H, f, A, hi, lo, scale, *, n_bounds):
+        """Cold one-shot DAQP solves of a failed problem (see :meth:`_run`)."""
+        import daqp
+
+        if scale is None:
+            scale = np.ones(A.shape[0])
+        gl, gh = lo[n_bounds:], hi[n_bounds:]
+        big = (np.abs(gl) >= _BIG, np.abs(gh) >= _BIG)
+        A0 = A / scale[:, None]
+        lo0, hi0 = lo.copy(), hi.copy()
+        lo0[n_bounds:] = np.where(big[0], gl, gl / scale)
+        hi0[n_bounds:] = np.where(big[1], gh, gh / scale)
+        sense = np.zeros(len(hi), dtype=np.intc)
+        tol = self.settings["primal_tol"]
+        for Ak, lk, hk, ptol in ((A0, lo0, hi0, tol), (A, lo, hi, 1e-6), (A0, lo0, hi0, 1e-6)):
+            x, _f, flag, _i = daqp.solve(
+                H, f, Ak, hk, lk, sense, primal_tol=ptol, iter_limit=self.settings["iter_limit"]
+            )
+            if flag not in (1, 2) or not np.all(np.isfinite(x)):
+                continue
+            v = A0 @ x
+            viol = max(
+                float(np.max(np.where(big[0], 0.0, lo0[n_bounds:] - v), initial=0.0)),
+                float(np.max(np.where(big[1], 0.0, v - hi0[n_bounds:]), initial=0.0)),
+            )
+            if viol <= 1e-8 and np.min(x[:n_bounds], initial=0.0) >= -1e-7:
+                logger.debug("DAQP retry solved (primal_tol %g, violation %.2g)", ptol, viol)
+                return np.asarray(x, dtype=float)
+        return None
 
     def solve(self, xs, R, u, Hc, Ec, act):
         """Return ``(ok, status, raw, Γ (F, P+1, D+1), X (F, P, 2), ms)``."""
@@ -1069,29 +1112,17 @@ class _CondensedDaqp:
         fy[:, :Dm] += mpc.kappa * (dist[:, :-1] - dist[:, -1:])
         xfree = (xs @ self.PhiQ.T + Ut0).reshape(F, P, 2)
         Uq, Uv = Uy[:, 0::2], Uy[:, 1::2]  # (F, P, ny)
-        # bounds on the predicted positions (shifted), tightened by single-DoF rows
-        qlo = np.full((F, P), -_BIG)
-        qhi = np.full((F, P), _BIG)
-        if self.has_pos:
-            qlo[:] = self.qlim[:, :1]
-            qhi[:] = self.qlim[:, 1:]
-        groups: list[tuple[int, ...]] = []
-        multi = np.zeros(act.shape, dtype=bool)
-        if act.any():
-            nz = (Hc != 0) & act[..., None]  # (P, C, F)
-            cnt = nz.sum(axis=-1)
-            single = cnt == 1
-            if single.any():
-                p, c = np.nonzero(single)
-                f = np.argmax(nz[p, c], axis=-1)
-                h = Hc[p, c, f]
-                b = -Ec[p, c] / h  # h q + e ≤ 0
-                up = h > 0
-                np.minimum.at(qhi, (f[up], p[up]), b[up])
-                np.maximum.at(qlo, (f[~up], p[~up]), b[~up])
-            multi = cnt > 1
-            if multi.any():
-                groups = _components(F, nz[multi])
+        # bounds on the predicted positions (shifted), tightened by single-DoF rows, and
+        # the groups of DoF coupled by multi-DoF rows (reused while the rows are unchanged)
+        key = self._class_key
+        if key is not None and all(
+            np.array_equal(a, b) for a, b in zip(key, (Hc, Ec, act), strict=True)
+        ):
+            qlo, qhi, groups, multi = self._class_val
+        else:
+            qlo, qhi, groups, multi = self._classify(Hc, Ec, act)
+            self._class_key = (Hc.copy(), Ec.copy(), act.copy())
+            self._class_val = (qlo, qhi, groups, multi)
         in_group = np.zeros(F, dtype=bool)
         for grp in groups:
             in_group[list(grp)] = True
@@ -1139,6 +1170,33 @@ class _CondensedDaqp:
         X = xfree + np.matmul(Uy, Y[..., None]).reshape(F, P, 2)
         return ok, status, raw, G, X, total
 
+    def _classify(self, Hc, Ec, act):
+        """Position bounds (F, P) from limits and single-DoF rows; coupled groups."""
+        F, P = self.mpc.F, self.mpc.P
+        qlo = np.full((F, P), -_BIG)
+        qhi = np.full((F, P), _BIG)
+        if self.has_pos:
+            qlo[:] = self.qlim[:, :1]
+            qhi[:] = self.qlim[:, 1:]
+        groups: list[tuple[int, ...]] = []
+        multi = np.zeros(act.shape, dtype=bool)
+        if act.any():
+            nz = (Hc != 0) & act[..., None]  # (P, C, F)
+            cnt = nz.sum(axis=-1)
+            single = cnt == 1
+            if single.any():
+                p, c = np.nonzero(single)
+                f = np.argmax(nz[p, c], axis=-1)
+                h = Hc[p, c, f]
+                b = -Ec[p, c] / h  # h q + e ≤ 0
+                up = h > 0
+                np.minimum.at(qhi, (f[up], p[up]), b[up])
+                np.maximum.at(qlo, (f[~up], p[~up]), b[~up])
+            multi = cnt > 1
+            if multi.any():
+                groups = _components(F, nz[multi])
+        return qlo, qhi, groups, multi
+
     def _solve_batch(self, kind, S, bounded, Hy, fy, Uq, Uv, xfree, qlo, qhi):
         """One-DoF QPs of the DoF S (same layout), yields ``(f, y or None, flag, ms)``."""
         F = self.mpc.F
@@ -1166,7 +1224,7 @@ class _CondensedDaqp:
         his = np.concatenate(hi_parts, axis=1)
         Hs, fs = pick(Hy), pick(fy)
         bad = np.any(los > his, axis=1)
-        As = _normalise_rows(As, los, his, nly)
+        As, scs = _normalise_rows(As, los, his, nly)
         # refactorise only if the data changed since the last batch of the same DoF
         last = self._last_HA.get(kind)
         same = last is not None and np.array_equal(last[0], S) and not bad.any()
@@ -1182,7 +1240,7 @@ class _CondensedDaqp:
             if prob is None:
                 prob = problems[(f,)] = _DaqpProblem((f,))
             x, flag, ms = self._run(
-                prob, Hs[i], fs[i], As[i], his[i], los[i], new_H=new_H, new_A=new_A
+                prob, Hs[i], fs[i], As[i], his[i], los[i], new_H=new_H, new_A=new_A, scale=scs[i]
             )
             yield f, x, flag, ms
 
@@ -1245,11 +1303,11 @@ class _CondensedDaqp:
         lo, hi = np.concatenate(lo), np.concatenate(hi)
         if np.any(lo > hi):
             return None, -1, 0.0
-        A = _normalise_rows(A, lo, hi, Fp * self.nly)
+        A, sc = _normalise_rows(A, lo, hi, Fp * self.nly)
         prob = self.problems.get(grp)
         if prob is None:
             prob = self.problems[grp] = _DaqpProblem(grp)
-        return self._run(prob, H, f, A, hi, lo)
+        return self._run(prob, H, f, A, hi, lo, scale=sc)
 
 
 def _components(F: int, rows: np.ndarray) -> list[tuple[int, ...]]:
