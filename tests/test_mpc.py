@@ -263,3 +263,34 @@ def test_step_errors(primitives):
         mpc.step(0, np.zeros((2, 2)), extra_constraints=(np.zeros((5, 0, 2)), np.zeros((5, 0))))
     with pytest.raises(ValueError, match="normal must be finite and non-zero"):
         StateConstraint(np.zeros(2), 0.0)
+
+
+def test_coupled_half_plane_agrees_with_clarabel(primitives):
+    """A half-plane with two non-zero normal components: the joint (coupled) QP path."""
+    x0 = _start(primitives, 1)
+    con = StateConstraint(np.array([0.3, 1.0]), -0.62)  # 0.3 q_x + q_y <= 0.62
+    steps = {}
+    for name in ("clarabel", "daqp_condensed"):
+        mpc = DmpMpc(primitives, dt=0.01, horizon=10, goal=GOAL, constraints=[con], backend=name)
+        x = x0
+        for k in range(20):
+            s = mpc.step(k, x)
+            x = s.next_state
+        steps[name] = s
+    ref, fast = steps["clarabel"], steps["daqp_condensed"]
+    assert ref.status is MpcStatus.SOLVED
+    assert fast.status is MpcStatus.SOLVED
+    assert (fast.predicted_states[..., 0] @ con.normal + con.offset).max() > -1e-3  # binding
+    np.testing.assert_allclose(fast.next_state, ref.next_state, atol=1e-5)
+    np.testing.assert_allclose(fast.predicted_states, ref.predicted_states, atol=1e-4)
+
+
+def test_limit_reached_at_speed_is_solved(primitives):
+    """Stopping at a limit 1 cm away at 3/s needs λ̃ ~ 1e2: solved (no fallback), held."""
+    x0 = _start(primitives, 0)
+    x0[:, 1] = [-3.0, 0.0]  # moving away from the goal in x
+    lim = np.array([[x0[0, 0] - 0.01, np.inf], [-np.inf, np.inf]])
+    roll = DmpMpc(primitives, dt=0.01, horizon=10, goal=GOAL, position_limits=lim).run(x0, 60)
+    assert set(roll.statuses) == {MpcStatus.SOLVED}
+    assert roll.trajectory.positions[:, 0].min() >= lim[0, 0] - 1e-6
+    assert np.abs(roll.aux).max() > 10.0
