@@ -48,9 +48,11 @@ def plot(
     for ax, (label, primitives) in zip(axes[0], fits.items(), strict=True):
         for d, (t, q) in enumerate(zip(demos.raw_times, demos.raw_positions, strict=True)):
             r = primitives.reproduce(d, times=t).positions
-            ax.plot(q[:, 0], q[:, 1], color="0.6", lw=2, label="demonstration" if d == 0 else None)
             ax.plot(
-                r[:, 0], r[:, 1], "--", color="C3", lw=1.2, label="reproduction" if d == 0 else None
+                q[:, 0], q[:, 1], color="#f0a0c0", lw=2.5, label="demonstration" if d == 0 else None
+            )
+            ax.plot(
+                r[:, 0], r[:, 1], "--", color="k", lw=1.2, label="reproduction" if d == 0 else None
             )
         ax.set_title(label)
         ax.set_xlabel("x (mm)")
@@ -91,6 +93,7 @@ def run(args: argparse.Namespace) -> int:
     fits = {
         "fixed basis": learn(demos, args.n_basis, optimize_basis=False),
         "optimised basis": learn(demos, args.n_basis),
+        "refined": learn(demos, args.n_basis, refine=True),
     }
     print(f"LASA {args.shape}: {demos.n_demos} demonstrations, N={args.n_basis}")
     print(f"{'method':<16}{'position MSE (mm²)':>20}{'velocity MSE ((mm/s)²)':>26}")
