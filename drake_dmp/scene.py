@@ -26,6 +26,7 @@ from pydrake.multibody.tree import RigidBody
 from drake_dmp.shadow_hand import configure_parser
 
 __all__ = [
+    "BACKGROUND_COLOR",
     "CYLINDERS",
     "DEFAULT_OBJECT_POSITION",
     "TABLE_HEIGHT",
@@ -34,6 +35,9 @@ __all__ = [
     "object_pose",
     "set_camera",
 ]
+
+#: Plain background of the Meshcat view set by :func:`set_camera` (RGB in [0, 1]).
+BACKGROUND_COLOR = (0.22, 0.26, 0.32)
 
 #: Height of the table top in the world frame, m.
 TABLE_HEIGHT = 0.0
@@ -138,19 +142,29 @@ def add_scene(
 def set_camera(
     meshcat: Meshcat,
     *,
-    target: tuple[float, float, float] | np.ndarray = (0.03, -0.08, 0.09),
-    distance: float = 0.55,
+    target: tuple[float, float, float] | np.ndarray = (0.04, -0.08, 0.1),
+    distance: float = 0.19,
+    azimuth_deg: float = -100.0,
+    elevation_deg: float = 35.0,
+    tidy: bool = True,
 ) -> None:
     """Points Meshcat's camera at the hand and the object.
 
-    The camera looks from the fingertips' side, in front of and above the palm (azimuth
-    -60 degrees from +x, elevation 30 degrees), so the palm, the fingers and the cylinder are
-    all visible; at the default distance they fill about half of the view.
+    The camera looks from the fingertips' side (-y) and above (default azimuth -100 degrees
+    from +x, elevation 35 degrees) at the point between the palm and the grasp's cylinder,
+    from 0.19 m, so the fingers are seen wrapping the cylinder rather than hidden behind it;
+    hand and cylinder fill a large part of the view (``tests/test_grasping.py`` renders the
+    HTML replay in a headless browser and checks it). Meshcat's camera orbits around
+    ``target``.
 
     Args:
         meshcat: The Meshcat instance.
         target: Point looked at, world frame, m (default: between palm and cylinder).
         distance: Camera distance from the target, m.
+        azimuth_deg: Direction of the camera from the target, around +z from +x, degrees.
+        elevation_deg: Camera height above the horizontal through the target, degrees.
+        tidy: Hide Meshcat's grid and axes and use a plain background (the hand is white,
+            the default background light grey).
 
     Raises:
         ValueError: If ``distance`` is not positive.
@@ -158,7 +172,7 @@ def set_camera(
     if not distance > 0:
         raise ValueError(f"distance must be > 0; got {distance}")
     target = np.asarray(target, dtype=float)
-    azimuth, elevation = np.deg2rad(-60.0), np.deg2rad(30.0)
+    azimuth, elevation = np.deg2rad(azimuth_deg), np.deg2rad(elevation_deg)
     direction = np.array(
         [
             np.cos(elevation) * np.cos(azimuth),
@@ -166,4 +180,9 @@ def set_camera(
             np.sin(elevation),
         ]
     )
+    if tidy:
+        meshcat.SetProperty("/Grid", "visible", False)
+        meshcat.SetProperty("/Axes", "visible", False)
+        for side in ("top_color", "bottom_color"):
+            meshcat.SetProperty("/Background", side, list(BACKGROUND_COLOR))
     meshcat.SetCameraPose(target + distance * direction, target)

@@ -7,6 +7,7 @@ from drake_dmp.diagrams.grasping import GraspSettings, run_grasp, run_grasps
 
 from drake_dmp.grasp_library import learn_grasps
 from drake_dmp.grasps import load_grasps
+from drake_dmp.scene import BACKGROUND_COLOR
 
 
 @pytest.fixture(scope="module")
@@ -145,6 +146,14 @@ def test_html_replay_renders_the_hand(tmp_path, learned):
     import matplotlib.image
 
     image = matplotlib.image.imread(png)[..., :3]
-    background = np.median(image.reshape(-1, 3), axis=0)
-    changed = np.abs(image - background).sum(axis=-1) > 0.15
-    assert changed.mean() > 0.05  # the hand and the cylinder fill a visible part of the view
+    # Pixels of the hand (white/grey, unsaturated) or the cylinder (saturated orange), not of
+    # the plain background set by set_camera and not of the table (pale, weakly saturated).
+    differs = np.abs(image - np.array(BACKGROUND_COLOR)).sum(axis=-1) > 0.15
+    top, bottom = image.max(axis=-1), image.min(axis=-1)
+    saturation = (top - bottom) / np.maximum(top, 1e-6)
+    hand = differs & (saturation < 0.12)
+    cylinder = differs & (saturation > 0.55) & (image[..., 0] >= top - 1e-6)
+    assert differs.mean() > 0.2  # something other than the background fills the view
+    # measured with the default camera: hand 12.6 %, hand + cylinder 21.9 %, 1200 x 900
+    assert hand.mean() > 0.08, f"hand covers {hand.mean():.1%} of the view"
+    assert (hand | cylinder).mean() > 0.18, f"hand + cylinder {(hand | cylinder).mean():.1%}"
