@@ -81,7 +81,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if getattr(args, "_missing", None):
         parser.error(f"command unavailable: {args._missing}")
-    return int(import_module(args._module).run(args) or 0)
+    # Every problem here is small: one BLAS thread keeps the latency tails short (measured:
+    # the MPC's p95 per step was 2-3x worse with two threads on a 2-core machine).
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        return int(import_module(args._module).run(args) or 0)
 
 
 if __name__ == "__main__":

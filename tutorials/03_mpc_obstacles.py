@@ -151,8 +151,8 @@ for run in o2.summary(fig10)["runs"]:
 # `regular_polygon`). An `ObstacleConstraintExtractor` casts the ray (16) from the
 # controller's predicted end of window at every step and feeds the hit face to the
 # controller's `constraints` port. `run_fig11` builds this diagram and runs it from
-# several starts (τ = 1.5 s: with P = 5 the window sees only 50 ms ahead, and the
-# slower motion leaves the controller enough room at the obstacle's corners).
+# several starts at the demonstrations' own duration (τ = `o2.FIG11_DURATION` s; with
+# P = 5 and dt = 0.01 s the window sees 50 ms ahead).
 
 # %%
 starts = o2.fig11_starts()[::3] if FAST else o2.fig11_starts()
