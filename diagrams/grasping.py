@@ -1055,11 +1055,14 @@ def run_grasps(
         plant_context = plant.GetMyContextFromRoot(context)
         X1 = plant.EvalBodyPoseInWorld(plant_context, gd.object_body).translation()
         q_end = hand.to_controlled(plant.GetPositions(plant_context, hand.model_instance))
+        # The sample at t0 of a later run was logged before the reset (the previous run's
+        # final state): start after it.
+        first = t0 - 1e-9 if i == 0 else t0 + 1e-9
         log = gd.state_log.FindLog(context)
-        keep = (log.sample_times() >= t0 - 1e-9) & (log.sample_times() <= t0 + segment + 1e-9)
+        keep = (log.sample_times() >= first) & (log.sample_times() <= t0 + segment + 1e-9)
         q_log = (hand.selection @ log.data()[:n, keep]).T
         desired_log = gd.desired_log.FindLog(context)
-        keep_d = (desired_log.sample_times() >= t0 - 1e-9) & (
+        keep_d = (desired_log.sample_times() >= first) & (
             desired_log.sample_times() <= t0 + segment + 1e-9
         )
         desired = desired_log.data()[: len(CONTROLLED_DOF_NAMES), keep_d].T

@@ -157,3 +157,12 @@ def test_html_replay_renders_the_hand(tmp_path, learned):
     # measured with the default camera: hand 12.6 %, hand + cylinder 21.9 %, 1200 x 900
     assert hand.mean() > 0.08, f"hand covers {hand.mean():.1%} of the view"
     assert (hand | cylinder).mean() > 0.18, f"hand + cylinder {(hand | cylinder).mean():.1%}"
+
+
+def test_runs_in_sequence_log_their_own_motion(library, learned):
+    results = run_grasps(
+        "inferior_pincer", "large", ["open", "closed"], primitives=learned["inferior_pincer"]
+    )
+    for result in results:  # the first logged sample is the run's own start, not the last end
+        start = library.start(result.start)
+        assert np.abs(result.positions[0] - start).max() < 0.01
