@@ -1,0 +1,19 @@
+"""The README's Python examples run as written (in a temporary directory)."""
+
+import re
+import warnings
+from pathlib import Path
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def test_readme_python_examples_run(tmp_path, monkeypatch):
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.DOTALL)
+    assert len(blocks) >= 2
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # LASA demonstrations end in motion (a warning)
+        for block in blocks:
+            exec(compile(block, str(README), "exec"), namespace)
+    assert (tmp_path / "sshape.npz").exists()
