@@ -199,6 +199,33 @@ class MpcStatus(enum.Enum):
 
 
 @dataclass(frozen=True)
+class MpcMemory:
+    """What one :meth:`DmpMpc.step` leaves for the next one and that can change its result.
+
+    Everything here is state: a Drake system keeps it in its Context
+    (:class:`~drake_dmp.systems.DmpMpcController`), so two Contexts on one diagram run
+    independently. It is treated as immutable (each step returns a new one).
+
+    Attributes:
+        plan: ``(k, Γ (F, P+1, D+1), X (F, P, 2), hard)`` of the last step that solved a
+            QP (shifted fallback (1) uses it only when ``hard``), or None.
+        faces: Per core obstacle, ``{absolute step index: face}`` of the ray cast (16).
+        first: No step taken yet (the first step casts from a whole unconstrained plan).
+        working_sets: DAQP warm-start working sets of the fast path, per problem key
+            (``sense`` arrays: 1 active upper, 3 active lower, 0 inactive). DAQP is an
+            exact active-set method, but on the badly scaled problems that need a large
+            λ̃ whether it succeeds can depend on where it starts (measured: cold starts
+            on the hand benchmark failed 32 of 480 steps that warm starts solve), so the
+            working set is state too.
+    """
+
+    plan: tuple[int, np.ndarray, np.ndarray, bool] | None = None
+    faces: tuple[dict[int, int], ...] = ()
+    first: bool = True
+    working_sets: dict[tuple, np.ndarray] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
 class MpcStep:
     """Result of one :meth:`DmpMpc.step` (absolute coordinates, seconds).
 
@@ -331,8 +358,7 @@ class _SparseQp:
             self.r_vlim = r + np.arange(F * P).reshape(F, P)
             r += F * P
             arows.append(self.r_vlim.ravel())
-            acols.append(self.i_x[..., 1].ravel())
-            soft_rows.append(self.r_vlim.ravel())
+            acols.append(self.i_x[..., 1].ravel())  # velocity limits stay hard when soft
         # coupling (P, C) rows with F entries each
         self.r_cpl = r + np.arange(P * C).reshape(P, C)
         r += P * C
@@ -526,7 +552,6 @@ class DmpMpc:
         self._fast = None
         if backend == FAST_BACKEND:
             self._fast = _CondensedDaqp(self, **self._backend_options)
-            self._backend_name, self._backend_options = "daqp", {}  # softened fallback QP
             self._solvers = []
         else:
             self._solvers = [
@@ -538,11 +563,18 @@ class DmpMpc:
         self.reset()
 
     # -- public -----------------------------------------------------------------------
+    def initial_memory(self) -> MpcMemory:
+        """The memory before the first step (no plan, no faces, cold working sets)."""
+        return MpcMemory(faces=tuple({} for _ in self.obstacles))
+
+    @property
+    def memory(self) -> MpcMemory:
+        """The memory :meth:`step` uses and replaces (see :class:`MpcMemory`)."""
+        return self._memory
+
     def reset(self) -> None:
-        """Forget the previous plan and the obstacle constraint memory."""
-        self._plan: tuple[int, np.ndarray, np.ndarray, bool] | None = None  # k, Γ, X, hard
-        self._faces: list[dict[int, int]] = [{} for _ in self.obstacles]
-        self._first = True
+        """Forget the previous plan, the obstacle constraint memory and the warm starts."""
+        self._memory = self.initial_memory()
 
     def step(
         self,
@@ -553,6 +585,8 @@ class DmpMpc:
         extra_constraints: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> MpcStep:
         """Solve the MPC at step k for the state x and return the first input.
+
+        Uses and replaces :attr:`memory`; :meth:`step_from` is the same without it.
 
         Args:
             k: Step index (time ``k dt``; phase ``k dt / τ``).
@@ -568,6 +602,28 @@ class DmpMpc:
         Raises:
             ValueError: For malformed inputs (shapes, non-finite state); solver failures
                 never raise.
+        """
+        result, self._memory = self.step_from(
+            self._memory, k, x, references=references, extra_constraints=extra_constraints
+        )
+        return result
+
+    def step_from(
+        self,
+        memory: MpcMemory,
+        k: int,
+        x: np.ndarray,
+        *,
+        references: tuple[np.ndarray, np.ndarray] | None = None,
+        extra_constraints: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> tuple[MpcStep, MpcMemory]:
+        """:meth:`step` from a given memory: ``(result, memory after the step)``.
+
+        The result is a function of the arguments only (``memory`` is not modified, and
+        what this object keeps between calls are pure caches: solver factorisations and
+        workspaces reused only for identical data). With a sparse backend (``"osqp"``,
+        ...) that solver's own warm start stays in the object; it changes solutions
+        within the solver's tolerance only.
         """
         t0 = time.perf_counter()
         k = int(k)
@@ -586,24 +642,25 @@ class DmpMpc:
             if (R.shape, u.shape) != want:
                 raise ValueError(f"references must have shapes {want}; got {(R.shape, u.shape)}")
         extra = self._check_extra(extra_constraints)
+        faces = [dict(f) for f in memory.faces] or [{} for _ in self.obstacles]
+        ws = dict(memory.working_sets)
         solve_ms = 0.0
-        if self._first and self.obstacles:
+        if memory.first and self.obstacles:
             # first plan without obstacle faces, then cast from every predicted state
-            Hc, Ec, act = self._constraints(k, extra)
-            ok, _, _, _, X, ms = self._main_solve(xs, R, u, Hc, Ec, act)
+            Hc, Ec, act = self._constraints(k, extra, faces)
+            ok, _, _, _, X, ms = self._main_solve(xs, R, u, Hc, Ec, act, ws)
             solve_ms += ms
             if ok:
                 for p in range(1, self.P + 1):
-                    self._cast(k + p, X[:, p - 1])
-        self._first = False
-        Hc, Ec, act = self._constraints(k, extra)
-        ok, qp_status, raw, G, X, ms = self._main_solve(xs, R, u, Hc, Ec, act)
+                    self._cast(k + p, X[:, p - 1], faces)
+        Hc, Ec, act = self._constraints(k, extra, faces)
+        ok, qp_status, raw, G, X, ms = self._main_solve(xs, R, u, Hc, Ec, act, ws)
         solve_ms += ms
         if ok:
             status = MpcStatus.SOLVED
-            self._plan = (k, G, X, True)
+            plan = (k, G, X, True)
         else:
-            G, X, status, ms = self._fallback(k, xs, R, u, Hc, Ec, act, raw)
+            G, X, status, plan, ms = self._fallback(memory.plan, k, xs, R, u, Hc, Ec, act, raw)
             solve_ms += ms
         # applied input and exact next state
         lam0, aux0 = G[:, 0, : self.D], G[:, 0, self.D]
@@ -613,16 +670,17 @@ class DmpMpc:
         if self.obstacles:
             drive_end = np.sum(u[self.P] * G[:, self.P, : self.D], axis=1) + G[:, self.P, self.D]
             x_end = X[:, -1] @ self.references.A_d.T + drive_end[:, None] * self.references.B_d
-            self._cast(k + 1 + self.P, x_end)
-            for faces in self._faces:
-                for t in [t for t in faces if t <= k + 1]:
-                    del faces[t]
+            self._cast(k + 1 + self.P, x_end, faces)
+            for fo in faces:
+                for t in [t for t in fo if t <= k + 1]:
+                    del fo[t]
         pred = X.transpose(1, 0, 2).copy()  # (P, F, 2)
         pred[..., 0] += self.goal
         x_next[:, 0] += self.goal
         Hn, En = Hc.copy(), Ec.copy()
         En = En - Hn @ self.goal  # back to absolute: hᵀq + (e_s - hᵀg)
-        return MpcStep(
+        new_memory = MpcMemory(plan=plan, faces=tuple(faces), first=False, working_sets=ws)
+        result = MpcStep(
             weights=lam0.copy(),
             aux=aux0.copy(),
             next_state=x_next,
@@ -636,6 +694,7 @@ class DmpMpc:
             constraint_offsets=np.where(act, En, 0.0),
             constraint_active=act,
         )
+        return result, new_memory
 
     def run(self, x0: np.ndarray, n_steps: int, *, k0: int = 0) -> MpcRollout:
         """Closed-loop rollout from x0 (F, 2) for n_steps steps (resets the memory first)."""
@@ -688,7 +747,7 @@ class DmpMpc:
             )
         return Hx, Ex
 
-    def _constraints(self, k, extra):
+    def _constraints(self, k, extra, faces):
         """Slots (P, C, F), offsets (P, C) in shifted coordinates and the active mask."""
         P, C, F = self.P, self.C, self.F
         Hc = np.zeros((P, C, F))
@@ -703,9 +762,8 @@ class DmpMpc:
             act[on, c] = True
             c += 1
         for o, ob in enumerate(self.obstacles):
-            faces = self._faces[o]
             for p in range(P):
-                face = faces.get(k + 1 + p)
+                face = faces[o].get(k + 1 + p)
                 if face is not None:
                     n = ob.normals[face]
                     Hc[p, c] = -n
@@ -721,7 +779,7 @@ class DmpMpc:
         Ec = Ec + Hc @ self.goal  # to shifted coordinates
         return Hc, Ec, act
 
-    def _cast(self, t_index: int, x_s: np.ndarray) -> None:
+    def _cast(self, t_index: int, x_s: np.ndarray, faces: list[dict[int, int]]) -> None:
         """Ray-cast LP (16) from a planned shifted state (F, 2) for absolute time t_index."""
         q = x_s[:, 0] + self.goal
         t = t_index * self.dt
@@ -730,9 +788,9 @@ class DmpMpc:
             poly = ob.at_time(t) if moving else ob
             hit = ray_cast(poly, q, x_s[:, 1] - ob.velocity)
             if hit is None:
-                self._faces[o].pop(t_index, None)
+                faces[o].pop(t_index, None)
             else:
-                self._faces[o][t_index] = hit.face
+                faces[o][t_index] = hit.face
 
     def _bounds(self, qp: _SparseQp, xs, Ec, act, sl=slice(None)):
         lo = np.empty(qp.m)
@@ -777,11 +835,11 @@ class DmpMpc:
             solver.update(q=q, l=lo, u=hi, P=P, A=A)
         return solver.solve()
 
-    def _main_solve(self, xs, R, u, Hc, Ec, act):
-        """Solve the hard QP: ``(ok, status, raw_status, Γ, X, ms)``."""
+    def _main_solve(self, xs, R, u, Hc, Ec, act, ws):
+        """Solve the hard QP: ``(ok, status, raw_status, Γ, X, ms)``; updates ``ws``."""
         qp = self._qp
         if self._fast is not None:
-            return self._fast.solve(xs, R, u, Hc, Ec, act)
+            return self._fast.solve(xs, R, u, Hc, Ec, act, ws)
         if not self.decoupled:
             res = self._run_solver(
                 self._solvers[0], self._values(qp, xs, R, u, Hc, Ec, act), self._setup_done[0]
@@ -810,8 +868,8 @@ class DmpMpc:
         G[..., -1] *= qp.aux_scale
         return G, z[qp.i_x]  # (F, P, 2)
 
-    def _fallback(self, k, xs, R, u, Hc, Ec, act, why):
-        plan = self._plan
+    def _fallback(self, plan, k, xs, R, u, Hc, Ec, act, why):
+        """Fallbacks (1)-(3): ``(Γ, X, status, plan to remember, ms)``."""
         if plan is not None and plan[3] and 0 < k - plan[0] < self.P:
             i = k - plan[0]
             G = np.concatenate([plan[1][:, i:], np.repeat(plan[1][:, -1:], i, axis=1)], axis=1)
@@ -819,26 +877,31 @@ class DmpMpc:
             logger.info(
                 "MPC step %d: QP not solved (%s); using the plan of step %d", k, why, plan[0]
             )
-            return G, X, MpcStatus.FALLBACK_SHIFTED, 0.0
-        if self._soft_qp is None:
-            self._soft_qp = _SparseQp(
-                self.F, self.D, self.P, self.C, soft_penalty=self._soft_penalty, **self._layout_args
+            return G, X, MpcStatus.FALLBACK_SHIFTED, plan, 0.0
+        if self._fast is not None:
+            ok, G, X, ms = self._fast.solve_soft(xs, R, u, Hc, Ec, act, self._soft_penalty)
+        else:
+            if self._soft_qp is None:
+                self._soft_qp = _SparseQp(
+                    self.F, self.D, self.P, self.C, soft_penalty=self._soft_penalty,
+                    **self._layout_args,
+                )  # fmt: skip
+                self._soft_solver = make_qp_solver(self._backend_name, **self._backend_options)
+                self._soft_setup = False
+            qp = self._soft_qp
+            res = self._run_solver(
+                self._soft_solver, self._values(qp, xs, R, u, Hc, Ec, act), self._soft_setup
             )
-            self._soft_solver = make_qp_solver(self._backend_name, **self._backend_options)
-            self._soft_setup = False
-        qp = self._soft_qp
-        res = self._run_solver(
-            self._soft_solver, self._values(qp, xs, R, u, Hc, Ec, act), self._soft_setup
-        )
-        self._soft_setup = True
-        if res.ok:
+            self._soft_setup = True
+            ok, ms = res.ok, res.solve_ms
+            if ok:
+                G, X = self._unpack(qp, res.x)
+        if ok:
             logger.warning(
                 "MPC step %d: QP not solved (%s); state constraints softened (penalty %g)",
                 k, why, self._soft_penalty,
             )  # fmt: skip
-            G, X = self._unpack(qp, res.x)
-            self._plan = (k, G, X, False)
-            return G, X, MpcStatus.FALLBACK_SOFT, res.solve_ms
+            return G, X, MpcStatus.FALLBACK_SOFT, (k, G, X, False), ms
         logger.warning("MPC step %d: QP and softened QP failed (%s); projector DS (8)", k, why)
         proj = project(xs, R[0], H=self.H, kappa=self.kappa)
         G = np.zeros((self.F, self.P + 1, self.D + 1))
@@ -849,8 +912,7 @@ class DmpMpc:
             drive = np.sum(u[p] * proj.weights, axis=1)
             xp = xp @ self.references.A_d.T + drive[:, None] * self.references.B_d
             X[:, p] = xp
-        self._plan = None
-        return G, X, MpcStatus.FALLBACK_PROJECTOR, res.solve_ms
+        return G, X, MpcStatus.FALLBACK_PROJECTOR, None, ms
 
 
 def _limits(value, F, name, *, symmetric):
@@ -994,9 +1056,9 @@ class _CondensedDaqp:
         self.free_problems: dict[tuple[int, ...], _DaqpProblem] = {}  # no state rows
         self._last_HA: dict[str, tuple | None] = {}  # (S, H, A) of the last batch per kind
         self._class_key = self._class_val = None  # last (Hc, Ec, act) and _classify of it
-        self.y_good = np.zeros((F, self.ny))
+        self.y_init = np.zeros((F, self.ny))  # placeholder of DoF not solved (discarded)
         if Dm > 0:
-            self.y_good[:, : self.nly] = 1.0 / D
+            self.y_init[:, : self.nly] = 1.0 / D
         if self.has_pos:
             self.qlim = np.clip(mpc.position_limits - mpc.goal[:, None], -_BIG, _BIG)
         if self.has_vel:
@@ -1010,28 +1072,38 @@ class _CondensedDaqp:
             My[..., : self.nly] -= np.repeat(M[..., self.lastc], Dm, axis=-1)
         return My
 
-    def _run(self, prob: _DaqpProblem, H, f, A, hi, lo, *, new_H=None, new_A=None, scale=None):
+    def _run(
+        self, prob: _DaqpProblem, key, ws, H, f, A, hi, lo, *, new_H=None, new_A=None, scale=None
+    ):
         """Set up or update the kept model and solve: ``(y or None, flag, ms)``.
 
+        The solve starts from the working set ``ws[key]`` (cold when absent) and leaves the
+        new one there (from the signs of the multipliers; cold after a failure), so the
+        result depends on the data and ``ws`` only, never on what the kept model saw
+        before (it is passed explicitly, which overrides DAQP's own warm start).
         ``new_H``/``new_A``: whether H/A differ from the last ones given to this model
-        (None: compare). ``scale``: the row scales of :func:`_normalise_rows`. When the kept
-        model fails (DAQP can cycle or report infeasible on the feasible but badly scaled
-        problems that need a large λ̃), the problem is retried cold with the unscaled rows
-        and then with DAQP's default tolerance; a retry counts only if its solution meets
-        the original rows within 1e-8 (absolute) and λ ≥ -1e-7.
+        (None: compare); unchanged ones keep their factorisation. ``scale``: the row
+        scales of :func:`_normalise_rows`. When the solve fails (DAQP can cycle or report
+        infeasible on the feasible but badly scaled problems that need a large λ̃), the
+        problem is retried cold with the unscaled rows and then with DAQP's default
+        tolerance; a retry counts only if its solution meets the original rows within
+        1e-8 (absolute) and λ ≥ -1e-7.
         """
         import daqp
 
         t0 = time.perf_counter()
+        sense = ws.get(key)
+        if sense is None or len(sense) != len(hi):
+            sense = np.zeros(len(hi), dtype=np.intc)
         if prob.model is None:
             prob.model = daqp.Model()
-            prob.model.setup(H, f, A, hi, lo, np.zeros(len(hi), dtype=np.intc))
+            prob.model.setup(H, f, A, hi, lo, sense)
             st = prob.model.settings
             st.update(self.settings)
             prob.model.settings = st
             prob.H, prob.A = H, A
         else:
-            kw = {"f": f, "bupper": hi, "blower": lo}
+            kw = {"f": f, "bupper": hi, "blower": lo, "sense": sense}
             if new_H is None:
                 new_H = not np.array_equal(H, prob.H)
             if new_A is None:
@@ -1041,10 +1113,12 @@ class _CondensedDaqp:
             if new_A:
                 kw["A"] = prob.A = A
             prob.model.update(**kw)
-        x, _fval, flag, _info = prob.model.solve()
+        x, _fval, flag, info = prob.model.solve()
         if flag in (1, 2) and np.isfinite(x).all():
+            lam = np.asarray(info["lam"])
+            ws[key] = np.where(lam > 0, 1, np.where(lam < 0, 3, 0)).astype(np.intc)
             return x, flag, (time.perf_counter() - t0) * 1e3
-        prob.model.update(sense=np.zeros(len(hi), dtype=np.intc))  # drop the working set
+        ws.pop(key, None)  # next time cold
         x = self._retry(H, f, A, hi, lo, scale, n_bounds=len(hi) - A.shape[0])
         ms = (time.perf_counter() - t0) * 1e3
         return (x, 1, ms) if x is not None else (None, flag, ms)
@@ -1079,8 +1153,8 @@ class _CondensedDaqp:
                 return np.asarray(x, dtype=float)
         return None
 
-    def solve(self, xs, R, u, Hc, Ec, act):
-        """Return ``(ok, status, raw, Γ (F, P+1, D+1), X (F, P, 2), ms)``."""
+    def _condense(self, xs, R, u):
+        """Condensed data ``(Hy, fy, Uy, Uq, Uv, xfree)`` of every DoF (see the class)."""
         mpc = self.mpc
         F, D, P = mpc.F, mpc.D, mpc.P
         P1, ny, nly = self.P1, self.ny, self.nly
@@ -1111,22 +1185,37 @@ class _CondensedDaqp:
         dist = np.linalg.norm(xs[:, None, :] - R[0], axis=-1)  # κ lᵀλ[k]
         fy[:, :Dm] += mpc.kappa * (dist[:, :-1] - dist[:, -1:])
         xfree = (xs @ self.PhiQ.T + Ut0).reshape(F, P, 2)
-        Uq, Uv = Uy[:, 0::2], Uy[:, 1::2]  # (F, P, ny)
-        # bounds on the predicted positions (shifted), tightened by single-DoF rows, and
-        # the groups of DoF coupled by multi-DoF rows (reused while the rows are unchanged)
+        return Hy, fy, Uy, Uy[:, 0::2], Uy[:, 1::2], xfree
+
+    def _classified(self, Hc, Ec, act):
+        """:meth:`_classify`, reused while the rows are unchanged (a pure cache)."""
         key = self._class_key
         if key is not None and all(
             np.array_equal(a, b) for a, b in zip(key, (Hc, Ec, act), strict=True)
         ):
-            qlo, qhi, groups, multi = self._class_val
-        else:
-            qlo, qhi, groups, multi = self._classify(Hc, Ec, act)
-            self._class_key = (Hc.copy(), Ec.copy(), act.copy())
-            self._class_val = (qlo, qhi, groups, multi)
+            return self._class_val
+        val = self._classify(Hc, Ec, act)
+        self._class_key = (Hc.copy(), Ec.copy(), act.copy())
+        self._class_val = val
+        return val
+
+    def _assemble(self, Y, Uy, xfree):
+        F, P1 = self.mpc.F, self.P1
+        G = (Y @ self.T.T + self.t0).reshape(F, P1, self.D1)
+        X = xfree + np.matmul(Uy, Y[..., None]).reshape(F, self.mpc.P, 2)
+        return G, X
+
+    def solve(self, xs, R, u, Hc, Ec, act, ws):
+        """Return ``(ok, status, raw, Γ (F, P+1, D+1), X (F, P, 2), ms)``; updates ``ws``."""
+        F = self.mpc.F
+        Hy, fy, Uy, Uq, Uv, xfree = self._condense(xs, R, u)
+        # bounds on the predicted positions (shifted), tightened by single-DoF rows, and
+        # the groups of DoF coupled by multi-DoF rows
+        qlo, qhi, groups, multi = self._classified(Hc, Ec, act)
         in_group = np.zeros(F, dtype=bool)
         for grp in groups:
             in_group[list(grp)] = True
-        Y = self.y_good.copy()
+        Y = self.y_init.copy()
         status, raw, total = QpStatus.SOLVED, "", 0.0
 
         def fail(flag, what):
@@ -1146,7 +1235,7 @@ class _CondensedDaqp:
             for kind, Sk in (("free", S[free]), ("bounded", S[~free])):
                 if Sk.size == 0:
                     continue
-                args = (Sk, kind == "bounded", Hy, fy, Uq, Uv, xfree, qlo, qhi)
+                args = (Sk, kind == "bounded", Hy, fy, Uq, Uv, xfree, qlo, qhi, ws)
                 for f, x, flag, ms in self._solve_batch(kind, *args):
                     total += ms
                     if x is None:
@@ -1155,20 +1244,66 @@ class _CondensedDaqp:
                         Y[f] = x
         # ---- joint problems of coupled DoF
         for grp in groups:
-            x, flag, ms = self._solve_group(
+            H, f, A, lo, hi, _soft = self._group_problem(
                 grp, Hy, fy, Uq, Uv, xfree, qlo, qhi, Hc, Ec, act & multi
             )
+            if np.any(lo > hi):
+                x, flag, ms = None, -1, 0.0
+            else:
+                A, sc = _normalise_rows(A, lo, hi, len(grp) * self.nly)
+                prob = self.problems.get(grp)
+                if prob is None:
+                    prob = self.problems[grp] = _DaqpProblem(grp)
+                x, flag, ms = self._run(prob, ("group", grp), ws, H, f, A, hi, lo, scale=sc)
             total += ms
             if x is None:
                 fail(flag, f"DoF {list(grp)}")
             else:
                 Y[list(grp)] = x[self._idx(len(grp))]
-        ok = status is QpStatus.SOLVED
-        if ok:
-            self.y_good = Y
-        G = (Y @ self.T.T + self.t0).reshape(F, P1, self.D1)
-        X = xfree + np.matmul(Uy, Y[..., None]).reshape(F, P, 2)
-        return ok, status, raw, G, X, total
+        G, X = self._assemble(Y, Uy, xfree)
+        return status is QpStatus.SOLVED, status, raw, G, X, total
+
+    def solve_soft(self, xs, R, u, Hc, Ec, act, penalty):
+        """The softened fallback QP (2) on the same per-DoF / per-group split.
+
+        Every finite side of every position row (joint limits and single-DoF rows, as the
+        position bounds of :meth:`_classify`, and each multi-DoF row) gets a free slack t
+        with the cost ``penalty/2 t²`` (t in the row's units: position units for the
+        bounds, ``hᵀq`` for a multi-DoF row); the simplex rows and the velocity limits stay
+        hard (velocity limits alone are always feasible, λ̃ being free). Each problem is
+        solved cold (one-shot DAQP). Returns ``(ok, Γ, X, ms)``.
+        """
+        import daqp
+
+        t0 = time.perf_counter()
+        F = self.mpc.F
+        Hy, fy, Uy, Uq, Uv, xfree = self._condense(xs, R, u)
+        qlo, qhi, groups, multi = self._classified(Hc, Ec, act)
+        in_group = np.zeros(F, dtype=bool)
+        problems = []
+        for grp in groups:
+            in_group[list(grp)] = True
+            data = self._group_problem(grp, Hy, fy, Uq, Uv, xfree, qlo, qhi, Hc, Ec, act & multi)
+            problems.append((list(grp), self._idx(len(grp)), len(grp) * self.nly, data))
+        S = np.flatnonzero(~in_group)
+        if S.size:
+            As, los, his, Hs, fs, soft = self._batch_problem(
+                S, True, Hy, fy, Uq, Uv, xfree, qlo, qhi
+            )
+            for i, f in enumerate(S.tolist()):
+                data = (Hs[i], fs[i], As[i], los[i], his[i], soft)
+                problems.append(([f], slice(None), self.nly, data))
+        Y = self.y_init.copy()
+        for dofs, idx, nb, (H, f, A, lo, hi, soft) in problems:
+            H, f, A, lo, hi = _soften(H, f, A, lo, hi, nb, soft, penalty)
+            x, _fv, flag, _info = daqp.solve(
+                H, f, A, hi, lo, np.zeros(len(hi), dtype=np.intc), **self.settings
+            )
+            if flag not in (1, 2) or not np.all(np.isfinite(x)):
+                return False, None, None, (time.perf_counter() - t0) * 1e3
+            Y[dofs] = x[: len(dofs) * self.ny][idx] if len(dofs) > 1 else x[: self.ny]
+        G, X = self._assemble(Y, Uy, xfree)
+        return True, G, X, (time.perf_counter() - t0) * 1e3
 
     def _classify(self, Hc, Ec, act):
         """Position bounds (F, P) from limits and single-DoF rows; coupled groups."""
@@ -1197,8 +1332,12 @@ class _CondensedDaqp:
                 groups = _components(F, nz[multi])
         return qlo, qhi, groups, multi
 
-    def _solve_batch(self, kind, S, bounded, Hy, fy, Uq, Uv, xfree, qlo, qhi):
-        """One-DoF QPs of the DoF S (same layout), yields ``(f, y or None, flag, ms)``."""
+    def _batch_problem(self, S, bounded, Hy, fy, Uq, Uv, xfree, qlo, qhi):
+        """One-DoF QP data of the DoF S (same layout), unscaled.
+
+        Returns ``(A, lo, hi, H, f, soft)``: A (|S|, m, ny), bounds (|S|, nly + m) (the
+        simple bounds λ ≥ 0 first), H, f, and the mask (m,) of the position rows.
+        """
         F = self.mpc.F
         nly, n_sum = self.nly, self.n_sum
         all_dofs = S.size == F
@@ -1209,22 +1348,31 @@ class _CondensedDaqp:
         rows = [np.broadcast_to(self.S, (S.size, *self.S.shape))]
         lo_parts = [np.zeros((S.size, nly)), np.full((S.size, n_sum), -_BIG)]
         hi_parts = [np.full((S.size, nly), _BIG), np.ones((S.size, n_sum))]
+        soft = [np.zeros(n_sum, dtype=bool)]
         if bounded:
             xf = pick(xfree)
             if self.pos_rows:
                 rows.append(pick(Uq))
                 lo_parts.append(pick(qlo) - xf[..., 0])
                 hi_parts.append(pick(qhi) - xf[..., 0])
+                soft.append(np.ones(self.mpc.P, dtype=bool))
             if self.has_vel:
                 rows.append(pick(Uv))
                 lo_parts.append(self.vlim[S, :1] - xf[..., 1])
                 hi_parts.append(self.vlim[S, 1:] - xf[..., 1])
+                soft.append(np.zeros(self.mpc.P, dtype=bool))
         As = np.concatenate(rows, axis=1) if len(rows) > 1 else rows[0].copy()
         los = np.concatenate(lo_parts, axis=1)
         his = np.concatenate(hi_parts, axis=1)
-        Hs, fs = pick(Hy), pick(fy)
+        return As, los, his, pick(Hy), pick(fy), np.concatenate(soft)
+
+    def _solve_batch(self, kind, S, bounded, Hy, fy, Uq, Uv, xfree, qlo, qhi, ws):
+        """One-DoF QPs of the DoF S (same layout), yields ``(f, y or None, flag, ms)``."""
+        As, los, his, Hs, fs, _soft = self._batch_problem(
+            S, bounded, Hy, fy, Uq, Uv, xfree, qlo, qhi
+        )
         bad = np.any(los > his, axis=1)
-        As, scs = _normalise_rows(As, los, his, nly)
+        As, scs = _normalise_rows(As, los, his, self.nly)
         # refactorise only if the data changed since the last batch of the same DoF
         last = self._last_HA.get(kind)
         same = last is not None and np.array_equal(last[0], S) and not bad.any()
@@ -1240,8 +1388,9 @@ class _CondensedDaqp:
             if prob is None:
                 prob = problems[(f,)] = _DaqpProblem((f,))
             x, flag, ms = self._run(
-                prob, Hs[i], fs[i], As[i], his[i], los[i], new_H=new_H, new_A=new_A, scale=scs[i]
-            )
+                prob, (kind, f), ws, Hs[i], fs[i], As[i], his[i], los[i],
+                new_H=new_H, new_A=new_A, scale=scs[i],
+            )  # fmt: skip
             yield f, x, flag, ms
 
     def _idx(self, Fp: int) -> np.ndarray:
@@ -1252,8 +1401,11 @@ class _CondensedDaqp:
             axis=1,
         )
 
-    def _solve_group(self, grp, Hy, fy, Uq, Uv, xfree, qlo, qhi, Hc, Ec, act):
-        """One joint QP over the DoF ``grp`` with the multi-DoF rows ``act``."""
+    def _group_problem(self, grp, Hy, fy, Uq, Uv, xfree, qlo, qhi, Hc, Ec, act):
+        """Data ``(H, f, A, lo, hi, soft)`` of one joint QP over the DoF ``grp``, unscaled.
+
+        ``act``: the multi-DoF rows; ``soft``: mask of the position and multi-DoF rows.
+        """
         mpc = self.mpc
         P, C = mpc.P, mpc.C
         Fp = len(grp)
@@ -1266,6 +1418,7 @@ class _CondensedDaqp:
             H[np.ix_(idx[i], idx[i])] = Hy[d]
             f[idx[i]] = fy[d]
         blocks, lo, hi = [], [np.zeros(Fp * self.nly)], [np.full(Fp * self.nly, _BIG)]
+        soft = [np.zeros(Fp * self.n_sum, dtype=bool)]
         for i in range(Fp):
             A = np.zeros((self.n_sum, n))
             A[:, idx[i]] = self.S
@@ -1290,6 +1443,7 @@ class _CondensedDaqp:
                 blocks.append(A)
                 lo.append(np.broadcast_to(blo[d], (P,)) - xfree[d, :, col])
                 hi.append(np.broadcast_to(bhi[d], (P,)) - xfree[d, :, col])
+                soft.append(np.full(P, col == 0))
         # coupling rows (p, c): Σ_f h_pcf (Uq_f[p] y_f) ≤ -e - Σ_f h_pcf xfree_f[p]
         Hz = np.where(act[..., None], Hc, 0.0)[..., gl]  # (P, C, Fp)
         A = np.zeros((P, C, n))
@@ -1299,15 +1453,43 @@ class _CondensedDaqp:
         bound = -Ec - np.einsum("pcf,fp->pc", Hz, xfree[gl, :, 0])
         lo.append(np.full(P * C, -_BIG))
         hi.append(np.where(act, bound, _BIG).ravel())
-        A = np.concatenate(blocks)
-        lo, hi = np.concatenate(lo), np.concatenate(hi)
-        if np.any(lo > hi):
-            return None, -1, 0.0
-        A, sc = _normalise_rows(A, lo, hi, Fp * self.nly)
-        prob = self.problems.get(grp)
-        if prob is None:
-            prob = self.problems[grp] = _DaqpProblem(grp)
-        return self._run(prob, H, f, A, hi, lo, scale=sc)
+        soft.append(np.ones(P * C, dtype=bool))
+        return (
+            H,
+            f,
+            np.concatenate(blocks),
+            np.concatenate(lo),
+            np.concatenate(hi),
+            np.concatenate(soft),
+        )
+
+
+def _soften(H, f, A, lo, hi, n_bounds, soft, penalty):
+    """Soften the rows ``soft`` of ``lo ≤ A y ≤ hi`` (after ``n_bounds`` simple bounds).
+
+    Each finite side of a softened row becomes its own one-sided row with a free slack
+    ``t``: ``a y + t ≤ hi`` (or ``≥ lo``), cost ``penalty/2 t²``. Rows are scaled to unit
+    norm (as in the hard QP) with the slack rescaled along, so the slack's coefficient is
+    1 and its cost ``penalty/2 (t'/sc)²``. Returns the data ``(H, f, A, lo, hi)``.
+    """
+    gl, gh = lo[n_bounds:], hi[n_bounds:]
+    keep = ~soft
+    up = soft & (gh < _BIG)
+    dn = soft & (gl > -_BIG)
+    n_up, n_dn = int(up.sum()), int(dn.sum())
+    ns = n_up + n_dn
+    A2 = np.concatenate([A[keep], A[up], A[dn]])
+    lo2 = np.concatenate([lo[:n_bounds], gl[keep], np.full(n_up, -_BIG), gl[dn]])
+    hi2 = np.concatenate([hi[:n_bounds], gh[keep], gh[up], np.full(n_dn, _BIG)])
+    A2, sc = _normalise_rows(A2, lo2, hi2, n_bounds)
+    n, nk = A.shape[1], int(keep.sum())
+    A3 = np.zeros((A2.shape[0], n + ns))
+    A3[:, :n] = A2
+    A3[nk + np.arange(ns), n + np.arange(ns)] = 1.0
+    H3 = np.zeros((n + ns, n + ns))
+    H3[:n, :n] = H
+    H3[n + np.arange(ns), n + np.arange(ns)] = penalty / sc[nk:] ** 2
+    return H3, np.concatenate([f, np.zeros(ns)]), A3, lo2, hi2
 
 
 def _components(F: int, rows: np.ndarray) -> list[tuple[int, ...]]:
