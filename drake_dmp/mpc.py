@@ -995,11 +995,23 @@ class _CondensedDaqp:
     an active row with several non-zero components go into one joint QP (the connected
     components of these rows); every other DoF is its own small QP. Each group of DoF keeps
     its own ``daqp.Model`` (warm-started working set; the Hessian is refactorised only
-    when it changed). A Tikhonov term ``tikhonov ‖λ‖²`` (default 1e-10) makes the Hessian
-    positive definite.
+    when it changed). A Tikhonov term ``tikhonov ‖λ‖²`` (default 1e-7) makes the Hessian
+    positive definite enough for DAQP to solve it without proximal iterations (with 1e-10
+    it iterated proximally from the kept model's last iterate, so results depended on the
+    model's history by up to 1e-6 per step; with 1e-7 the kept model gives the cold result
+    to rounding). A failed solve is retried cold, one-shot, with ``retry_tikhonov``
+    (default 1e-10: DAQP's proximal mode, more robust on the badly scaled problems that
+    need a large λ̃).
     """
 
-    def __init__(self, mpc: DmpMpc, *, tikhonov: float = 1e-10, **settings) -> None:
+    def __init__(
+        self,
+        mpc: DmpMpc,
+        *,
+        tikhonov: float = 1e-7,
+        retry_tikhonov: float = 1e-10,
+        **settings,
+    ) -> None:
         self.mpc = mpc
         F, D, P = mpc.F, mpc.D, mpc.P
         P1, D1 = P + 1, D + 1
@@ -1036,6 +1048,9 @@ class _CondensedDaqp:
             Hreg[b, a] -= 2.0 * rho
         self.Hreg_y = T.T @ Hreg @ T
         self.freg_y = T.T @ (Hreg @ t0)
+        dreg = np.zeros((self.ng, self.ng))  # what the retry takes off the Tikhonov term
+        dreg[lam_g, lam_g] = 2.0 * (self.tikhonov - float(retry_tikhonov))
+        self.dH_y, self.df_y = T.T @ dreg @ T, T.T @ (dreg @ t0)
         S = np.zeros((self.n_sum, self.ny))
         if self.n_sum:
             S[np.repeat(np.arange(P1), Dm), np.arange(self.nly)] = 1.0
@@ -1073,8 +1088,9 @@ class _CondensedDaqp:
         return My
 
     def _run(
-        self, prob: _DaqpProblem, key, ws, H, f, A, hi, lo, *, new_H=None, new_A=None, scale=None
-    ):
+        self, prob: _DaqpProblem, key, ws, H, f, A, hi, lo, *, new_H=None, new_A=None,
+        scale=None, dHf=None,
+    ):  # fmt: skip
         """Set up or update the kept model and solve: ``(y or None, flag, ms)``.
 
         The solve starts from the working set ``ws[key]`` (cold when absent) and leaves the
@@ -1085,9 +1101,9 @@ class _CondensedDaqp:
         (None: compare); unchanged ones keep their factorisation. ``scale``: the row
         scales of :func:`_normalise_rows`. When the solve fails (DAQP can cycle or report
         infeasible on the feasible but badly scaled problems that need a large λ̃), the
-        problem is retried cold with the unscaled rows and then with DAQP's default
-        tolerance; a retry counts only if its solution meets the original rows within
-        1e-8 (absolute) and λ ≥ -1e-7.
+        problem is retried cold with ``retry_tikhonov`` (``dHf``: the change of H and f),
+        with the unscaled rows and then with DAQP's default tolerance; a retry counts only
+        if its solution meets the original rows within 1e-8 (absolute) and λ ≥ -1e-7.
         """
         import daqp
 
@@ -1119,6 +1135,8 @@ class _CondensedDaqp:
             ws[key] = np.where(lam > 0, 1, np.where(lam < 0, 3, 0)).astype(np.intc)
             return x, flag, (time.perf_counter() - t0) * 1e3
         ws.pop(key, None)  # next time cold
+        if dHf is not None:
+            H, f = H - dHf[0], f - dHf[1]
         x = self._retry(H, f, A, hi, lo, scale, n_bounds=len(hi) - A.shape[0])
         ms = (time.perf_counter() - t0) * 1e3
         return (x, 1, ms) if x is not None else (None, flag, ms)
@@ -1254,7 +1272,9 @@ class _CondensedDaqp:
                 prob = self.problems.get(grp)
                 if prob is None:
                     prob = self.problems[grp] = _DaqpProblem(grp)
-                x, flag, ms = self._run(prob, ("group", grp), ws, H, f, A, hi, lo, scale=sc)
+                x, flag, ms = self._run(
+                    prob, ("group", grp), ws, H, f, A, hi, lo, scale=sc, dHf=self._group_dHf(grp)
+                )
             total += ms
             if x is None:
                 fail(flag, f"DoF {list(grp)}")
@@ -1389,9 +1409,19 @@ class _CondensedDaqp:
                 prob = problems[(f,)] = _DaqpProblem((f,))
             x, flag, ms = self._run(
                 prob, (kind, f), ws, Hs[i], fs[i], As[i], his[i], los[i],
-                new_H=new_H, new_A=new_A, scale=scs[i],
+                new_H=new_H, new_A=new_A, scale=scs[i], dHf=(self.dH_y, self.df_y),
             )  # fmt: skip
             yield f, x, flag, ms
+
+    def _group_dHf(self, grp):
+        """The retry's change of H and f (see :meth:`_run`) for a joint QP over ``grp``."""
+        idx = self._idx(len(grp))
+        n = len(grp) * self.ny
+        dH, df = np.zeros((n, n)), np.zeros(n)
+        for i in range(len(grp)):
+            dH[np.ix_(idx[i], idx[i])] = self.dH_y
+            df[idx[i]] = self.df_y
+        return dH, df
 
     def _idx(self, Fp: int) -> np.ndarray:
         """Group variable index of each DoF's y entries, (Fp, ny)."""

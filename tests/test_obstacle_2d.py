@@ -171,3 +171,58 @@ def test_cli_writes_png_and_json(tmp_path):
 def test_run_scenario_rejects_unknown_name():
     with pytest.raises(ValueError, match="scenario must be one of"):
         o2.run_scenario("fig9")
+
+
+def _interleaved(md, starts, t_end):
+    """Positions and statuses of one Simulator per start on ``md``, stepped in turns."""
+    from pydrake.systems.analysis import Simulator
+
+    sims = []
+    for q0 in starts:
+        sim = Simulator(md.diagram)
+        md.dmp.set_state(md.dmp.GetMyMutableContextFromRoot(sim.get_mutable_context()), q0)
+        sim.Initialize()
+        sims.append(sim)
+    K = round(t_end / o2.DT)
+    out = [([], []) for _ in sims]
+    for k in range(K + 1):
+        for sim, (q, st) in zip(sims, out, strict=True):
+            if k > 0:
+                sim.AdvanceTo(k * o2.DT)
+            root = sim.get_context()
+            x = md.dmp.get_state(md.dmp.GetMyContextFromRoot(root))
+            q.append(x[:, 0] + md.mpc.goal)
+            st.append(md.controller.GetOutputPort("status").Eval(
+                md.controller.GetMyContextFromRoot(root))[0])  # fmt: skip
+    return [(np.array(q), np.array(st)) for q, st in out]
+
+
+@pytest.mark.parametrize("case", ["inside_obstacle", "transient_contradiction"])
+def test_two_simulators_on_one_diagram_match_fresh_runs(planar, case):
+    """The controller's memory is Context state: interleaved Simulators = fresh diagrams."""
+    if case == "inside_obstacle":
+        obstacle = Polytope.from_vertices_2d(o2.FIG11_OBSTACLE_VERTICES)
+        starts = ([-0.46, 0.33], o2.fig11_starts()[4])  # inside; one that touches it
+
+        def build():
+            return o2.build_mpc_diagram(planar, horizon=5, obstacles=(obstacle,), margin=1e-4)
+    else:  # x <= -0.8 and x >= -0.6 for 0.05 <= t < 0.15: shifted, then softened plans
+        cons = (
+            StateConstraint(normal=[1.0, 0.0], offset=0.8, t_start=0.05, t_end=0.15),
+            StateConstraint(normal=[-1.0, 0.0], offset=-0.6, t_start=0.05, t_end=0.15),
+        )
+        starts = ([-0.9, 0.5], [-0.5, 0.9])
+
+        def build():
+            return o2.build_mpc_diagram(planar, horizon=5, constraints=cons)
+
+    t_end = 0.4
+    shared = build()
+    both = _interleaved(shared, starts, t_end)
+    again = _interleaved(shared, starts[::-1], t_end)[::-1]  # same diagram, reused
+    for i, q0 in enumerate(starts):
+        fresh, _ = o2.simulate_mpc(build(), q0, t_end=t_end)
+        assert np.any(fresh.status != 0) or case == "inside_obstacle" or i == 1
+        for q, st in (both[i], again[i]):
+            np.testing.assert_allclose(q, fresh.positions, rtol=0, atol=1e-12)
+            np.testing.assert_array_equal(st, fresh.status)

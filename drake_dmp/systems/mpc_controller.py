@@ -25,7 +25,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
-from drake_dmp.mpc import DmpMpc, MpcStatus
+from drake_dmp.mpc import DmpMpc, MpcMemory, MpcStatus
 from drake_dmp.qp import QpStatus
 from drake_dmp.systems.generalized_dmp import _step
 
@@ -78,10 +78,19 @@ class DmpMpcController(LeafSystem):
     All outputs share one solve per step (a cache entry); they depend on the inputs, so
     the plant (e.g. a :class:`GeneralizedDmp`) and the extractor must not feed through
     (they do not). The step index is ``round(t / dt)`` of the Context time (constraint
-    activity times of ``mpc.constraints`` refer to it). The core object keeps its solver
-    workspace (warm start) and the previous plan (for the shifted fallback) outside the
-    Context; an initialization event resets them, so use one controller per simulation at
-    a time. Solver failures never raise: see the status codes.
+    activity times of ``mpc.constraints`` refer to it). Solver failures never raise: see
+    the status codes.
+
+    State: everything that can change a step's result is the abstract state ``memory``
+    (a :class:`~drake_dmp.mpc.MpcMemory`: the previous plan for the shifted fallback, the
+    DAQP warm-start working sets; obstacle faces live in the extractor's discrete state),
+    replaced by a periodic unrestricted update at ``dt`` with what the step at that time
+    left. The outputs are therefore a function of the Context alone: several Contexts or
+    Simulators of one diagram run independently and give identical results. What the
+    core object keeps between calls are pure caches (DAQP factorisations of H and A,
+    reused only for identical matrices; the classification of unchanged constraint rows).
+    With a sparse backend (``"osqp"``, ...) that solver's warm start also stays in the
+    object: it changes results within the solver's tolerance only.
 
     Args:
         mpc: The core controller, built with ``obstacles=()`` (obstacle constraints come
@@ -104,10 +113,15 @@ class DmpMpcController(LeafSystem):
         self._constraints_input = (
             self.DeclareVectorInputPort("constraints", P * C * (F + 1)) if C > 0 else None
         )
+        self._memory_index = self.DeclareAbstractState(AbstractValue.Make(mpc.initial_memory()))
         self._solution = self.DeclareCacheEntry(
             "mpc_step",
             ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_step),
-            {self.all_input_ports_ticket(), self.time_ticket()},
+            {
+                self.all_input_ports_ticket(),
+                self.time_ticket(),
+                self.abstract_state_ticket(self._memory_index),
+            },
         )
         dep = {self._solution.ticket()}
         self._weights_output = self.DeclareVectorOutputPort(
@@ -128,7 +142,7 @@ class DmpMpcController(LeafSystem):
         self._status_output = self.DeclareVectorOutputPort(
             "status", 2, lambda c, o: o.SetFromVector(self._get(c)["status"]), dep
         )
-        self.DeclareInitializationPublishEvent(self._reset)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(mpc.dt, 0.0, self._update)
 
     @staticmethod
     def AddToBuilder(builder, mpc, bank, plant, *, extractor=None):
@@ -172,12 +186,26 @@ class DmpMpcController(LeafSystem):
         """Wall time (ms) of the QP solve(s) of this context's step (diagnostics)."""
         return float(self._get(context)["solve_ms"])
 
+    def memory(self, context) -> MpcMemory:
+        """The controller's memory in this context (see the class)."""
+        return context.get_abstract_state(self._memory_index).get_value()
+
+    def reset(self, context) -> None:
+        """Forget the previous plan and the warm starts in this (mutable) context.
+
+        For a new motion started mid-simulation; a new Context starts reset.
+        """
+        context.SetAbstractState(self._memory_index, self.mpc.initial_memory())
+
     # -- internals ------------------------------------------------------------------------
     def _get(self, context) -> dict:
         return self._solution.Eval(context)
 
-    def _reset(self, context) -> EventStatus:
-        self.mpc.reset()
+    def _update(self, context, state) -> EventStatus:
+        new = self._get(context)["memory"]
+        if new is None:  # invalid input: keep the memory
+            return EventStatus.DidNothing()
+        state.get_mutable_abstract_state(self._memory_index).set_value(new)
         return EventStatus.Succeeded()
 
     def _calc_step(self, context, value) -> None:
@@ -208,10 +236,13 @@ class DmpMpcController(LeafSystem):
                     "predicted": np.tile(hold.ravel(), P + 1),
                     "status": np.array([INVALID_INPUT, -1.0]),
                     "solve_ms": 0.0,
+                    "memory": None,
                 }
             )
             return
-        step = self.mpc.step(k, x, references=(R, u), extra_constraints=extra)
+        step, memory = self.mpc.step_from(
+            self.memory(context), k, x, references=(R, u), extra_constraints=extra
+        )
         # continue the plan one step (x[k+P+1]) for the ray cast (16)
         g = self.mpc.goal
         last = step.predicted_states[-1].copy()
@@ -231,5 +262,6 @@ class DmpMpcController(LeafSystem):
                 "predicted": predicted.ravel(),
                 "status": np.array([STATUS_CODES[step.status], QP_CODES[step.qp_status]], float),
                 "solve_ms": step.solve_ms,
+                "memory": memory,
             }
         )
