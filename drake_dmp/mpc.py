@@ -54,9 +54,19 @@ unconstrained first plan, so obstacles close to the start are covered too.
 
 Faults (never NaN, never an exception inside :meth:`DmpMpc.step`): when the QP is not
 solved the controller falls back, in this order, to (1) the previous hard-constrained plan
-shifted by the steps since it was made (at most P), (2) the same QP with every state and
-limit row softened by a slack with a large quadratic penalty (logged as a warning),
-(3) the projector DS (8) (λ from (10), λ̃ = 0). :class:`MpcStatus` reports which.
+shifted by the steps since it was made (at most P), (2) the same QP with every position
+and constraint row softened by a slack with a large quadratic penalty (logged as a
+warning; velocity limits stay hard, which is always feasible since λ̃ is free), (3) the
+projector DS (8) (λ from (10), λ̃ = 0). :class:`MpcStatus` reports which. Everything a
+step leaves for the next that can change its result is an :class:`MpcMemory`.
+
+A state on the wrong side of a constraint imposed at k+1 (a start inside an obstacle: the
+first cast gives its nearest face for every step of the window) is not infeasible as such:
+λ̃ is unbounded, so the hard QP leaves in one step at whatever speed that takes (0.13 in
+10 ms, ~20 units/s, for the tutorial's start inside the Fig. 11 obstacle; the DS then
+brakes over ~8 steps and overshoots by ~0.6). Give ``velocity_limits`` to bound it: the
+hard QP is then infeasible and the softened QP leaves through the face at the limit
+speed (Fig. 11 start, limits 2/s: 7 softened steps, |q̇| ≤ 2).
 """
 
 from __future__ import annotations

@@ -226,3 +226,16 @@ def test_two_simulators_on_one_diagram_match_fresh_runs(planar, case):
         for q, st in (both[i], again[i]):
             np.testing.assert_allclose(q, fresh.positions, rtol=0, atol=1e-12)
             np.testing.assert_array_equal(st, fresh.status)
+
+
+def test_start_inside_obstacle_with_velocity_limits_exits_at_the_limit(planar):
+    """Softened steps keep velocity limits hard: out through the face at <= 2/s, no fling."""
+    obstacle = Polytope.from_vertices_2d(o2.FIG11_OBSTACLE_VERTICES)
+    md = o2.build_mpc_diagram(
+        planar, horizon=5, obstacles=(obstacle,), margin=1e-4, velocity_limits=[2.0, 2.0]
+    )
+    run, _ = o2.simulate_mpc(md, [-0.46, 0.33], t_end=1.5)
+    assert run.status[0] == 2  # softened
+    assert np.all(np.abs(run.velocities) <= 2.0 + 1e-6)
+    assert np.all(obstacle.signed_distance(run.positions[10:]) >= 0)
+    assert np.linalg.norm(run.positions[-1] - planar.goal) < 1e-2
