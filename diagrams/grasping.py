@@ -960,7 +960,7 @@ def _reset(gd: GraspDiagram, context, q0: np.ndarray, X_WO) -> None:
     canonical_context = gd.canonical.GetMyMutableContextFromRoot(context)
     canonical_context.get_mutable_continuous_state_vector().SetAtIndex(0, 0.0)
     if gd.controller is not None:
-        gd.controller.mpc.reset()
+        gd.controller.reset(gd.controller.GetMyMutableContextFromRoot(context))
     if gd.mode == "closed-loop" and gd.generator_name == "mpc":  # the held reference
         hold_context = gd.generator.GetMyMutableContextFromRoot(context)
         x = np.column_stack([q0, np.zeros_like(q0)]).ravel()
