@@ -4,9 +4,9 @@ Data flow (one ``Diagram``, run by a ``Simulator``)::
 
     CanonicalSystem (phase s, shared by all 20 DoF)
       -> DmpBank (reference states R[k] and forcing u[k] of the 20 x 4 learned DS)
-      -> motion generator (100 Hz): the MPC (11)-(15) with joint-limit state constraints when
-         drake_dmp.systems provides DmpMpcController, otherwise the generalized DMP (8)
-         (GeneralizedDmp + ConvexCombinationProjector)
+      -> motion generator (100 Hz): by default the MPC (11)-(15) with the joint limits as
+         state constraints (DmpMpcController); or the generalized DMP (8) alone
+         (GeneralizedDmp + ConvexCombinationProjector), ``GraspSettings(generator=...)``
       -> HandCommand: desired state [q_d, v_d] of the 20 controlled DoF and the gravity
          feed-forward torque at q_d (J0 gravity mapped to J1 through the couplers)
       -> MultibodyPlant (discrete, SAP): Shadow hand with PD position control on its 20
@@ -91,8 +91,8 @@ class GraspSettings:
         kd: Derivative gain of every actuator, N·m·s/rad (the joints also have the MJCF
             damping).
         horizon: MPC preview window P, steps.
-        generator: ``"mpc"``: the MPC (14)/(15) with the joint limits as state constraints;
-            ``"generalized-dmp"``: the implicit DS (8) alone (no constraints).
+        generator: ``"mpc"`` (default): the MPC (14)/(15) with the joint limits as state
+            constraints; ``"generalized-dmp"``: the implicit DS (8) alone (no constraints).
         limit_margin: The MPC keeps positions this far inside the joint limits, rad (room
             for the PD tracking error).
         contact_distance: A fingertip touches the object when its signed distance is at most
@@ -135,7 +135,7 @@ class GraspSettings:
     kp_scale: float = 1.0
     kd: float = 0.0
     horizon: int = 5
-    generator: str = "generalized-dmp"
+    generator: str = "mpc"
     limit_margin: float = 0.0
     contact_distance: float = 1e-3
     gravity_feedforward: bool = True
@@ -229,7 +229,7 @@ class GraspResult:
     wall_seconds: float
     realtime_factor: float
     mode: str = "open-loop"
-    generator: str = "generalized-dmp"
+    generator: str = "mpc"
     duration: float = 0.0
     contact_fingers: tuple[str, ...] = ()
     times: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)

@@ -31,8 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mode", choices=("open-loop", "closed-loop"), default="open-loop")
     parser.add_argument(
         "--generator",
-        choices=("generalized-dmp", "mpc"),
-        default="generalized-dmp",
+        choices=("mpc", "generalized-dmp"),
+        default="mpc",
         help="motion generator: the implicit DS (8) or the MPC (14)/(15) with joint limits",
     )
     parser.add_argument("--duration", type=float, help="motion duration τ in s")
