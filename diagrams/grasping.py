@@ -17,9 +17,17 @@ Modes (:data:`MODES`):
 
 - ``"open-loop"``: the paper's hardware runs. The motion generator integrates its own state
   and its output is the PD reference; the plant's state is not fed back.
-- ``"closed-loop"``: state feedback. Every control step the motion generator starts from the
-  measured hand state (controlled DoF, shifted by the goal), and the PD reference is its
-  one-step-ahead state.
+- ``"closed-loop"``: state feedback through a band (:class:`BandedDmp`). The motion
+  generator integrates its own state while every controlled DoF is within
+  ``GraspSettings.feedback_band`` of the measured one (shifted by the goal, the finger
+  offsets removed); a DoF further away restarts from the band's edge and the measured
+  velocity. Restarting every DoF from the measurement at every step (band 0) leaves the PD
+  with only the one-step-ahead error, ≈ v·dt and a·dt: the servo loses its stiffness
+  (``kp`` is scaled by ≈ dt, the damping feed-forward at v_d ≈ v cancels the joints'
+  damping), the descent and the squeeze push the joints away (the wrist to its limit, the
+  cylinder by 3-6 cm) and the DS starts from the pushed state, since it has no memory of
+  where it should be (16/36 sweep runs passed). The band keeps the servo's stiffness
+  inside it and bounds the lead of the reference over a blocked joint outside it.
 
 The motion's duration τ and its goal (default: the grasp's final configuration on the chosen
 object) are parameters. :func:`run_grasp` builds, runs and evaluates one grasp and returns a
@@ -41,8 +49,8 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import LogVectorOutput, ZeroOrderHold
+from pydrake.systems.framework import BasicVector, DiagramBuilder, EventStatus, LeafSystem
+from pydrake.systems.primitives import LogVectorOutput
 
 from drake_dmp.grasp_library import learn_grasps
 from drake_dmp.grasps import GraspLibrary, load_grasps
@@ -53,6 +61,7 @@ from drake_dmp.shadow_hand import CONTROLLED_DOF_NAMES, FINGERS, JOINT_PREFIX, a
 from drake_dmp.systems.canonical import CanonicalSystem
 from drake_dmp.systems.dmp_bank import DmpBank
 from drake_dmp.systems.generalized_dmp import GeneralizedDmp
+from drake_dmp.systems.generalized_dmp import _step as _dmp_step
 
 __all__ = [
     "MODES",
@@ -125,6 +134,17 @@ class GraspSettings:
         squeeze_max_step: Largest squeeze increment of one joint, rad (a free finger then
             ends at most this far from the final configuration).
         squeeze_phase: Phase duration of the squeeze ramp.
+        feedback_band: Closed-loop mode: the motion generator keeps its own state while each
+            controlled DoF's position is within this band of the measured one and restarts
+            a DoF from the band's edge (and the measured velocity) when it is outside, rad
+            (:class:`BandedDmp`). The PD's tracking error in an unobstructed motion stays
+            below ≈ 0.07 rad (measured over the nine grasps), so the band does not fight
+            the servo's lag, and it bounds the reference's lead over a blocked or pushed
+            joint to ``kp * band`` of torque. It must also exceed the squeeze (up to
+            ``squeeze_max_step``): a fingertip stopped by the object is that far behind its
+            reference (band 0.03 rad: 32/36 closed-loop runs, contact lost on the small
+            cylinder's large-diameter and parallel-extension grasps; 0.1: 36/36).
+            0 restarts from the measurement every step (16/36).
     """
 
     time_step: float = 5e-3
@@ -148,6 +168,7 @@ class GraspSettings:
     squeeze_depth: float = 0.002
     squeeze_max_step: float = 0.04
     squeeze_phase: float = 0.15
+    feedback_band: float = 0.1
 
     @property
     def motion_phase(self) -> float:
@@ -181,6 +202,10 @@ class GraspSettings:
         if not (np.isfinite(self.squeeze_depth) and self.squeeze_depth >= 0):
             raise ValueError(
                 f"GraspSettings.squeeze_depth must be >= 0 m; got {self.squeeze_depth}"
+            )
+        if not self.feedback_band >= 0:
+            raise ValueError(
+                f"GraspSettings.feedback_band must be >= 0 rad; got {self.feedback_band}"
             )
         if not self.squeeze_phase > 0:
             raise ValueError(f"GraspSettings.squeeze_phase must be > 0; got {self.squeeze_phase}")
@@ -686,6 +711,9 @@ class GraspDiagram:
 def _add_generator(builder, bank, hand, goal, mode, settings, plant):
     """The motion generator.
 
+    Open loop: a :class:`GeneralizedDmp` integrating its own state, driven by the MPC or by
+    the projector (8). Closed loop: the same, a :class:`BandedDmp` fed the measured state.
+
     Returns:
         (generator system, desired-state port, whether that port is in task units,
         measured-state system or None, MPC controller or None, name).
@@ -694,15 +722,19 @@ def _add_generator(builder, bank, hand, goal, mode, settings, plant):
     if mode == "closed-loop":
         measured = builder.AddSystem(
             MeasuredDmpState(
-                hand,
-                goal=goal,
-                absolute=settings.generator == "mpc",
-                offset=settings.approach or settings.squeeze_depth > 0,
+                hand, goal=goal, offset=settings.approach or settings.squeeze_depth > 0
             )
         )
         builder.Connect(
             plant.get_state_output_port(hand.model_instance), measured.GetInputPort("hand_state")
         )
+        dmp = builder.AddSystem(BandedDmp(bank.references, goal=goal, band=settings.feedback_band))
+        builder.Connect(measured.get_output_port(), dmp.GetInputPort("measured"))
+        state_port, task_port = dmp.GetOutputPort("feedback_state"), "feedback_task_state"
+    else:
+        dmp = builder.AddSystem(GeneralizedDmp(bank.references, goal=goal))
+        state_port, task_port = dmp.GetOutputPort("state"), "task_state"
+    builder.Connect(bank.GetOutputPort("forcing"), dmp.GetInputPort("forcing"))
     if settings.generator == "mpc":
         from drake_dmp.mpc import DmpMpc
         from drake_dmp.systems.mpc_controller import DmpMpcController
@@ -717,55 +749,110 @@ def _add_generator(builder, bank, hand, goal, mode, settings, plant):
             position_limits=limits,
             references=bank.references,
         )
-        if mode == "open-loop":
-            dmp = builder.AddSystem(GeneralizedDmp(bank.references, goal=goal))
-            ctrl = DmpMpcController.AddToBuilder(builder, mpc, bank, dmp)
-            return dmp, dmp.GetOutputPort("state"), False, None, ctrl, "mpc"
         ctrl = builder.AddSystem(DmpMpcController(mpc))
-        builder.Connect(measured.get_output_port(), ctrl.GetInputPort("state"))
+        builder.Connect(dmp.GetOutputPort(task_port), ctrl.GetInputPort("state"))
         for name in ("reference_window", "forcing_window"):
             builder.Connect(bank.GetOutputPort(name), ctrl.GetInputPort(name))
-        hold = builder.AddSystem(ZeroOrderHold(bank.references.dt, 2 * bank.n_dofs))
-        builder.Connect(ctrl.GetOutputPort("next_state"), hold.get_input_port())
-        return hold, hold.get_output_port(), True, measured, ctrl, "mpc"
-    if mode == "closed-loop":
-        generator = builder.AddSystem(_ClosedLoopStep(bank.references, goal=goal))
-        builder.Connect(measured.get_output_port(), generator.GetInputPort("state"))
-        builder.Connect(bank.GetOutputPort("reference_states"), generator.GetInputPort("R"))
-        builder.Connect(bank.GetOutputPort("forcing"), generator.GetInputPort("forcing"))
-        return generator, generator.GetOutputPort("state"), False, measured, None, "generalized-dmp"
-    dmp, _ = GeneralizedDmp.AddToBuilder(builder, bank, goal=goal)
-    return dmp, dmp.GetOutputPort("state"), False, None, None, "generalized-dmp"
+        builder.Connect(ctrl.GetOutputPort("weights"), dmp.GetInputPort("weights"))
+        builder.Connect(ctrl.GetOutputPort("auxiliary"), dmp.GetInputPort("auxiliary"))
+        return dmp, dmp.GetOutputPort("state"), False, measured, ctrl, "mpc"
+    from drake_dmp.systems.projector import ConvexCombinationProjector
+
+    projector = ConvexCombinationProjector.AddToBuilder(builder, bank, state_port)
+    builder.Connect(projector.GetOutputPort("weights"), dmp.GetInputPort("weights"))
+    return dmp, dmp.GetOutputPort("state"), False, measured, None, "generalized-dmp"
 
 
-class _ClosedLoopStep(LeafSystem):
-    """Closed-loop generalized DMP: x_d[k+1] = Ā x_meas[k] + B̄ uᵀλ (λ from QP (10) at x_meas)."""
+class BandedDmp(GeneralizedDmp):
+    """A :class:`GeneralizedDmp` whose state is kept within a band around the measured one.
 
-    def __init__(self, references: ReferenceTable, *, goal: np.ndarray) -> None:
-        super().__init__()
-        from drake_dmp.generalization import generalized_step
+    .. pydrake_system::
 
-        self._step = generalized_step
-        self.references = references
-        prim = references.primitives
-        F, D = prim.n_dofs, prim.n_demos
-        self._F, self._D = F, D
-        self._state_in = self.DeclareVectorInputPort("state", 2 * F)
-        self._R_in = self.DeclareVectorInputPort("R", 2 * F * D)
-        self._u_in = self.DeclareVectorInputPort("forcing", F * D)
-        x0 = prim.initial_states[:, 0, :].copy()
-        x0[:, 1] /= references.duration
-        self._xd = self.DeclareDiscreteState(x0.ravel())
-        self.DeclarePeriodicDiscreteUpdateEvent(references.dt, 0.0, self._update)
-        self.DeclareStateOutputPort("state", self._xd)
+        name: BandedDmp
+        input_ports:
+        - weights
+        - forcing
+        - auxiliary (optional)
+        - measured
+        output_ports:
+        - state
+        - task_state
+        - position
+        - feedback_state
+        - feedback_task_state
+
+    ``measured`` (F, 2) flattened: the plant's state in shifted coordinates (a
+    :class:`MeasuredDmpState`). Every step the DS continues from the feedback state
+    ``x̂ = Π(x, x_m)`` (outputs ``feedback_state``, shifted, for a projector, and
+    ``feedback_task_state``, task units, for an MPC): each DoF whose position is within
+    ``band`` of the measured one keeps its own state; a DoF further away restarts from the
+    nearest state of the band, ``[q_m ± band, q̇_m]``. ``state`` (the PD reference) is the
+    DS's own x. ``band = 0`` restarts every DoF from the measurement at every step (pure
+    state feedback; the PD then sees only a one-step error and the hand loses its
+    stiffness), ``band = inf`` is the open-loop DS.
+
+    Args:
+        references: The table of the DS.
+        goal: Default goal (F,).
+        band: Position band, rad (>= 0).
+    """
+
+    def __init__(
+        self, references: ReferenceTable, *, goal: np.ndarray | None = None, band: float
+    ) -> None:
+        super().__init__(references, goal=goal)
+        if not band >= 0:
+            raise ValueError(f"band must be >= 0 rad; got {band}")
+        self.band = float(band)
+        F = self.n_dofs
+        self._measured_input = self.DeclareVectorInputPort("measured", 2 * F)
+        # the outputs depend on the state, the goal and the measurement only (not on λ)
+        deps = {self.xd_ticket(), self.all_parameters_ticket(), self._measured_input.ticket()}
+        self.DeclareVectorOutputPort(
+            "feedback_state",
+            2 * F,
+            lambda c, o: o.SetFromVector(self.feedback_state(c).ravel()),
+            deps,
+        )
+        self.DeclareVectorOutputPort("feedback_task_state", 2 * F, self._calc_feedback_task, deps)
+        self.clamped_steps = 0  # diagnostics: DoF-steps restarted from the band's edge
+
+    def feedback_state(self, context) -> np.ndarray:
+        """``Π(x, x_m)`` (F, 2) in shifted coordinates."""
+        x = self.get_state(context)
+        measured = self._measured_input.Eval(context).reshape(self.n_dofs, 2)
+        error = x[:, 0] - measured[:, 0]
+        out = np.abs(error) > self.band
+        x[out, 0] = measured[out, 0] + np.sign(error[out]) * self.band
+        x[out, 1] = measured[out, 1]
+        return x
+
+    def _calc_feedback_task(self, context, output) -> None:
+        x = self.feedback_state(context)
+        x[:, 0] += self.goal(context)
+        output.SetFromVector(x.ravel())
 
     def _update(self, context, discrete_state):
-        x = self._state_in.Eval(context).reshape(self._F, 2)
-        R = self._R_in.Eval(context).reshape(self._F, self._D, 2)
-        u = self._u_in.Eval(context).reshape(self._F, self._D)
+        F, D = self.n_dofs, self.n_demos
+        lam = self._weights_input.Eval(context).reshape(F, D)
+        u = self._forcing_input.Eval(context).reshape(F, D)
+        aux = self._aux_input.Eval(context) if self._aux_input.HasValue(context) else np.zeros(F)
+        measured = self._measured_input.Eval(context)
+        for name, value in (("weights", lam), ("forcing", u), ("auxiliary", aux)):
+            if not np.all(np.isfinite(value)):
+                _log.warning(
+                    "t=%.4f: input port '%s' is not finite; state held", context.get_time(), name
+                )
+                return EventStatus.DidNothing()
+        x = self.get_state(context)
+        if np.all(np.isfinite(measured)):
+            x_hat = self.feedback_state(context)
+            self.clamped_steps += int(np.sum(x_hat[:, 0] != x[:, 0]))
+            x = x_hat
         ref = self.references
-        x_next, _ = self._step(x, R, u, ref.A_d, ref.B_d)
-        discrete_state.get_mutable_vector(self._xd).SetFromVector(x_next.ravel())
+        x_next = _dmp_step(x, lam, u, aux, ref.A_d, ref.B_d)
+        discrete_state.get_mutable_vector(self._state_index).SetFromVector(x_next.ravel())
+        return EventStatus.Succeeded()
 
 
 def build_grasp_diagram(
@@ -961,10 +1048,6 @@ def _reset(gd: GraspDiagram, context, q0: np.ndarray, X_WO) -> None:
     canonical_context.get_mutable_continuous_state_vector().SetAtIndex(0, 0.0)
     if gd.controller is not None:
         gd.controller.reset(gd.controller.GetMyMutableContextFromRoot(context))
-    if gd.mode == "closed-loop" and gd.generator_name == "mpc":  # the held reference
-        hold_context = gd.generator.GetMyMutableContextFromRoot(context)
-        x = np.column_stack([q0, np.zeros_like(q0)]).ravel()
-        hold_context.get_mutable_discrete_state(0).SetFromVector(x)
 
 
 def run_grasps(
