@@ -3,10 +3,11 @@ import subprocess
 
 import numpy as np
 import pytest
-from drake_dmp.diagrams.grasping import GraspSettings, run_grasp, run_grasps
+from drake_dmp.diagrams.grasping import BandedDmp, GraspSettings, run_grasp, run_grasps
 
 from drake_dmp.grasp_library import learn_grasps
 from drake_dmp.grasps import load_grasps
+from drake_dmp.references import ReferenceTable
 from drake_dmp.scene import BACKGROUND_COLOR
 
 
@@ -80,6 +81,41 @@ def test_closed_loop_mode(library, learned):
     )  # fmt: skip
     assert result.final_joint_error_rad < 0.05
     assert result.max_joint_limit_violation_rad < 1e-3
+
+
+def test_banded_dmp_restarts_only_outside_the_band(learned):
+    prim = learned["inferior_pincer"]
+    dmp = BandedDmp(ReferenceTable(prim, dt=0.01, duration=prim.duration), band=0.1)
+    context = dmp.CreateDefaultContext()
+    F = dmp.n_dofs
+    x = np.column_stack([np.linspace(-0.5, 0.5, F), np.full(F, 0.3)])
+    context.SetDiscreteState(x.ravel())
+    measured = x.copy()
+    measured[0] = [-0.5 + 0.25, -1.0]  # DS 0.25 rad below the measurement
+    measured[1, 0] += 0.05  # inside the band
+    dmp.GetInputPort("measured").FixValue(context, measured.ravel())
+    expected = x.copy()
+    expected[0] = [measured[0, 0] - 0.1, -1.0]  # band edge, measured velocity
+    out = dmp.GetOutputPort("feedback_state").Eval(context).reshape(F, 2)
+    np.testing.assert_allclose(out, expected, atol=1e-15)
+    task = dmp.GetOutputPort("feedback_task_state").Eval(context).reshape(F, 2)
+    np.testing.assert_allclose(task[:, 0], expected[:, 0] + prim.goal, atol=1e-12)
+    with pytest.raises(ValueError, match="band must be >= 0 rad; got -1"):
+        BandedDmp(ReferenceTable(prim, dt=0.01, duration=prim.duration), band=-1.0)
+    with pytest.raises(ValueError, match="feedback_band must be >= 0 rad"):
+        GraspSettings(feedback_band=float("nan"))
+
+
+def test_closed_loop_feedback_engages(library, learned):
+    # A band below the servo's peak lag (≈ 0.06 rad on this grasp): the feedback acts during
+    # the motion and the grasp still succeeds.
+    result = run_grasp(
+        "small_diameter", "small", "closed", mode="closed-loop",
+        primitives=learned["small_diameter"], settings=GraspSettings(feedback_band=0.05),
+    )  # fmt: skip
+    _check(result, library)
+    lag = np.abs(result.desired - result.positions).max()
+    assert lag > 0.05
 
 
 def test_json_fields(learned):
@@ -166,3 +202,13 @@ def test_runs_in_sequence_log_their_own_motion(library, learned):
     for result in results:  # the first logged sample is the run's own start, not the last end
         start = library.start(result.start)
         assert np.abs(result.positions[0] - start).max() < 0.01
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("grasp", sorted(load_grasps().names))
+@pytest.mark.parametrize("obj", ["large", "small"])
+def test_every_grasp_closed_loop(library, learned, grasp, obj):
+    for result in run_grasps(
+        grasp, obj, ["open", "closed"], mode="closed-loop", primitives=learned[grasp]
+    ):
+        _check(result, library)
