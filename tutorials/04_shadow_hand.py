@@ -285,7 +285,9 @@ print(f"pushed onto d=1: 5 steps later |q - q_1| = {gap:.1e} rad")
 # - `CanonicalSystem`: the common phase $s$, $\dot s = 1/\tau$, shared by all 20 DoF
 #   (this is what synchronises the fingers);
 # - `DmpBank`: the reference states $R[k]$ and forcing terms $u[k]$ of the 20 x 4 systems;
-# - `GeneralizedDmp` + `ConvexCombinationProjector`: the DS (8) with the QP (10) at 100 Hz;
+# - `DmpMpcController` (default): the MPC (14)/(15) at 100 Hz with the joint limits as
+#   state constraints, driving a `GeneralizedDmp` (the DS (11)); with
+#   `GraspSettings(generator="generalized-dmp")` the projector QP (10) replaces it;
 # - `HandCommand`: the PD reference $[q_d, \dot q_d]$ of the 20 actuators with gravity and
 #   damping feed-forward;
 # - `ApproachCommand`: the arm's descent onto the cylinder on the same phase (the paper's
@@ -295,7 +297,9 @@ print(f"pushed onto d=1: 5 steps later |q - q_1| = {gap:.1e} rad")
 #   and a `MeshcatVisualizer`.
 #
 # As on the paper's hardware the generator runs open loop (`mode="open-loop"`): the plant
-# state is not fed back; `"closed-loop"` restarts it from the measured state every step.
+# state is not fed back. In `"closed-loop"` the generator integrates its own state while every
+# joint stays within `GraspSettings.feedback_band` of the measured one and restarts a joint
+# from the edge of that band when it is further away (state feedback that keeps the PD stiff).
 
 # %%
 gd = grasping.build_grasp_diagram(primitives, GRASP, OBJECT, library=library)
