@@ -1081,6 +1081,9 @@ class _CondensedDaqp:
         self.free_problems: dict[tuple[int, ...], _DaqpProblem] = {}  # no state rows
         self._last_HA: dict[str, tuple | None] = {}  # (S, H, A) of the last batch per kind
         self._class_key = self._class_val = None  # last (Hc, Ec, act) and _classify of it
+        self._win_key = self._win_val = None  # last (R, u) and _window_data of it
+        self._ver = 0  # version of _window_data (H and A of the batches follow it)
+        self._rows_cache: dict[str, tuple] = {}  # per kind: (S, ver), scaled rows, scales
         self.y_init = np.zeros((F, self.ny))  # placeholder of DoF not solved (discarded)
         if Dm > 0:
             self.y_init[:, : self.nly] = 1.0 / D
@@ -1185,6 +1188,33 @@ class _CondensedDaqp:
         """Condensed data ``(Hy, fy, Uy, Uq, Uv, xfree)`` of every DoF (see the class)."""
         mpc = self.mpc
         F, D, P = mpc.F, mpc.D, mpc.P
+        Dm = D - 1
+        Hy, Uy, Uq, Uv, HZ, Ut0, Zt0 = self._window_data(R, u)
+        free = xs @ self.Phi.T + Zt0  # Φ x_f + Z t₀
+        fy = 2.0 * np.matmul(free[:, None, :], HZ)[:, 0] + self.freg_y  # (F, ny)
+        dist = np.sqrt(np.sum((xs[:, None, :] - R[0]) ** 2, axis=-1))  # κ lᵀλ[k]
+        fy[:, :Dm] += mpc.kappa * (dist[:, :-1] - dist[:, -1:])
+        xfree = (xs @ self.PhiQ.T + Ut0).reshape(F, P, 2)
+        return Hy, fy, Uy, Uq, Uv, xfree
+
+    def _window_data(self, R, u):
+        """The part of :meth:`_condense` that depends on the window ``(R, u)`` only.
+
+        Kept while the window's values are unchanged (a pure cache); ``self._ver`` counts
+        the recomputations, so that H and A built from it are known unchanged while it is.
+        """
+        key = self._win_key
+        if key is not None and np.array_equal(key[0], R) and np.array_equal(key[1], u):
+            return self._win_val
+        val = self._window_data_new(R, u)
+        self._win_key = (np.array(R), np.array(u))
+        self._win_val = val
+        self._ver += 1
+        return val
+
+    def _window_data_new(self, R, u):
+        mpc = self.mpc
+        F, D, P = mpc.F, mpc.D, mpc.P
         P1, ny, nly = self.P1, self.ny, self.nly
         Dm = D - 1
         # reduced prediction matrices Υ T (F, 2P, ny), Z T (F, 2(P+1), ny) and Υ t₀, Z t₀
@@ -1208,12 +1238,7 @@ class _CondensedDaqp:
         Hy = np.matmul(Zy.transpose(0, 2, 1), HZ)  # (F, ny, ny)
         Hy *= 2.0
         Hy += self.Hreg_y
-        free = xs @ self.Phi.T + Zt0  # Φ x_f + Z t₀
-        fy = 2.0 * np.matmul(free[:, None, :], HZ)[:, 0] + self.freg_y  # (F, ny)
-        dist = np.linalg.norm(xs[:, None, :] - R[0], axis=-1)  # κ lᵀλ[k]
-        fy[:, :Dm] += mpc.kappa * (dist[:, :-1] - dist[:, -1:])
-        xfree = (xs @ self.PhiQ.T + Ut0).reshape(F, P, 2)
-        return Hy, fy, Uy, Uy[:, 0::2], Uy[:, 1::2], xfree
+        return Hy, Uy, Uy[:, 0::2], Uy[:, 1::2], HZ, Ut0, Zt0
 
     def _classified(self, Hc, Ec, act):
         """:meth:`_classify`, reused while the rows are unchanged (a pure cache)."""
@@ -1397,18 +1422,61 @@ class _CondensedDaqp:
         return As, los, his, pick(Hy), pick(fy), np.concatenate(soft)
 
     def _solve_batch(self, kind, S, bounded, Hy, fy, Uq, Uv, xfree, qlo, qhi, ws):
-        """One-DoF QPs of the DoF S (same layout), yields ``(f, y or None, flag, ms)``."""
-        As, los, his, Hs, fs, _soft = self._batch_problem(
-            S, bounded, Hy, fy, Uq, Uv, xfree, qlo, qhi
-        )
-        bad = np.any(los > his, axis=1)
-        As, scs = _normalise_rows(As, los, his, self.nly)
+        """One-DoF QPs of the DoF S (same layout), yields ``(f, y or None, flag, ms)``.
+
+        The same data as :meth:`_batch_problem` scaled by :func:`_normalise_rows`, with the
+        scaled rows kept while ``S`` and the window (``self._ver``) are unchanged.
+        """
+        nly, n_sum, P = self.nly, self.n_sum, self.mpc.P
+        n = S.size
+        # rows (scaled) and the row scales: a function of S and (bounded only) the window
+        key = (S.tobytes(), self._ver if bounded else None)
+        cached = self._rows_cache.get(kind)
+        same = cached is not None and cached[0] == key
+        if not same:
+            As, los, his, _H, _f, _soft = self._batch_problem(
+                S, bounded, Hy, fy, Uq, Uv, xfree, qlo, qhi
+            )
+            As, scs = _normalise_rows(As, los, his, nly)
+            base_lo = np.concatenate([np.zeros(nly), np.full(n_sum, -_BIG)])
+            base_hi = np.concatenate([np.full(nly, _BIG), np.ones(n_sum)])
+            base_hi[nly:] *= scs[0, :n_sum] if n else 1.0
+            cached = self._rows_cache[kind] = (key, As, scs, base_lo, base_hi)
+        _key, As, scs, base_lo, base_hi = cached
+        m0 = nly + n_sum
+        los = np.empty((n, As.shape[1] + nly))
+        his = np.empty_like(los)
+        los[:, :m0] = base_lo
+        his[:, :m0] = base_hi
+        if bounded:
+            xf = xfree if n == self.mpc.F else xfree[S]
+            r = m0
+            parts = []
+            if self.pos_rows:
+                q0 = xf[..., 0]
+                parts.append((r, qlo[S] - q0, qhi[S] - q0))
+                r += P
+            if self.has_vel:
+                v0 = xf[..., 1]
+                parts.append((r, self.vlim[S, :1] - v0, self.vlim[S, 1:] - v0))
+                r += P
+            for r0, lo_p, hi_p in parts:
+                sc = scs[:, r0 - nly : r0 - nly + P]
+                los[:, r0 : r0 + P] = np.where(np.abs(lo_p) >= _BIG, lo_p, lo_p * sc)
+                his[:, r0 : r0 + P] = np.where(np.abs(hi_p) >= _BIG, hi_p, hi_p * sc)
+            bad = np.any(los[:, m0:] > his[:, m0:], axis=1)
+        else:
+            bad = np.zeros(n, dtype=bool)
+        Hs = Hy if n == self.mpc.F else Hy[S]
+        fs = fy if n == self.mpc.F else fy[S]
         # refactorise only if the data changed since the last batch of the same DoF
+        # (a refactorisation changes DAQP's result in the last digits: compare the values
+        # when they may have changed, so that it happens exactly when the data changed)
         last = self._last_HA.get(kind)
-        same = last is not None and np.array_equal(last[0], S) and not bad.any()
-        new_H = not (same and np.array_equal(last[1], Hs))
-        new_A = not (same and np.array_equal(last[2], As))
-        self._last_HA[kind] = None if bad.any() else (S, Hs, As)
+        keep = last is not None and last[0] == key[0] and not bad.any()
+        new_H = not (keep and (last[1] == self._ver or np.array_equal(last[2], Hs)))
+        new_A = not (keep and (same or np.array_equal(last[3], As)))
+        self._last_HA[kind] = None if bad.any() else (key[0], self._ver, Hs, As)
         problems = self.problems if bounded else self.free_problems
         for i, f in enumerate(S.tolist()):
             if bad[i]:
