@@ -544,6 +544,12 @@ class DmpMpc:
         if isinstance(n_extra_constraints, bool) or int(n_extra_constraints) < 0:
             raise ValueError(f"n_extra_constraints must be >= 0; got {n_extra_constraints!r}")
         self.n_extra = int(n_extra_constraints)
+        self._fixed = (  # the constraints as arrays: normals, offsets, t_start, t_end
+            np.array([c.normal for c in self.constraints]).reshape(-1, F),
+            np.array([c.offset for c in self.constraints], dtype=float),
+            np.array([c.t_start for c in self.constraints], dtype=float),
+            np.array([c.t_end for c in self.constraints], dtype=float),
+        )
         self.C = len(self.constraints) + len(self.obstacles) + self.n_extra
         self._soft_penalty = float(soft_penalty)
         self._layout_args = dict(
@@ -764,13 +770,13 @@ class DmpMpc:
         Ec = np.zeros((P, C))
         act = np.zeros((P, C), dtype=bool)
         t = (k + 1 + np.arange(P)) * self.dt
-        c = 0
-        for con in self.constraints:
-            on = (t >= con.t_start - 1e-12) & (t < con.t_end - 1e-12)
-            Hc[on, c] = con.normal
-            Ec[on, c] = con.offset
-            act[on, c] = True
-            c += 1
+        c = len(self.constraints)
+        if c:
+            cn, co, cs, ce = self._fixed
+            on = (t[:, None] >= cs - 1e-12) & (t[:, None] < ce - 1e-12)  # (P, Cf)
+            Hc[:, :c] = np.where(on[..., None], cn, 0.0)
+            Ec[:, :c] = np.where(on, co, 0.0)
+            act[:, :c] = on
         for o, ob in enumerate(self.obstacles):
             for p in range(P):
                 face = faces[o].get(k + 1 + p)
@@ -1081,6 +1087,7 @@ class _CondensedDaqp:
         self.free_problems: dict[tuple[int, ...], _DaqpProblem] = {}  # no state rows
         self._last_HA: dict[str, tuple | None] = {}  # (S, H, A) of the last batch per kind
         self._class_key = self._class_val = None  # last (Hc, Ec, act) and _classify of it
+        self._split_val = None  # _split of _class_val
         self._win_key = self._win_val = None  # last (R, u) and _window_data of it
         self._ver = 0  # version of _window_data (H and A of the batches follow it)
         self._rows_cache: dict[str, tuple] = {}  # per kind: (S, ver), scaled rows, scales
@@ -1250,7 +1257,22 @@ class _CondensedDaqp:
         val = self._classify(Hc, Ec, act)
         self._class_key = (Hc.copy(), Ec.copy(), act.copy())
         self._class_val = val
+        self._split_val = None
         return val
+
+    def _split(self, qlo, qhi, groups):
+        """The DoF solved alone, ``(free, bounded)``, of the last :meth:`_classified`."""
+        if self._split_val is None:
+            in_group = np.zeros(self.mpc.F, dtype=bool)
+            for grp in groups:
+                in_group[list(grp)] = True
+            S = np.flatnonzero(~in_group)
+            if self.pos_rows and not self.has_vel:
+                free = np.all(qlo[S] <= -_BIG, axis=1) & np.all(qhi[S] >= _BIG, axis=1)
+            else:
+                free = np.zeros(S.size, dtype=bool)
+            self._split_val = (S[free], S[~free])
+        return self._split_val
 
     def _assemble(self, Y, Uy, xfree):
         F, P1 = self.mpc.F, self.P1
@@ -1260,14 +1282,11 @@ class _CondensedDaqp:
 
     def solve(self, xs, R, u, Hc, Ec, act, ws):
         """Return ``(ok, status, raw, Γ (F, P+1, D+1), X (F, P, 2), ms)``; updates ``ws``."""
-        F = self.mpc.F
         Hy, fy, Uy, Uq, Uv, xfree = self._condense(xs, R, u)
         # bounds on the predicted positions (shifted), tightened by single-DoF rows, and
         # the groups of DoF coupled by multi-DoF rows
         qlo, qhi, groups, multi = self._classified(Hc, Ec, act)
-        in_group = np.zeros(F, dtype=bool)
-        for grp in groups:
-            in_group[list(grp)] = True
+        S_free, S_bounded = self._split(qlo, qhi, groups)
         Y = self.y_init.copy()
         status, raw, total = QpStatus.SOLVED, "", 0.0
 
@@ -1279,22 +1298,16 @@ class _CondensedDaqp:
 
         # ---- one-DoF problems, assembled per kind for all of them at once: DoF without
         # any finite state bound get a model without the position rows
-        S = np.flatnonzero(~in_group)
-        if S.size:
-            if self.pos_rows and not self.has_vel:
-                free = np.all(qlo[S] <= -_BIG, axis=1) & np.all(qhi[S] >= _BIG, axis=1)
-            else:
-                free = np.zeros(S.size, dtype=bool)
-            for kind, Sk in (("free", S[free]), ("bounded", S[~free])):
-                if Sk.size == 0:
-                    continue
-                args = (Sk, kind == "bounded", Hy, fy, Uq, Uv, xfree, qlo, qhi, ws)
-                for f, x, flag, ms in self._solve_batch(kind, *args):
-                    total += ms
-                    if x is None:
-                        fail(flag, f"DoF {f}")
-                    else:
-                        Y[f] = x
+        for kind, Sk in (("free", S_free), ("bounded", S_bounded)):
+            if Sk.size == 0:
+                continue
+            args = (Sk, kind == "bounded", Hy, fy, Uq, Uv, xfree, qlo, qhi, ws)
+            for f, x, flag, ms in self._solve_batch(kind, *args):
+                total += ms
+                if x is None:
+                    fail(flag, f"DoF {f}")
+                else:
+                    Y[f] = x
         # ---- joint problems of coupled DoF
         for grp in groups:
             H, f, A, lo, hi, _soft = self._group_problem(
