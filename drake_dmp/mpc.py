@@ -544,6 +544,7 @@ class DmpMpc:
         if isinstance(n_extra_constraints, bool) or int(n_extra_constraints) < 0:
             raise ValueError(f"n_extra_constraints must be >= 0; got {n_extra_constraints!r}")
         self.n_extra = int(n_extra_constraints)
+        self._fixed_last = None  # (activity, slots) of the last _constraints (fixed only)
         self._fixed = (  # the constraints as arrays: normals, offsets, t_start, t_end
             np.array([c.normal for c in self.constraints]).reshape(-1, F),
             np.array([c.offset for c in self.constraints], dtype=float),
@@ -708,7 +709,7 @@ class DmpMpc:
             step_ms=(time.perf_counter() - t0) * 1e3,
             constraint_normals=Hn,
             constraint_offsets=np.where(act, En, 0.0),
-            constraint_active=act,
+            constraint_active=act.copy(),
         )
         return result, new_memory
 
@@ -771,9 +772,13 @@ class DmpMpc:
         act = np.zeros((P, C), dtype=bool)
         t = (k + 1 + np.arange(P)) * self.dt
         c = len(self.constraints)
+        only_fixed = not self.obstacles and extra is None and c == C
         if c:
             cn, co, cs, ce = self._fixed
             on = (t[:, None] >= cs - 1e-12) & (t[:, None] < ce - 1e-12)  # (P, Cf)
+            last = self._fixed_last
+            if only_fixed and last is not None and np.array_equal(last[0], on):
+                return last[1]  # the same slots as the last call (read-only arrays)
             Hc[:, :c] = np.where(on[..., None], cn, 0.0)
             Ec[:, :c] = np.where(on, co, 0.0)
             act[:, :c] = on
@@ -793,6 +798,10 @@ class DmpMpc:
             Ec[:, c:] = np.where(on, Ex, 0.0)
             act[:, c:] = on
         Ec = Ec + Hc @ self.goal  # to shifted coordinates
+        if only_fixed and c:
+            for a in (Hc, Ec, act):
+                a.setflags(write=False)
+            self._fixed_last = (on, (Hc, Ec, act))
         return Hc, Ec, act
 
     def _cast(self, t_index: int, x_s: np.ndarray, faces: list[dict[int, int]]) -> None:
@@ -1250,12 +1259,22 @@ class _CondensedDaqp:
     def _classified(self, Hc, Ec, act):
         """:meth:`_classify`, reused while the rows are unchanged (a pure cache)."""
         key = self._class_key
-        if key is not None and all(
-            np.array_equal(a, b) for a, b in zip(key, (Hc, Ec, act), strict=True)
+        if (
+            key is not None
+            and (
+                (key[3] is Hc and key[4] is Ec and key[5] is act)  # same read-only arrays
+                or all(np.array_equal(a, b) for a, b in zip(key[:3], (Hc, Ec, act), strict=True))
+            )
         ):
             return self._class_val
         val = self._classify(Hc, Ec, act)
-        self._class_key = (Hc.copy(), Ec.copy(), act.copy())
+        ro = not (Hc.flags.writeable or Ec.flags.writeable or act.flags.writeable)
+        self._class_key = (
+            Hc.copy(),
+            Ec.copy(),
+            act.copy(),
+            *((Hc, Ec, act) if ro else (None,) * 3),
+        )
         self._class_val = val
         self._split_val = None
         return val
