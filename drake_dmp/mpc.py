@@ -1099,6 +1099,7 @@ class _CondensedDaqp:
         self._split_val = None  # _split of _class_val
         self._win_key = self._win_val = None  # last (R, u) and _window_data of it
         self._ver = 0  # version of _window_data (H and A of the batches follow it)
+        self._S_scaled = None  # the rows S at unit norm and their scales
         self._rows_cache: dict[str, tuple] = {}  # per kind: (S, ver), scaled rows, scales
         self.y_init = np.zeros((F, self.ny))  # placeholder of DoF not solved (discarded)
         if Dm > 0:
@@ -1466,13 +1467,31 @@ class _CondensedDaqp:
         cached = self._rows_cache.get(kind)
         same = cached is not None and cached[0] == key
         if not same:
-            As, los, his, _H, _f, _soft = self._batch_problem(
-                S, bounded, Hy, fy, Uq, Uv, xfree, qlo, qhi
-            )
-            As, scs = _normalise_rows(As, los, his, nly)
+            # the rows of _batch_problem, scaled as by _normalise_rows
+            if self._S_scaled is None:
+                Sn = np.sqrt(np.einsum("ij,ij->i", self.S, self.S))
+                sS = np.where(Sn > 0, 1.0 / np.where(Sn > 0, Sn, 1.0), 1.0)
+                self._S_scaled = (self.S * sS[:, None], sS)
+            S_sc, sS = self._S_scaled
+            blocks = []
+            if bounded:
+                if self.pos_rows:
+                    blocks.append(Uq if n == self.mpc.F else Uq[S])
+                if self.has_vel:
+                    blocks.append(Uv if n == self.mpc.F else Uv[S])
+            m = n_sum + P * len(blocks)
+            As = np.empty((n, m, self.ny))
+            scs = np.empty((n, m))
+            As[:, :n_sum] = S_sc
+            scs[:, :n_sum] = sS
+            if blocks:
+                B = blocks[0] if len(blocks) == 1 else np.concatenate(blocks, axis=1)
+                norm = np.sqrt(np.einsum("...ij,...ij->...i", B, B))
+                sc = np.where(norm > 0, 1.0 / np.where(norm > 0, norm, 1.0), 1.0)
+                As[:, n_sum:] = B * sc[..., None]
+                scs[:, n_sum:] = sc
             base_lo = np.concatenate([np.zeros(nly), np.full(n_sum, -_BIG)])
-            base_hi = np.concatenate([np.full(nly, _BIG), np.ones(n_sum)])
-            base_hi[nly:] *= scs[0, :n_sum] if n else 1.0
+            base_hi = np.concatenate([np.full(nly, _BIG), sS])
             cached = self._rows_cache[kind] = (key, As, scs, base_lo, base_hi)
         _key, As, scs, base_lo, base_hi = cached
         m0 = nly + n_sum
