@@ -184,6 +184,24 @@ def _repair(p: np.ndarray, n: int, config: DmpConfig, n_samples: int) -> np.ndar
     return np.concatenate([c, sig])
 
 
+def _check_fit(
+    name: str,
+    centers: np.ndarray,
+    widths: np.ndarray,
+    weights: np.ndarray,
+    config: DmpConfig,
+    n_samples: int,
+) -> None:
+    """Refuse to return a fit that violates (5) or has non-finite weights."""
+    violation = constraint_violation(centers, widths, config, n_samples)
+    if violation > FEASIBILITY_TOL:  # unreachable by construction; never return bad parameters
+        raise RuntimeError(
+            f"DoF '{name}': internal error, constraints (5) violated by {violation:.3g}"
+        )
+    if not np.all(np.isfinite(weights)):
+        raise RuntimeError(f"DoF '{name}': non-finite weights; check the demonstrations")
+
+
 def _minimize(problem: _Problem, p0: np.ndarray, config: DmpConfig, n_samples: int, max_iter: int):
     """SLSQP from the feasible ``p0``; returns the best feasible point it visited.
 
@@ -320,13 +338,7 @@ def fit_dof(
         weights = traj.weights_and_residual(p)[0]
     else:
         weights = accel.weights_and_residual(p)[0]
-    violation = constraint_violation(c, sig, config, M)
-    if violation > FEASIBILITY_TOL:  # unreachable by construction; never return bad parameters
-        raise RuntimeError(
-            f"DoF '{name}': internal error, constraints (5) violated by {violation:.3g}"
-        )
-    if not np.all(np.isfinite(weights)):
-        raise RuntimeError(f"DoF '{name}': non-finite weights; check the demonstrations")
+    _check_fit(name, c, sig, weights, config, M)
     return DofFit(
         centers=c,
         widths=sig,

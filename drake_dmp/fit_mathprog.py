@@ -33,13 +33,19 @@ from pydrake.solvers import (
 
 from drake_dmp.basis import (
     basis_jacobians,
-    constraint_violation,
     fixed_basis,
     gaussian_basis,
     linear_constraints,
 )
 from drake_dmp.config import DmpConfig
-from drake_dmp.fit import FEASIBILITY_TOL, DofFit, FitWarning, _repair, acceleration_targets
+from drake_dmp.fit import (
+    FEASIBILITY_TOL,
+    DofFit,
+    FitWarning,
+    _check_fit,
+    _repair,
+    acceleration_targets,
+)
 
 Solver = Literal["snopt", "ipopt"]
 SOLVERS = ("snopt", "ipopt")
@@ -243,13 +249,7 @@ def fit_dof_mathprog(
             )
             method = "fixed"
     weights, c, sig = objective.split(x)
-    violation = constraint_violation(c, sig, config, M)
-    if violation > FEASIBILITY_TOL:  # unreachable by construction; never return bad parameters
-        raise RuntimeError(
-            f"DoF '{name}': internal error, constraints (5) violated by {violation:.3g}"
-        )
-    if not np.all(np.isfinite(weights)):
-        raise RuntimeError(f"DoF '{name}': non-finite weights; check the demonstrations")
+    _check_fit(name, c, sig, weights, config, M)
     return DofFit(
         centers=c.copy(),
         widths=sig.copy(),
