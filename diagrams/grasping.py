@@ -49,7 +49,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import BasicVector, DiagramBuilder, EventStatus, LeafSystem
+from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_dmp.grasp_library import learn_grasps
@@ -61,7 +61,6 @@ from drake_dmp.shadow_hand import CONTROLLED_DOF_NAMES, FINGERS, JOINT_PREFIX, a
 from drake_dmp.systems.canonical import CanonicalSystem
 from drake_dmp.systems.dmp_bank import DmpBank
 from drake_dmp.systems.generalized_dmp import GeneralizedDmp
-from drake_dmp.systems.generalized_dmp import _step as _dmp_step
 
 __all__ = [
     "MODES",
@@ -797,6 +796,8 @@ class BandedDmp(GeneralizedDmp):
         band: Position band, rad (>= 0).
     """
 
+    _logger = _log
+
     def __init__(
         self, references: ReferenceTable, *, goal: np.ndarray | None = None, band: float
     ) -> None:
@@ -832,27 +833,14 @@ class BandedDmp(GeneralizedDmp):
         x[:, 0] += self.goal(context)
         output.SetFromVector(x.ravel())
 
-    def _update(self, context, discrete_state):
-        F, D = self.n_dofs, self.n_demos
-        lam = self._weights_input.Eval(context).reshape(F, D)
-        u = self._forcing_input.Eval(context).reshape(F, D)
-        aux = self._aux_input.Eval(context) if self._aux_input.HasValue(context) else np.zeros(F)
-        measured = self._measured_input.Eval(context)
-        for name, value in (("weights", lam), ("forcing", u), ("auxiliary", aux)):
-            if not np.all(np.isfinite(value)):
-                _log.warning(
-                    "t=%.4f: input port '%s' is not finite; state held", context.get_time(), name
-                )
-                return EventStatus.DidNothing()
+    def _state_to_step(self, context) -> np.ndarray:
+        """The state clamped into the band around a finite measurement (else unchanged)."""
         x = self.get_state(context)
-        if np.all(np.isfinite(measured)):
+        if np.all(np.isfinite(self._measured_input.Eval(context))):
             x_hat = self.feedback_state(context)
             self.clamped_steps += int(np.sum(x_hat[:, 0] != x[:, 0]))
             x = x_hat
-        ref = self.references
-        x_next = _dmp_step(x, lam, u, aux, ref.A_d, ref.B_d)
-        discrete_state.get_mutable_vector(self._state_index).SetFromVector(x_next.ravel())
-        return EventStatus.Succeeded()
+        return x
 
 
 def build_grasp_diagram(

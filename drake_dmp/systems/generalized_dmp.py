@@ -58,6 +58,8 @@ class GeneralizedDmp(LeafSystem):
         goal: Default goal (F,) in the task's units (default ``primitives.goal``).
     """
 
+    _logger = logger  # where the non-finite input warnings go
+
     def __init__(self, references: ReferenceTable, *, goal: np.ndarray | None = None) -> None:
         super().__init__()
         self.references = references
@@ -151,6 +153,10 @@ class GeneralizedDmp(LeafSystem):
         x[:, 0] += self.goal(context)
         output.SetFromVector(x.ravel())
 
+    def _state_to_step(self, context) -> np.ndarray:
+        """The state (F, 2) the next step starts from; subclasses may modify it."""
+        return self.get_state(context)
+
     def _update(self, context, discrete_state):
         F, D = self.n_dofs, self.n_demos
         lam = self._weights_input.Eval(context).reshape(F, D)
@@ -158,11 +164,11 @@ class GeneralizedDmp(LeafSystem):
         aux = self._aux_input.Eval(context) if self._aux_input.HasValue(context) else np.zeros(F)
         for name, value in (("weights", lam), ("forcing", u), ("auxiliary", aux)):
             if not np.all(np.isfinite(value)):
-                logger.warning(
+                self._logger.warning(
                     "t=%.4f: input port '%s' is not finite; state held", context.get_time(), name
                 )
                 return EventStatus.DidNothing()
-        x = self.get_state(context)
+        x = self._state_to_step(context)
         ref = self.references
         x_next = _step(x, lam, u, aux, ref.A_d, ref.B_d)
         discrete_state.get_mutable_vector(self._state_index).SetFromVector(x_next.ravel())
