@@ -221,6 +221,28 @@ def _run_ours(
     )
 
 
+def _peer_case(
+    shape: str,
+    demos: ProcessedDemonstrations,
+    n: int,
+    method: str,
+    seconds: float,
+    reproduce: Callable[[int], tuple[np.ndarray, np.ndarray]],
+) -> Case:
+    """The case of a peer library: ``seconds`` of fitting shared evenly by the DoFs."""
+    F = demos.n_dofs
+    position_mse, velocity_mse = _errors(demos, reproduce)
+    return Case(
+        shape=shape,
+        n_basis=n,
+        method=method,
+        position_mse=position_mse,
+        velocity_mse=velocity_mse,
+        fit_seconds=[seconds / F] * F,
+        n_parameters=demos.n_demos * F * n,
+    )
+
+
 def _run_movement_primitives(shape: str, demos: ProcessedDemonstrations, n: int, dmp_class) -> Case:
     F = demos.n_dofs
     seconds, results = 0.0, []
@@ -241,16 +263,7 @@ def _run_movement_primitives(shape: str, demos: ProcessedDemonstrations, n: int,
         v_hat = np.stack([np.interp(t, t_out, v_out[:, f]) for f in range(F)], axis=1)
         return q_hat, v_hat
 
-    position_mse, velocity_mse = _errors(demos, reproduce)
-    return Case(
-        shape=shape,
-        n_basis=n,
-        method="movement_primitives",
-        position_mse=position_mse,
-        velocity_mse=velocity_mse,
-        fit_seconds=[seconds / F] * F,
-        n_parameters=demos.n_demos * F * n,
-    )
+    return _peer_case(shape, demos, n, "movement_primitives", seconds, reproduce)
 
 
 def _run_pydmps(shape: str, demos: ProcessedDemonstrations, n: int, dmp_class) -> Case:
@@ -273,16 +286,7 @@ def _run_pydmps(shape: str, demos: ProcessedDemonstrations, n: int, dmp_class) -
         v_hat = np.stack([np.interp(t / duration, s, dy[:, f]) for f in range(F)], axis=1)
         return q_hat, v_hat / duration
 
-    position_mse, velocity_mse = _errors(demos, reproduce)
-    return Case(
-        shape=shape,
-        n_basis=n,
-        method="pydmps",
-        position_mse=position_mse,
-        velocity_mse=velocity_mse,
-        fit_seconds=[seconds / F] * F,
-        n_parameters=demos.n_demos * F * n,
-    )
+    return _peer_case(shape, demos, n, "pydmps", seconds, reproduce)
 
 
 @dataclass
