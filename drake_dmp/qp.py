@@ -466,11 +466,22 @@ class DaqpBackend(_Backend):
 class _DrakeBackend(_Backend):
     """A Drake ``MathematicalProgram`` built once; coefficients updated in place."""
 
-    def _make_solver(self):
+    _settings: dict[str, Any]  # solver option name -> value, set by each subclass
+
+    def _solver_class(self) -> type:
         raise NotImplementedError
 
+    def _make_solver(self):
+        return self._solver_class()()
+
     def _options(self):
-        return None
+        from pydrake.solvers import SolverOptions
+
+        opts = SolverOptions()
+        solver_id = self._solver_class().id()
+        for key, val in self._settings.items():
+            opts.SetOption(solver_id, key, int(val) if isinstance(val, bool) else val)
+        return opts
 
     def _setup_backend(self) -> None:
         from pydrake.solvers import MathematicalProgram
@@ -535,18 +546,10 @@ class MathProgBackend(_DrakeBackend):
         )
         self._settings.update(settings)
 
-    def _make_solver(self):
+    def _solver_class(self) -> type:
         from pydrake.solvers import OsqpSolver
 
-        return OsqpSolver()
-
-    def _options(self):
-        from pydrake.solvers import OsqpSolver, SolverOptions
-
-        opts = SolverOptions()
-        for key, val in self._settings.items():
-            opts.SetOption(OsqpSolver.id(), key, int(val) if isinstance(val, bool) else val)
-        return opts
+        return OsqpSolver
 
     def _map_status(self, result):
         import osqp
@@ -582,18 +585,10 @@ class ClarabelBackend(_DrakeBackend):
         self._settings = dict(tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol)
         self._settings.update(settings)
 
-    def _make_solver(self):
+    def _solver_class(self) -> type:
         from pydrake.solvers import ClarabelSolver
 
-        return ClarabelSolver()
-
-    def _options(self):
-        from pydrake.solvers import ClarabelSolver, SolverOptions
-
-        opts = SolverOptions()
-        for key, val in self._settings.items():
-            opts.SetOption(ClarabelSolver.id(), key, val)
-        return opts
+        return ClarabelSolver
 
     def _map_status(self, result):
         d = result.get_solver_details()
