@@ -187,6 +187,23 @@ def build_generalized_diagram(
     return GeneralizedDiagram(builder.Build(), canonical, bank, dmp, projector)
 
 
+def _start_simulator(diagram, dmp: GeneralizedDmp, q0, qd0):
+    """An initialised Simulator of ``diagram`` with ``dmp`` started at ``(q0, qd0)``.
+
+    Returns:
+        ``(simulator, root context, dmp context, q0 (F,), qd0 (F,))``; ``qd0`` defaults to 0.
+    """
+    sim = Simulator(diagram)
+    root = sim.get_mutable_context()
+    ctx = dmp.GetMyMutableContextFromRoot(root)
+    F = dmp.n_dofs
+    q0 = np.asarray(q0, dtype=float).reshape(F)
+    qd0 = np.zeros(F) if qd0 is None else np.asarray(qd0, dtype=float).reshape(F)
+    dmp.set_state(ctx, q0, qd0)
+    sim.Initialize()
+    return sim, root, ctx, q0, qd0
+
+
 def simulate_generalized(
     gd: GeneralizedDiagram,
     q0: np.ndarray,
@@ -197,14 +214,8 @@ def simulate_generalized(
     label: str = "",
 ) -> Run:
     """Run the implicit DS (8) with the Simulator from ``(q0, qd0)``, applying ``pushes``."""
-    sim = Simulator(gd.diagram)
-    root = sim.get_mutable_context()
-    ctx = gd.dmp.GetMyMutableContextFromRoot(root)
+    sim, root, ctx, q0, qd0 = _start_simulator(gd.diagram, gd.dmp, q0, qd0)
     F = gd.dmp.n_dofs
-    q0 = np.asarray(q0, dtype=float).reshape(F)
-    qd0 = np.zeros(F) if qd0 is None else np.asarray(qd0, dtype=float).reshape(F)
-    gd.dmp.set_state(ctx, q0, qd0)
-    sim.Initialize()
     pctx = gd.projector.GetMyContextFromRoot(root)
     push_at = {round(p.time / DT): p for p in pushes}
     K = round(t_end / gd.bank.references.dt)
@@ -409,15 +420,9 @@ def simulate_mpc(
 
     The predicted windows (P+1, F) of positions at ``snapshot_times`` are for the plot.
     """
-    sim = Simulator(md.diagram)
-    root = sim.get_mutable_context()
-    ctx = md.dmp.GetMyMutableContextFromRoot(root)
+    sim, root, ctx, q0, qd0 = _start_simulator(md.diagram, md.dmp, q0, qd0)
     cctx = md.controller.GetMyContextFromRoot(root)
     F = md.dmp.n_dofs
-    q0 = np.asarray(q0, dtype=float).reshape(F)
-    qd0 = np.zeros(F) if qd0 is None else np.asarray(qd0, dtype=float).reshape(F)
-    md.dmp.set_state(ctx, q0, qd0)
-    sim.Initialize()
     dt = md.bank.references.dt
     K = round(t_end / dt)
     snaps = {round(t / dt): t for t in snapshot_times}
