@@ -40,6 +40,15 @@ def _add(subparsers, name: str, module: str, help_text: str) -> None:
         parser.set_defaults(_missing=str(exc))
 
 
+def _add_commands(subparsers, commands: dict[str, tuple[str, str]], chosen: str | None) -> None:
+    """Add every command; only the ``chosen`` one gets its module's arguments (and import)."""
+    for name, (module, help_text) in commands.items():
+        if name == chosen:
+            _add(subparsers, name, module, help_text)
+        else:
+            subparsers.add_parser(name, help=help_text)
+
+
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     """Build the argument parser; only the module of the chosen command is imported."""
     argv = sys.argv[1:] if argv is None else argv
@@ -50,20 +59,12 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     chosen = next((a for a in argv if not a.startswith("-")), None)
-    for name, (module, help_text) in _COMMANDS.items():
-        if name == chosen:
-            _add(sub, name, module, help_text)
-        else:
-            sub.add_parser(name, help=help_text)
+    _add_commands(sub, _COMMANDS, chosen)
     bench = sub.add_parser("bench", help="benchmarks (print a table, write JSON)")
     bench_sub = bench.add_subparsers(dest="bench", metavar="BENCHMARK", required=True)
     rest = argv[argv.index("bench") + 1 :] if chosen == "bench" else []
     bench_chosen = next((a for a in rest if not a.startswith("-")), None)
-    for name, (module, help_text) in _BENCH.items():
-        if name == bench_chosen:
-            _add(bench_sub, name, module, help_text)
-        else:
-            bench_sub.add_parser(name, help=help_text)
+    _add_commands(bench_sub, _BENCH, bench_chosen)
     return parser
 
 
