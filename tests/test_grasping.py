@@ -212,3 +212,31 @@ def test_every_grasp_closed_loop(library, learned, grasp, obj):
         grasp, obj, ["open", "closed"], mode="closed-loop", primitives=learned[grasp]
     ):
         _check(result, library)
+
+
+@pytest.mark.parametrize("mode", ["open-loop", "closed-loop"])
+def test_recovers_from_a_push(library, learned, mode):
+    """A finger joint knocked 0.4 rad off mid-motion still ends at the grasp."""
+    from drake_dmp.diagrams.grasping import build_grasp_diagram
+    from pydrake.systems.analysis import Simulator
+
+    from drake_dmp.shadow_hand import CONTROLLED_DOF_NAMES
+
+    settings = GraspSettings()
+    gd = build_grasp_diagram(
+        learned["tripod"], "tripod", "large", mode=mode, library=library, settings=settings
+    )
+    context = gd.diagram.CreateDefaultContext()
+    gd.initialize(context, library.start("open"))
+    simulator = Simulator(gd.diagram, context)
+    simulator.Initialize()
+    simulator.AdvanceTo(0.3)
+    plant_context = gd.plant.GetMyMutableContextFromRoot(context)
+    instance = gd.hand.model_instance
+    q = gd.hand.to_controlled(gd.plant.GetPositions(plant_context, instance))
+    f = CONTROLLED_DOF_NAMES.index("MFJ2")
+    q[f] -= 0.4
+    gd.plant.SetPositions(plant_context, instance, gd.hand.to_positions(q))
+    simulator.AdvanceTo(gd.references.duration * settings.motion_phase + settings.settle_time)
+    q_end = gd.hand.to_controlled(gd.plant.GetPositions(plant_context, instance))
+    assert np.abs(q_end - gd.goal).max() < 0.05
