@@ -38,7 +38,6 @@ import argparse
 import json
 import logging
 import os
-import platform
 import sys
 import time
 import types
@@ -54,6 +53,7 @@ from drake_dmp.config import DmpConfig
 from drake_dmp.datasets import lasa_names, load_lasa
 from drake_dmp.demonstrations import ProcessedDemonstrations
 from drake_dmp.learning import learn
+from drake_dmp.machine import machine_info
 
 logger = logging.getLogger(__name__)
 
@@ -608,24 +608,6 @@ def _ok(check: dict[str, Any]) -> str:
     return "PASS" if check["pass"] else "FAIL"
 
 
-def _machine() -> dict[str, Any]:
-    cpu = platform.processor() or ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {
-        "cpu": cpu,
-        "cores": os.cpu_count(),
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-    }
-
-
 def to_json(result: BenchmarkResult, checks: dict[str, Any], argv: list[str]) -> dict[str, Any]:
     """Everything of the run as a JSON-serialisable dict."""
     return {
@@ -633,7 +615,7 @@ def to_json(result: BenchmarkResult, checks: dict[str, Any], argv: list[str]) ->
         "schema_version": SCHEMA_VERSION,
         "command": "drake-dmp " + " ".join(argv),
         "machine": {
-            **_machine(),
+            **machine_info(),
             "blas_threads_before": result.blas_threads_before,
             "blas_threads_used": 1,
             "load_average_at_end": result.load_average,

@@ -28,12 +28,13 @@ os.environ["OPENBLAS_NUM_THREADS"] = "1"  # before numpy loads (no effect if it 
 import argparse
 import json
 import logging
-import platform
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from drake_dmp.machine import machine_info
 
 logger = logging.getLogger(__name__)
 
@@ -216,22 +217,10 @@ def bench_projector(n_steps: int) -> list[dict[str, Any]]:
 
 # -- report ---------------------------------------------------------------------------------
 def _machine() -> dict[str, Any]:
-    cpu = platform.processor() or ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
     load = os.getloadavg() if hasattr(os, "getloadavg") else None
     return {
-        "cpu": cpu,
-        "cores": os.cpu_count(),
+        **machine_info(),
         "load_average": list(load) if load else None,
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
         "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
     }
 
