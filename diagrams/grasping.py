@@ -52,12 +52,12 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 
-from drake_dmp.grasp_library import learn_grasps
-from drake_dmp.grasps import GraspLibrary, load_grasps
-from drake_dmp.primitives import PrimitiveSet
-from drake_dmp.references import ReferenceTable
-from drake_dmp.scene import CYLINDERS, add_scene, set_camera
-from drake_dmp.shadow_hand import CONTROLLED_DOF_NAMES, FINGERS, JOINT_PREFIX, add_shadow_hand
+from drake_dmp.hand.primitives import learn_grasps
+from drake_dmp.hand.grasps import GraspLibrary, load_grasps
+from drake_dmp.model.primitives import PrimitiveSet
+from drake_dmp.online.references import ReferenceTable
+from drake_dmp.hand.scene import CYLINDERS, add_scene, set_camera
+from drake_dmp.hand.plant import CONTROLLED_DOF_NAMES, FINGERS, JOINT_PREFIX, add_shadow_hand
 from drake_dmp.systems.canonical import CanonicalSystem
 from drake_dmp.systems.dmp_bank import DmpBank
 from drake_dmp.systems.generalized_dmp import GeneralizedDmp
@@ -109,7 +109,7 @@ class GraspSettings:
         damping_feedforward: Add the joint-damping torque at the reference velocity (the
             MJCF joints have 0.1-0.5 N·m·s/rad of damping against PD gains of 1-5 N·m/rad,
             which would otherwise make the hand lag by ~0.2 rad during the motion).
-        approach: Carry the hand on the approach arm (:class:`drake_dmp.shadow_hand.
+        approach: Carry the hand on the approach arm (:class:`drake_dmp.hand.plant.
             ApproachArm`) and bring it to the object as the paper's arm did (Sec. 6.2):
             the hand starts ``approach_height`` above its grasp pose, where the cylinder is
             out of the fingers' reach, and descends along the cylinder's axis with a
@@ -314,7 +314,7 @@ class HandCommand(LeafSystem):
     plant step).
 
     Args:
-        hand: The :class:`drake_dmp.shadow_hand.ShadowHand` of a finalized plant.
+        hand: The :class:`drake_dmp.hand.plant.ShadowHand` of a finalized plant.
         goal: Default goal (20,).
         gravity: Compensate gravity.
         damping: Compensate the joint damping.
@@ -566,7 +566,7 @@ def fingertip_normal_increments(
 
     Args:
         plant: Finalized plant.
-        hand: :class:`drake_dmp.shadow_hand.ShadowHand`.
+        hand: :class:`drake_dmp.hand.plant.ShadowHand`.
         object_body: The cylinder's body.
         plant_context: A plant context (of a diagram with the SceneGraph) with the object at
             its grasp pose and the arm (if any) at 0; the hand positions are overwritten.
@@ -735,7 +735,7 @@ def _add_generator(builder, bank, hand, goal, mode, settings, plant):
         state_port, task_port = dmp.GetOutputPort("state"), "task_state"
     builder.Connect(bank.GetOutputPort("forcing"), dmp.GetInputPort("forcing"))
     if settings.generator == "mpc":
-        from drake_dmp.mpc import DmpMpc
+        from drake_dmp.online.mpc import DmpMpc
         from drake_dmp.systems.mpc_controller import DmpMpcController
 
         margin = settings.limit_margin
@@ -1066,7 +1066,7 @@ def run_grasps(
         meshcat: Show the runs in this Meshcat (recorded; see ``html``).
         html: Write a self-contained HTML replay here (needs ``meshcat``).
         primitives: The grasp's primitives (default: learned/cached by
-            :func:`drake_dmp.grasp_library.learn_grasps`).
+            :func:`drake_dmp.hand.primitives.learn_grasps`).
         goal: Goal (20,); default the grasp's final configuration on ``object``.
         settings: Simulation settings.
         library: Grasp library.

@@ -28,13 +28,13 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_dmp.demonstrations import DemonstrationSet
-from drake_dmp.generalization import DEFAULT_KAPPA
-from drake_dmp.learning import learn
-from drake_dmp.mpc import DmpMpc, StateConstraint
-from drake_dmp.obstacles import Polytope
-from drake_dmp.primitives import PrimitiveSet
-from drake_dmp.synthetic import minimum_jerk
+from drake_dmp.demonstrations.recordings import DemonstrationSet
+from drake_dmp.online.projector import DEFAULT_KAPPA
+from drake_dmp.learning.learn import learn
+from drake_dmp.online.mpc import DmpMpc, StateConstraint
+from drake_dmp.online.obstacles import Polytope
+from drake_dmp.model.primitives import PrimitiveSet
+from drake_dmp.demonstrations.synthetic import minimum_jerk
 from drake_dmp.systems import (
     CanonicalSystem,
     ConvexCombinationProjector,
@@ -46,8 +46,6 @@ from drake_dmp.systems import (
 
 DT = 0.01  #: Control period (s), the paper's 100 Hz.
 SCENARIOS = ("fig8", "fig10", "fig11")
-#: QP backend of the core MPC used by the scenarios (the condensed fast path).
-MPC_BACKEND = "daqp_condensed"
 
 
 # -- demonstrations and primitives ------------------------------------------------------------
@@ -364,7 +362,6 @@ def build_mpc_diagram(
     obstacles: tuple[Polytope, ...] = (),
     duration: float | None = None,
     margin: float = 0.0,
-    backend: str = MPC_BACKEND,
     **mpc_options,
 ) -> MpcDiagram:
     """The MPC (14)/(15) closed around a GeneralizedDmp; obstacles through LP (16).
@@ -378,8 +375,7 @@ def build_mpc_diagram(
             faces to the controller.
         duration: Motion duration τ (s) (default ``primitives.duration``).
         margin: Clearance of the extracted obstacle constraints.
-        backend: QP backend of :class:`drake_dmp.mpc.DmpMpc`.
-        **mpc_options: Further keyword options of :class:`drake_dmp.mpc.DmpMpc`
+        **mpc_options: Further keyword options of :class:`drake_dmp.online.mpc.DmpMpc`
             (Table 3 defaults otherwise).
     """
     builder = DiagramBuilder()
@@ -395,7 +391,6 @@ def build_mpc_diagram(
         references=bank.references,
         constraints=constraints,
         n_extra_constraints=len(obstacles),
-        backend=backend,
         **mpc_options,
     )
     extractor = None

@@ -13,18 +13,18 @@ from typing import Any
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "DmpConfig": "drake_dmp.config",
-    "Demonstration": "drake_dmp.demonstrations",
-    "DemonstrationSet": "drake_dmp.demonstrations",
-    "DemonstrationWarning": "drake_dmp.demonstrations",
-    "ProcessedDemonstrations": "drake_dmp.demonstrations",
-    "learn": "drake_dmp.learning",
-    "generalize": "drake_dmp.generalization",
-    "DmpMpc": "drake_dmp.mpc",
-    "StateConstraint": "drake_dmp.mpc",
-    "Polytope": "drake_dmp.obstacles",
-    "PrimitiveSet": "drake_dmp.primitives",
-    "Trajectory": "drake_dmp.primitives",
+    "DmpConfig": "drake_dmp.model.config",
+    "Demonstration": "drake_dmp.demonstrations.recordings",
+    "DemonstrationSet": "drake_dmp.demonstrations.recordings",
+    "DemonstrationWarning": "drake_dmp.demonstrations.recordings",
+    "ProcessedDemonstrations": "drake_dmp.demonstrations.recordings",
+    "learn": "drake_dmp.learning.learn",
+    "generalize": "drake_dmp.online.generalization",
+    "DmpMpc": "drake_dmp.online.mpc",
+    "StateConstraint": "drake_dmp.online.mpc",
+    "Polytope": "drake_dmp.online.obstacles",
+    "PrimitiveSet": "drake_dmp.model.primitives",
+    "Trajectory": "drake_dmp.model.primitives",
 }
 
 __all__ = sorted(_EXPORTS)

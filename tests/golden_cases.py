@@ -15,10 +15,10 @@ LASA_SHAPES = ("Sshape", "Angle", "WShape")
 
 
 def _mpc_cases(out: dict) -> None:
-    from drake_dmp.bench_mpc import fig10_problem, hand_problem
+    from drake_dmp.bench.mpc import fig10_problem, hand_problem
     from drake_dmp.diagrams import obstacle_2d as o2
-    from drake_dmp.mpc import DmpMpc
-    from drake_dmp.obstacles import Polytope
+    from drake_dmp.online.mpc import DmpMpc
+    from drake_dmp.online.obstacles import Polytope
 
     ps, constraint, starts = fig10_problem()
     mpc = DmpMpc(ps, dt=0.01, horizon=10, constraints=(constraint,))
@@ -41,7 +41,7 @@ def _mpc_cases(out: dict) -> None:
 
 def _learning_cases(out: dict) -> None:
     import drake_dmp
-    from drake_dmp.datasets import load_lasa
+    from drake_dmp.demonstrations.lasa import load_lasa
 
     for shape in LASA_SHAPES:
         demos = load_lasa(shape)

@@ -3,14 +3,14 @@ import math
 import numpy as np
 import pytest
 
-from drake_dmp.basis import (
+from drake_dmp.model.basis import (
     constraint_violation,
     fixed_basis,
     gaussian_basis,
     linear_constraints,
     max_centers,
 )
-from drake_dmp.config import DmpConfig
+from drake_dmp.model.config import DmpConfig
 
 
 def test_sigma_hat_bounds_basis_at_phase_one():

@@ -3,8 +3,8 @@ import math
 
 import pytest
 
-from drake_dmp import bench_learning
-from drake_dmp.cli import main
+from drake_dmp.bench import learning as bench_learning
+from drake_dmp.commands.cli import main
 
 SHAPES = ["Angle", "Sshape"]
 

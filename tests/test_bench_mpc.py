@@ -1,4 +1,4 @@
-"""Tests for drake_dmp.bench_mpc: a short run, JSON schema and finiteness (never times)."""
+"""Tests for drake_dmp.bench.mpc: a short run, JSON schema and finiteness (never times)."""
 
 import json
 import math
@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from drake_dmp import bench_mpc
-from drake_dmp.cli import main
+from drake_dmp.bench import mpc as bench_mpc
+from drake_dmp.commands.cli import main
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +65,7 @@ def test_projector_paths_agree(report):
 
 def test_hand_problem_limits_bind():
     """The hand case must exercise its limits: the free motion leaves them."""
-    from drake_dmp.mpc import DmpMpc
+    from drake_dmp.online.mpc import DmpMpc
 
     prims, limits, starts = bench_mpc.hand_problem()
     free = DmpMpc(prims, dt=bench_mpc.DT, horizon=bench_mpc.HORIZON, goal=None)

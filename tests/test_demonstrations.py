@@ -3,13 +3,13 @@ import warnings
 import numpy as np
 import pytest
 
-from drake_dmp.demonstrations import (
+from drake_dmp.demonstrations.recordings import (
     Demonstration,
     DemonstrationSet,
     DemonstrationWarning,
     ProcessedDemonstrations,
 )
-from drake_dmp.synthetic import minimum_jerk, minimum_jerk_set, minimum_jerk_state
+from drake_dmp.demonstrations.synthetic import minimum_jerk, minimum_jerk_set, minimum_jerk_state
 
 START = np.array([1.0, -2.0])
 GOAL = np.array([0.0, 0.5])

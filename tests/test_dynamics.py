@@ -3,9 +3,9 @@ import pytest
 import scipy.integrate
 import scipy.linalg
 
-from drake_dmp.basis import gaussian_basis
-from drake_dmp.config import DmpConfig
-from drake_dmp.dynamics import hermite_resample, simulate, system_matrices, zoh
+from drake_dmp.model.basis import gaussian_basis
+from drake_dmp.model.config import DmpConfig
+from drake_dmp.model.dynamics import hermite_resample, simulate, system_matrices, zoh
 
 CFG = DmpConfig()
 

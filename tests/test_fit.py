@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import scipy.optimize
 
-from drake_dmp.basis import constraint_violation, gaussian_basis
-from drake_dmp.config import DmpConfig
-from drake_dmp.dynamics import hermite_resample, simulate
-from drake_dmp.fit import FitWarning, fit_dof
+from drake_dmp.model.basis import constraint_violation, gaussian_basis
+from drake_dmp.model.config import DmpConfig
+from drake_dmp.model.dynamics import hermite_resample, simulate
+from drake_dmp.learning.fit import FitWarning, fit_dof
 
 CFG = DmpConfig()
 M = 100
@@ -71,7 +71,7 @@ def test_weights_are_the_least_squares_solution(data):
 
 
 def test_variable_projection_gradient_matches_finite_differences(data):
-    from drake_dmp.fit import _Problem, acceleration_targets
+    from drake_dmp.learning.fit import _Problem, acceleration_targets
 
     q, v, a = data
     problem = _Problem(PHASE, acceleration_targets(q, v, a, CFG), 4, None)

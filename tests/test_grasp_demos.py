@@ -3,7 +3,7 @@ import warnings
 import numpy as np
 import pytest
 
-from drake_dmp.grasp_demos import (
+from drake_dmp.hand.demonstrations import (
     DEMO_ORDER,
     GloveConfig,
     all_grasp_demonstrations,
@@ -11,8 +11,8 @@ from drake_dmp.grasp_demos import (
     grasp_demonstrations,
     preprocess_grasp_demos,
 )
-from drake_dmp.grasp_library import learn_grasps
-from drake_dmp.grasps import load_grasps
+from drake_dmp.hand.primitives import learn_grasps
+from drake_dmp.hand.grasps import load_grasps
 
 
 @pytest.fixture(scope="module")

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from drake_dmp.diagrams.grasping import BandedDmp, GraspSettings, run_grasp, run_grasps
 
-from drake_dmp.grasp_library import learn_grasps
-from drake_dmp.grasps import load_grasps
-from drake_dmp.references import ReferenceTable
-from drake_dmp.scene import BACKGROUND_COLOR
+from drake_dmp.hand.primitives import learn_grasps
+from drake_dmp.hand.grasps import load_grasps
+from drake_dmp.online.references import ReferenceTable
+from drake_dmp.hand.scene import BACKGROUND_COLOR
 
 
 @pytest.fixture(scope="module")
@@ -220,7 +220,7 @@ def test_recovers_from_a_push(library, learned, mode):
     from drake_dmp.diagrams.grasping import build_grasp_diagram
     from pydrake.systems.analysis import Simulator
 
-    from drake_dmp.shadow_hand import CONTROLLED_DOF_NAMES
+    from drake_dmp.hand.plant import CONTROLLED_DOF_NAMES
 
     settings = GraspSettings()
     gd = build_grasp_diagram(

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from drake_dmp.demonstrations import Demonstration, DemonstrationSet
-from drake_dmp.io import NPZ_FORMAT, load_csv, load_npz, save_csv, save_npz
-from drake_dmp.synthetic import minimum_jerk_set
+from drake_dmp.demonstrations.recordings import Demonstration, DemonstrationSet
+from drake_dmp.demonstrations.io import NPZ_FORMAT, load_csv, load_npz, save_csv, save_npz
+from drake_dmp.demonstrations.synthetic import minimum_jerk_set
 
 
 @pytest.fixture

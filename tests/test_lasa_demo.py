@@ -1,6 +1,6 @@
 import re
 
-from drake_dmp.cli import main
+from drake_dmp.commands.cli import main
 
 
 def test_lasa_command_prints_errors_and_writes_plot(tmp_path, capsys):

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 import drake_dmp
-from drake_dmp.basis import constraint_violation
-from drake_dmp.synthetic import minimum_jerk_set
+from drake_dmp.model.basis import constraint_violation
+from drake_dmp.demonstrations.synthetic import minimum_jerk_set
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +36,7 @@ def test_learned_primitives_reproduce_the_demonstrations(demos):
 
 
 def test_optimized_beats_fixed_on_lasa():
-    from drake_dmp.datasets import load_lasa
+    from drake_dmp.demonstrations.lasa import load_lasa
 
     with pytest.warns(UserWarning, match="do not come to rest"):
         processed = load_lasa("Sshape").preprocess()
@@ -81,7 +81,7 @@ def test_learned_file_round_trip(demos, tmp_path):
 
 
 def test_generalize_method_runs_the_implicit_ds(demos):
-    from drake_dmp.generalization import generalize
+    from drake_dmp.online.generalization import generalize
 
     prims = drake_dmp.learn(demos, n_basis=5)
     start = np.array([1.1, 0.0])

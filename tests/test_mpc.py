@@ -1,4 +1,4 @@
-"""Tests for drake_dmp.mpc: prediction matrices, the MPC (14)/(15), obstacles, limits, faults."""
+"""Tests for drake_dmp.online.mpc: prediction matrices, the MPC (14)/(15), obstacles, limits, faults."""
 
 import logging
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from drake_dmp import learn
-from drake_dmp.generalization import generalize
-from drake_dmp.mpc import (
+from drake_dmp.online.generalization import generalize
+from drake_dmp.online.mpc import (
     DmpMpc,
     MpcStatus,
     StateConstraint,
@@ -15,14 +15,21 @@ from drake_dmp.mpc import (
     prediction_Z,
     state_powers,
 )
-from drake_dmp.obstacles import Polytope
-from drake_dmp.qp import QpStatus
-from drake_dmp.references import ReferenceTable
-from drake_dmp.synthetic import minimum_jerk_set
+from drake_dmp.online.obstacles import Polytope
+from drake_dmp.online.qp import QpStatus
+from drake_dmp.online.references import ReferenceTable
+from drake_dmp.demonstrations.synthetic import minimum_jerk_set
 
 STARTS = np.array([[0.0, 0.0], [0.2, 0.5], [0.5, 0.1], [-0.2, 0.3], [0.3, -0.2], [0.1, 0.6]])
 GOAL = np.array([1.0, 1.0])
 N_STEPS = 150  # 1.5 s at 100 Hz
+
+
+def _mpc(name, primitives, **options):
+    """The condensed formulation, or the sparse one on backend ``name``."""
+    if name == "condensed":
+        return DmpMpc(primitives, **options)
+    return DmpMpc(primitives, formulation="sparse", backend=name, **options)
 
 
 @pytest.fixture(scope="module")
@@ -83,8 +90,6 @@ def test_inactive_coupling_equals_decoupled(primitives):
     far = StateConstraint(np.array([1.0, 1.0]), -50.0)  # q_x + q_y <= 50: never binding
     coupled = DmpMpc(primitives, dt=0.01, horizon=10, goal=GOAL, constraints=[far])
     free = DmpMpc(primitives, dt=0.01, horizon=10, goal=GOAL)
-    assert not coupled.decoupled
-    assert free.decoupled
     a, b = coupled.run(x0, 80), free.run(x0, 80)
     np.testing.assert_allclose(a.trajectory.positions, b.trajectory.positions, atol=1e-7)
 
@@ -167,7 +172,7 @@ def test_start_inside_obstacle_with_velocity_limits_falls_back(primitives, caplo
     mpc = DmpMpc(
         primitives, dt=0.01, horizon=5, goal=GOAL, obstacles=[box], velocity_limits=[3.0, 3.0]
     )
-    with caplog.at_level(logging.WARNING, logger="drake_dmp.mpc"):
+    with caplog.at_level(logging.WARNING, logger="drake_dmp.online.mpc"):
         roll = mpc.run(x0, 200)
     assert np.all(np.isfinite(roll.trajectory.positions))
     assert roll.statuses[0] is MpcStatus.FALLBACK_SOFT
@@ -208,8 +213,8 @@ def test_backends_agree_with_clarabel(primitives, backend):
     x0 = _start(primitives, 1)
     con = StateConstraint(np.array([0.0, 1.0]), -0.55)
     steps = {}
-    for name in ("clarabel", "daqp_condensed", backend):
-        mpc = DmpMpc(primitives, dt=0.01, horizon=10, goal=GOAL, constraints=[con], backend=name)
+    for name in ("clarabel", "condensed", backend):
+        mpc = _mpc(name, primitives, dt=0.01, horizon=10, goal=GOAL, constraints=[con])
         x = x0
         for k in range(15):  # the constraint becomes active on the way
             s = mpc.step(k, x)
@@ -217,7 +222,7 @@ def test_backends_agree_with_clarabel(primitives, backend):
         steps[name] = s
     ref = steps["clarabel"]
     assert ref.status is MpcStatus.SOLVED
-    for name in ("daqp_condensed", backend):
+    for name in ("condensed", backend):
         s = steps[name]
         assert s.status is MpcStatus.SOLVED, name
         np.testing.assert_allclose(s.next_state, ref.next_state, atol=1e-5)
@@ -270,14 +275,14 @@ def test_coupled_half_plane_agrees_with_clarabel(primitives):
     x0 = _start(primitives, 1)
     con = StateConstraint(np.array([0.3, 1.0]), -0.62)  # 0.3 q_x + q_y <= 0.62
     steps = {}
-    for name in ("clarabel", "daqp_condensed"):
-        mpc = DmpMpc(primitives, dt=0.01, horizon=10, goal=GOAL, constraints=[con], backend=name)
+    for name in ("clarabel", "condensed"):
+        mpc = _mpc(name, primitives, dt=0.01, horizon=10, goal=GOAL, constraints=[con])
         x = x0
         for k in range(20):
             s = mpc.step(k, x)
             x = s.next_state
         steps[name] = s
-    ref, fast = steps["clarabel"], steps["daqp_condensed"]
+    ref, fast = steps["clarabel"], steps["condensed"]
     assert ref.status is MpcStatus.SOLVED
     assert fast.status is MpcStatus.SOLVED
     assert (fast.predicted_states[..., 0] @ con.normal + con.offset).max() > -1e-3  # binding

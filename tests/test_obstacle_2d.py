@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from drake_dmp.diagrams import obstacle_2d as o2
 
-from drake_dmp.cli import main
-from drake_dmp.mpc import StateConstraint
-from drake_dmp.obstacles import Polytope
+from drake_dmp.commands.cli import main
+from drake_dmp.online.mpc import StateConstraint
+from drake_dmp.online.obstacles import Polytope
 
 T_END = 1.5
 

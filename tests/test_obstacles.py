@@ -1,10 +1,10 @@
-"""Tests for drake_dmp.obstacles: polytopes, signed distance and the ray cast (16)."""
+"""Tests for drake_dmp.online.obstacles: polytopes, signed distance and the ray cast (16)."""
 
 import numpy as np
 import pytest
 import scipy.optimize as so
 
-from drake_dmp.obstacles import Polytope, ray_cast
+from drake_dmp.online.obstacles import Polytope, ray_cast
 
 
 def lp16(poly, q, qdot):

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from scipy.signal import savgol_filter
 
-from drake_dmp.preprocessing import (
+from drake_dmp.demonstrations.preprocessing import (
     default_window_length,
     find_motion_segment,
     resample_segment,

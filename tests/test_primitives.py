@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import scipy.integrate
 
-from drake_dmp.basis import fixed_basis, gaussian_basis
-from drake_dmp.config import DmpConfig
-from drake_dmp.dynamics import system_matrices
-from drake_dmp.primitives import PrimitiveSet
+from drake_dmp.model.basis import fixed_basis, gaussian_basis
+from drake_dmp.model.config import DmpConfig
+from drake_dmp.model.dynamics import system_matrices
+from drake_dmp.model.primitives import PrimitiveSet
 
 
 def _primitives(F=2, D=3, N=4, seed=0):

@@ -1,9 +1,9 @@
-"""Tests for drake_dmp.projector: the exact projector (10) against Clarabel and geometry."""
+"""Tests for drake_dmp.online.projector: the exact projector (10) against Clarabel and geometry."""
 
 import numpy as np
 import pytest
 
-from drake_dmp.projector import project, project_qp
+from drake_dmp.online.projector import project, project_qp
 
 
 def _random_problem(rng, trial, F=3):

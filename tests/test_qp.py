@@ -1,11 +1,11 @@
-"""Tests for drake_dmp.qp: every backend against Clarabel and scipy on seeded random QPs."""
+"""Tests for drake_dmp.online.qp: every backend against Clarabel and scipy on seeded random QPs."""
 
 import numpy as np
 import pytest
 import scipy.optimize as so
 import scipy.sparse as sp
 
-from drake_dmp.qp import QpStatus, make_qp_solver
+from drake_dmp.online.qp import QpStatus, make_qp_solver
 
 BACKENDS = ["osqp", "daqp", "mathprog", "clarabel"]
 TOL = 1e-5  # OSQP at eps 1e-7 + polishing; solutions are O(1)

@@ -1,12 +1,12 @@
-"""Tests for drake_dmp.references: ZOH reference tables of learned primitives."""
+"""Tests for drake_dmp.online.references: ZOH reference tables of learned primitives."""
 
 import numpy as np
 import pytest
 
 from drake_dmp import learn
-from drake_dmp.dynamics import system_matrices, zoh
-from drake_dmp.references import ReferenceTable, reference_window
-from drake_dmp.synthetic import minimum_jerk_set
+from drake_dmp.model.dynamics import system_matrices, zoh
+from drake_dmp.online.references import ReferenceTable, reference_window
+from drake_dmp.demonstrations.synthetic import minimum_jerk_set
 
 STARTS = np.array([[0.0, 0.0], [0.2, 0.5], [0.5, 0.1], [-0.2, 0.3], [0.3, -0.2], [0.1, 0.6]])
 

@@ -5,8 +5,8 @@ from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_dmp import shadow_hand as sh
-from drake_dmp.scene import CYLINDERS, add_scene, object_pose, set_camera
+from drake_dmp.hand import plant as sh
+from drake_dmp.hand.scene import CYLINDERS, add_scene, object_pose, set_camera
 
 
 def _build(*, contact_solver="sap", time_step=1e-3, object=None):

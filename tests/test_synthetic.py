@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from drake_dmp.synthetic import minimum_jerk, minimum_jerk_set, minimum_jerk_state
+from drake_dmp.demonstrations.synthetic import minimum_jerk, minimum_jerk_set, minimum_jerk_state
 
 START, GOAL = np.array([1.0, -2.0]), np.array([0.0, 0.5])
 

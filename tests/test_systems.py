@@ -5,13 +5,13 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_dmp.demonstrations import DemonstrationSet
-from drake_dmp.learning import learn
-from drake_dmp.mpc import DmpMpc
-from drake_dmp.obstacles import Polytope
-from drake_dmp.projector import project, project_qp
-from drake_dmp.references import ReferenceTable
-from drake_dmp.synthetic import minimum_jerk
+from drake_dmp.demonstrations.recordings import DemonstrationSet
+from drake_dmp.learning.learn import learn
+from drake_dmp.online.mpc import DmpMpc
+from drake_dmp.online.obstacles import Polytope
+from drake_dmp.online.projector import project, project_qp
+from drake_dmp.online.references import ReferenceTable
+from drake_dmp.demonstrations.synthetic import minimum_jerk
 from drake_dmp.systems import (
     CanonicalSystem,
     ConvexCombinationProjector,

@@ -40,11 +40,11 @@ from matplotlib.patches import Polygon
 from scipy.spatial import ConvexHull
 
 import drake_dmp
-from drake_dmp.demonstrations import DemonstrationSet
-from drake_dmp.generalization import generalized_step
-from drake_dmp.projector import project
-from drake_dmp.references import ReferenceTable
-from drake_dmp.synthetic import minimum_jerk_set
+from drake_dmp.demonstrations.recordings import DemonstrationSet
+from drake_dmp.online.generalization import generalized_step
+from drake_dmp.online.projector import project
+from drake_dmp.online.references import ReferenceTable
+from drake_dmp.demonstrations.synthetic import minimum_jerk_set
 
 # Under test the notebook runs a shorter version of itself.
 FAST = os.environ.get("DRAKE_DMP_TUTORIAL_FAST", "") not in ("", "0")

@@ -45,8 +45,8 @@ from matplotlib.patches import Polygon
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_dmp.mpc import DmpMpc, StateConstraint
-from drake_dmp.obstacles import Polytope
+from drake_dmp.online.mpc import DmpMpc, StateConstraint
+from drake_dmp.online.obstacles import Polytope
 from drake_dmp.systems import (
     CanonicalSystem,
     DmpBank,

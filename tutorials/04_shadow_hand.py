@@ -41,13 +41,13 @@ from pydrake.geometry import StartMeshcat
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_dmp.generalization import generalized_step
-from drake_dmp.grasp_demos import DEMO_ORDER, grasp_demonstrations
-from drake_dmp.grasp_library import learn_grasps
-from drake_dmp.grasps import load_grasps
-from drake_dmp.primitives import PrimitiveSet
-from drake_dmp.references import ReferenceTable
-from drake_dmp.shadow_hand import CONTROLLED_DOF_NAMES, add_shadow_hand
+from drake_dmp.online.generalization import generalized_step
+from drake_dmp.hand.demonstrations import DEMO_ORDER, grasp_demonstrations
+from drake_dmp.hand.primitives import learn_grasps
+from drake_dmp.hand.grasps import load_grasps
+from drake_dmp.model.primitives import PrimitiveSet
+from drake_dmp.online.references import ReferenceTable
+from drake_dmp.hand.plant import CONTROLLED_DOF_NAMES, add_shadow_hand
 
 # Under test the notebook runs a shorter version of itself.
 FAST = os.environ.get("DRAKE_DMP_TUTORIAL_FAST", "") not in ("", "0")

@@ -1,6 +1,6 @@
 """The bank of F x D learned DS: reference states (7) and forcing terms over a window.
 
-Flattening (C order of the core arrays of :mod:`drake_dmp.references`): reference states
+Flattening (C order of the core arrays of :mod:`drake_dmp.online.references`): reference states
 ``R`` (P+1, F, D, 2) and forcing values ``u`` (P+1, F, D); the current step's outputs are
 the first slice, (F, D, 2) and (F, D).
 """
@@ -10,15 +10,15 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from drake_dmp.primitives import PrimitiveSet
-from drake_dmp.references import ReferenceTable
+from drake_dmp.model.primitives import PrimitiveSet
+from drake_dmp.online.references import ReferenceTable
 
 
 class DmpBank(LeafSystem):
     """Reference states and forcing values of every learned DS, looked up from the phase.
 
     The phase s is mapped to the step ``k = round(s τ / dt)`` of a
-    :class:`~drake_dmp.references.ReferenceTable` (the core precomputes the ZOH
+    :class:`~drake_dmp.online.references.ReferenceTable` (the core precomputes the ZOH
     references once; later steps are added on demand).
 
     .. pydrake_system::

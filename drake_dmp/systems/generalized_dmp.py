@@ -1,7 +1,7 @@
 """The implicit DS (8) / (11) in discrete time as a Drake system.
 
 ``x[k+1] = Ā x[k] + B̄ (u[k]ᵀ λ[k] + λ̃[k])`` per DoF, with the ZOH ``Ā``, ``B̄`` of the
-same :class:`~drake_dmp.references.ReferenceTable` that gives the references, so
+same :class:`~drake_dmp.online.references.ReferenceTable` that gives the references, so
 Proposition 1 holds to rounding. λ comes from a
 :class:`~drake_dmp.systems.ConvexCombinationProjector` (the implicit DS (8)) or from a
 :class:`~drake_dmp.systems.DmpMpcController`, which also gives the auxiliary input λ̃ (11).
@@ -14,7 +14,7 @@ import logging
 import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from drake_dmp.references import ReferenceTable
+from drake_dmp.online.references import ReferenceTable
 
 logger = logging.getLogger(__name__)
 

@@ -1,4 +1,4 @@
-"""The DMP-based MPC (13)-(15) as a Drake system (a thin wrapper of :class:`drake_dmp.mpc.DmpMpc`).
+"""The DMP-based MPC (13)-(15) as a Drake system (a thin wrapper of :class:`drake_dmp.online.mpc.DmpMpc`).
 
 Status codes on the ``status`` output (element 0; element 1 is the main QP's status):
 
@@ -25,8 +25,8 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
-from drake_dmp.mpc import DmpMpc, MpcMemory, MpcStatus
-from drake_dmp.qp import QpStatus
+from drake_dmp.online.mpc import DmpMpc, MpcMemory, MpcStatus
+from drake_dmp.online.qp import QpStatus
 from drake_dmp.systems.generalized_dmp import _step
 
 logger = logging.getLogger(__name__)
@@ -82,7 +82,7 @@ class DmpMpcController(LeafSystem):
     the status codes.
 
     State: everything that can change a step's result is the abstract state ``memory``
-    (a :class:`~drake_dmp.mpc.MpcMemory`: the previous plan for the shifted fallback, the
+    (a :class:`~drake_dmp.online.mpc.MpcMemory`: the previous plan for the shifted fallback, the
     DAQP warm-start working sets; obstacle faces live in the extractor's discrete state),
     replaced by a periodic unrestricted update at ``dt`` with what the step at that time
     left. The outputs are therefore a function of the Context alone: several Contexts or
@@ -179,7 +179,7 @@ class DmpMpcController(LeafSystem):
 
     # -- queries --------------------------------------------------------------------------
     def step_result(self, context):
-        """The core :class:`~drake_dmp.mpc.MpcStep` of this context (None on invalid input)."""
+        """The core :class:`~drake_dmp.online.mpc.MpcStep` of this context (None on invalid input)."""
         return self._get(context)["step"]
 
     def solve_ms(self, context) -> float:
@@ -240,7 +240,7 @@ class DmpMpcController(LeafSystem):
                 }
             )
             return
-        step, memory = self.mpc.step_from(
+        step, memory = self.mpc.step_from_memory(
             self.memory(context), k, x, references=(R, u), extra_constraints=extra
         )
         # continue the plan one step (x[k+P+1]) for the ray cast (16)

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 from pydrake.systems.framework import EventStatus, LeafSystem
 
-from drake_dmp.obstacles import Polytope, ray_cast
+from drake_dmp.online.obstacles import Polytope, ray_cast
 
 
 class ObstacleConstraintExtractor(LeafSystem):
@@ -15,7 +15,7 @@ class ObstacleConstraintExtractor(LeafSystem):
 
     At every step k (periodic update at ``dt``) the ray ``q + ξ q̇`` from the last
     predicted state x[k+1+P] (relative to the obstacle's velocity) is cast at every
-    obstacle with :func:`drake_dmp.obstacles.ray_cast`; a hit face becomes that obstacle's
+    obstacle with :func:`drake_dmp.online.obstacles.ray_cast`; a hit face becomes that obstacle's
     constraint for the absolute step k+1+P, a miss leaves that step free. The faces are
     remembered per step in the discrete state (a ring of P+1 steps), so a constraint stays
     attached to its time as the window slides. At initialization the rays are cast from

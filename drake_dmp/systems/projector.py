@@ -1,4 +1,4 @@
-"""The projector QP (10) as a Drake system (exact solver of :mod:`drake_dmp.projector`)."""
+"""The projector QP (10) as a Drake system (exact solver of :mod:`drake_dmp.online.projector`)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from drake_dmp.generalization import DEFAULT_KAPPA
-from drake_dmp.projector import ProjectionResult, check_weight_matrix, project
+from drake_dmp.online.projector import DEFAULT_KAPPA
+from drake_dmp.online.projector import ProjectionResult, check_weight_matrix, project
 
 
 class ConvexCombinationProjector(LeafSystem):

@@ -1,0 +1,1 @@
+"""Benchmarks behind ``drake-dmp bench``: learning (Table 2), MPC latency, fit solvers."""

@@ -1,0 +1,295 @@
+"""``drake-dmp bench mpc``: per-step latency of the MPC (14)/(15) and the projector (10).
+
+Cases (each measured for the fast path and for the reference path in the same process,
+taking turns run by run so that the machine's load hits both alike):
+
+- ``fig10``: the Fig. 10 problem, F = 2 DoF, D = 6 demonstrations, P = 10, with its
+  half-plane ``q_y ≥ 0.4`` active (only steps with t < 0.7 s, from both Fig. 10 starts,
+  closed loop). Fast: ``DmpMpc(formulation="condensed")``; reference:
+  ``formulation="sparse", backend="mathprog"`` (Drake ``MathematicalProgram`` + ``OsqpSolver``).
+- ``hand``: a Shadow-hand-sized problem, F = 20, D = 4, P = 10, joint position limits
+  that bind (seeded synthetic minimum-jerk demonstrations), closed loop.
+- ``projector``: the projector QP (10) for F = 20, D = 4 along the hand references. Fast:
+  :func:`drake_dmp.online.projector.project` (exact support enumeration); reference: the
+  block-diagonal QP on a kept ``MathematicalProgram`` + ``OsqpSolver``.
+
+A "step" is one ``DmpMpc.step`` (window, QP assembly, solve(s), fallbacks, bookkeeping)
+or one projection. The process limits OpenBLAS to one thread (environment variable set
+before numpy loads, and the loaded libraries are told again at run time): on a loaded
+2-core machine a multi-threaded BLAS thrashes on these small problems.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ["OPENBLAS_NUM_THREADS"] = "1"  # before numpy loads (no effect if it already has)
+
+import argparse
+import json
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drake_dmp.bench.machine import machine_info
+
+logger = logging.getLogger(__name__)
+
+SCHEMA_VERSION = 1
+FAST = "condensed"
+REFERENCE = "mathprog"
+PROJECTOR_FAST = "project"
+#: Targets of issue 3 (median per step, ms) and the required speed-up on "hand".
+TARGETS_MS = {"fig10": 0.5, "hand": 2.0}
+HAND_MIN_RATIO = 5.0
+HAND_F, HAND_D, HORIZON, DT = 20, 4, 10, 0.01
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``drake-dmp bench mpc``."""
+    parser.add_argument("--json", type=Path, default=None, help="write the results here")
+    parser.add_argument(
+        "--steps", type=int, default=200, help="timed steps per case and backend (default 200)"
+    )
+
+
+# -- problems -------------------------------------------------------------------------------
+def fig10_problem():
+    """``(primitives, constraint, starts (2, F, 2))`` of the Fig. 10 scenario."""
+    from drake_dmp.diagrams import obstacle_2d as o2
+
+    starts = np.array([[[q[0], 0.0], [q[1], 0.0]] for q in o2.FIG10_STARTS])
+    return o2.planar_primitives(), o2.FIG10_CONSTRAINT, starts
+
+
+def hand_problem(seed: int = 0):
+    """``(primitives, position_limits (F, 2), starts (S, F, 2))``: F = 20, D = 4, seeded.
+
+    Demonstrations of 1 s from four random starts to a random goal. The starts move at
+    3 rad/s away from the goal in every other DoF (as after a push), with that DoF's
+    limit 0.01 behind the start, so the free motion would overshoot the limit.
+    """
+    from drake_dmp.learning.learn import learn
+    from drake_dmp.demonstrations.synthetic import minimum_jerk_set
+
+    rng = np.random.default_rng(seed)
+    goal = rng.uniform(-0.5, 1.5, HAND_F)
+    demo_starts = goal + rng.uniform(-1.0, 1.0, (HAND_D, HAND_F))
+    prims = learn(
+        minimum_jerk_set(demo_starts, goal, duration=1.0),
+        5,
+        optimize_basis=False,
+        progress=False,
+    )
+    lo = np.minimum(demo_starts.min(0), goal) - 0.5
+    hi = np.maximum(demo_starts.max(0), goal) + 0.5
+    pushed = np.arange(HAND_F) % 2 == 0
+    starts = []
+    for q0 in (demo_starts.mean(0), demo_starts[0], demo_starts[-1]):
+        away = np.sign(q0 - goal)
+        starts.append(np.column_stack([q0, np.where(pushed, 3.0 * away, 0.0)]))
+    q0 = starts[0][:, 0]
+    away = np.sign(q0 - goal)
+    hi = np.where(pushed & (away > 0), q0 + 0.01, hi)
+    lo = np.where(pushed & (away < 0), q0 - 0.01, lo)
+    limits = np.column_stack([lo, hi])
+    starts = np.array(starts)
+    starts[..., 0] = np.clip(starts[..., 0], lo, hi)
+    return prims, limits, starts
+
+
+# -- timing ---------------------------------------------------------------------------------
+def _stats(ms: list[float]) -> dict[str, float]:
+    a = np.asarray(ms, dtype=float)
+    return {"median_ms": float(np.median(a)), "p95_ms": float(np.percentile(a, 95))}
+
+
+def _time_mpcs(mpcs: dict[str, Any], starts: np.ndarray, k_max: int, n_steps: int):
+    """Closed loops of every controller; ``(times, status counts)``.
+
+    The controllers take turns run by run (same start, k = 0 .. k_max-1 each), so both
+    see the same machine load while neither evicts the other's caches every step.
+    """
+    times = {name: [] for name in mpcs}
+    statuses = {name: {} for name in mpcs}
+    run = 0
+    while min(len(t) for t in times.values()) < n_steps:
+        for name, mpc in mpcs.items():
+            x = starts[run % len(starts)].copy()
+            mpc.reset()
+            for k in range(k_max):
+                if len(times[name]) >= n_steps:
+                    break
+                t0 = time.perf_counter()
+                step = mpc.step(k, x)
+                ms = (time.perf_counter() - t0) * 1e3
+                if run > 0 or k > 0:  # the very first step sets the solvers up
+                    times[name].append(ms)
+                count = statuses[name]
+                count[step.status.value] = count.get(step.status.value, 0) + 1
+                x = step.next_state
+        run += 1
+    return times, {n: dict(sorted(s.items())) for n, s in statuses.items()}
+
+
+def _mpc(label: str, prims, **options):
+    """The controller of a case's column: the condensed formulation or a sparse backend."""
+    from drake_dmp.online.mpc import DmpMpc
+
+    if label == FAST:
+        return DmpMpc(prims, dt=DT, horizon=HORIZON, **options)
+    return DmpMpc(prims, dt=DT, horizon=HORIZON, formulation="sparse", backend=label, **options)
+
+
+def bench_fig10(n_steps: int) -> list[dict[str, Any]]:
+    """Case (a): the Fig. 10 problem with its constraint active."""
+    prims, con, starts = fig10_problem()
+    k_active = round(con.t_end / DT)  # steps k < 70 impose it on x[k+1 .. k+P]
+    mpcs = {
+        b: _mpc(b, prims, constraints=[con])
+        for b in (FAST, REFERENCE)
+    }
+    times, statuses = _time_mpcs(mpcs, starts, k_active, n_steps)
+    return [
+        {"name": "fig10", "backend": b, **_stats(times[b]), "steps": len(times[b]),
+         "statuses": statuses[b], "F": 2, "D": prims.n_demos, "P": HORIZON}
+        for b in mpcs
+    ]  # fmt: skip
+
+
+def bench_hand(n_steps: int) -> list[dict[str, Any]]:
+    """Case (b): F = 20, D = 4, P = 10 with joint position limits."""
+    prims, limits, starts = hand_problem()
+    mpcs = {
+        b: _mpc(b, prims, position_limits=limits)
+        for b in (FAST, REFERENCE)
+    }
+    times, statuses = _time_mpcs(mpcs, starts, 120, n_steps)
+    return [
+        {"name": "hand", "backend": b, **_stats(times[b]), "steps": len(times[b]),
+         "statuses": statuses[b], "F": HAND_F, "D": HAND_D, "P": HORIZON}
+        for b in mpcs
+    ]  # fmt: skip
+
+
+def bench_projector(n_steps: int) -> list[dict[str, Any]]:
+    """Case (c): the projector (10), F = 20, D = 4, exact enumeration vs MathematicalProgram."""
+    from drake_dmp.online.projector import DEFAULT_KAPPA, project, projection_qp
+    from drake_dmp.online.qp import make_qp_solver
+    from drake_dmp.online.references import ReferenceTable
+
+    prims, _limits, _starts = hand_problem()
+    table = ReferenceTable(prims, dt=DT)
+    rng = np.random.default_rng(1)
+    times = {PROJECTOR_FAST: [], REFERENCE: []}
+    solver = make_qp_solver(REFERENCE)
+    ready = False
+    max_err = 0.0
+    for i in range(n_steps + 1):
+        k = i % 120
+        R = table.window(k, 0)[0][0]  # (F, D, 2)
+        x = R.mean(axis=1) + rng.normal(0.0, 0.05, (HAND_F, 2))  # around the hull
+        t0 = time.perf_counter()
+        fast = project(x, R, kappa=DEFAULT_KAPPA)
+        t1 = time.perf_counter()
+        data = projection_qp(x, R, kappa=DEFAULT_KAPPA)
+        try:
+            if not ready:
+                raise ValueError("first solve")
+            solver.update(P=data[0], q=data[1])
+        except ValueError:  # first call, or the sparsity pattern of P changed
+            solver.setup(*data)
+            ready = True
+        res = solver.solve()
+        t2 = time.perf_counter()
+        if i > 0:
+            times[PROJECTOR_FAST].append((t1 - t0) * 1e3)
+            times[REFERENCE].append((t2 - t1) * 1e3)
+        if res.ok:  # λ may be non-unique inside the hull; the projection R λ is unique
+            lam = res.x.reshape(HAND_F, HAND_D)
+            diff = np.einsum("fd,fdi->fi", lam - fast.weights, R)
+            max_err = max(max_err, float(np.abs(diff).max()))
+    return [
+        {"name": "projector", "backend": b, **_stats(times[b]), "steps": len(times[b]),
+         "F": HAND_F, "D": HAND_D, "max_projection_difference": max_err}
+        for b in times
+    ]  # fmt: skip
+
+
+# -- report ---------------------------------------------------------------------------------
+def _machine() -> dict[str, Any]:
+    load = os.getloadavg() if hasattr(os, "getloadavg") else None
+    return {
+        **machine_info(),
+        "load_average": list(load) if load else None,
+        "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
+    }
+
+
+def ratios(cases: list[dict[str, Any]]) -> dict[str, float]:
+    """Reference median / fast median per case name."""
+    by = {(c["name"], c["backend"]): c["median_ms"] for c in cases}
+    out = {}
+    for name in dict.fromkeys(c["name"] for c in cases):
+        fast = by.get((name, PROJECTOR_FAST if name == "projector" else FAST))
+        ref = by.get((name, REFERENCE))
+        if fast and ref:
+            out[name] = ref / fast
+    return out
+
+
+def table(cases: list[dict[str, Any]], ratio: dict[str, float]) -> str:
+    """The printed table (``solved``: share of steps whose QP was solved, no fallback)."""
+    head = (
+        f"{'case':<10} {'backend':<15} {'median ms':>10} {'p95 ms':>9} {'ratio':>7} {'solved':>7}"
+    )
+    lines = [head]
+    for c in cases:
+        fast = c["backend"] in (FAST, PROJECTOR_FAST)
+        r = "" if fast else f"{ratio.get(c['name'], float('nan')):6.1f}x"
+        st = c.get("statuses")
+        solved = f"{st.get('solved', 0) / max(1, sum(st.values())):6.0%}" if st else ""
+        lines.append(
+            f"{c['name']:<10} {c['backend']:<15} {c['median_ms']:10.3f} {c['p95_ms']:9.3f} "
+            f"{r:>7} {solved:>7}"
+        )
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the three cases, print the table, write the JSON."""
+    if args.steps < 1:
+        raise SystemExit(f"--steps must be >= 1; got {args.steps}")
+    from drake_dmp.bench.learning import limit_blas_threads
+
+    limit_blas_threads(1)  # numpy may have been loaded before this module (tests)
+    t0 = time.perf_counter()
+    cases = [*bench_fig10(args.steps), *bench_hand(args.steps), *bench_projector(args.steps)]
+    ratio = ratios(cases)
+    print(table(cases, ratio))
+    med = {(c["name"], c["backend"]): c["median_ms"] for c in cases}
+    checks = {
+        "fig10_median_le_0.5ms": med[("fig10", FAST)] <= TARGETS_MS["fig10"],
+        "hand_median_le_2ms": med[("hand", FAST)] <= TARGETS_MS["hand"],
+        "hand_ratio_ge_5": ratio.get("hand", 0.0) >= HAND_MIN_RATIO,
+    }
+    print("targets: " + ", ".join(f"{k} {'PASS' if v else 'FAIL'}" for k, v in checks.items()))
+    report = {
+        "benchmark": "mpc",
+        "schema_version": SCHEMA_VERSION,
+        "steps": args.steps,
+        "machine": _machine(),
+        "cases": cases,
+        "ratios": ratio,
+        "targets_ms": TARGETS_MS,
+        "checks": checks,
+        "wall_seconds": time.perf_counter() - t0,
+    }
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=2))
+        logger.info("wrote %s", args.json)
+    return 0

@@ -1,0 +1,106 @@
+"""``drake-dmp lasa``: learn one LASA shape with a fixed and an optimised basis, plot both.
+
+Each of the 7 demonstrations (2 DoF) is reproduced by integrating its learned system from
+its initial state; the position and velocity MSE are measured against the raw segmented
+demonstration in its original units (mm) at its sample times, as in
+``drake-dmp bench learning``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from drake_dmp.demonstrations.lasa import lasa_names, load_lasa
+from drake_dmp.demonstrations.recordings import DemonstrationWarning, ProcessedDemonstrations
+from drake_dmp.learning.learn import learn
+from drake_dmp.model.primitives import PrimitiveSet
+
+DEFAULT_SHAPE = "Angle"
+
+
+def reproduction_errors(
+    primitives: PrimitiveSet, demos: ProcessedDemonstrations
+) -> tuple[float, float]:
+    """Mean position and velocity MSE of the reproductions against the raw demonstrations."""
+    pos, vel = [], []
+    for d, (t, q) in enumerate(zip(demos.raw_times, demos.raw_positions, strict=True)):
+        trajectory = primitives.reproduce(d, times=t)
+        pos.append(np.mean((trajectory.positions - q) ** 2))
+        vel.append(np.mean((trajectory.velocities - np.gradient(q, t, axis=0)) ** 2))
+    return float(np.mean(pos)), float(np.mean(vel))
+
+
+def plot(
+    demos: ProcessedDemonstrations, fits: dict[str, PrimitiveSet], path: Path, title: str
+) -> None:
+    """Plot the demonstrations (x-y) and each fit's reproductions into ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(fits), figsize=(5 * len(fits), 4.5), squeeze=False)
+    for ax, (label, primitives) in zip(axes[0], fits.items(), strict=True):
+        for d, (t, q) in enumerate(zip(demos.raw_times, demos.raw_positions, strict=True)):
+            r = primitives.reproduce(d, times=t).positions
+            ax.plot(
+                q[:, 0], q[:, 1], color="#f0a0c0", lw=2.5, label="demonstration" if d == 0 else None
+            )
+            ax.plot(
+                r[:, 0], r[:, 1], "--", color="k", lw=1.2, label="reproduction" if d == 0 else None
+            )
+        ax.set_title(label)
+        ax.set_xlabel("x (mm)")
+        ax.set_ylabel("y (mm)")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.legend(loc="best", fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``drake-dmp lasa``."""
+    parser.add_argument(
+        "--shape", default=DEFAULT_SHAPE, help=f"LASA shape name (default: {DEFAULT_SHAPE})"
+    )
+    parser.add_argument(
+        "--n-basis", type=int, default=5, metavar="N", help="basis functions per DoF (default: 5)"
+    )
+    parser.add_argument(
+        "--png", type=Path, metavar="FILE", help="write the plot to FILE (default: lasa_SHAPE.png)"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Learn, print the MSEs, write the plot."""
+    if args.shape not in lasa_names():
+        print(
+            f"error: unknown LASA shape {args.shape!r}; expected one of {lasa_names()}",
+            file=sys.stderr,
+        )
+        return 2
+    with warnings.catch_warnings():
+        # LASA demonstrations end while still moving; the benchmark reports it.
+        warnings.simplefilter("ignore", DemonstrationWarning)
+        demos = load_lasa(args.shape).preprocess(n_samples=100)
+    fits = {
+        "fixed basis": learn(demos, args.n_basis, optimize_basis=False),
+        "optimised basis": learn(demos, args.n_basis),
+        "refined": learn(demos, args.n_basis, refine=True),
+    }
+    print(f"LASA {args.shape}: {demos.n_demos} demonstrations, N={args.n_basis}")
+    print(f"{'method':<16}{'position MSE (mm²)':>20}{'velocity MSE ((mm/s)²)':>26}")
+    for label, primitives in fits.items():
+        pos, vel = reproduction_errors(primitives, demos)
+        print(f"{label:<16}{pos:>20.4g}{vel:>26.4g}")
+    path = args.png or Path(f"lasa_{args.shape}.png")
+    plot(demos, fits, path, f"LASA {args.shape}, N = {args.n_basis}")
+    print(f"wrote {path}")
+    return 0

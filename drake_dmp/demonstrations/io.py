@@ -1,0 +1,213 @@
+"""Reading and writing demonstration sets: CSV (one file per demonstration) and NPZ.
+
+CSV layout: a header row, then one row per sample; one time column (seconds, default name
+``t``) and one column per DoF; the DoF names come from the header and must be the same, in
+the same order, in every file.
+
+NPZ layout (written by :func:`save_npz`, read with ``allow_pickle=False``):
+
+- ``format``: the string ``"drake-dmp-demonstrations"``; ``version``: integer 1;
+- ``dof_names``: unicode array (F,); ``n_demos``: integer D;
+- ``times_<d>`` (T_d,), ``positions_<d>`` (T_d, F) for d = 0 .. D-1, and optionally
+  ``velocities_<d>``, ``accelerations_<d>`` (T_d, F) when the demonstration has them.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from drake_dmp.demonstrations.recordings import Demonstration, DemonstrationSet
+
+NPZ_FORMAT = "drake-dmp-demonstrations"
+NPZ_VERSION = 1
+
+PathLike = str | os.PathLike
+
+
+def _read_csv(path: Path, time_column: str, delimiter: str) -> tuple[list[str], np.ndarray]:
+    with path.open(newline="") as handle:
+        reader = csv.reader(handle, delimiter=delimiter)
+        try:
+            header = [name.strip() for name in next(reader)]
+        except StopIteration:
+            raise ValueError(f"{path}: file is empty; expected a header row") from None
+        if time_column not in header:
+            raise ValueError(f"{path}: no time column {time_column!r}; header is {header}")
+        rows = []
+        for line, row in enumerate(reader, start=2):
+            if not row or all(not cell.strip() for cell in row):
+                continue
+            if len(row) != len(header):
+                raise ValueError(
+                    f"{path}, line {line}: {len(row)} values; expected {len(header)} (the header)"
+                )
+            try:
+                rows.append([float(cell) for cell in row])
+            except ValueError:
+                raise ValueError(
+                    f"{path}, line {line}: non-numeric value in {row}; expected numbers"
+                ) from None
+    if len(header) < 2:
+        raise ValueError(f"{path}: header {header} has no DoF column besides {time_column!r}")
+    duplicates = sorted({h for h in header if header.count(h) > 1})
+    if duplicates:
+        raise ValueError(f"{path}: duplicate column names {duplicates}")
+    return header, np.array(rows, dtype=float).reshape(-1, len(header))
+
+
+def load_csv(
+    path_or_paths: PathLike | Sequence[PathLike],
+    *,
+    time_column: str = "t",
+    delimiter: str = ",",
+) -> DemonstrationSet:
+    """Load demonstrations from CSV files, one file per demonstration.
+
+    Args:
+        path_or_paths: A file, a sequence of files, or a directory (all ``*.csv`` in it,
+            sorted by name).
+        time_column: Name of the time column (seconds).
+        delimiter: Field delimiter.
+
+    Returns:
+        The set, DoF names from the header (order of the columns, time column removed).
+
+    Raises:
+        ValueError: On a missing file/time column, unparsable rows, inconsistent headers
+            (naming the file), or invalid samples (naming the file and demonstration).
+    """
+    if isinstance(path_or_paths, str | os.PathLike):
+        root = Path(path_or_paths)
+        paths = sorted(root.glob("*.csv")) if root.is_dir() else [root]
+        if not paths:
+            raise ValueError(f"{root}: directory holds no *.csv files")
+    else:
+        paths = [Path(p) for p in path_or_paths]
+        if not paths:
+            raise ValueError("path_or_paths is empty; expected at least one CSV file")
+    demos, names, first = [], None, None
+    for d, path in enumerate(paths):
+        if not path.is_file():
+            raise ValueError(f"{path}: no such file")
+        header, data = _read_csv(path, time_column, delimiter)
+        k = header.index(time_column)
+        dofs = header[:k] + header[k + 1 :]
+        if names is None:
+            names, first = dofs, path
+        elif dofs != names:
+            raise ValueError(
+                f"{path}: DoF columns {dofs} differ from {names} in {first}; expected the same "
+                "columns in the same order in every file"
+            )
+        try:
+            demos.append(Demonstration(data[:, k], np.delete(data, k, axis=1)))
+        except ValueError as err:
+            raise ValueError(f"{path} (demonstration {d}): {err}") from err
+    return DemonstrationSet(demos, dof_names=names)
+
+
+def save_csv(
+    demos: DemonstrationSet,
+    directory: PathLike,
+    *,
+    prefix: str = "demo",
+    time_column: str = "t",
+) -> list[Path]:
+    """Write each demonstration's times and positions to ``<directory>/<prefix>_<d>.csv``.
+
+    Values are written with 17 significant digits, so :func:`load_csv` restores them
+    exactly. Velocities/accelerations are not written (use :func:`save_npz`).
+
+    Args:
+        demos: The set.
+        directory: Output directory (created if missing).
+        prefix: File name prefix.
+        time_column: Name of the time column.
+
+    Returns:
+        The written paths, in demonstration order.
+    """
+    if time_column in demos.dof_names:
+        raise ValueError(f"time_column {time_column!r} clashes with a DoF name {demos.dof_names}")
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    width = len(str(demos.n_demos - 1))
+    paths = []
+    for d, demo in enumerate(demos):
+        path = out / f"{prefix}_{d:0{width}d}.csv"
+        data = np.column_stack([demo.times, demo.positions])
+        header = ",".join([time_column, *demos.dof_names])
+        np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.17g")
+        paths.append(path)
+    return paths
+
+
+def save_npz(demos: DemonstrationSet, path: PathLike) -> None:
+    """Save a set to an ``.npz`` file (layout in the module docstring; no pickled objects).
+
+    Args:
+        demos: The set.
+        path: Output file.
+    """
+    arrays: dict[str, np.ndarray] = {
+        "format": np.array(NPZ_FORMAT),
+        "version": np.array(NPZ_VERSION),
+        "dof_names": np.array(demos.dof_names, dtype=str),
+        "n_demos": np.array(demos.n_demos),
+    }
+    for d, demo in enumerate(demos):
+        arrays[f"times_{d}"] = demo.times
+        arrays[f"positions_{d}"] = demo.positions
+        if demo.velocities is not None:
+            arrays[f"velocities_{d}"] = demo.velocities
+        if demo.accelerations is not None:
+            arrays[f"accelerations_{d}"] = demo.accelerations
+    with open(path, "wb") as handle:
+        np.savez(handle, **arrays)
+
+
+def load_npz(path: PathLike) -> DemonstrationSet:
+    """Load a set written by :func:`save_npz` (``allow_pickle=False``).
+
+    Args:
+        path: The ``.npz`` file.
+
+    Returns:
+        The set.
+
+    Raises:
+        ValueError: If the file is not a drake-dmp demonstration file of a known version,
+            or misses arrays.
+    """
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            content = {key: data[key] for key in data.files}
+    except (OSError, ValueError) as err:
+        raise ValueError(f"{path}: not a readable .npz file ({err})") from err
+    fmt = str(content.get("format", ""))
+    if fmt != NPZ_FORMAT:
+        raise ValueError(f"{path}: format is {fmt!r}; expected {NPZ_FORMAT!r}")
+    version = int(content.get("version", -1))
+    if version != NPZ_VERSION:
+        raise ValueError(f"{path}: version {version}; expected {NPZ_VERSION}")
+    try:
+        n_demos = int(content["n_demos"])
+        names = [str(n) for n in content["dof_names"]]
+        demos = []
+        for d in range(n_demos):
+            demos.append(
+                Demonstration(
+                    content[f"times_{d}"],
+                    content[f"positions_{d}"],
+                    content.get(f"velocities_{d}"),
+                    content.get(f"accelerations_{d}"),
+                )
+            )
+    except KeyError as err:
+        raise ValueError(f"{path}: missing array {err.args[0]!r}") from None
+    return DemonstrationSet(demos, dof_names=names)

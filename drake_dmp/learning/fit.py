@@ -1,0 +1,355 @@
+"""Learning one DoF: the constrained nonlinear least squares (6) subject to (5).
+
+For one DoF with D demonstrations sampled at the phases ``s`` (M,), normalised time
+(τ = 1), the acceleration residual of demonstration d is
+``r_d = α q̄_d + β q̄'_d + Φ(c, σ) w_d - q̄''_d`` and the objective is ``½ Σ_d ‖r_d‖²``.
+
+The weights enter linearly, so we solve it by *variable projection* (Golub & Pereyra):
+for given basis parameters ``p = (c, σ)`` the D weight vectors are the least-squares
+solution, and the reduced objective ``f(p)`` has the exact gradient
+``∂f/∂p = Σ_d r_dᵀ (∂Φ/∂p) w_d`` (the weights are stationary). SLSQP then handles the
+2N basis parameters under the linear constraints (5). The fixed basis (equidistant
+centres, widths on the constraint) is the feasible start and the fallback: the returned
+objective is never worse than it.
+
+The optional *trajectory refinement* minimises the integrated position error instead,
+``½ Σ_d ‖q_d(x̄_d(0); w_d, p) - q̄_d‖²``. The reproduced positions are affine in the
+weights, ``q_d = q_free,d + L Φ_nodes(p) w_d`` with a fixed linear operator ``L`` (exact
+propagation and Gauss-Legendre quadrature on a fine grid), so the same variable
+projection applies.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+
+from drake_dmp.model.basis import (
+    basis_jacobians,
+    constraint_violation,
+    fixed_basis,
+    gaussian_basis,
+    linear_constraints,
+)
+from drake_dmp.model.config import DmpConfig
+from drake_dmp.model.dynamics import _GL_NODES, _GL_WEIGHTS, system_matrices
+
+FEASIBILITY_TOL = 1e-9
+
+
+class FitWarning(UserWarning):
+    """The optimiser did not converge or could not improve on the fixed basis."""
+
+
+@dataclass(frozen=True)
+class DofFit:
+    """Result of learning one DoF.
+
+    Attributes:
+        centers: Basis centres (N,).
+        widths: Basis widths (N,).
+        weights: One weight vector per demonstration (D, N).
+        objective: Acceleration objective (6) at the returned parameters.
+        fixed_objective: Objective (6) of the fixed-basis fit (the start).
+        trajectory_objective: Position objective at the returned parameters, when refined.
+        fixed_trajectory_objective: Position objective before refinement, when refined.
+        status: Solver status message.
+        success: Whether the solver reported convergence (or nothing was to be done).
+        iterations: Solver iterations (accumulated over both stages).
+        seconds: Wall time of the fit.
+        method: ``"fixed"``, ``"optimized"`` or ``"refined"``.
+    """
+
+    centers: np.ndarray
+    widths: np.ndarray
+    weights: np.ndarray
+    objective: float
+    fixed_objective: float
+    trajectory_objective: float | None
+    fixed_trajectory_objective: float | None
+    status: str
+    success: bool
+    iterations: int
+    seconds: float
+    method: str
+
+
+def _lstsq(phi: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return np.linalg.lstsq(phi, y, rcond=None)[0]
+
+
+def acceleration_targets(
+    positions: np.ndarray, velocities: np.ndarray, accelerations: np.ndarray, config: DmpConfig
+) -> np.ndarray:
+    """Forcing values each demonstration needs: ``q̄'' - α q̄ - β q̄'`` as (M, D)."""
+    return (accelerations - config.alpha * positions - config.beta * velocities).T
+
+
+@dataclass(frozen=True)
+class _Propagator:
+    """Maps forcing values at quadrature nodes to positions at the samples (τ = 1)."""
+
+    nodes: np.ndarray  # (S*3,) phases of the quadrature nodes
+    L: np.ndarray  # (M, S*3) positions from forcing
+    free: np.ndarray  # (M, 2) positions from the initial state [q, q']
+
+
+@lru_cache(maxsize=16)
+def _propagator(
+    phase_key: tuple[float, ...], alpha: float, beta: float, substeps: int
+) -> _Propagator:
+    phase = np.asarray(phase_key)
+    if not np.allclose(np.diff(phase), phase[1] - phase[0]):
+        raise ValueError("trajectory refinement needs uniformly spaced phases")
+    A, B = system_matrices(DmpConfig(alpha=alpha, beta=beta))
+    h = (phase[1] - phase[0]) / substeps
+    n_steps = (len(phase) - 1) * substeps
+    Ad = scipy.linalg.expm(A * h)
+    Gj = np.stack(
+        [
+            w * h * scipy.linalg.expm(A * h * (1 - th)) @ B
+            for th, w in zip(_GL_NODES, _GL_WEIGHTS, strict=True)
+        ]
+    )
+    powers = np.empty((n_steps + 1, 2))  # e1ᵀ Ad^l
+    row = np.array([1.0, 0.0])
+    for lag in range(n_steps + 1):
+        powers[lag] = row
+        row = row @ Ad
+    coeff = powers[:n_steps] @ Gj.T  # (lags, 3): e1ᵀ Ad^lag Gj
+    M = len(phase)
+    L = np.zeros((M, n_steps, 3))
+    for m in range(1, M):
+        k = m * substeps
+        L[m, :k] = coeff[k - 1 :: -1][:k]
+    free = powers[::substeps][:M]
+    t = phase[0] + h * np.arange(n_steps)
+    nodes = (t[:, None] + h * _GL_NODES[None, :]).ravel()
+    return _Propagator(nodes=nodes, L=L.reshape(M, -1), free=free)
+
+
+class _Problem:
+    """Reduced (variable projection) objective with its gradient, scaled by ``scale``."""
+
+    def __init__(
+        self, s_eval: np.ndarray, targets: np.ndarray, n_basis: int, operator: np.ndarray | None
+    ):
+        self.s_eval = s_eval
+        self.targets = targets
+        self.n = n_basis
+        self.operator = operator
+        self.scale = 1.0
+
+    def _basis(self, p: np.ndarray, with_jacobians: bool) -> tuple[np.ndarray, ...]:
+        c, sig = p[: self.n], p[self.n :]
+        if with_jacobians:
+            mats = basis_jacobians(self.s_eval, c, sig)
+        else:
+            mats = (gaussian_basis(self.s_eval, c, sig),)
+        if self.operator is not None:  # one product for Φ and both Jacobians
+            stacked = self.operator @ np.hstack(mats)
+            mats = tuple(np.hsplit(stacked, len(mats)))
+        return mats
+
+    def weights_and_residual(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        phi = self._basis(p, with_jacobians=False)[0]
+        w = _lstsq(phi, self.targets)
+        return w, phi @ w - self.targets
+
+    def value(self, p: np.ndarray) -> float:
+        _, r = self.weights_and_residual(p)
+        return 0.5 * float(np.sum(r * r))
+
+    def __call__(self, p: np.ndarray) -> tuple[float, np.ndarray]:
+        phi, dc, ds = self._basis(p, with_jacobians=True)
+        w = _lstsq(phi, self.targets)
+        r = phi @ w - self.targets
+        g = r @ w.T  # (M, N)
+        grad = np.concatenate([np.sum(g * dc, axis=0), np.sum(g * ds, axis=0)])
+        return 0.5 * float(np.sum(r * r)) / self.scale, grad / self.scale
+
+
+def _repair(p: np.ndarray, n: int, config: DmpConfig, n_samples: int) -> np.ndarray:
+    """Push a nearly feasible point into (5): clip, order the centres, clip the widths."""
+    c = np.clip(p[:n].copy(), 0.0, 1.0)
+    for i in range(1, n):
+        c[i] = max(c[i], c[i - 1] + config.delta_c)
+    sig = np.clip(p[n:], config.width_floor(n_samples), config.sigma_hat * (1.0 - c))
+    return np.concatenate([c, sig])
+
+
+def _check_fit(
+    name: str,
+    centers: np.ndarray,
+    widths: np.ndarray,
+    weights: np.ndarray,
+    config: DmpConfig,
+    n_samples: int,
+) -> None:
+    """Refuse to return a fit that violates (5) or has non-finite weights."""
+    violation = constraint_violation(centers, widths, config, n_samples)
+    if violation > FEASIBILITY_TOL:  # unreachable by construction; never return bad parameters
+        raise RuntimeError(
+            f"DoF '{name}': internal error, constraints (5) violated by {violation:.3g}"
+        )
+    if not np.all(np.isfinite(weights)):
+        raise RuntimeError(f"DoF '{name}': non-finite weights; check the demonstrations")
+
+
+def _minimize(problem: _Problem, p0: np.ndarray, config: DmpConfig, n_samples: int, max_iter: int):
+    """SLSQP from the feasible ``p0``; returns the best feasible point it visited.
+
+    SLSQP iterates may leave the feasible set, and at its iteration limit the last iterate
+    need not be the best one, so every iterate is repaired, checked against (5) and kept
+    if it is the best so far. Never returns a point worse than ``p0``.
+    """
+    G, g = linear_constraints(problem.n, config, n_samples)
+    f0 = problem.value(p0)
+    problem.scale = f0 if f0 > 0 else 1.0
+    best = [p0, f0]
+
+    def consider(p: np.ndarray) -> None:
+        if not np.all(np.isfinite(p)):
+            return
+        if np.max(G @ p - g) > 0:
+            p = _repair(p, problem.n, config, n_samples)
+        if np.max(G @ p - g) > FEASIBILITY_TOL:
+            return
+        f = problem.value(p)
+        if f < best[1]:
+            best[:] = [p.copy(), f]
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = scipy.optimize.minimize(
+            problem,
+            p0,
+            jac=True,
+            method="SLSQP",
+            constraints=[{"type": "ineq", "fun": lambda p: g - G @ p, "jac": lambda p: -G}],
+            options={"maxiter": max_iter, "ftol": 1e-12},
+            callback=consider,
+        )
+    consider(res.x)
+    p, f = best
+    return p, f, res, p is not p0
+
+
+def fit_dof(
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    accelerations: np.ndarray,
+    phase: np.ndarray,
+    *,
+    n_basis: int,
+    config: DmpConfig,
+    optimize_basis: bool = True,
+    refine: bool = False,
+    max_iter: int = 200,
+    substeps: int = 2,
+    name: str = "q0",
+) -> DofFit:
+    """Learn the shared basis and D weight vectors of one DoF.
+
+    Args:
+        positions: Shifted positions q̄ (D, M), ending at 0.
+        velocities: q̄' with respect to normalised time (D, M).
+        accelerations: q̄'' with respect to normalised time (D, M).
+        phase: Phases of the samples (M,), from 0 to 1.
+        n_basis: Number N of basis functions.
+        config: Fixed parameters (α, β, ε, Δc, width floor).
+        optimize_basis: Solve the NLP (6); otherwise keep the fixed basis (a linear fit).
+        refine: After (6), minimise the reproduced position error (needs uniform phases).
+        max_iter: Iteration limit of each SLSQP stage.
+        substeps: Integration sub-steps per sample interval for the refinement (2 gives
+            a relative error of 1e-8 against 32 for the narrowest admissible basis).
+        name: DoF name used in messages.
+
+    Returns:
+        The fit; ``weights`` has shape (D, N).
+    """
+    start = time.perf_counter()
+    M = len(phase)
+    centers, widths = fixed_basis(n_basis, config, M)
+    p0 = np.concatenate([centers, widths])
+    targets = acceleration_targets(positions, velocities, accelerations, config)
+    accel = _Problem(phase, targets, n_basis, None)
+    weights, r = accel.weights_and_residual(p0)
+    fixed_objective = 0.5 * float(np.sum(r * r))
+    p, objective, status, success, iterations, method = (
+        p0,
+        fixed_objective,
+        "fixed basis",
+        True,
+        0,
+        "fixed",
+    )
+    moving = bool(np.any(targets != 0))
+    if optimize_basis and moving:
+        p, objective, res, improved = _minimize(accel, p0, config, M, max_iter)
+        status, success, iterations, method = (
+            str(res.message),
+            bool(res.success),
+            int(res.nit),
+            "optimized",
+        )
+        if not improved:
+            warnings.warn(
+                f"DoF '{name}': the basis optimisation returned no feasible improvement "
+                f"(SLSQP: {res.message}); keeping the fixed basis",
+                FitWarning,
+                stacklevel=3,
+            )
+            method = "fixed"
+    traj_obj = traj_obj0 = None
+    if refine and moving:
+        prop = _propagator(tuple(np.asarray(phase, float)), config.alpha, config.beta, substeps)
+        x0 = np.stack([positions[:, 0], velocities[:, 0]], axis=1)  # (D, 2)
+        traj_targets = (positions - x0 @ prop.free.T).T  # (M, D)
+        traj = _Problem(prop.nodes, traj_targets, n_basis, prop.L)
+        traj_obj0 = traj.value(p)
+        # The reproduced-motion landscape has poor local minima: start from both the
+        # acceleration fit and the fixed basis and keep the better result.
+        p_ref, traj_obj, res, improved = _minimize(traj, p, config, M, max_iter)
+        iterations += int(res.nit)
+        if method != "fixed":
+            p_alt, obj_alt, res_alt, _ = _minimize(traj, p0, config, M, max_iter)
+            iterations += int(res_alt.nit)
+            if obj_alt < traj_obj:
+                p_ref, traj_obj, res, improved = p_alt, obj_alt, res_alt, True
+        if improved:
+            p, method, status, success = p_ref, "refined", str(res.message), bool(res.success)
+            objective = accel.value(p)
+        else:
+            warnings.warn(
+                f"DoF '{name}': the trajectory refinement found no feasible improvement "
+                f"(SLSQP: {res.message}); keeping the acceleration fit",
+                FitWarning,
+                stacklevel=3,
+            )
+    c, sig = p[:n_basis], p[n_basis:]
+    if method == "refined":
+        weights = traj.weights_and_residual(p)[0]
+    else:
+        weights = accel.weights_and_residual(p)[0]
+    _check_fit(name, c, sig, weights, config, M)
+    return DofFit(
+        centers=c,
+        widths=sig,
+        weights=weights.T.copy(),
+        objective=objective,
+        fixed_objective=fixed_objective,
+        trajectory_objective=traj_obj,
+        fixed_trajectory_objective=traj_obj0,
+        status=status,
+        success=success,
+        iterations=iterations,
+        seconds=time.perf_counter() - start,
+        method=method,
+    )

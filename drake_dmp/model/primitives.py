@@ -1,0 +1,298 @@
+"""Learned primitives of F DoF x D demonstrations, their reproduction and file format.
+
+Shapes: ``centers`` and ``widths`` (F, N) (one basis shared by the D demonstrations of a
+DoF), ``weights`` (F, D, N), ``initial_states`` (F, D, 2) = ``[q̄, q̄']`` of each
+demonstration in shifted coordinates and normalised time, ``durations`` (D,) in
+seconds, ``goals`` (D, F) in the original position units.
+
+File format (``.npz``, loaded with ``allow_pickle=False``, so loading never runs code):
+the arrays above under their names, plus ``meta``: a JSON string with
+``{"format": "drake-dmp-primitives", "version": 1, "dof_names": [...], "config": {...},
+"fit": [...]}``.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drake_dmp.model.basis import gaussian_basis
+from drake_dmp.model.config import DmpConfig
+from drake_dmp.model.dynamics import hermite_resample, simulate
+
+FORMAT_NAME = "drake-dmp-primitives"
+FORMAT_VERSION = 1
+_ARRAYS = ("centers", "widths", "weights", "initial_states", "durations", "goals")
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A motion in the original units and time scale.
+
+    Attributes:
+        times: Times (T,) in seconds, starting at 0.
+        positions: Positions (T, F).
+        velocities: Velocities (T, F) per second.
+        dof_names: Names of the F DoF.
+    """
+
+    times: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    dof_names: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class PrimitiveSet:
+    """Generalized DMPs for F DoF, each encoding D demonstrations with one shared basis.
+
+    Build one with :func:`drake_dmp.learn` or :meth:`load`.
+    """
+
+    centers: np.ndarray
+    widths: np.ndarray
+    weights: np.ndarray
+    initial_states: np.ndarray
+    durations: np.ndarray
+    goals: np.ndarray
+    dof_names: tuple[str, ...]
+    config: DmpConfig = field(default_factory=DmpConfig)
+    fit_info: tuple[dict[str, Any], ...] = ()
+
+    def __post_init__(self) -> None:
+        arrays = {name: np.array(getattr(self, name), dtype=float) for name in _ARRAYS}
+        F, N = arrays["centers"].shape if arrays["centers"].ndim == 2 else (None, None)
+        if F is None:
+            raise ValueError(f"centers must have shape (F, N); got {arrays['centers'].shape}")
+        D = arrays["weights"].shape[1] if arrays["weights"].ndim == 3 else None
+        expected = {
+            "centers": (F, N),
+            "widths": (F, N),
+            "weights": (F, D, N),
+            "initial_states": (F, D, 2),
+            "durations": (D,),
+            "goals": (D, F),
+        }
+        for name, shape in expected.items():
+            if arrays[name].shape != shape:
+                raise ValueError(f"{name} must have shape {shape}; got {arrays[name].shape}")
+            if not np.all(np.isfinite(arrays[name])):
+                raise ValueError(f"{name} contains NaN or inf")
+        if np.any(arrays["widths"] <= 0):
+            raise ValueError("widths must be positive")
+        if np.any(arrays["durations"] <= 0):
+            raise ValueError(f"durations must be positive; got {arrays['durations']}")
+        names = tuple(self.dof_names)
+        if len(names) != F:
+            raise ValueError(f"dof_names has {len(names)} names; expected {F}")
+        for name, value in arrays.items():
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "dof_names", names)
+        object.__setattr__(self, "fit_info", tuple(dict(x) for x in self.fit_info))
+
+    @property
+    def n_dofs(self) -> int:
+        """Number F of DoF."""
+        return self.centers.shape[0]
+
+    @property
+    def n_demos(self) -> int:
+        """Number D of demonstrations (dynamical systems) per DoF."""
+        return self.weights.shape[1]
+
+    @property
+    def n_basis(self) -> int:
+        """Number N of basis functions per DoF."""
+        return self.centers.shape[1]
+
+    @property
+    def duration(self) -> float:
+        """Default duration τ for new motions: the mean demonstration duration (s)."""
+        return float(np.mean(self.durations))
+
+    @property
+    def goal(self) -> np.ndarray:
+        """Default goal: the mean of the demonstrations' goals (F,)."""
+        return self.goals.mean(axis=0)
+
+    def select(self, dofs: Sequence[str | int]) -> PrimitiveSet:
+        """Return the primitives of a subset of DoF (by name or index), in the given order.
+
+        Raises:
+            ValueError: For an unknown name, an index out of range, or an empty selection.
+        """
+        if len(dofs) == 0:
+            raise ValueError("select needs at least one DoF")
+        index = []
+        for dof in dofs:
+            if isinstance(dof, str):
+                if dof not in self.dof_names:
+                    raise ValueError(f"unknown DoF {dof!r}; expected one of {list(self.dof_names)}")
+                index.append(self.dof_names.index(dof))
+            elif isinstance(dof, (int, np.integer)) and 0 <= dof < self.n_dofs:
+                index.append(int(dof))
+            else:
+                raise ValueError(f"DoF index {dof!r} out of range [0, {self.n_dofs})")
+        by_name = {info.get("dof"): info for info in self.fit_info}
+        return PrimitiveSet(
+            centers=self.centers[index],
+            widths=self.widths[index],
+            weights=self.weights[index],
+            initial_states=self.initial_states[index],
+            durations=self.durations,
+            goals=self.goals[:, index],
+            dof_names=tuple(self.dof_names[i] for i in index),
+            config=self.config,
+            fit_info=tuple(
+                by_name[self.dof_names[i]] for i in index if self.dof_names[i] in by_name
+            ),
+        )
+
+    def forcing(self, s: np.ndarray) -> np.ndarray:
+        """Forcing terms u_fd(s) of all F x D systems, shape (S..., F, D)."""
+        s = np.asarray(s, dtype=float)
+        psi = gaussian_basis(s[..., None], self.centers, self.widths)  # (S..., F, N)
+        return np.einsum("...fn,fdn->...fd", psi, self.weights)
+
+    def simulate_references(
+        self,
+        t_end: float = 1.0,
+        *,
+        step: float | None = None,
+        demos: slice | list[int] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Integrate the learned DS from their own demonstrations' initial states.
+
+        Args:
+            t_end: Final normalised time (phase); values beyond 1 show the settling.
+            step: Integration step in normalised time (default: a quarter of the
+                narrowest basis width, at most 1e-3).
+            demos: Which demonstrations to integrate (default: all D).
+
+        Returns:
+            ``(s, x)``: phases (S,) and states (S, F, D', 2) in normalised time.
+        """
+        if step is None:
+            step = min(1e-3, float(self.widths.min()) / 4)
+        index = slice(None) if demos is None else demos
+        weights = self.weights[:, index]
+        x0 = self.initial_states[:, index]
+        F, D = weights.shape[:2]
+
+        def forcing(s: np.ndarray) -> np.ndarray:
+            psi = gaussian_basis(s[:, None], self.centers, self.widths)  # (S, F, N)
+            return np.einsum("sfn,fdn->sfd", psi, weights).reshape(len(s), F * D)
+
+        s, x = simulate(forcing, x0.reshape(F * D, 2), t_end, config=self.config, step=step)
+        return s, x.reshape(len(s), F, D, 2)
+
+    def reproduce(
+        self, d: int, *, times: np.ndarray | None = None, n_samples: int = 200
+    ) -> Trajectory:
+        """Reproduce demonstration ``d`` by integrating its DS from its initial state.
+
+        Args:
+            d: Demonstration index.
+            times: Query times in seconds (default: ``n_samples`` from 0 to its duration).
+            n_samples: Number of samples when ``times`` is not given.
+
+        Returns:
+            The trajectory in the original units (goal added back) and time scale.
+        """
+        if not 0 <= d < self.n_demos:
+            raise ValueError(f"demonstration index d={d} out of range [0, {self.n_demos})")
+        T = float(self.durations[d])
+        times = np.linspace(0.0, T, n_samples) if times is None else np.asarray(times, dtype=float)
+        if times.ndim != 1 or np.any(times < 0):
+            raise ValueError("times must be a 1-D array of non-negative seconds")
+        t_end = max(1.0, float(times.max()) / T) if times.size else 1.0
+        s, x = self.simulate_references(t_end, demos=[d])
+        xq = hermite_resample(s, x[:, :, 0, :], times / T)  # (Q, F, 2)
+        return Trajectory(
+            times=times,
+            positions=xq[..., 0] + self.goals[d],
+            velocities=xq[..., 1] / T,
+            dof_names=self.dof_names,
+        )
+
+    def generalize(self, q0: np.ndarray, qd0: np.ndarray | None = None, **options: Any):
+        """Run the implicit DS (8) from any start state (see ``generalization.generalize``).
+
+        Args:
+            q0: Start positions (F,) in the task's units.
+            qd0: Start velocities (F,) per second (default zero).
+            **options: Keyword options of :func:`~drake_dmp.online.generalization.generalize`
+                (``duration``, ``goal``, ``dt``, ``t_end``, ``H``, ``kappa``).
+
+        Returns:
+            A :class:`~drake_dmp.online.generalization.GeneralizationResult`.
+        """
+        from drake_dmp.online.generalization import generalize
+
+        return generalize(self, q0, qd0, **options)
+
+    def save(self, path: str | Path) -> None:
+        """Write the primitives to an ``.npz`` file (see the module docstring)."""
+        meta = {
+            "format": FORMAT_NAME,
+            "version": FORMAT_VERSION,
+            "dof_names": list(self.dof_names),
+            "config": self.config.to_dict(),
+            "fit": [_jsonable(x) for x in self.fit_info],
+        }
+        arrays = {name: getattr(self, name) for name in _ARRAYS}
+        with open(path, "wb") as f:
+            np.savez(f, meta=np.array(json.dumps(meta)), **arrays)
+
+    @classmethod
+    def load(cls, path: str | Path) -> PrimitiveSet:
+        """Read primitives written by :meth:`save`.
+
+        Raises:
+            ValueError: If the file is not a drake-dmp primitives file, has another
+                version, or its contents are inconsistent.
+        """
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                contents = {key: data[key] for key in data.files}
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+            raise ValueError(f"{path}: not a readable drake-dmp primitives file ({exc})") from exc
+        missing = [k for k in ("meta", *_ARRAYS) if k not in contents]
+        if missing:
+            raise ValueError(f"{path}: missing entries {missing}; not a drake-dmp primitives file")
+        try:
+            meta = json.loads(str(contents["meta"]))
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{path}: corrupt metadata ({exc})") from exc
+        if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
+            raise ValueError(f"{path}: format is {meta.get('format')!r}; expected {FORMAT_NAME!r}")
+        if meta.get("version") != FORMAT_VERSION:
+            raise ValueError(
+                f"{path}: file format version {meta.get('version')!r} is not supported; "
+                f"expected {FORMAT_VERSION}"
+            )
+        try:
+            return cls(
+                **{k: contents[k] for k in _ARRAYS},
+                dof_names=tuple(meta["dof_names"]),
+                config=DmpConfig.from_dict(meta["config"]),
+                fit_info=tuple(meta.get("fit", ())),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"{path}: inconsistent primitives file ({exc})") from exc
+
+
+def _jsonable(info: dict[str, Any]) -> dict[str, Any]:
+    out = {}
+    for key, value in info.items():
+        if isinstance(value, np.generic):
+            value = value.item()
+        out[key] = value
+    return out

@@ -1,0 +1,498 @@
+"""DMP-based model predictive control (11)-(15) with polyhedral state constraints.
+
+Notation (paper Sec. 5.2-5.3): F DoF, D demonstrations per DoF, preview window of P steps.
+Per DoF the augmented system (11) is ``x[k+1] = Ā x[k] + B̄ μ[k]ᵀ γ[k]`` with
+``μ[k] = [u[k]; 1]`` (D+1) and ``γ[k] = [λ[k]; λ̃[k]]`` (D+1); ``Γ_f`` stacks
+``γ_f[k] … γ_f[k+P]`` ((D+1)(P+1)). ``Ā``, ``B̄``, ``u`` and the reference states ``R`` come
+from one :class:`~drake_dmp.online.references.ReferenceTable` (exact ZOH), positions are shifted
+(``q - goal``) inside, velocities per second; everything the caller sees is in the task's
+absolute coordinates.
+
+The QP solved every step is (14)/(15):
+
+    minimise  Σ_f ‖ΔX_f‖²_H + κ l_f[k]ᵀλ_f[k] + ν Σ_p λ̃_f[k+p]² (+ ρ Σ_p ‖λ_f[k+p] - λ_f[k+p-1]‖²)
+    s.t.      1ᵀλ_f[k+p] = 1, λ_f[k+p] ≥ 0                     p = 0..P
+              Hᵀ[k+p] q[k+p] + E[k+p] ≤ 0                      p = 1..P  (couples the DoF)
+              joint position / velocity limits on x_f[k+p]      p = 1..P  (beyond the paper)
+
+``ΔX_f = Φ x_f[k] + Z Γ_f`` (12) and ``X_f = Φ₁ x_f[k] + Υ Γ_f``; :func:`~drake_dmp.online.mpc.prediction.prediction_Z` and
+:func:`~drake_dmp.online.mpc.prediction.prediction_upsilon` build them. Two formulations
+of the same QP:
+
+- ``formulation="condensed"`` (default, the fast path,
+  :mod:`~drake_dmp.online.mpc.condensed`): the condensed QP over Γ only,
+  per DoF, with the equalities ``1ᵀλ = 1`` eliminated by substitution (λ_D = 1 - Σ λ_d),
+  prediction matrices built vectorised over the F DoF, unit-norm constraint rows, and
+  solved by DAQP (dual active set, exact) with one kept ``daqp.Model`` per problem
+  (warm-started working set; H and A are passed again only when they changed). The
+  objective (14) is separable per DoF, and every constraint row whose normal has a single
+  non-zero component (joint limits, ``q_y ≥ 0.4``, axis-aligned faces) is a bound on one
+  DoF's predicted positions; only DoF joined by an active row with several non-zero
+  components are solved as one joint QP. A Tikhonov term 1e-7 ‖λ‖² makes the Hessian
+  positive definite (a failed solve is retried cold with 1e-10).
+- ``formulation="sparse"`` (:mod:`~drake_dmp.online.mpc.sparse`) on any
+  :mod:`drake_dmp.online.qp` backend (``"daqp"``, ``"osqp"``, ``"mathprog"``, ``"clarabel"``):
+  the *sparse* form, with the predicted states as extra variables tied by the dynamics
+  (11) as equality rows (banded KKT), values updated in a fixed sparsity pattern.
+  OSQP (first order) reaches its iteration limit on constrained problems with ν = 1e4
+  (the auxiliary input needs values ~50 to act through B̄ ~ 1e-4): use it only unconstrained.
+
+In the sparse form, without coupling slots (no constraints, obstacles or extra slots) the
+F DoF are independent and are solved as F small QPs. The κ term acts on the current weights λ[k]
+only, as in (13); ``ρ`` (``smoothing``, default 1e-9) is ours: it makes the otherwise
+non-unique future weights inside the hull unique (constant), without changing the
+applied input measurably.
+
+Constraint slots: the sparsity pattern is fixed at construction, so every prediction step
+has the same number of coupling rows, ``len(constraints) + len(obstacles) +
+n_extra_constraints``; an inactive slot has zero coefficients and bounds ±inf.
+
+Obstacles (Sec. 5.3, LP (16)): after each step the ray from the planned ``q[k+1+P]``
+along its velocity (relative to the obstacle's) is cast at every obstacle
+(:func:`drake_dmp.online.obstacles.ray_cast`); a hit face becomes the constraint for that
+obstacle at the absolute time index ``k+1+P``, and constraints stay attached to their
+time index as the window slides (one face per obstacle and time; a miss leaves that time
+unconstrained). On the first step the faces are cast from every predicted state of an
+unconstrained first plan, so obstacles close to the start are covered too.
+
+Faults (never NaN, never an exception inside :meth:`DmpMpc.step`): when the QP is not
+solved the controller falls back, in this order, to (1) the previous hard-constrained plan
+shifted by the steps since it was made (at most P), (2) the same QP with every position
+and constraint row softened by a slack with a large quadratic penalty (logged as a
+warning; velocity limits stay hard, which is always feasible since λ̃ is free), (3) the
+projector DS (8) (λ from (10), λ̃ = 0). :class:`MpcStatus` reports which. Everything a
+step leaves for the next that can change its result is an :class:`MpcMemory`.
+
+A state on the wrong side of a constraint imposed at k+1 (a start inside an obstacle: the
+first cast gives its nearest face for every step of the window) is not infeasible as such:
+λ̃ is unbounded, so the hard QP leaves in one step at whatever speed that takes (0.13 in
+10 ms, ~20 units/s, for the tutorial's start inside the Fig. 11 obstacle; the DS then
+brakes over ~8 steps and overshoots by ~0.6). Give ``velocity_limits`` to bound it: the
+hard QP is then infeasible and the softened QP leaves through the face at the limit
+speed (Fig. 11 start, limits 2/s: 7 softened steps, |q̇| ≤ 2).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from drake_dmp.model.primitives import PrimitiveSet, Trajectory
+from drake_dmp.online.mpc.condensed import CondensedFormulation
+from drake_dmp.online.mpc.sparse import SparseFormulation
+from drake_dmp.online.mpc.types import (
+    CONDENSED,
+    DEFAULT_NU,
+    FORMULATIONS,
+    MpcMemory,
+    MpcRollout,
+    MpcSpec,
+    MpcStatus,
+    MpcStep,
+    StateConstraint,
+)
+from drake_dmp.online.obstacles import Polytope, ray_cast
+from drake_dmp.online.projector import DEFAULT_KAPPA, check_weight_matrix, project
+from drake_dmp.online.references import ReferenceTable
+
+logger = logging.getLogger(__name__)
+
+
+class DmpMpc:
+    """Receding-horizon controller (14)/(15) over learned primitives.
+
+    Args:
+        primitives: Learned primitives (F DoF x D demonstrations).
+        dt: Control period (s).
+        horizon: Preview window P (steps, ≥ 1).
+        H: (2, 2) weight of the residuals (default identity, Table 3).
+        kappa: κ of the distance term on λ[k].
+        nu: Penalty ν on the auxiliary input λ̃.
+        duration: Motion duration τ (s) (default ``primitives.duration``).
+        goal: Goal (F,) (default ``primitives.goal``).
+        formulation: ``"condensed"`` (default: the fast path on DAQP) or ``"sparse"``
+            (on any :mod:`drake_dmp.online.qp` backend); see the module docstring.
+        backend: QP backend of the sparse formulation (``"daqp"``, ``"osqp"``,
+            ``"mathprog"``, ``"clarabel"``); the condensed formulation takes ``"daqp"`` only.
+        backend_options: Options for that backend (condensed: ``tikhonov``,
+            ``retry_tikhonov`` and DAQP settings).
+        position_limits: (F, 2) lower/upper position limits (±inf allowed).
+        velocity_limits: (F,) symmetric or (F, 2) lower/upper velocity limits (per s).
+        obstacles: Convex obstacles (static or moving); constraints by LP (16).
+        constraints: Fixed half-spaces with activity intervals.
+        n_extra_constraints: Slots per step for constraints passed to :meth:`step`.
+        smoothing: ρ ≥ 0, see the module docstring.
+        soft_penalty: Quadratic slack penalty of the softened fallback QP.
+        references: A prebuilt table of ``primitives`` (its dt and duration are used).
+    """
+
+    def __init__(
+        self,
+        primitives: PrimitiveSet,
+        *,
+        dt: float,
+        horizon: int,
+        H: np.ndarray | None = None,
+        kappa: float = DEFAULT_KAPPA,
+        nu: float = DEFAULT_NU,
+        duration: float | None = None,
+        goal: np.ndarray | None = None,
+        formulation: str = CONDENSED,
+        backend: str = "daqp",
+        backend_options: dict | None = None,
+        position_limits: np.ndarray | None = None,
+        velocity_limits: np.ndarray | None = None,
+        obstacles: Sequence[Polytope] = (),
+        constraints: Sequence[StateConstraint] = (),
+        n_extra_constraints: int = 0,
+        smoothing: float = 1e-9,
+        soft_penalty: float = 1e6,
+        references: ReferenceTable | None = None,
+    ) -> None:
+        F, D = primitives.n_dofs, primitives.n_demos
+        if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
+            raise ValueError(f"horizon must be an integer >= 1; got {horizon!r}")
+        self.P = P = int(horizon)
+        for name, value in (("kappa", kappa), ("nu", nu), ("smoothing", smoothing)):
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0; got {value}")
+        if not nu > 0:
+            raise ValueError(f"nu must be > 0 (λ̃ is otherwise free); got {nu}")
+        if references is None:
+            references = ReferenceTable(primitives, dt=dt, duration=duration)
+        elif references.primitives is not primitives:
+            raise ValueError("references must be a ReferenceTable built from primitives")
+        self.references = references
+        self.primitives = primitives
+        self.dt = references.dt
+        self.F, self.D = F, D
+        self.H = check_weight_matrix(H)
+        self.kappa, self.nu = float(kappa), float(nu)
+        self.goal = primitives.goal.copy() if goal is None else np.asarray(goal, dtype=float)
+        if self.goal.shape != (F,) or not np.all(np.isfinite(self.goal)):
+            raise ValueError(f"goal must be a finite array of shape ({F},); got {self.goal.shape}")
+        self.position_limits = _limits(position_limits, F, "position_limits", symmetric=False)
+        self.velocity_limits = _limits(velocity_limits, F, "velocity_limits", symmetric=True)
+        self.obstacles = tuple(obstacles)
+        for i, ob in enumerate(self.obstacles):
+            if not isinstance(ob, Polytope) or ob.dim != F:
+                raise ValueError(f"obstacles[{i}] must be a Polytope of dimension {F}")
+        self.constraints = tuple(constraints)
+        for i, c in enumerate(self.constraints):
+            if not isinstance(c, StateConstraint) or c.normal.shape != (F,):
+                raise ValueError(f"constraints[{i}] must be a StateConstraint with a ({F},) normal")
+        if isinstance(n_extra_constraints, bool) or int(n_extra_constraints) < 0:
+            raise ValueError(f"n_extra_constraints must be >= 0; got {n_extra_constraints!r}")
+        self.n_extra = int(n_extra_constraints)
+        self._fixed_last = None  # (activity, slots) of the last _constraints (fixed only)
+        self._fixed = (  # the constraints as arrays: normals, offsets, t_start, t_end
+            np.array([c.normal for c in self.constraints]).reshape(-1, F),
+            np.array([c.offset for c in self.constraints], dtype=float),
+            np.array([c.t_start for c in self.constraints], dtype=float),
+            np.array([c.t_end for c in self.constraints], dtype=float),
+        )
+        self.C = len(self.constraints) + len(self.obstacles) + self.n_extra
+        if formulation not in FORMULATIONS:
+            raise ValueError(f"formulation must be one of {FORMULATIONS}; got {formulation!r}")
+        if formulation == CONDENSED and backend != "daqp":
+            raise ValueError(
+                f"backend must be 'daqp' with the condensed formulation; got {backend!r}"
+                " (use formulation='sparse' for other backends)"
+            )
+        self.formulation, self.backend = formulation, backend
+        self.spec = MpcSpec(
+            F=F, D=D, P=P, C=self.C, H=self.H, kappa=self.kappa, nu=self.nu,
+            smoothing=float(smoothing), soft_penalty=float(soft_penalty), goal=self.goal,
+            position_limits=self.position_limits, velocity_limits=self.velocity_limits,
+            A_d=references.A_d, B_d=references.B_d,
+        )  # fmt: skip
+        options = dict(backend_options or {})
+        if formulation == CONDENSED:
+            self._formulation = CondensedFormulation(self.spec, **options)
+        else:
+            self._formulation = SparseFormulation(self.spec, backend, options)
+        self.reset()
+
+    # -- public -----------------------------------------------------------------------
+    def initial_memory(self) -> MpcMemory:
+        """The memory before the first step (no plan, no faces, cold working sets)."""
+        return MpcMemory(faces=tuple({} for _ in self.obstacles))
+
+    @property
+    def memory(self) -> MpcMemory:
+        """The memory :meth:`step` uses and replaces (see :class:`MpcMemory`)."""
+        return self._memory
+
+    def reset(self) -> None:
+        """Forget the previous plan, the obstacle constraint memory and the warm starts."""
+        self._memory = self.initial_memory()
+
+    def step(
+        self,
+        k: int,
+        x: np.ndarray,
+        *,
+        references: tuple[np.ndarray, np.ndarray] | None = None,
+        extra_constraints: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> MpcStep:
+        """Solve the MPC at step k for the state x and return the first input.
+
+        Uses and replaces :attr:`memory`; :meth:`step_from_memory` is the same without it.
+
+        Args:
+            k: Step index (time ``k dt``; phase ``k dt / τ``).
+            x: State (F, 2) = [q, q̇] in absolute coordinates.
+            references: Optional window ``(R (P+1, F, D, 2), u (P+1, F, D))`` in shifted
+                coordinates (default: from the reference table).
+            extra_constraints: Optional ``(H (P, n_extra, F), E (P, n_extra))`` for steps
+                k+1..k+P, ``Hᵀq + E ≤ 0`` in absolute positions; all-zero rows are inactive.
+
+        Returns:
+            The step result (see :class:`MpcStep`).
+
+        Raises:
+            ValueError: For malformed inputs (shapes, non-finite state); solver failures
+                never raise.
+        """
+        result, self._memory = self.step_from_memory(
+            self._memory, k, x, references=references, extra_constraints=extra_constraints
+        )
+        return result
+
+    def step_from_memory(
+        self,
+        memory: MpcMemory,
+        k: int,
+        x: np.ndarray,
+        *,
+        references: tuple[np.ndarray, np.ndarray] | None = None,
+        extra_constraints: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> tuple[MpcStep, MpcMemory]:
+        """:meth:`step` from a given memory: ``(result, memory after the step)``.
+
+        The result is a function of the arguments only (``memory`` is not modified, and
+        what this object keeps between calls are pure caches: solver factorisations and
+        workspaces reused only for identical data). With a sparse backend (``"osqp"``,
+        ...) that solver's own warm start stays in the object; it changes solutions
+        within the solver's tolerance only.
+        """
+        t0 = time.perf_counter()
+        k = int(k)
+        if k < 0:
+            raise ValueError(f"k must be a non-negative step index; got {k}")
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.F, 2) or not np.all(np.isfinite(x)):
+            raise ValueError(f"x must be a finite array of shape ({self.F}, 2); got {x.shape}")
+        xs = x.copy()
+        xs[:, 0] -= self.goal
+        if references is None:
+            R, u = self.references.window(k, self.P)
+        else:
+            R, u = (np.asarray(a, dtype=float) for a in references)
+            want = ((self.P + 1, self.F, self.D, 2), (self.P + 1, self.F, self.D))
+            if (R.shape, u.shape) != want:
+                raise ValueError(f"references must have shapes {want}; got {(R.shape, u.shape)}")
+        extra = self._check_extra(extra_constraints)
+        faces = [dict(f) for f in memory.faces] or [{} for _ in self.obstacles]
+        ws = dict(memory.working_sets)
+        solve_ms = 0.0
+        if memory.first and self.obstacles:
+            # first plan without obstacle faces, then cast from every predicted state
+            Hc, Ec, act = self._constraints(k, extra, faces)
+            ok, _, _, _, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
+            solve_ms += ms
+            if ok:
+                for p in range(1, self.P + 1):
+                    self._cast(k + p, X[:, p - 1], faces)
+        Hc, Ec, act = self._constraints(k, extra, faces)
+        ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
+        solve_ms += ms
+        if ok:
+            status = MpcStatus.SOLVED
+            plan = (k, G, X, True)
+        else:
+            G, X, status, plan, ms = self._fallback(memory.plan, k, xs, R, u, Hc, Ec, act, raw)
+            solve_ms += ms
+        # applied input and exact next state
+        lam0, aux0 = G[:, 0, : self.D], G[:, 0, self.D]
+        drive = np.sum(u[0] * lam0, axis=1) + aux0
+        x_next = xs @ self.references.A_d.T + drive[:, None] * self.references.B_d
+        # constraint for time k+1+P from the planned q[k+1+P]
+        if self.obstacles:
+            drive_end = np.sum(u[self.P] * G[:, self.P, : self.D], axis=1) + G[:, self.P, self.D]
+            x_end = X[:, -1] @ self.references.A_d.T + drive_end[:, None] * self.references.B_d
+            self._cast(k + 1 + self.P, x_end, faces)
+            for fo in faces:
+                for t in [t for t in fo if t <= k + 1]:
+                    del fo[t]
+        pred = X.transpose(1, 0, 2).copy()  # (P, F, 2)
+        pred[..., 0] += self.goal
+        x_next[:, 0] += self.goal
+        Hn, En = Hc.copy(), Ec.copy()
+        En = En - Hn @ self.goal  # back to absolute: hᵀq + (e_s - hᵀg)
+        new_memory = MpcMemory(plan=plan, faces=tuple(faces), first=False, working_sets=ws)
+        result = MpcStep(
+            weights=lam0.copy(),
+            aux=aux0.copy(),
+            next_state=x_next,
+            predicted_states=pred,
+            plan=G.transpose(1, 0, 2).copy(),
+            status=status,
+            qp_status=qp_status,
+            solve_ms=solve_ms,
+            step_ms=(time.perf_counter() - t0) * 1e3,
+            constraint_normals=Hn,
+            constraint_offsets=np.where(act, En, 0.0),
+            constraint_active=act.copy(),
+        )
+        return result, new_memory
+
+    def run(self, x0: np.ndarray, n_steps: int, *, k0: int = 0) -> MpcRollout:
+        """Closed-loop rollout from x0 (F, 2) for n_steps steps (resets the memory first)."""
+        self.reset()
+        x = np.asarray(x0, dtype=float)
+        if x.shape != (self.F, 2):
+            raise ValueError(f"x0 must have shape ({self.F}, 2); got {x.shape}")
+        states = [x.copy()]
+        steps = []
+        for i in range(int(n_steps)):
+            s = self.step(k0 + i, x)
+            steps.append(s)
+            x = s.next_state
+            states.append(x.copy())
+        X = np.array(states)
+        traj = Trajectory(
+            times=(k0 + np.arange(len(X))) * self.dt,
+            positions=X[..., 0],
+            velocities=X[..., 1],
+            dof_names=self.primitives.dof_names,
+        )
+        if steps:
+            W = np.array([s.weights for s in steps])
+            A = np.array([s.aux for s in steps])
+        else:
+            W, A = np.zeros((0, self.F, self.D)), np.zeros((0, self.F))
+        return MpcRollout(
+            trajectory=traj,
+            weights=W,
+            aux=A,
+            statuses=tuple(s.status for s in steps),
+            solve_ms=np.array([s.solve_ms for s in steps]),
+            step_ms=np.array([s.step_ms for s in steps]),
+            steps=tuple(steps),
+        )
+
+    # -- internals --------------------------------------------------------------------
+    def _check_extra(self, extra):
+        if extra is None:
+            return None
+        if self.n_extra == 0:
+            raise ValueError("extra_constraints given but n_extra_constraints is 0")
+        Hx, Ex = (np.asarray(a, dtype=float) for a in extra)
+        want = ((self.P, self.n_extra, self.F), (self.P, self.n_extra))
+        if (Hx.shape, Ex.shape) != want or not (
+            np.all(np.isfinite(Hx)) and np.all(np.isfinite(Ex))
+        ):
+            raise ValueError(
+                f"extra_constraints must be finite with shapes {want}; got {(Hx.shape, Ex.shape)}"
+            )
+        return Hx, Ex
+
+    def _constraints(self, k, extra, faces):
+        """Slots (P, C, F), offsets (P, C) in shifted coordinates and the active mask."""
+        P, C, F = self.P, self.C, self.F
+        Hc = np.zeros((P, C, F))
+        Ec = np.zeros((P, C))
+        act = np.zeros((P, C), dtype=bool)
+        t = (k + 1 + np.arange(P)) * self.dt
+        c = len(self.constraints)
+        only_fixed = not self.obstacles and extra is None and c == C
+        if c:
+            cn, co, cs, ce = self._fixed
+            on = (t[:, None] >= cs - 1e-12) & (t[:, None] < ce - 1e-12)  # (P, Cf)
+            last = self._fixed_last
+            if only_fixed and last is not None and np.array_equal(last[0], on):
+                return last[1]  # the same slots as the last call (read-only arrays)
+            Hc[:, :c] = np.where(on[..., None], cn, 0.0)
+            Ec[:, :c] = np.where(on, co, 0.0)
+            act[:, :c] = on
+        for o, ob in enumerate(self.obstacles):
+            for p in range(P):
+                face = faces[o].get(k + 1 + p)
+                if face is not None:
+                    n = ob.normals[face]
+                    Hc[p, c] = -n
+                    Ec[p, c] = ob.offsets[face] + n @ ob.velocity * t[p]
+                    act[p, c] = True
+            c += 1
+        if extra is not None:
+            Hx, Ex = extra
+            on = np.any(Hx != 0, axis=-1)
+            Hc[:, c:] = Hx
+            Ec[:, c:] = np.where(on, Ex, 0.0)
+            act[:, c:] = on
+        Ec = Ec + Hc @ self.goal  # to shifted coordinates
+        if only_fixed and c:
+            for a in (Hc, Ec, act):
+                a.setflags(write=False)
+            self._fixed_last = (on, (Hc, Ec, act))
+        return Hc, Ec, act
+
+    def _cast(self, t_index: int, x_s: np.ndarray, faces: list[dict[int, int]]) -> None:
+        """Ray-cast LP (16) from a planned shifted state (F, 2) for absolute time t_index."""
+        q = x_s[:, 0] + self.goal
+        t = t_index * self.dt
+        for o, ob in enumerate(self.obstacles):
+            moving = np.any(ob.velocity != 0)
+            poly = ob.at_time(t) if moving else ob
+            hit = ray_cast(poly, q, x_s[:, 1] - ob.velocity)
+            if hit is None:
+                faces[o].pop(t_index, None)
+            else:
+                faces[o][t_index] = hit.face
+
+    def _fallback(self, plan, k, xs, R, u, Hc, Ec, act, why):
+        """Fallbacks (1)-(3): ``(Γ, X, status, plan to remember, ms)``."""
+        if plan is not None and plan[3] and 0 < k - plan[0] < self.P:
+            i = k - plan[0]
+            G = np.concatenate([plan[1][:, i:], np.repeat(plan[1][:, -1:], i, axis=1)], axis=1)
+            X = np.concatenate([plan[2][:, i:], np.repeat(plan[2][:, -1:], i, axis=1)], axis=1)
+            logger.info(
+                "MPC step %d: QP not solved (%s); using the plan of step %d", k, why, plan[0]
+            )
+            return G, X, MpcStatus.FALLBACK_SHIFTED, plan, 0.0
+        ok, G, X, ms = self._formulation.solve_soft(xs, R, u, Hc, Ec, act)
+        if ok:
+            logger.warning(
+                "MPC step %d: QP not solved (%s); state constraints softened (penalty %g)",
+                k, why, self.spec.soft_penalty,
+            )  # fmt: skip
+            return G, X, MpcStatus.FALLBACK_SOFT, (k, G, X, False), ms
+        logger.warning("MPC step %d: QP and softened QP failed (%s); projector DS (8)", k, why)
+        proj = project(xs, R[0], H=self.H, kappa=self.kappa)
+        G = np.zeros((self.F, self.P + 1, self.D + 1))
+        G[..., : self.D] = proj.weights[:, None, :]
+        X = np.empty((self.F, self.P, 2))
+        xp = xs
+        for p in range(self.P):
+            drive = np.sum(u[p] * proj.weights, axis=1)
+            xp = xp @ self.references.A_d.T + drive[:, None] * self.references.B_d
+            X[:, p] = xp
+        return G, X, MpcStatus.FALLBACK_PROJECTOR, None, ms
+
+
+def _limits(value, F, name, *, symmetric):
+    if value is None:
+        return None
+    a = np.asarray(value, dtype=float)
+    if symmetric and a.shape == (F,):
+        if np.any(~(a > 0)):
+            raise ValueError(f"{name} must be positive; got {a}")
+        a = np.column_stack([-a, a])
+    if a.shape != (F, 2) or np.isnan(a).any() or np.any(a[:, 0] >= a[:, 1]):
+        shape = f"({F},) or ({F}, 2)" if symmetric else f"({F}, 2)"
+        raise ValueError(f"{name} must have shape {shape} with lower < upper; got {a.tolist()}")
+    return a

@@ -1,0 +1,185 @@
+"""Types of the MPC: constraints, statuses, memory, step results, the frozen problem spec.
+
+Shapes use the notation of :mod:`drake_dmp.online.mpc.controller`: F DoF, D demonstrations
+per DoF, a window of P steps, C coupling-constraint slots per step.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drake_dmp.model.primitives import Trajectory
+from drake_dmp.online.qp import QpStatus
+
+#: Penalty ν on the auxiliary input λ̃ (the paper's Table 3).
+DEFAULT_NU = 1e4
+
+#: The default QP formulation: condensed over Γ, per DoF, solved by DAQP.
+CONDENSED = "condensed"
+#: The sparse formulation (predicted states as variables) on any :mod:`drake_dmp.online.qp`
+#: backend.
+SPARSE = "sparse"
+FORMULATIONS = (CONDENSED, SPARSE)
+
+
+@dataclass(frozen=True)
+class MpcSpec:
+    """What a QP formulation needs to know of the controller (fixed at construction).
+
+    Attributes:
+        F: DoF.
+        D: Demonstrations per DoF.
+        P: Preview window (steps).
+        C: Coupling-constraint slots per step.
+        H: (2, 2) weight of the residuals.
+        kappa: κ of the distance term on λ[k].
+        nu: Penalty ν on λ̃.
+        smoothing: ρ of the weight-smoothing term.
+        soft_penalty: Quadratic slack penalty of the softened fallback QP.
+        goal: (F,) goal (positions inside are shifted by it).
+        position_limits: (F, 2) absolute position limits, or None.
+        velocity_limits: (F, 2) velocity limits, or None.
+        A_d: Ā (2, 2) of the exact zero-order-hold step.
+        B_d: B̄ (2,).
+    """
+
+    F: int
+    D: int
+    P: int
+    C: int
+    H: np.ndarray
+    kappa: float
+    nu: float
+    smoothing: float
+    soft_penalty: float
+    goal: np.ndarray
+    position_limits: np.ndarray | None
+    velocity_limits: np.ndarray | None
+    A_d: np.ndarray
+    B_d: np.ndarray
+
+
+@dataclass(frozen=True)
+class StateConstraint:
+    """A half-space ``normalᵀ q + offset ≤ 0`` on the absolute positions (15).
+
+    Attributes:
+        normal: (F,) normal h (any length; the constraint is used as given).
+        offset: Offset e.
+        t_start: Active for times ``t_start ≤ t < t_end`` (seconds of the step grid).
+        t_end: End of the active interval.
+    """
+
+    normal: np.ndarray
+    offset: float
+    t_start: float = 0.0
+    t_end: float = math.inf
+
+    def __post_init__(self) -> None:
+        """Validate and freeze the normal."""
+        h = np.asarray(self.normal, dtype=float).reshape(-1)
+        if not (np.all(np.isfinite(h)) and np.any(h != 0)):
+            raise ValueError(f"normal must be finite and non-zero; got {h}")
+        if not np.isfinite(self.offset):
+            raise ValueError(f"offset must be finite; got {self.offset}")
+        if not self.t_start < self.t_end:
+            raise ValueError(f"t_start must be < t_end; got {self.t_start} and {self.t_end}")
+        h.setflags(write=False)
+        object.__setattr__(self, "normal", h)
+        object.__setattr__(self, "offset", float(self.offset))
+
+
+class MpcStatus(enum.Enum):
+    """What produced the applied input."""
+
+    SOLVED = "solved"
+    FALLBACK_SHIFTED = "fallback_shifted"  # previous plan, shifted
+    FALLBACK_SOFT = "fallback_soft"  # constraints softened with penalised slacks
+    FALLBACK_PROJECTOR = "fallback_projector"  # the projector DS (8)
+
+
+@dataclass(frozen=True)
+class MpcMemory:
+    """What one :meth:`DmpMpc.step` leaves for the next one and that can change its result.
+
+    Everything here is state: a Drake system keeps it in its Context
+    (:class:`~drake_dmp.systems.DmpMpcController`), so two Contexts on one diagram run
+    independently. It is treated as immutable (each step returns a new one).
+
+    Attributes:
+        plan: ``(k, Γ (F, P+1, D+1), X (F, P, 2), hard)`` of the last step that solved a
+            QP (shifted fallback (1) uses it only when ``hard``), or None.
+        faces: Per core obstacle, ``{absolute step index: face}`` of the ray cast (16).
+        first: No step taken yet (the first step casts from a whole unconstrained plan).
+        working_sets: DAQP warm-start working sets of the fast path, per problem key
+            (``sense`` arrays: 1 active upper, 3 active lower, 0 inactive). DAQP is an
+            exact active-set method, but on the badly scaled problems that need a large
+            λ̃ whether it succeeds can depend on where it starts (measured: cold starts
+            on the hand benchmark failed 32 of 480 steps that warm starts solve), so the
+            working set is state too.
+    """
+
+    plan: tuple[int, np.ndarray, np.ndarray, bool] | None = None
+    faces: tuple[dict[int, int], ...] = ()
+    first: bool = True
+    working_sets: dict[tuple, np.ndarray] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class MpcStep:
+    """Result of one :meth:`DmpMpc.step` (absolute coordinates, seconds).
+
+    Attributes:
+        weights: λ[k] (F, D) applied over this step.
+        aux: λ̃[k] (F,).
+        next_state: x[k+1] (F, 2) = [q, q̇] under the applied input.
+        predicted_states: Planned x[k+1..k+P] (P, F, 2).
+        plan: Planned γ[k..k+P] (P+1, F, D+1).
+        status: Which path produced the input.
+        qp_status: Status of the main QP solve.
+        solve_ms: Wall time of the QP solve(s) in ms.
+        step_ms: Wall time of the whole step in ms.
+        constraint_normals: (P, C, F) normals h of the coupling slots at k+1..k+P.
+        constraint_offsets: (P, C) offsets e (``hᵀq + e ≤ 0``).
+        constraint_active: (P, C) which slots were imposed.
+    """
+
+    weights: np.ndarray
+    aux: np.ndarray
+    next_state: np.ndarray
+    predicted_states: np.ndarray
+    plan: np.ndarray
+    status: MpcStatus
+    qp_status: QpStatus
+    solve_ms: float
+    step_ms: float
+    constraint_normals: np.ndarray
+    constraint_offsets: np.ndarray
+    constraint_active: np.ndarray
+
+
+@dataclass(frozen=True)
+class MpcRollout:
+    """A closed-loop run of :meth:`DmpMpc.run`.
+
+    Attributes:
+        trajectory: Positions and velocities at the K+1 step times.
+        weights: (K, F, D) applied λ.
+        aux: (K, F) applied λ̃.
+        statuses: K statuses.
+        solve_ms: (K,) QP solve times.
+        step_ms: (K,) step times.
+        steps: The K :class:`MpcStep` results.
+    """
+
+    trajectory: Trajectory
+    weights: np.ndarray
+    aux: np.ndarray
+    statuses: tuple[MpcStatus, ...]
+    solve_ms: np.ndarray
+    step_ms: np.ndarray
+    steps: tuple[MpcStep, ...] = field(repr=False)

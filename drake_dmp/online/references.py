@@ -1,0 +1,200 @@
+"""Reference states R[k] (7) and forcing values u[k] of all F x D learned systems.
+
+Notation: control period ``dt`` (s), motion duration ``τ`` (s), step index k at time
+``t_k = k dt`` and phase ``s_k = t_k / τ``. Every learned DS (2) of DoF f and
+demonstration d is integrated once from its own demonstration's initial state with the
+exact zero-order hold (ZOH) of (2) in real time,
+
+    x_fd[k+1] = Ā x_fd[k] + B̄ u_fd[k],   (Ā, B̄) = zoh(A(τ), B(τ), dt),
+
+which is the same discretisation as integrating in normalised time with step ``dt / τ``
+and scaling the velocities by ``1 / τ``. The controllers (:mod:`drake_dmp.online.generalization`,
+:mod:`drake_dmp.online.mpc`) use exactly these ``Ā, B̄`` and ``u[k]``, so Proposition 1 (19),
+``Δx[k+1] = Ā Δx[k]``, holds to rounding.
+
+Units: positions are shifted coordinates ``q - goal``, velocities per second, and ``u`` is
+the forcing value as it enters ``B(τ) = [0, 1/τ²]``. The forcing is held over each step at
+its value at ``input_phase`` within the step (default the midpoint, which makes the ZOH
+references second-order accurate against the continuous ones; ``"start"`` samples at
+``s_k``).
+
+Shapes: ``states`` (K+1, F, D, 2), ``inputs`` (K+1, F, D); a window from step k holds
+``R`` (P+1, F, D, 2) and ``u`` (P+1, F, D) for steps k .. k+P. Beyond the precomputed grid
+the table is extended on demand with the same recursion (the forcing has decayed below ε
+after ``s = 1``, so the references stay settled at the goal).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from drake_dmp.model.dynamics import system_matrices, zoh
+from drake_dmp.model.primitives import PrimitiveSet
+
+InputPhase = Literal["start", "midpoint"]
+
+
+class ReferenceTable:
+    """Reference states and forcing values of a :class:`PrimitiveSet` on a step grid.
+
+    Args:
+        primitives: The learned primitives.
+        dt: Control period in seconds (> 0).
+        duration: Motion duration τ in seconds (default: ``primitives.duration``).
+        t_end: Precompute up to this time in seconds (default ``2 τ``); later steps are
+            added on demand.
+        input_phase: Where in each step the held forcing value is sampled.
+
+    Attributes:
+        A_d: Discrete state matrix Ā (2, 2).
+        B_d: Discrete input vector B̄ (2,).
+    """
+
+    def __init__(
+        self,
+        primitives: PrimitiveSet,
+        *,
+        dt: float,
+        duration: float | None = None,
+        t_end: float | None = None,
+        input_phase: InputPhase = "midpoint",
+    ) -> None:
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive number of seconds; got {dt}")
+        tau = primitives.duration if duration is None else float(duration)
+        if not (np.isfinite(tau) and tau > 0):
+            raise ValueError(f"duration must be a positive number of seconds; got {duration}")
+        if input_phase not in ("start", "midpoint"):
+            raise ValueError(f"input_phase must be 'start' or 'midpoint'; got {input_phase!r}")
+        self.primitives = primitives
+        self.dt = float(dt)
+        self.duration = tau
+        self.input_phase = input_phase
+        A, B = system_matrices(primitives.config, tau)
+        self.A_d, self.B_d = zoh(A, B, self.dt)
+        self.A_d.setflags(write=False)
+        self.B_d.setflags(write=False)
+        x0 = primitives.initial_states.copy()
+        x0[..., 1] /= tau  # normalised-time velocity -> per second
+        self._states = x0[None]  # (1, F, D, 2)
+        self._inputs = np.empty((0, primitives.n_dofs, primitives.n_demos))
+        t_end = 2.0 * tau if t_end is None else float(t_end)
+        self._extend(int(np.ceil(t_end / self.dt)))
+
+    @property
+    def n_dofs(self) -> int:
+        """Number F of DoF."""
+        return self.primitives.n_dofs
+
+    @property
+    def n_demos(self) -> int:
+        """Number D of demonstrations per DoF."""
+        return self.primitives.n_demos
+
+    @property
+    def n_steps(self) -> int:
+        """Number of steps currently stored (states 0 .. n_steps are available)."""
+        return self._inputs.shape[0]
+
+    def phase(self, k: np.ndarray | int) -> np.ndarray:
+        """Phase ``s_k = k dt / τ`` of step(s) k."""
+        return np.asarray(k, dtype=float) * self.dt / self.duration
+
+    def input_phases(self, k: np.ndarray | int) -> np.ndarray:
+        """Phases at which the forcing held over step(s) k is evaluated."""
+        offset = 0.5 if self.input_phase == "midpoint" else 0.0
+        return (np.asarray(k, dtype=float) + offset) * self.dt / self.duration
+
+    def forcing_at(self, k: np.ndarray | int) -> np.ndarray:
+        """Forcing values held over step(s) k, shape (..., F, D), computed directly."""
+        return self.primitives.forcing(self.input_phases(k))
+
+    def _extend(self, n: int) -> None:
+        """Make states and inputs 0 .. n available (grows geometrically)."""
+        have = self.n_steps
+        if n + 1 <= have:
+            return
+        new = max(n + 1, 2 * have) - have
+        u = self.forcing_at(np.arange(have, have + new))  # (new, F, D)
+        x = np.empty((new, *self._states.shape[1:]))
+        prev = self._states[-1]
+        A_T = self.A_d.T
+        for i in range(new):
+            prev = prev @ A_T + u[i][..., None] * self.B_d
+            x[i] = prev
+        # states[j] is defined for j <= have + new; inputs for j < have + new
+        self._states = np.concatenate([self._states, x])
+        self._inputs = np.concatenate([self._inputs, u])
+        for arr in (self._states, self._inputs):
+            arr.setflags(write=False)
+
+    def states(self, k_end: int | None = None) -> np.ndarray:
+        """Reference states for steps 0 .. k_end (default: all stored), (K+1, F, D, 2)."""
+        if k_end is None:
+            return self._states[: self.n_steps + 1]
+        self._extend(int(k_end))
+        return self._states[: int(k_end) + 1]
+
+    def inputs(self, k_end: int | None = None) -> np.ndarray:
+        """Forcing values for steps 0 .. k_end (default: all stored), (K+1, F, D)."""
+        if k_end is None:
+            return self._inputs
+        self._extend(int(k_end))
+        return self._inputs[: int(k_end) + 1]
+
+    def window(self, k: int, horizon: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Reference states and forcing values for steps k .. k + horizon.
+
+        Args:
+            k: First step index (≥ 0).
+            horizon: Number P of steps after k (≥ 0).
+
+        Returns:
+            ``(R, u)`` of shapes (P+1, F, D, 2) and (P+1, F, D) (read-only views).
+        """
+        k, horizon = int(k), int(horizon)
+        if k < 0:
+            raise ValueError(f"k must be a non-negative step index; got {k}")
+        if horizon < 0:
+            raise ValueError(f"horizon must be >= 0; got {horizon}")
+        self._extend(k + horizon)
+        return self._states[k : k + horizon + 1], self._inputs[k : k + horizon + 1]
+
+    def reference_trajectory(self, d: int, k_end: int, *, goal: np.ndarray | None = None):
+        """Demonstration d's reference as a :class:`~drake_dmp.model.primitives.Trajectory`.
+
+        Args:
+            d: Demonstration index.
+            k_end: Last step.
+            goal: Goal (F,) added to the positions (default: the primitives' mean goal).
+        """
+        from drake_dmp.model.primitives import Trajectory
+
+        if not 0 <= d < self.n_demos:
+            raise ValueError(f"d must be in [0, {self.n_demos}); got {d}")
+        x = self.states(k_end)[:, :, d, :]
+        g = self.primitives.goal if goal is None else np.asarray(goal, dtype=float)
+        return Trajectory(
+            times=np.arange(k_end + 1) * self.dt,
+            positions=x[..., 0] + g,
+            velocities=x[..., 1].copy(),
+            dof_names=self.primitives.dof_names,
+        )
+
+
+def reference_window(
+    primitives: PrimitiveSet,
+    k: int,
+    horizon: int,
+    *,
+    dt: float,
+    duration: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One-off ``(R, u)`` window (see :meth:`ReferenceTable.window`); builds a table each call.
+
+    For repeated calls keep a :class:`ReferenceTable`.
+    """
+    table = ReferenceTable(primitives, dt=dt, duration=duration, t_end=(int(k) + int(horizon)) * dt)
+    return table.window(k, horizon)
