@@ -1,9 +1,10 @@
 """The paper's simulated examples as Drake diagrams: Fig. 8 (generalisation), 10 and 11 (MPC).
 
 Each scenario builds one diagram, runs it with Drake's ``Simulator`` from several start
-states (one Context per run) and returns a :class:`ScenarioResult`; :func:`plot_scenario`
-draws it in the paper's style (pink demonstrations, dashed black controller positions,
-grey obstacle / constraint) and :func:`summary` gives the CLI's JSON.
+states (one Context per run) and returns a :class:`ScenarioResult`;
+:func:`drake_dmp.diagrams.obstacle_plots.plot_scenario` draws it in the paper's style
+(pink demonstrations, dashed black controller positions, grey obstacle / constraint) and
+:func:`summary` gives the CLI's JSON.
 
 - ``fig8``: one DoF, D = 4 minimum-jerk demonstrations (two from "closed", two from
   "open" starts, two through via points), the implicit DS (8) with the projector (10)
@@ -29,12 +30,12 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_dmp.demonstrations.recordings import DemonstrationSet
-from drake_dmp.online.projector import DEFAULT_KAPPA
+from drake_dmp.demonstrations.synthetic import minimum_jerk
 from drake_dmp.learning.learn import learn
+from drake_dmp.model.primitives import PrimitiveSet
 from drake_dmp.online.mpc import DmpMpc, StateConstraint
 from drake_dmp.online.obstacles import Polytope
-from drake_dmp.model.primitives import PrimitiveSet
-from drake_dmp.demonstrations.synthetic import minimum_jerk
+from drake_dmp.online.projector import DEFAULT_KAPPA
 from drake_dmp.systems import (
     CanonicalSystem,
     ConvexCombinationProjector,
@@ -142,7 +143,8 @@ class Push:
     to_demo: int | None = None
 
 
-def _demo_curves(primitives: PrimitiveSet, t_end: float):
+def demo_curves(primitives: PrimitiveSet, t_end: float):
+    """Each demonstration's reproduction on the control grid up to ``t_end``: ``[(t, q)]``."""
     n = round(t_end / DT) + 1
     times = np.arange(n) * DT
     curves = []
@@ -273,73 +275,13 @@ def run_fig8(*, t_end: float = 1.5) -> ScenarioResult:
         ("push: both, onto demo 1", Push(0.25, to_demo=0)),
     ]:
         runs.append(simulate_generalized(gd, [q1], [v1], t_end=t_end, pushes=(push,), label=label))
-    curves = _demo_curves(ps, t_end)
+    curves = demo_curves(ps, t_end)
     return ScenarioResult("fig8", ps, goal, runs, curves, _extent(curves, goal))
 
 
 # -- plots (the paper's style) ----------------------------------------------------------------
-PINK = "#f4a6c6"
 
 
-def _plot_demos(ax, curves, x: int, y: int | None = None) -> None:
-    """Pink demonstration curves: ``x``/``y`` pick (times, q, q̇) columns as (index, dof)."""
-    for c in curves:
-        if y is None:
-            ax.plot(c[0], x(c), color=PINK, lw=2.5, zorder=1)
-        else:
-            ax.plot(x(c), y(c), color=PINK, lw=2.5, zorder=1)
-
-
-def plot_fig8(result: ScenarioResult, path: str) -> None:
-    """Fig. 8: (a) position, (b) velocity, (c) phase plane; (d)-(f) the same under pushes."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(2, 3, figsize=(13, 7.5))
-    free = [r for r in result.runs if not r.pushes]
-    pushed = [r for r in result.runs if r.pushes]
-    for row, runs in ((0, free), (1, pushed)):
-        ax_q, ax_v, ax_p = axes[row]
-        _plot_demos(ax_q, result.demos, lambda c: c[1][:, 0])
-        _plot_demos(ax_v, result.demos, lambda c: c[2][:, 0])
-        _plot_demos(ax_p, result.demos, lambda c: c[1][:, 0], lambda c: c[2][:, 0])
-        for r in runs:
-            ax_q.plot(r.times, r.positions[:, 0], "k--", lw=1.2)
-            ax_v.plot(r.times, r.velocities[:, 0], "k--", lw=1.2)
-            ax_p.plot(r.positions[:, 0], r.velocities[:, 0], "k--", lw=1.2)
-            ax_p.plot(r.positions[0, 0], r.velocities[0, 0], "ko", ms=3)
-            for t in r.pushes:
-                k = round(t / DT)
-                for ax, y in ((ax_q, r.positions[k, 0]), (ax_v, r.velocities[k, 0])):
-                    ax.plot(t, y, "kx", ms=7)
-                ax_p.plot(r.positions[k, 0], r.velocities[k, 0], "kx", ms=7)
-        ax_q.set(xlabel="t [s]", ylabel="q [rad]")
-        ax_v.set(xlabel="t [s]", ylabel="q̇ [rad/s]")
-        ax_p.set(xlabel="q [rad]", ylabel="q̇ [rad/s]")
-    titles = [
-        "(a) position",
-        "(b) velocity",
-        "(c) phase plane",
-        "(d) pushes: position",
-        "(e) pushes: velocity",
-        "(f) pushes: phase plane",
-    ]
-    for ax, title in zip(axes.ravel(), titles, strict=True):
-        ax.set_title(title, fontsize=10)
-        ax.grid(alpha=0.3)
-    fig.suptitle(
-        "Fig. 8: implicit DS (8) from new starts and under pushes "
-        "(pink: demonstrations, dashed: DS (8), x: push)",
-        fontsize=11,
-    )
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-# -- the MPC diagram --------------------------------------------------------------------------
 @dataclass
 class MpcDiagram:
     """Canonical -> bank (window P) -> MPC controller <-> GeneralizedDmp (<-> extractor)."""
@@ -467,7 +409,7 @@ def _first_rows(step) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _pack(scenario, primitives, runs, t_end, info) -> ScenarioResult:
-    curves = _demo_curves(primitives, t_end)
+    curves = demo_curves(primitives, t_end)
     return ScenarioResult(
         scenario, primitives, primitives.goal, runs, curves, _extent(curves, None), info
     )
@@ -584,97 +526,3 @@ def summary(result: ScenarioResult) -> dict:
         "goal": [float(v) for v in result.goal],
         "runs": runs,
     }
-
-
-def _plane_axes(ax, result: ScenarioResult) -> None:
-    for _, q, _ in result.demos:
-        ax.plot(q[:, 0], q[:, 1], color=PINK, lw=2.5, zorder=1)
-    ax.plot(*result.goal, "k*", ms=10, zorder=5)
-    ax.set(xlabel="x", ylabel="y")
-    ax.set_aspect("equal")
-    ax.grid(alpha=0.3)
-
-
-def plot_fig10(result: ScenarioResult, path: str) -> None:
-    """Fig. 10: (a) obstacle space with the constraint and predicted windows, (b) positions."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    c = result.info["constraint"]
-    fig, (ax, axq) = plt.subplots(1, 2, figsize=(13, 5.5), gridspec_kw={"width_ratios": [1, 1.2]})
-    _plane_axes(ax, result)
-    # forbidden side h^T q + e > 0 of the constraint line, shaded
-    xs = np.array([-1.3, 0.3])
-    h, e = c.normal, c.offset
-    ys = -(e + h[0] * xs) / h[1]
-    far = 1.3 if h[1] > 0 else -0.15
-    ax.fill_between(xs, ys, far, color="0.85", zorder=0, label="forbidden for t < 0.7 s")
-    ax.plot(xs, ys, color="0.4", lw=1.5)
-    for i, r in enumerate(result.runs):
-        ax.plot(r.positions[:, 0], r.positions[:, 1], "k--", lw=1.3, zorder=3)
-        ax.plot(r.positions[0, 0], r.positions[0, 1], "ko", ms=4)
-        for t, w in result.info["windows"][i].items():
-            ax.plot(w[:, 0], w[:, 1], "-", color="tab:blue", lw=1.5, alpha=0.8, zorder=4)
-            k = round(t / DT)
-            ax.plot(*r.positions[k], "o", color="tab:blue", ms=3, zorder=4)
-    ax.plot([], [], "-", color="tab:blue", label="predicted window (P = 10)")
-    ax.plot([], [], "k--", label="controller q")
-    ax.plot([], [], color=PINK, lw=2.5, label="demonstrations q_d")
-    ax.set(xlim=(-1.3, 0.3), ylim=(-0.15, 1.2), title="(a) obstacle space")
-    ax.legend(loc="upper right", fontsize=8)
-    for _, q, _ in result.demos:
-        axq.plot(result.demos[0][0], q[:, 0], color=PINK, lw=2.5)
-        axq.plot(result.demos[0][0], q[:, 1], color=PINK, lw=2.5)
-    for r in result.runs:
-        axq.plot(r.times, r.positions[:, 0], "k--", lw=1.2)
-        axq.plot(r.times, r.positions[:, 1], "k:", lw=1.2)
-    axq.axvspan(0.0, c.t_end, color="0.92", zorder=0)
-    axq.axvline(c.t_end, color="0.4", lw=1)
-    axq.text(c.t_end + 0.02, 0.9, "constraint released", fontsize=8)
-    axq.plot([], [], "k--", label="x")
-    axq.plot([], [], "k:", label="y")
-    axq.legend(fontsize=8)
-    axq.set(xlabel="t [s]", ylabel="q", title="(b) positions")
-    axq.grid(alpha=0.3)
-    fig.suptitle("Fig. 10: MPC (14) with one half-plane constraint, P = 10", fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-def plot_fig11(result: ScenarioResult, path: str) -> None:
-    """Fig. 11: obstacle avoidance with constraints from the ray cast (16), eight starts."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Polygon
-
-    fig, ax = plt.subplots(figsize=(7.5, 6.5))
-    _plane_axes(ax, result)
-    ob = result.info["obstacle"]
-    verts = FIG11_OBSTACLE_VERTICES
-    ax.add_patch(Polygon(verts, closed=True, fc="0.75", ec="0.3", lw=1.5, zorder=2))
-    for r in result.runs:
-        ax.plot(r.positions[:, 0], r.positions[:, 1], "k--", lw=1.3, zorder=3)
-        ax.plot(r.positions[0, 0], r.positions[0, 1], "ko", ms=4)
-    ax.plot([], [], "k--", label="controller q")
-    ax.plot([], [], color=PINK, lw=2.5, label="demonstrations q_d")
-    ax.legend(loc="upper right", fontsize=8)
-    ax.set(xlim=(-1.25, 0.25), ylim=(-0.15, 1.2))
-    del ob
-    tau = result.info["duration"]
-    ax.set_title(f"Fig. 11: automatic constraint update by (16), P = 5, τ = {tau:g} s", fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-PLOTS = {"fig8": plot_fig8, "fig10": plot_fig10, "fig11": plot_fig11}
-
-
-def plot_scenario(result: ScenarioResult, path: str) -> None:
-    """Draw ``result`` in the paper's style to ``path`` (PNG)."""
-    PLOTS[result.scenario](result, path)

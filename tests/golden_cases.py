@@ -56,7 +56,7 @@ def _learning_cases(out: dict) -> None:
 
 
 def _grasp_case(out: dict) -> None:
-    from drake_dmp.diagrams.grasping import run_grasp
+    from drake_dmp.diagrams.grasp_runs import run_grasp
 
     r = run_grasp("tripod", "large", "open")
     out["grasp_positions_final"] = r.positions[-1]

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import scipy.optimize
 
+from drake_dmp.learning.fit import FitWarning, fit_dof
 from drake_dmp.model.basis import constraint_violation, gaussian_basis
 from drake_dmp.model.config import DmpConfig
 from drake_dmp.model.dynamics import hermite_resample, simulate
-from drake_dmp.learning.fit import FitWarning, fit_dof
 
 CFG = DmpConfig()
 M = 100

@@ -8,11 +8,11 @@ from pydrake.autodiffutils import InitializeAutoDiff
 from pydrake.solvers import SnoptSolver, SolutionResult
 
 import drake_dmp.mathprog.fit as fm
+from drake_dmp.learning.fit import FitWarning, acceleration_targets, fit_dof
+from drake_dmp.mathprog.fit import fit_dof_mathprog
 from drake_dmp.model.basis import constraint_violation, fixed_basis, gaussian_basis
 from drake_dmp.model.config import DmpConfig
 from drake_dmp.model.dynamics import hermite_resample, simulate
-from drake_dmp.learning.fit import FitWarning, acceleration_targets, fit_dof
-from drake_dmp.mathprog.fit import fit_dof_mathprog
 
 CFG = DmpConfig()
 M = 100

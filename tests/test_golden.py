@@ -10,7 +10,6 @@ does not fail CI while any change of behaviour does.
 
 import numpy as np
 import pytest
-
 from golden_cases import GOLDEN, compute
 
 pytestmark = pytest.mark.filterwarnings("ignore::drake_dmp.DemonstrationWarning")
@@ -31,9 +30,7 @@ def test_same_arrays(values, reference):
     assert sorted(values) == sorted(reference)
 
 
-@pytest.mark.parametrize(
-    "prefix", ["fig10", "fig11", "hand", "Sshape", "Angle", "WShape", "grasp"]
-)
+@pytest.mark.parametrize("prefix", ["fig10", "fig11", "hand", "Sshape", "Angle", "WShape", "grasp"])
 def test_golden_results_unchanged(values, reference, prefix):
     keys = [k for k in reference if k.startswith(prefix)]
     assert keys

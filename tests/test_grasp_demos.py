@@ -11,8 +11,8 @@ from drake_dmp.hand.demonstrations import (
     grasp_demonstrations,
     preprocess_grasp_demos,
 )
-from drake_dmp.hand.primitives import learn_grasps
 from drake_dmp.hand.grasps import load_grasps
+from drake_dmp.hand.primitives import learn_grasps
 
 
 @pytest.fixture(scope="module")

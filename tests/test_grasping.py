@@ -3,12 +3,14 @@ import subprocess
 
 import numpy as np
 import pytest
-from drake_dmp.diagrams.grasping import BandedDmp, GraspSettings, run_grasp, run_grasps
 
-from drake_dmp.hand.primitives import learn_grasps
+from drake_dmp.diagrams.grasp_runs import run_grasp, run_grasps
+from drake_dmp.diagrams.grasping import GraspSettings
 from drake_dmp.hand.grasps import load_grasps
-from drake_dmp.online.references import ReferenceTable
+from drake_dmp.hand.primitives import learn_grasps
 from drake_dmp.hand.scene import BACKGROUND_COLOR
+from drake_dmp.hand.systems import BandedDmp
+from drake_dmp.online.references import ReferenceTable
 
 
 @pytest.fixture(scope="module")
@@ -217,10 +219,10 @@ def test_every_grasp_closed_loop(library, learned, grasp, obj):
 @pytest.mark.parametrize("mode", ["open-loop", "closed-loop"])
 def test_recovers_from_a_push(library, learned, mode):
     """A finger joint knocked 0.4 rad off mid-motion still ends at the grasp."""
-    from drake_dmp.diagrams.grasping import build_grasp_diagram
     from pydrake.systems.analysis import Simulator
 
-    from drake_dmp.hand.plant import CONTROLLED_DOF_NAMES
+    from drake_dmp.diagrams.grasping import build_grasp_diagram
+    from drake_dmp.hand.names import CONTROLLED_DOF_NAMES
 
     settings = GraspSettings()
     gd = build_grasp_diagram(

@@ -6,7 +6,7 @@ import yaml
 
 from drake_dmp.hand import grasps as g
 from drake_dmp.hand.grasp_ik import GraspScene
-from drake_dmp.hand.plant import CONTROLLED_DOF_NAMES, FINGERS
+from drake_dmp.hand.names import CONTROLLED_DOF_NAMES, FINGERS
 
 TOL_PENETRATION = 5e-4  # m: YAML rounding (1e-5 rad) and solver tolerance stay far below
 TOL_CONTACT = 2e-3  # m: "within a couple of mm"

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 import drake_dmp
-from drake_dmp.model.basis import constraint_violation
 from drake_dmp.demonstrations.synthetic import minimum_jerk_set
+from drake_dmp.model.basis import constraint_violation
 
 
 @pytest.fixture(scope="module")
@@ -80,12 +80,12 @@ def test_learned_file_round_trip(demos, tmp_path):
     np.testing.assert_array_equal(a.positions, b.positions)
 
 
-def test_generalize_method_runs_the_implicit_ds(demos):
+def test_generalize_runs_the_implicit_ds(demos):
     from drake_dmp.online.generalization import generalize
 
     prims = drake_dmp.learn(demos, n_basis=5)
     start = np.array([1.1, 0.0])
-    a = prims.generalize(start, dt=0.01)
+    a = generalize(prims, start, dt=0.01)
     b = generalize(prims, start, dt=0.01)
     np.testing.assert_array_equal(a.trajectory.positions, b.trajectory.positions)
     # The blend starts where asked and settles at the goal.

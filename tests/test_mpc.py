@@ -1,4 +1,4 @@
-"""Tests for drake_dmp.online.mpc: prediction matrices, the MPC (14)/(15), obstacles, limits, faults."""
+"""Tests for drake_dmp.online.mpc: prediction matrices, the MPC (14)/(15), obstacles, faults."""
 
 import logging
 
@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from drake_dmp import learn
+from drake_dmp.demonstrations.synthetic import minimum_jerk_set
 from drake_dmp.online.generalization import generalize
 from drake_dmp.online.mpc import (
     DmpMpc,
@@ -18,7 +19,6 @@ from drake_dmp.online.mpc import (
 from drake_dmp.online.obstacles import Polytope
 from drake_dmp.online.qp import QpStatus
 from drake_dmp.online.references import ReferenceTable
-from drake_dmp.demonstrations.synthetic import minimum_jerk_set
 
 STARTS = np.array([[0.0, 0.0], [0.2, 0.5], [0.5, 0.1], [-0.2, 0.3], [0.3, -0.2], [0.1, 0.6]])
 GOAL = np.array([1.0, 1.0])

@@ -4,9 +4,9 @@ import json
 
 import numpy as np
 import pytest
-from drake_dmp.diagrams import obstacle_2d as o2
 
 from drake_dmp.commands.cli import main
+from drake_dmp.diagrams import obstacle_2d as o2
 from drake_dmp.online.mpc import StateConstraint
 from drake_dmp.online.obstacles import Polytope
 

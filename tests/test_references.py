@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from drake_dmp import learn
+from drake_dmp.demonstrations.synthetic import minimum_jerk_set
 from drake_dmp.model.dynamics import system_matrices, zoh
 from drake_dmp.online.references import ReferenceTable, reference_window
-from drake_dmp.demonstrations.synthetic import minimum_jerk_set
 
 STARTS = np.array([[0.0, 0.0], [0.2, 0.5], [0.5, 0.1], [-0.2, 0.3], [0.3, -0.2], [0.1, 0.6]])
 

@@ -5,6 +5,9 @@ from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
+from drake_dmp import meshes
+from drake_dmp.hand import assets
+from drake_dmp.hand import names as hand_names
 from drake_dmp.hand import plant as sh
 from drake_dmp.hand.scene import CYLINDERS, add_scene, object_pose, set_camera
 
@@ -41,8 +44,8 @@ def test_stl_reader_binary_and_ascii_agree(tmp_path):
         for f in faces
     )
     (tmp_path / "a.stl").write_text(text + "endsolid t\n")
-    vb, fb = sh.read_stl(tmp_path / "b.stl")
-    va, fa = sh.read_stl(tmp_path / "a.stl")
+    vb, fb = meshes.read_stl(tmp_path / "b.stl")
+    va, fa = meshes.read_stl(tmp_path / "a.stl")
     assert vb.shape == (4, 3)
     assert fb.shape == (4, 3)
     np.testing.assert_array_equal(vb, va)
@@ -50,15 +53,15 @@ def test_stl_reader_binary_and_ascii_agree(tmp_path):
     np.testing.assert_array_equal(vb[fb], tri[faces])
     (tmp_path / "bad.stl").write_bytes(b"garbage")
     with pytest.raises(ValueError, match="not a binary STL"):
-        sh.read_stl(tmp_path / "bad.stl")
+        meshes.read_stl(tmp_path / "bad.stl")
 
 
 def test_model_cached_with_license():
-    model = sh.shadow_hand_model()
+    model = assets.shadow_hand_model()
     assert model.mjcf.read_text().count('model="shadow_hand"') == 1
     assert (model.directory / "LICENSE.md").read_text().startswith("# Fetch Robotics")
     assert len(list((model.directory / "meshes").glob("*.obj"))) == 12
-    assert sh.shadow_hand_model() == model  # second call reuses the cache
+    assert assets.shadow_hand_model() == model  # second call reuses the cache
 
 
 def test_plant_sizes_and_names(hand_scene):
@@ -69,10 +72,10 @@ def test_plant_sizes_and_names(hand_scene):
         plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices(hand.model_instance)
     ]
     assert [a.joint().name() for a in actuators] == [
-        sh.JOINT_PREFIX + n for n in sh.CONTROLLED_DOF_NAMES
+        hand_names.JOINT_PREFIX + n for n in hand_names.CONTROLLED_DOF_NAMES
     ]
-    assert sorted(hand.position_names) == sorted(sh.JOINT_NAMES)
-    assert len(sh.CONTROLLED_DOF_NAMES) == 20
+    assert sorted(hand.position_names) == sorted(hand_names.JOINT_NAMES)
+    assert len(hand_names.CONTROLLED_DOF_NAMES) == 20
 
 
 def test_effort_limits_and_gains_from_mjcf(hand_scene):
@@ -86,9 +89,10 @@ def test_effort_limits_and_gains_from_mjcf(hand_scene):
         "THJ0": 0.81,
     }
     for name, limit in forcerange.items():
-        actuator = plant.GetJointActuatorByName(f"{sh.JOINT_PREFIX}A_{name}")
+        actuator = plant.GetJointActuatorByName(f"{hand_names.JOINT_PREFIX}A_{name}")
         assert actuator.effort_limit() == pytest.approx(limit)
-        assert hand.effort_limits[sh.CONTROLLED_DOF_NAMES.index(name)] == pytest.approx(limit)
+        i = hand_names.CONTROLLED_DOF_NAMES.index(name)
+        assert hand.effort_limits[i] == pytest.approx(limit)
     assert plant.GetJointActuatorByName("robot0:A_WRJ1").get_controller_gains().p == 5.0
     assert plant.GetJointActuatorByName("robot0:A_FFJ2").get_controller_gains().p == 1.0
 
@@ -105,7 +109,7 @@ def test_coupling_maps(hand_scene):
     names = hand.position_names
     assert q24[names.index("FFJ0")] == pytest.approx(hand.coupler_ratios["FFJ0"] * q20[4])
     # Tightened J1 limit keeps the coupled J0 within its own limit (1.571).
-    assert hand.position_upper[sh.CONTROLLED_DOF_NAMES.index("FFJ1")] == pytest.approx(
+    assert hand.position_upper[hand_names.CONTROLLED_DOF_NAMES.index("FFJ1")] == pytest.approx(
         1.571 / hand.coupler_ratios["FFJ0"]
     )
     with pytest.raises(ValueError, match="q_controlled has shape"):
@@ -120,7 +124,7 @@ def test_couplers_keep_j0_following_j1():
     plant_context = plant.GetMyMutableContextFromRoot(context)
     target = np.zeros(20)
     for k, finger in enumerate(("FF", "MF", "RF", "LF")):
-        target[sh.CONTROLLED_DOF_NAMES.index(f"{finger}J1")] = 0.3 + 0.25 * k
+        target[hand_names.CONTROLLED_DOF_NAMES.index(f"{finger}J1")] = 0.3 + 0.25 * k
     plant.get_desired_state_input_port(hand.model_instance).FixValue(
         plant_context, np.r_[target, np.zeros(20)]
     )

@@ -6,12 +6,12 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_dmp.demonstrations.recordings import DemonstrationSet
+from drake_dmp.demonstrations.synthetic import minimum_jerk
 from drake_dmp.learning.learn import learn
 from drake_dmp.online.mpc import DmpMpc
 from drake_dmp.online.obstacles import Polytope
 from drake_dmp.online.projector import project, project_qp
 from drake_dmp.online.references import ReferenceTable
-from drake_dmp.demonstrations.synthetic import minimum_jerk
 from drake_dmp.systems import (
     CanonicalSystem,
     ConvexCombinationProjector,

@@ -35,9 +35,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import drake_dmp
-from drake_dmp.model.basis import gaussian_basis
 from drake_dmp.demonstrations.lasa import load_lasa
 from drake_dmp.demonstrations.recordings import DemonstrationWarning
+from drake_dmp.model.basis import gaussian_basis
 
 # Under test the notebook runs a shorter version of itself.
 FAST = os.environ.get("DRAKE_DMP_TUTORIAL_FAST", "") not in ("", "0")

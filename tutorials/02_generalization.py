@@ -35,16 +35,16 @@ import os
 
 import matplotlib.pyplot as plt
 import numpy as np
-from drake_dmp.diagrams import obstacle_2d as o2
 from matplotlib.patches import Polygon
 from scipy.spatial import ConvexHull
 
 import drake_dmp
 from drake_dmp.demonstrations.recordings import DemonstrationSet
-from drake_dmp.online.generalization import generalized_step
+from drake_dmp.demonstrations.synthetic import minimum_jerk_set
+from drake_dmp.diagrams import obstacle_2d as o2
+from drake_dmp.online.generalization import generalize, generalized_step
 from drake_dmp.online.projector import project
 from drake_dmp.online.references import ReferenceTable
-from drake_dmp.demonstrations.synthetic import minimum_jerk_set
 
 # Under test the notebook runs a shorter version of itself.
 FAST = os.environ.get("DRAKE_DMP_TUTORIAL_FAST", "") not in ("", "0")
@@ -86,8 +86,8 @@ table = ReferenceTable(primitives, dt=DT)
 K_END = round(1.5 * primitives.duration / DT)
 R_all = table.states(K_END)  # (K+1, F, D, 2), shifted positions
 T_END = K_END * DT
-outside = primitives.generalize([1.8], t_end=T_END)  # a start above all demonstrations
-between = primitives.generalize([1.0], t_end=T_END)  # between closed- and open-hand starts
+outside = generalize(primitives, [1.8], t_end=T_END)  # a start above all demonstrations
+between = generalize(primitives, [1.0], t_end=T_END)  # between closed- and open-hand starts
 
 instants = (0.15, 0.35) if FAST else (0.1, 0.25, 0.4, 0.6)
 fig, axes = plt.subplots(1, len(instants), figsize=(3.6 * len(instants), 3.4))
@@ -146,7 +146,7 @@ R_run = table.states(K)
 lhs = outside.states[1:] - np.einsum("kfd,kfdi->kfi", outside.weights[:-1], R_run[1:])
 rhs = outside.residuals[:-1] @ table.A_d.T
 print(f"max |x[k+1] - R[k+1] lambda[k] - A_d dx[k]| = {np.abs(lhs - rhs).max():.1e}")
-between_exact = primitives.generalize([1.0], t_end=T_END, kappa=0.0)
+between_exact = generalize(primitives, [1.0], t_end=T_END, kappa=0.0)
 print(
     f"max |dx| from the start inside the hull: {np.abs(between_exact.residuals).max():.1e} "
     f"with kappa = 0, {np.abs(between.residuals).max():.1e} with kappa = 1e-6"
@@ -175,7 +175,7 @@ fig.tight_layout()
 #
 # ## Generalisation from new starts (Fig. 8 a-c), numpy core
 #
-# `PrimitiveSet.generalize(q0, qd0)` runs (8) with the projector (10) from any start and
+# `drake_dmp.generalize(primitives, q0, qd0)` runs (8) with the projector (10) from any start and
 # returns the trajectory (goal added back) with the histories of λ and Δx. Starts on the
 # demonstrations reproduce them; starts between them blend their neighbours with constant
 # weights; starts outside are attracted to the hull with the dynamics of A.
@@ -194,7 +194,7 @@ x0 = table.states(0)[0, 0]  # (D, 2): the demonstrations' own starts
 starts = [(f"demo {d + 1}", x0[d, 0] + goal[0], x0[d, 1]) for d in range(primitives.n_demos)]
 starts += STARTS
 runs = {
-    f"{label}, q0 = {q0:.2f}": primitives.generalize([q0], [qd0], t_end=T_END)
+    f"{label}, q0 = {q0:.2f}": generalize(primitives, [q0], [qd0], t_end=T_END)
     for label, q0, qd0 in starts
 }
 demo_curves = [

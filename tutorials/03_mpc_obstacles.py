@@ -40,11 +40,12 @@ import os
 
 import matplotlib.pyplot as plt
 import numpy as np
-from drake_dmp.diagrams import obstacle_2d as o2
 from matplotlib.patches import Polygon
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
+from drake_dmp.diagrams import obstacle_2d as o2
+from drake_dmp.online.generalization import generalize
 from drake_dmp.online.mpc import DmpMpc, StateConstraint
 from drake_dmp.online.obstacles import Polytope
 from drake_dmp.systems import (
@@ -239,7 +240,7 @@ print(
 )
 
 fig, (ax, axv) = plt.subplots(1, 2, figsize=(12, 4.8))
-free = primitives.generalize(np.array([-0.7, 0.7]), duration=TAU, t_end=t[-1])
+free = generalize(primitives, np.array([-0.7, 0.7]), duration=TAU, t_end=t[-1])
 ax.plot(*free.trajectory.positions.T, color=PINK, lw=2.5, label="DS (8), no obstacle")
 ax.plot(*q.T, "k--", lw=1.3, label="MPC")
 for tk in np.linspace(0.0, 0.8 * TAU, 5):

@@ -35,19 +35,19 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
-from drake_dmp.diagrams import grasping
-from drake_dmp.diagrams.obstacle_2d import PINK  # the paper's colour for demonstrations
 from pydrake.geometry import StartMeshcat
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_dmp.online.generalization import generalized_step
+from drake_dmp.diagrams import grasp_runs, grasping
+from drake_dmp.diagrams.obstacle_2d import PINK  # the paper's colour for demonstrations
 from drake_dmp.hand.demonstrations import DEMO_ORDER, grasp_demonstrations
-from drake_dmp.hand.primitives import learn_grasps
 from drake_dmp.hand.grasps import load_grasps
-from drake_dmp.model.primitives import PrimitiveSet
-from drake_dmp.online.references import ReferenceTable
 from drake_dmp.hand.plant import CONTROLLED_DOF_NAMES, add_shadow_hand
+from drake_dmp.hand.primitives import learn_grasps
+from drake_dmp.model.primitives import PrimitiveSet
+from drake_dmp.online.generalization import generalize, generalized_step
+from drake_dmp.online.references import ReferenceTable
 
 # Under test the notebook runs a shorter version of itself.
 FAST = os.environ.get("DRAKE_DMP_TUTORIAL_FAST", "") not in ("", "0")
@@ -180,7 +180,7 @@ STARTS += [(library.start("pronated")[f], 0.0), (0.5 * (q_open + q_closed), 0.0)
 if not FAST:
     STARTS += [(q_closed + 0.3, 0.0), (q_open - 0.2, 0.0), (goal[0], 3.0)]
 runs = [
-    mcp.generalize([q0], [qd0], duration=tau, goal=goal, references=table) for q0, qd0 in STARTS
+    generalize(mcp, [q0], [qd0], duration=tau, goal=goal, references=table) for q0, qd0 in STARTS
 ]
 
 
@@ -319,7 +319,7 @@ meshcat = StartMeshcat()
 print("Meshcat:", meshcat.web_url())
 START_NAMES = ["open", "closed"] if FAST else ["open", "closed", "pronated"]
 html = None if FAST else Path(tempfile.gettempdir()) / "drake_dmp_tutorial_04.html"
-results = grasping.run_grasps(
+results = grasp_runs.run_grasps(
     GRASP,
     OBJECT,
     START_NAMES,

@@ -21,11 +21,11 @@ from collections import defaultdict
 
 import numpy as np
 
-from drake_dmp.model.basis import constraint_violation
-from drake_dmp.model.config import DmpConfig
 from drake_dmp.demonstrations.lasa import lasa_names, load_lasa
 from drake_dmp.learning.fit import FitWarning, fit_dof
 from drake_dmp.mathprog.fit import fit_dof_mathprog
+from drake_dmp.model.basis import constraint_violation
+from drake_dmp.model.config import DmpConfig
 
 N_BASIS = (5, 7)
 METHODS = ("varpro", "snopt", "ipopt")

@@ -40,149 +40,38 @@ import logging
 import os
 import sys
 import time
-import types
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from drake_dmp.model.config import DmpConfig
+from drake_dmp.bench.cases import Case, reproduction_errors
+from drake_dmp.bench.machine import machine_info
+from drake_dmp.bench.peers import (
+    PEERS,
+    PYDMPS_DT,
+    PYDMPS_PHASE_END,
+    load_peers,
+    run_movement_primitives,
+    run_pydmps,
+)
+from drake_dmp.blas import blas_threads as blas_threads_now
+from drake_dmp.blas import one_blas_thread
 from drake_dmp.demonstrations.lasa import lasa_names, load_lasa
 from drake_dmp.demonstrations.recordings import ProcessedDemonstrations
 from drake_dmp.learning.learn import learn
-from drake_dmp.bench.machine import machine_info
+from drake_dmp.model.config import DmpConfig
 
 logger = logging.getLogger(__name__)
 
 DEFAULT_N_BASIS = (3, 5, 7, 9, 11, 13, 15)
 N_SAMPLES = 100
 OURS = ("fixed", "optimized", "refined")
-PEERS = ("movement_primitives", "pydmps")
 METHODS = (*OURS, *PEERS)
 SCHEMA_VERSION = 1
-#: pydmps' canonical phase reaches this fraction at the end of the motion.
-PYDMPS_PHASE_END = 0.01
-PYDMPS_DT = 1e-3
-
-
-@dataclass
-class Case:
-    """One (shape, N, method) result; see the module docstring for the fields."""
-
-    shape: str
-    n_basis: int
-    method: str
-    position_mse: float
-    velocity_mse: float
-    fit_seconds: list[float]
-    n_parameters: int
-    objective: list[float] | None = None
-    fixed_objective: list[float] | None = None
-    fit_methods: list[str] | None = None
-    warnings: list[str] = field(default_factory=list)
-
-
-def _import_movement_primitives_dmp() -> type:
-    """Return ``movement_primitives.dmp.DMP``.
-
-    ``movement_primitives.dmp/__init__`` imports ``pytransform3d`` (only in its ``all``
-    extra) for the Cartesian DMPs. When that is missing, load the plain ``DMP`` module
-    alone, which needs only numpy.
-    """
-    try:
-        from movement_primitives.dmp import DMP
-    except ModuleNotFoundError as exc:
-        if exc.name != "pytransform3d":
-            raise
-        import movement_primitives
-
-        package = types.ModuleType("movement_primitives.dmp")
-        package.__path__ = [str(Path(movement_primitives.__file__).parent / "dmp")]
-        sys.modules["movement_primitives.dmp"] = package
-        from movement_primitives.dmp._dmp import DMP
-
-        package.DMP = DMP
-        logger.info("movement_primitives.dmp loaded without pytransform3d")
-    return DMP
-
-
-def load_peers() -> tuple[dict[str, Any], dict[str, str]]:
-    """Import the peer libraries.
-
-    Returns:
-        ``(available, missing)``: peer name -> DMP class, and peer name -> message.
-    """
-    available, missing = {}, {}
-    hint = "install the benchmark extra: pip install 'drake-dmp[bench]'"
-    try:
-        available["movement_primitives"] = _import_movement_primitives_dmp()
-    except ImportError as exc:
-        missing["movement_primitives"] = f"movement-primitives unavailable ({exc}); {hint}"
-    try:
-        from pydmps.dmp_discrete import DMPs_discrete
-
-        available["pydmps"] = DMPs_discrete
-    except ImportError as exc:
-        missing["pydmps"] = f"pydmps unavailable ({exc}); {hint}"
-    return available, missing
-
-
-_BLAS_PREFIXES = ("scipy_openblas", "openblas")
-_BLAS_SUFFIXES = ("64_", "")
-
-
-def limit_blas_threads(n_threads: int = 1) -> dict[str, int]:
-    """Limit the OpenBLAS libraries loaded by numpy and scipy to ``n_threads`` threads.
-
-    The fits are many tiny dense problems; on a loaded 2-core machine a multi-threaded
-    OpenBLAS spins and made them 10-50 times slower here. Works after numpy is imported
-    (Linux: finds the loaded libraries in ``/proc/self/maps``); does nothing elsewhere.
-
-    Returns:
-        Library file name -> thread count before the change.
-    """
-    import ctypes
-
-    try:
-        with open("/proc/self/maps") as maps:
-            paths = sorted(
-                {ln.split()[-1] for ln in maps if "openblas" in ln.lower() and ".so" in ln}
-            )
-    except OSError:
-        return {}
-    before = {}
-    for path in paths:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for prefix in _BLAS_PREFIXES:
-            for suffix in _BLAS_SUFFIXES:
-                get = getattr(lib, f"{prefix}_get_num_threads{suffix}", None)
-                put = getattr(lib, f"{prefix}_set_num_threads{suffix}", None)
-                if get is not None and put is not None and Path(path).name not in before:
-                    before[Path(path).name] = int(get())
-                    put(ctypes.c_int(n_threads))
-    return before
-
-
-def _raw_velocity(times: np.ndarray, positions: np.ndarray) -> np.ndarray:
-    return np.gradient(positions, times, axis=0)
-
-
-def _errors(
-    demos: ProcessedDemonstrations, reproduce: Callable[[int], tuple[np.ndarray, np.ndarray]]
-) -> tuple[float, float]:
-    """Mean position and velocity MSE over the demonstrations (original units)."""
-    pos, vel = [], []
-    for d, (t, q) in enumerate(zip(demos.raw_times, demos.raw_positions, strict=True)):
-        q_hat, v_hat = reproduce(d)
-        pos.append(np.mean((q_hat - q) ** 2))
-        vel.append(np.mean((v_hat - _raw_velocity(t, q)) ** 2))
-    return float(np.mean(pos)), float(np.mean(vel))
 
 
 def _run_ours(
@@ -203,7 +92,7 @@ def _run_ours(
         trajectory = primitives.reproduce(d, times=demos.raw_times[d])
         return trajectory.positions, trajectory.velocities
 
-    position_mse, velocity_mse = _errors(demos, reproduce)
+    position_mse, velocity_mse = reproduction_errors(demos, reproduce)
     F, D = demos.n_dofs, demos.n_demos
     info = primitives.fit_info
     return Case(
@@ -219,74 +108,6 @@ def _run_ours(
         fit_methods=[str(x["method"]) for x in info],
         warnings=[str(w.message) for w in caught],
     )
-
-
-def _peer_case(
-    shape: str,
-    demos: ProcessedDemonstrations,
-    n: int,
-    method: str,
-    seconds: float,
-    reproduce: Callable[[int], tuple[np.ndarray, np.ndarray]],
-) -> Case:
-    """The case of a peer library: ``seconds`` of fitting shared evenly by the DoFs."""
-    F = demos.n_dofs
-    position_mse, velocity_mse = _errors(demos, reproduce)
-    return Case(
-        shape=shape,
-        n_basis=n,
-        method=method,
-        position_mse=position_mse,
-        velocity_mse=velocity_mse,
-        fit_seconds=[seconds / F] * F,
-        n_parameters=demos.n_demos * F * n,
-    )
-
-
-def _run_movement_primitives(shape: str, demos: ProcessedDemonstrations, n: int, dmp_class) -> Case:
-    F = demos.n_dofs
-    seconds, results = 0.0, []
-    for t, q in zip(demos.raw_times, demos.raw_positions, strict=True):
-        dt = float(np.median(np.diff(t)))
-        start = time.perf_counter()
-        dmp = dmp_class(n_dims=F, execution_time=float(t[-1]), dt=dt, n_weights_per_dim=n)
-        dmp.imitate(t, q)
-        seconds += time.perf_counter() - start
-        t_out, q_out = dmp.open_loop()
-        results.append((t_out, q_out))
-
-    def reproduce(d: int) -> tuple[np.ndarray, np.ndarray]:
-        t_out, q_out = results[d]
-        v_out = np.gradient(q_out, t_out, axis=0)
-        t = demos.raw_times[d]
-        q_hat = np.stack([np.interp(t, t_out, q_out[:, f]) for f in range(F)], axis=1)
-        v_hat = np.stack([np.interp(t, t_out, v_out[:, f]) for f in range(F)], axis=1)
-        return q_hat, v_hat
-
-    return _peer_case(shape, demos, n, "movement_primitives", seconds, reproduce)
-
-
-def _run_pydmps(shape: str, demos: ProcessedDemonstrations, n: int, dmp_class) -> Case:
-    F = demos.n_dofs
-    seconds, results = 0.0, []
-    for q in demos.raw_positions:
-        start = time.perf_counter()
-        dmp = dmp_class(n_dmps=F, n_bfs=n, dt=PYDMPS_DT, ax=-np.log(PYDMPS_PHASE_END))
-        dmp.imitate_path(np.ascontiguousarray(q.T))
-        seconds += time.perf_counter() - start
-        y, dy, _ = dmp.rollout()  # sample k is the state after k + 1 steps
-        s = PYDMPS_DT * np.arange(len(y) + 1)
-        results.append((s, np.vstack([q[0], y]), np.vstack([np.zeros(F), dy])))
-
-    def reproduce(d: int) -> tuple[np.ndarray, np.ndarray]:
-        s, y, dy = results[d]
-        t = demos.raw_times[d]
-        duration = float(t[-1])
-        q_hat = np.stack([np.interp(t / duration, s, y[:, f]) for f in range(F)], axis=1)
-        v_hat = np.stack([np.interp(t / duration, s, dy[:, f]) for f in range(F)], axis=1)
-        return q_hat, v_hat / duration
-
-    return _peer_case(shape, demos, n, "pydmps", seconds, reproduce)
 
 
 @dataclass
@@ -329,7 +150,8 @@ def run_benchmark(
         ValueError: For an unknown shape or an invalid N.
     """
     start = time.perf_counter()
-    blas_threads = limit_blas_threads(1)
+    blas_threads = blas_threads_now()
+    one_blas_thread()
     known = lasa_names()
     shapes = list(shapes) if shapes else known
     unknown = [s for s in shapes if s not in known]
@@ -361,9 +183,9 @@ def run_benchmark(
                 if method in OURS:
                     case = _run_ours(shape, demos, n, method, config)
                 elif method == "movement_primitives":
-                    case = _run_movement_primitives(shape, demos, n, available[method])
+                    case = run_movement_primitives(shape, demos, n, available[method])
                 else:
-                    case = _run_pydmps(shape, demos, n, available[method])
+                    case = run_pydmps(shape, demos, n, available[method])
                 method_seconds[method] += time.perf_counter() - t0
                 cases.append(case)
     return BenchmarkResult(

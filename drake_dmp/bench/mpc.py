@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from drake_dmp.bench.machine import machine_info
+from drake_dmp.blas import one_blas_thread
 
 logger = logging.getLogger(__name__)
 
@@ -72,8 +73,8 @@ def hand_problem(seed: int = 0):
     3 rad/s away from the goal in every other DoF (as after a push), with that DoF's
     limit 0.01 behind the start, so the free motion would overshoot the limit.
     """
-    from drake_dmp.learning.learn import learn
     from drake_dmp.demonstrations.synthetic import minimum_jerk_set
+    from drake_dmp.learning.learn import learn
 
     rng = np.random.default_rng(seed)
     goal = rng.uniform(-0.5, 1.5, HAND_F)
@@ -148,10 +149,7 @@ def bench_fig10(n_steps: int) -> list[dict[str, Any]]:
     """Case (a): the Fig. 10 problem with its constraint active."""
     prims, con, starts = fig10_problem()
     k_active = round(con.t_end / DT)  # steps k < 70 impose it on x[k+1 .. k+P]
-    mpcs = {
-        b: _mpc(b, prims, constraints=[con])
-        for b in (FAST, REFERENCE)
-    }
+    mpcs = {b: _mpc(b, prims, constraints=[con]) for b in (FAST, REFERENCE)}
     times, statuses = _time_mpcs(mpcs, starts, k_active, n_steps)
     return [
         {"name": "fig10", "backend": b, **_stats(times[b]), "steps": len(times[b]),
@@ -163,10 +161,7 @@ def bench_fig10(n_steps: int) -> list[dict[str, Any]]:
 def bench_hand(n_steps: int) -> list[dict[str, Any]]:
     """Case (b): F = 20, D = 4, P = 10 with joint position limits."""
     prims, limits, starts = hand_problem()
-    mpcs = {
-        b: _mpc(b, prims, position_limits=limits)
-        for b in (FAST, REFERENCE)
-    }
+    mpcs = {b: _mpc(b, prims, position_limits=limits) for b in (FAST, REFERENCE)}
     times, statuses = _time_mpcs(mpcs, starts, 120, n_steps)
     return [
         {"name": "hand", "backend": b, **_stats(times[b]), "steps": len(times[b]),
@@ -263,9 +258,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the three cases, print the table, write the JSON."""
     if args.steps < 1:
         raise SystemExit(f"--steps must be >= 1; got {args.steps}")
-    from drake_dmp.bench.learning import limit_blas_threads
-
-    limit_blas_threads(1)  # numpy may have been loaded before this module (tests)
+    one_blas_thread()  # numpy may have been loaded before this module (tests)
     t0 = time.perf_counter()
     cases = [*bench_fig10(args.steps), *bench_hand(args.steps), *bench_projector(args.steps)]
     ratio = ratios(cases)

@@ -12,6 +12,8 @@ import logging
 import sys
 from importlib import import_module
 
+from drake_dmp.blas import one_blas_thread
+
 # command -> (module, help). "bench" has its own sub-commands below.
 _COMMANDS = {
     "demo": (
@@ -84,9 +86,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"command unavailable: {args._missing}")
     # Every problem here is small: one BLAS thread keeps the latency tails short (measured:
     # the MPC's p95 per step was 2-3x worse with two threads on a 2-core machine).
-    from threadpoolctl import threadpool_limits
-
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         return int(import_module(args._module).run(args) or 0)
 
 

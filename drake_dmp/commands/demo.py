@@ -27,12 +27,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo."""
-    from drake_dmp.diagrams.grasping import run_grasps
-    from drake_dmp.commands.grasp import summary_line
     from pydrake.geometry import StartMeshcat
 
-    from drake_dmp.hand.primitives import learn_grasps
+    from drake_dmp.commands.grasp import summary_line
+    from drake_dmp.diagrams.grasp_runs import run_grasps
     from drake_dmp.hand.grasps import load_grasps
+    from drake_dmp.hand.primitives import learn_grasps
 
     meshcat = StartMeshcat()
     print(f"Meshcat: {meshcat.web_url()}  (open it to watch; the demo does not wait)", flush=True)

@@ -55,7 +55,7 @@ def _print_list() -> None:
 
 
 def summary_line(result) -> str:
-    """One line describing a :class:`~drake_dmp.diagrams.grasping.GraspResult`."""
+    """One line describing a :class:`~drake_dmp.diagrams.grasp_runs.GraspResult`."""
     ok = (
         "all"
         if result.all_contacts
@@ -82,8 +82,8 @@ def run(args: argparse.Namespace) -> int:
         raise SystemExit("drake-dmp grasp: --type is required (see --list)")
     if args.html is not None and args.no_meshcat:
         raise SystemExit("drake-dmp grasp: --html records through Meshcat; drop --no-meshcat")
-    from drake_dmp.diagrams.grasping import GraspSettings, run_grasp
-
+    from drake_dmp.diagrams.grasp_runs import run_grasp
+    from drake_dmp.diagrams.grasping import GraspSettings
     from drake_dmp.hand.grasps import load_grasps
 
     library = load_grasps()

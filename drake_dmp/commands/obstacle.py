@@ -22,7 +22,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Simulate the scenario, print a table, write the PNG/JSON; 0 on success."""
-    from drake_dmp.diagrams.obstacle_2d import plot_scenario, run_scenario, summary
+    from drake_dmp.diagrams.obstacle_2d import run_scenario, summary
+    from drake_dmp.diagrams.obstacle_plots import plot_scenario
 
     result = run_scenario(args.scenario)
     data = summary(result)

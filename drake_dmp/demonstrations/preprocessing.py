@@ -10,8 +10,8 @@ Three steps act on one demonstration sampled at times ``t`` (shape ``(T,)``) wit
 3. :func:`resample_segment`: cubic Hermite resampling of a segment onto ``M`` equidistant
    points of normalised time t̄ ∈ [0, 1], with derivatives converted to t̄.
 
-:meth:`drake_dmp.demonstrations.recordings.DemonstrationSet.preprocess` chains them; they are public so
-that a caller can inspect or replace a step.
+:meth:`~drake_dmp.demonstrations.recordings.DemonstrationSet.preprocess` chains them; they
+are public so that a caller can inspect or replace a step.
 """
 
 from __future__ import annotations

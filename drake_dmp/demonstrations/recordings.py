@@ -21,7 +21,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from drake_dmp.demonstrations import preprocessing
-from drake_dmp.demonstrations.preprocessing import DEFAULT_POLYORDER, DEFAULT_VELOCITY_THRESHOLD, Smoothing
+from drake_dmp.demonstrations.preprocessing import (
+    DEFAULT_POLYORDER,
+    DEFAULT_VELOCITY_THRESHOLD,
+    Smoothing,
+)
 
 #: Fewest samples a demonstration (or its segmented motion) may have.
 MIN_SAMPLES = 4
@@ -266,7 +270,8 @@ class DemonstrationSet:
         Per demonstration:
 
         1. Smoothing and numerical differentiation by least squares
-           (:func:`drake_dmp.demonstrations.preprocessing.smooth_and_differentiate`; default Savitzky-Golay,
+           (:func:`~drake_dmp.demonstrations.preprocessing.smooth_and_differentiate`;
+           default Savitzky-Golay,
            cubic, window ≈ 2 % of the samples). Given velocities/accelerations are used.
         2. Segmentation (if ``segment``): from the first sample where any DoF moves until all
            stopped. A DoF moves when its speed exceeds ``velocity_threshold`` (default 0.02)

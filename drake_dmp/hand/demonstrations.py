@@ -40,10 +40,14 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from drake_dmp.demonstrations.recordings import Demonstration, DemonstrationSet, ProcessedDemonstrations
-from drake_dmp.hand.grasps import GraspLibrary, load_grasps
-from drake_dmp.hand.plant import CONTROLLED_DOF_NAMES
+from drake_dmp.demonstrations.recordings import (
+    Demonstration,
+    DemonstrationSet,
+    ProcessedDemonstrations,
+)
 from drake_dmp.demonstrations.synthetic import minimum_jerk_state
+from drake_dmp.hand.grasps import GraspLibrary, load_grasps
+from drake_dmp.hand.names import CONTROLLED_DOF_NAMES
 
 __all__ = [
     "DEMO_ORDER",

@@ -33,8 +33,9 @@ from pydrake.solvers import SnoptSolver
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_dmp.hand.grasps import CONTACT_MAX, CONTACT_MIN, GRASP_TYPES
+from drake_dmp.hand.names import CONTROLLED_DOF_NAMES, FINGERS, JOINT_PREFIX
+from drake_dmp.hand.plant import add_shadow_hand
 from drake_dmp.hand.scene import CYLINDERS, TABLE_HEIGHT, add_scene
-from drake_dmp.hand.plant import CONTROLLED_DOF_NAMES, FINGERS, JOINT_PREFIX, add_shadow_hand
 
 __all__ = [
     "PRESHAPES",

@@ -1,11 +1,4 @@
-"""The Shadow hand as a Drake ``MultibodyPlant`` model, built from the gymnasium-robotics assets.
-
-The MuJoCo model of the Shadow hand that ships in the ``gymnasium-robotics`` wheel
-(``gymnasium_robotics/envs/assets/hand/``, meshes in ``.../stls/hand/``) is converted once into
-a cache directory: STL meshes become OBJ (Drake's MJCF parser rejects STL), the parts of the
-model this project uses are written as one MJCF file with a ``model=`` name, and the licence
-notice (``assets/LICENSE.md``) is copied beside it. The package itself is never imported (that
-would import gymnasium and mujoco); its files are located with ``importlib``.
+"""The Shadow hand in a Drake ``MultibodyPlant`` (converted model: :mod:`drake_dmp.hand.assets`).
 
 :func:`add_shadow_hand` adds the hand to a discrete SAP ``MultibodyPlant`` and fixes what
 Drake's MJCF parser drops or gets wrong:
@@ -16,36 +9,19 @@ Drake's MJCF parser drops or gets wrong:
 - PD gains are set from the actuators' ``kp`` (plus an optional ``kd``);
 - collisions within the hand are filtered (the parser ignores contype/conaffinity).
 
-Naming. Joints keep the MJCF names (``robot0:FFJ3``); the short names used throughout the
-project drop the ``robot0:`` prefix. The 20 controlled DoF are the actuated joints, in actuator
-order: ``WRJ1, WRJ0, FFJ3, FFJ2, FFJ1, MFJ3, MFJ2, MFJ1, RFJ3, RFJ2, RFJ1, LFJ4, LFJ3, LFJ2, LFJ1,
-THJ4, THJ3, THJ2, THJ1, THJ0``. In this MJCF, J3 is finger abduction, J2 the MCP flexion, J1 the
-PIP flexion and J0 the (coupled, unactuated) DIP flexion, which follows J1.
-
-World placement (:data:`MOUNT_POSE`). The hand is mounted "handshake" style above a table whose
-top is the plane z = 0: the forearm is horizontal along +y (the fingers point to -y), the palm
-faces +x (where the objects stand) and the thumb points up (+z). The forearm axis is 0.11 m above
-the table, so the forearm (radius 68 mm) clears it, and a standing cylinder is grasped around
-its vertical axis with the fingers stacked along it.
+Names: :mod:`drake_dmp.hand.names`; world placement: :data:`drake_dmp.hand.assets.MOUNT_POSE`.
 """
 
 from __future__ import annotations
 
 import functools
-import hashlib
-import importlib.metadata
-import importlib.util
 import logging
-import os
-import shutil
-import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import CollisionFilterDeclaration, SceneGraph
-from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import DiscreteContactSolver, MultibodyPlant
 from pydrake.multibody.tree import (
@@ -57,267 +33,16 @@ from pydrake.multibody.tree import (
     WeldJoint,
 )
 
-__all__ = [
-    "ARM_JOINT_NAME",
-    "CONTROLLED_DOF_NAMES",
-    "FINGERS",
-    "JOINT_NAMES",
-    "JOINT_PREFIX",
-    "MOUNT_POSE",
-    "ApproachArm",
-    "ShadowHand",
-    "ShadowHandAssets",
-    "ShadowHandModel",
-    "add_shadow_hand",
-    "configure_parser",
-    "read_stl",
-    "shadow_hand_model",
-    "write_obj",
-]
+from drake_dmp import models
+from drake_dmp.hand.assets import MOUNT_POSE, PACKAGE_NAME, shadow_hand_model
+from drake_dmp.hand.names import (
+    ARM_JOINT_NAME,
+    CONTROLLED_DOF_NAMES,
+    JOINT_NAMES,
+    JOINT_PREFIX,
+)
 
 _log = logging.getLogger(__name__)
-
-#: Prefix of every joint, body and geometry name in the MJCF.
-JOINT_PREFIX = "robot0:"
-
-#: The 24 joints of the hand (short names), in MJCF tree order.
-JOINT_NAMES: tuple[str, ...] = (
-    "WRJ1", "WRJ0",
-    "FFJ3", "FFJ2", "FFJ1", "FFJ0",
-    "MFJ3", "MFJ2", "MFJ1", "MFJ0",
-    "RFJ3", "RFJ2", "RFJ1", "RFJ0",
-    "LFJ4", "LFJ3", "LFJ2", "LFJ1", "LFJ0",
-    "THJ4", "THJ3", "THJ2", "THJ1", "THJ0",
-)  # fmt: skip
-
-#: The 20 controlled DoF (short names), in the MJCF's actuator order.
-CONTROLLED_DOF_NAMES: tuple[str, ...] = tuple(
-    n for n in JOINT_NAMES if not (n.endswith("J0") and n[:2] in ("FF", "MF", "RF", "LF"))
-)
-
-#: Finger keys and the body that carries each fingertip's collision capsule.
-FINGERS: dict[str, str] = {
-    "th": "thdistal",
-    "ff": "ffdistal",
-    "mf": "mfdistal",
-    "rf": "rfdistal",
-    "lf": "lfdistal",
-}
-
-#: Pose of the MJCF body ``robot0:hand mount`` in the world (see the module docstring).
-#: Columns of the rotation: hand x (thumb side) = +z, hand y (back of the hand) = -x,
-#: hand z (along the fingers) = -y.
-MOUNT_POSE = RigidTransform(
-    RotationMatrix(np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])),
-    [0.0, 0.30, 0.11],
-)
-
-#: The approach "arm" (optional, see :func:`add_shadow_hand`): one vertical prismatic joint
-#: between the world and the hand mount; its position is the mount's height above
-#: :data:`MOUNT_POSE`, m.
-ARM_JOINT_NAME = "ARMZ"
-
-_CONVERTER_VERSION = "1"  # bump when the generated files change
-_MODEL_NAME = "shadow_hand"
-_PACKAGE_NAME = "drake_dmp_shadow_hand"
-
-
-@dataclass(frozen=True)
-class ShadowHandAssets:
-    """Where the gymnasium-robotics wheel keeps the Shadow hand files.
-
-    Attributes:
-        version: Installed gymnasium-robotics version.
-        hand_dir: Directory with ``robot.xml``, ``shared.xml``, ``shared_asset.xml``.
-        mesh_dir: Directory with the STL meshes.
-        license_file: The licence notice that must travel with the files.
-    """
-
-    version: str
-    hand_dir: Path
-    mesh_dir: Path
-    license_file: Path
-
-    @staticmethod
-    def locate() -> ShadowHandAssets:
-        """Find the files without importing gymnasium_robotics.
-
-        Raises:
-            FileNotFoundError: If the package or one of its hand files is missing.
-        """
-        spec = importlib.util.find_spec("gymnasium_robotics")  # finds, does not import
-        if spec is None or not spec.submodule_search_locations:
-            raise FileNotFoundError(
-                "package 'gymnasium_robotics' not found; install gymnasium-robotics>=1.2"
-            )
-        assets = Path(next(iter(spec.submodule_search_locations))) / "envs" / "assets"
-        result = ShadowHandAssets(
-            version=importlib.metadata.version("gymnasium-robotics"),
-            hand_dir=assets / "hand",
-            mesh_dir=assets / "stls" / "hand",
-            license_file=assets / "LICENSE.md",
-        )
-        for path in (result.hand_dir / "robot.xml", result.mesh_dir, result.license_file):
-            if not path.exists():
-                raise FileNotFoundError(f"gymnasium-robotics {result.version}: missing {path}")
-        return result
-
-
-def read_stl(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
-    """Reads a binary or ASCII STL file.
-
-    Args:
-        path: The STL file.
-
-    Returns:
-        ``(vertices, faces)``: unique vertices, shape (V, 3), and triangles as vertex indices,
-        shape (F, 3), in the file's units.
-
-    Raises:
-        ValueError: If the file is neither valid binary nor ASCII STL.
-    """
-    data = Path(path).read_bytes()
-    n = int(np.frombuffer(data[80:84], "<u4")[0]) if len(data) >= 84 else -1
-    if n >= 0 and len(data) == 84 + 50 * n:
-        record = np.dtype([("normal", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
-        corners = np.frombuffer(data, record, count=n, offset=84)["v"].reshape(-1, 3)
-    elif data.lstrip()[:5].lower() == b"solid":
-        words = data.decode("ascii", errors="replace").split()
-        idx = [i for i, w in enumerate(words) if w == "vertex"]
-        corners = np.array([[float(w) for w in words[i + 1 : i + 4]] for i in idx])
-        if len(corners) == 0 or len(corners) % 3:
-            raise ValueError(f"{path}: ASCII STL with {len(corners)} vertices (not 3 per facet)")
-    else:
-        raise ValueError(f"{path}: not a binary STL of {n} facets nor an ASCII STL")
-    vertices, inverse = np.unique(corners.astype(np.float64), axis=0, return_inverse=True)
-    return vertices, inverse.reshape(-1, 3)
-
-
-def write_obj(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray) -> None:
-    """Writes a triangle mesh as Wavefront OBJ with per-face normals.
-
-    Args:
-        path: Output file.
-        vertices: Shape (V, 3).
-        faces: Shape (F, 3), 0-based vertex indices, counter-clockwise seen from outside.
-    """
-    tri = vertices[faces]
-    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    normals = np.where(length > 0, normals / np.where(length > 0, length, 1), [0.0, 0.0, 1.0])
-    f = faces + 1
-    n = np.arange(1, len(faces) + 1)
-    lines = [f"v {x:.6g} {y:.6g} {z:.6g}" for x, y, z in vertices]
-    lines += [f"vn {x:.6g} {y:.6g} {z:.6g}" for x, y, z in normals]
-    lines += [f"f {a}//{k} {b}//{k} {c}//{k}" for (a, b, c), k in zip(f, n, strict=True)]
-    Path(path).write_text("\n".join(lines) + "\n")
-
-
-@dataclass(frozen=True)
-class ShadowHandModel:
-    """The converted, Drake-loadable model in the cache.
-
-    Attributes:
-        directory: Cache directory holding ``package.xml``, the MJCF, ``meshes/``, licence.
-        mjcf: The MJCF file (root ``<mujoco model="shadow_hand">``).
-        package_xml: ``package.xml`` of the cached package (``drake_dmp_shadow_hand``).
-    """
-
-    directory: Path
-    mjcf: Path
-    package_xml: Path
-
-    @property
-    def url(self) -> str:
-        """``package://`` URL of the MJCF, after :func:`configure_parser`."""
-        return f"package://{_PACKAGE_NAME}/{self.mjcf.name}"
-
-
-def _cache_root() -> Path:
-    env = os.environ.get("DRAKE_DMP_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "drake_dmp"
-
-
-def _build_mjcf(assets: ShadowHandAssets) -> ET.ElementTree:
-    shared = ET.parse(assets.hand_dir / "shared.xml").getroot()
-    shared_asset = ET.parse(assets.hand_dir / "shared_asset.xml").getroot()
-    robot = ET.parse(assets.hand_dir / "robot.xml").getroot()
-    root = ET.Element("mujoco", model=_MODEL_NAME)
-    root.append(ET.Comment(" Generated by drake_dmp.hand.plant from gymnasium-robotics "
-                           f"{assets.version}. See LICENSE.md for legal notices. LICENSE.md "
-                           "must be kept together with this file. "))  # fmt: skip
-    ET.SubElement(root, "compiler", angle="radian", meshdir="meshes")
-    root.append(shared.find("default"))
-    asset = ET.SubElement(root, "asset")
-    for material in shared_asset.iter("material"):
-        if material.get("name") in ("robot0:MatColl", "robot0:MatViz"):
-            material.attrib.pop("texture", None)
-            asset.append(material)
-    for mesh in shared_asset.iter("mesh"):
-        mesh.set("file", Path(mesh.get("file")).with_suffix(".obj").name)
-        asset.append(mesh)
-    worldbody = ET.SubElement(root, "worldbody")
-    mount = robot.find("body")
-    mount.attrib.pop("euler", None)
-    mount.set("pos", " ".join(f"{x:.9g}" for x in MOUNT_POSE.translation()))
-    mount.set("quat", " ".join(f"{x:.9g}" for x in MOUNT_POSE.rotation().ToQuaternion().wxyz()))
-    worldbody.append(mount)
-    # The hand's explicit contact pairs are dropped (collisions within the hand are filtered);
-    # MuJoCo's "user" data means nothing to Drake. Tendons and ctrlrange stay: Drake ignores or
-    # misreads them, add_shadow_hand fixes that from this file.
-    for tag in ("tendon", "actuator"):
-        root.append(shared.find(tag))
-    for element in root.iter():
-        element.attrib.pop("user", None)
-    ET.indent(root)
-    return ET.ElementTree(root)
-
-
-def shadow_hand_model(*, cache_dir: str | os.PathLike | None = None) -> ShadowHandModel:
-    """Returns the converted model, building it into the cache on first use.
-
-    The cache key hashes the gymnasium-robotics version, the converter version and
-    :data:`MOUNT_POSE`; the directory is ``$DRAKE_DMP_CACHE/shadow_hand/<key>`` (default
-    ``~/.cache/drake_dmp``). Building writes into a temporary directory that is renamed into
-    place, so concurrent processes are safe.
-
-    Args:
-        cache_dir: Overrides the cache root.
-    """
-    assets = ShadowHandAssets.locate()
-    key_text = f"{assets.version}|{_CONVERTER_VERSION}|{MOUNT_POSE.GetAsMatrix34().round(9)}"
-    key = hashlib.sha256(key_text.encode()).hexdigest()[:16]
-    root = Path(cache_dir) if cache_dir is not None else _cache_root()
-    directory = root / "shadow_hand" / key
-    model = ShadowHandModel(directory, directory / f"{_MODEL_NAME}.xml", directory / "package.xml")
-    if model.mjcf.exists():
-        return model
-    _log.info("converting the Shadow hand from %s into %s", assets.hand_dir, directory)
-    directory.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=directory.parent))
-    try:
-        (tmp / "meshes").mkdir()
-        for stl in sorted(assets.mesh_dir.glob("*.stl")):
-            write_obj(tmp / "meshes" / f"{stl.stem}.obj", *read_stl(stl))
-        _build_mjcf(assets).write(tmp / model.mjcf.name, encoding="utf-8", xml_declaration=True)
-        shutil.copyfile(assets.license_file, tmp / "LICENSE.md")
-        (tmp / "package.xml").write_text(
-            '<?xml version="1.0"?>\n<package format="2">\n'
-            f"  <name>{_PACKAGE_NAME}</name>\n  <version>{assets.version}</version>\n"
-            "  <description>Shadow hand converted from gymnasium-robotics by drake_dmp; "
-            "see LICENSE.md.</description>\n"
-            '  <maintainer email="none@example.com">drake_dmp</maintainer>\n'
-            "  <license>Apache-2.0 (see LICENSE.md)</license>\n</package>\n"
-        )
-        tmp.chmod(0o755)
-        try:
-            tmp.rename(directory)
-        except OSError:  # another process won the race
-            if not model.mjcf.exists():
-                raise
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return model
 
 
 def configure_parser(parser: Parser) -> None:
@@ -329,17 +54,10 @@ def configure_parser(parser: Parser) -> None:
     """
     package_map = parser.package_map()
     model = shadow_hand_model()
-    if not package_map.Contains(_PACKAGE_NAME):
+    if not package_map.Contains(PACKAGE_NAME):
         package_map.AddPackageXml(str(model.package_xml))
     if not package_map.Contains("drake_dmp"):
-        package_map.AddPackageXml(str(models_dir() / "package.xml"))
-
-
-def models_dir() -> Path:
-    """Directory of the installed ``drake_dmp.models`` data (``package://drake_dmp/...``)."""
-    from drake_dmp import models
-
-    return Path(models.__file__).parent
+        package_map.AddPackageXml(str(models.DIRECTORY / "package.xml"))
 
 
 @dataclass(frozen=True)

@@ -35,11 +35,11 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from drake_dmp.model.config import DmpConfig
 from drake_dmp.demonstrations.recordings import ProcessedDemonstrations
 from drake_dmp.hand.demonstrations import GloveConfig, all_grasp_demonstrations
 from drake_dmp.hand.grasps import GraspLibrary, load_grasps
 from drake_dmp.learning.learn import learn
+from drake_dmp.model.config import DmpConfig
 from drake_dmp.model.primitives import PrimitiveSet
 
 __all__ = ["GraspPrimitives", "cache_root", "learn_grasps"]

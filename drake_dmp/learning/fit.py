@@ -38,7 +38,7 @@ from drake_dmp.model.basis import (
     linear_constraints,
 )
 from drake_dmp.model.config import DmpConfig
-from drake_dmp.model.dynamics import _GL_NODES, _GL_WEIGHTS, system_matrices
+from drake_dmp.model.dynamics import GL_NODES, GL_WEIGHTS, system_matrices
 
 FEASIBILITY_TOL = 1e-9
 
@@ -114,7 +114,7 @@ def _propagator(
     Gj = np.stack(
         [
             w * h * scipy.linalg.expm(A * h * (1 - th)) @ B
-            for th, w in zip(_GL_NODES, _GL_WEIGHTS, strict=True)
+            for th, w in zip(GL_NODES, GL_WEIGHTS, strict=True)
         ]
     )
     powers = np.empty((n_steps + 1, 2))  # e1ᵀ Ad^l
@@ -130,7 +130,7 @@ def _propagator(
         L[m, :k] = coeff[k - 1 :: -1][:k]
     free = powers[::substeps][:M]
     t = phase[0] + h * np.arange(n_steps)
-    nodes = (t[:, None] + h * _GL_NODES[None, :]).ravel()
+    nodes = (t[:, None] + h * GL_NODES[None, :]).ravel()
     return _Propagator(nodes=nodes, L=L.reshape(M, -1), free=free)
 
 

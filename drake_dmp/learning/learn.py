@@ -6,13 +6,13 @@ import logging
 import sys
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
-from drake_dmp.model.basis import fixed_basis
-from drake_dmp.model.config import DmpConfig
+from drake_dmp.blas import one_blas_thread
 from drake_dmp.demonstrations.recordings import DemonstrationSet, ProcessedDemonstrations
 from drake_dmp.learning.fit import fit_dof
+from drake_dmp.model.basis import fixed_basis
+from drake_dmp.model.config import DmpConfig
 from drake_dmp.model.primitives import PrimitiveSet
 
 logger = logging.getLogger(__name__)
@@ -71,7 +71,7 @@ def learn(
     # The problems are tiny: a multi-threaded BLAS only adds overhead, and on a loaded
     # machine it slowed the fits down 10-50x (measured by the learning benchmark).
     fits = []
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         for f in tqdm(
             range(demos.n_dofs), desc="learning DMPs", unit="DoF", disable=not show, delay=1.0
         ):

@@ -31,13 +31,6 @@ from pydrake.solvers import (
     SolverOptions,
 )
 
-from drake_dmp.model.basis import (
-    basis_jacobians,
-    fixed_basis,
-    gaussian_basis,
-    linear_constraints,
-)
-from drake_dmp.model.config import DmpConfig
 from drake_dmp.learning.fit import (
     FEASIBILITY_TOL,
     DofFit,
@@ -46,6 +39,13 @@ from drake_dmp.learning.fit import (
     _repair,
     acceleration_targets,
 )
+from drake_dmp.model.basis import (
+    basis_jacobians,
+    fixed_basis,
+    gaussian_basis,
+    linear_constraints,
+)
+from drake_dmp.model.config import DmpConfig
 
 Solver = Literal["snopt", "ipopt"]
 SOLVERS = ("snopt", "ipopt")

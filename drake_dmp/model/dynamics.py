@@ -16,8 +16,9 @@ import scipy.linalg
 from drake_dmp.model.config import DmpConfig
 
 # 3-point Gauss-Legendre nodes/weights on [0, 1] for the convolution integral of a step.
-_GL_NODES = 0.5 + 0.5 * np.array([-np.sqrt(0.6), 0.0, np.sqrt(0.6)])
-_GL_WEIGHTS = np.array([5.0, 8.0, 5.0]) / 18.0
+#: 3-point Gauss-Legendre nodes and weights on [0, 1] (integration of the forcing term).
+GL_NODES = 0.5 + 0.5 * np.array([-np.sqrt(0.6), 0.0, np.sqrt(0.6)])
+GL_WEIGHTS = np.array([5.0, 8.0, 5.0]) / 18.0
 
 
 def system_matrices(config: DmpConfig, tau: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
@@ -49,6 +50,21 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     block[:n, n:] = B2
     E = scipy.linalg.expm(block * dt)
     return E[:n, :n], E[:n, n:].reshape(B.shape)
+
+
+def zoh_step(x: np.ndarray, drive: np.ndarray, A_d: np.ndarray, B_d: np.ndarray) -> np.ndarray:
+    """One exact zero-order-hold step of (2)/(11) for F DoF: ``x[k+1] = Ā x[k] + B̄ drive[k]``.
+
+    Args:
+        x: States (F, 2) (shifted positions, velocities per second).
+        drive: The held input of each DoF (F,): ``u[k]ᵀλ[k] + λ̃[k]``.
+        A_d: Ā (2, 2) of :func:`zoh`.
+        B_d: B̄ (2,).
+
+    Returns:
+        x[k+1] (F, 2).
+    """
+    return x @ A_d.T + drive[:, None] * B_d
 
 
 def simulate(
@@ -84,11 +100,11 @@ def simulate(
     Gj = np.stack(
         [
             w * h * scipy.linalg.expm(A * h * (1 - th)) @ B
-            for th, w in zip(_GL_NODES, _GL_WEIGHTS, strict=True)
+            for th, w in zip(GL_NODES, GL_WEIGHTS, strict=True)
         ]
     )
     t = np.linspace(0.0, t_end, n_steps + 1)
-    nodes = (t[:-1, None] + h * _GL_NODES[None, :]).ravel()
+    nodes = (t[:-1, None] + h * GL_NODES[None, :]).ravel()
     u = np.asarray(forcing(nodes), dtype=float).reshape(n_steps, 3, -1)  # (steps, 3, K)
     drive = np.einsum("sjk,jn->skn", u, Gj)  # (steps, K, 2)
     x = np.empty((n_steps + 1, x0.shape[0], 2))

@@ -222,22 +222,6 @@ class PrimitiveSet:
             dof_names=self.dof_names,
         )
 
-    def generalize(self, q0: np.ndarray, qd0: np.ndarray | None = None, **options: Any):
-        """Run the implicit DS (8) from any start state (see ``generalization.generalize``).
-
-        Args:
-            q0: Start positions (F,) in the task's units.
-            qd0: Start velocities (F,) per second (default zero).
-            **options: Keyword options of :func:`~drake_dmp.online.generalization.generalize`
-                (``duration``, ``goal``, ``dt``, ``t_end``, ``H``, ``kappa``).
-
-        Returns:
-            A :class:`~drake_dmp.online.generalization.GeneralizationResult`.
-        """
-        from drake_dmp.online.generalization import generalize
-
-        return generalize(self, q0, qd0, **options)
-
     def save(self, path: str | Path) -> None:
         """Write the primitives to an ``.npz`` file (see the module docstring)."""
         meta = {

@@ -5,7 +5,8 @@ reference states R[k]; the state then advances with the exact ZOH of (2),
 
     x[k+1] = Ā x[k] + B̄ u[k]ᵀ λ[k]     (18),
 
-with the references, ``Ā``, ``B̄`` and ``u[k]`` of one :class:`~drake_dmp.online.references.ReferenceTable`,
+with the references, ``Ā``, ``B̄`` and ``u[k]`` of one
+:class:`~drake_dmp.online.references.ReferenceTable`,
 so the projection residual obeys ``Δx[k+1] = Ā Δx[k]`` (Proposition 1) up to rounding.
 
 Units: positions in the task's units (the goal is a parameter: internally positions are
@@ -18,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_dmp.model.dynamics import zoh_step
 from drake_dmp.model.primitives import PrimitiveSet, Trajectory
 from drake_dmp.online.projector import (
     DEFAULT_KAPPA,
@@ -26,6 +28,7 @@ from drake_dmp.online.projector import (
     project,
 )
 from drake_dmp.online.references import ReferenceTable
+
 
 @dataclass(frozen=True)
 class GeneralizationResult:
@@ -74,7 +77,7 @@ def generalized_step(
     """
     proj = project(x, R, H=H, kappa=kappa)
     drive = np.sum(u * proj.weights, axis=-1)  # (F,)
-    return x @ A_d.T + drive[:, None] * B_d, proj
+    return zoh_step(x, drive, A_d, B_d), proj
 
 
 def generalize(

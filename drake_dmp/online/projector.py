@@ -211,7 +211,7 @@ def project_qp(
     kappa: float = 0.0,
     backend: str = "clarabel",
 ) -> ProjectionResult:
-    """Solve (10) with a :mod:`drake_dmp.online.qp` backend (reference path; new workspace per call).
+    """Solve (10) with a :mod:`~drake_dmp.online.qp` backend (reference; new workspace per call).
 
     Raises:
         RuntimeError: If the backend does not report success.

@@ -153,6 +153,7 @@ class QpBackend:
 
     # -- problem data ---------------------------------------------------------------------
     def setup(self, P, q, A, l, u) -> None:  # noqa: E741
+        """See :class:`QpSolver`."""
         P = _as_csc(P, "P")
         A = _as_csc(A, "A")
         n = P.shape[1]
@@ -179,6 +180,7 @@ class QpBackend:
         self._setup_backend()
 
     def update(self, *, q=None, l=None, u=None, P=None, A=None) -> None:  # noqa: E741
+        """See :class:`QpSolver`."""
         if self._n < 0:
             raise RuntimeError("update() called before setup()")
         changed = {}
@@ -273,6 +275,7 @@ class QpBackend:
         return QpResult(fallback, status, math.inf, int(iterations), ms, raw)
 
     def solve(self) -> QpResult:
+        """See :class:`QpSolver`."""
         if self._n < 0:
             raise RuntimeError("solve() called before setup()")
         t0 = time.perf_counter()

@@ -14,15 +14,10 @@ import logging
 import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
+from drake_dmp.model.dynamics import zoh_step
 from drake_dmp.online.references import ReferenceTable
 
 logger = logging.getLogger(__name__)
-
-
-def _step(x, lam, u, lam_aux, A_d, B_d):
-    """(11) for F DoF: x (F, 2), λ (F, D), u (F, D), λ̃ (F,)."""
-    drive = np.sum(u * lam, axis=-1) + lam_aux
-    return x @ A_d.T + drive[:, None] * B_d
 
 
 class GeneralizedDmp(LeafSystem):
@@ -170,6 +165,6 @@ class GeneralizedDmp(LeafSystem):
                 return EventStatus.DidNothing()
         x = self._state_to_step(context)
         ref = self.references
-        x_next = _step(x, lam, u, aux, ref.A_d, ref.B_d)
+        x_next = zoh_step(x, np.sum(u * lam, axis=-1) + aux, ref.A_d, ref.B_d)
         discrete_state.get_mutable_vector(self._state_index).SetFromVector(x_next.ravel())
         return EventStatus.Succeeded()

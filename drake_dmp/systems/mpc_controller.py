@@ -1,20 +1,6 @@
-"""The DMP-based MPC (13)-(15) as a Drake system (a thin wrapper of :class:`drake_dmp.online.mpc.DmpMpc`).
+"""The DMP-based MPC (13)-(15) as a Drake system (a thin :class:`~drake_dmp.online.mpc.DmpMpc`).
 
-Status codes on the ``status`` output (element 0; element 1 is the main QP's status):
-
-====  ==========================  ====================================================
-code  MpcStatus / QpStatus        meaning
-====  ==========================  ====================================================
-0     SOLVED / solved             the hard-constrained QP (14)/(15) was solved
-1     FALLBACK_SHIFTED            QP failed; previous plan shifted by one step
-2     FALLBACK_SOFT               QP failed; constraints softened by penalised slacks
-3     FALLBACK_PROJECTOR          both failed; projector DS (8) (λ from (10), λ̃ = 0)
-4     INVALID_INPUT               non-finite state input; λ uniform, λ̃ = 0, the state
-                                  is held (no NaN leaves the controller)
-====  ==========================  ====================================================
-
-QP status codes (element 1): 0 solved, 1 solved inaccurate, 2 infeasible, 3 max_iter,
-4 failed, -1 none (invalid input).
+Status codes on the ``status`` output: :mod:`drake_dmp.systems.status`.
 """
 
 from __future__ import annotations
@@ -25,26 +11,10 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
-from drake_dmp.online.mpc import DmpMpc, MpcMemory, MpcStatus
-from drake_dmp.online.qp import QpStatus
-from drake_dmp.systems.generalized_dmp import _step
+from drake_dmp.online.mpc import DmpMpc, MpcMemory
+from drake_dmp.systems.status import INVALID_INPUT, QP_CODES, STATUS_CODES
 
 logger = logging.getLogger(__name__)
-
-STATUS_CODES = {
-    MpcStatus.SOLVED: 0,
-    MpcStatus.FALLBACK_SHIFTED: 1,
-    MpcStatus.FALLBACK_SOFT: 2,
-    MpcStatus.FALLBACK_PROJECTOR: 3,
-}
-INVALID_INPUT = 4
-QP_CODES = {
-    QpStatus.SOLVED: 0,
-    QpStatus.SOLVED_INACCURATE: 1,
-    QpStatus.INFEASIBLE: 2,
-    QpStatus.MAX_ITER: 3,
-    QpStatus.FAILED: 4,
-}
 
 
 class DmpMpcController(LeafSystem):
@@ -179,7 +149,7 @@ class DmpMpcController(LeafSystem):
 
     # -- queries --------------------------------------------------------------------------
     def step_result(self, context):
-        """The core :class:`~drake_dmp.online.mpc.MpcStep` of this context (None on invalid input)."""
+        """The core :class:`~drake_dmp.online.mpc.MpcStep` of this context (None: invalid input)."""
         return self._get(context)["step"]
 
     def solve_ms(self, context) -> float:
@@ -243,16 +213,7 @@ class DmpMpcController(LeafSystem):
         step, memory = self.mpc.step_from_memory(
             self.memory(context), k, x, references=(R, u), extra_constraints=extra
         )
-        # continue the plan one step (x[k+P+1]) for the ray cast (16)
-        g = self.mpc.goal
-        last = step.predicted_states[-1].copy()
-        last[:, 0] -= g
-        gam = step.plan[P]  # (F, D+1)
-        x_end = _step(
-            last, gam[:, :D], u[P], gam[:, D], self.mpc.references.A_d, self.mpc.references.B_d
-        )
-        x_end[:, 0] += g
-        predicted = np.concatenate([step.predicted_states, x_end[None]])
+        predicted = np.concatenate([step.predicted_states, step.end_state[None]])
         value.set_value(
             {
                 "step": step,

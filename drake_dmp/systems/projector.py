@@ -8,8 +8,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from drake_dmp.online.projector import DEFAULT_KAPPA
-from drake_dmp.online.projector import ProjectionResult, check_weight_matrix, project
+from drake_dmp.online.projector import DEFAULT_KAPPA, ProjectionResult, check_weight_matrix, project
 
 
 class ConvexCombinationProjector(LeafSystem):

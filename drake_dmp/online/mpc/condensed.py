@@ -185,7 +185,9 @@ class CondensedFormulation:
         Ut0 = uT[..., Dm] @ self.W2.T  # (F, 2P)
         Zt0 = -RT[..., Dm].reshape(F, 2 * P1)
         Zt0[:, 2:] += Ut0
-        HZ = Zy if self.H_identity else np.matmul(spec.H, Zy.reshape(F, P1, 2, ny)).reshape(Zy.shape)
+        HZ = (
+            Zy if self.H_identity else np.matmul(spec.H, Zy.reshape(F, P1, 2, ny)).reshape(Zy.shape)
+        )
         Hy = np.matmul(Zy.transpose(0, 2, 1), HZ)  # (F, ny, ny)
         Hy *= 2.0
         Hy += self.Hreg_y
@@ -477,7 +479,7 @@ class CondensedFormulation:
             yield f, x, flag, ms
 
     def _group_dHf(self, grp):
-        """The retry's change of H and f (see :meth:`DaqpProblem.solve`) for a joint QP over ``grp``."""
+        """The retry's change of H and f (:meth:`DaqpProblem.solve`) for a joint QP over ``grp``."""
         idx = self._idx(len(grp))
         n = len(grp) * self.ny
         dH, df = np.zeros((n, n)), np.zeros(n)

@@ -15,7 +15,8 @@ The QP solved every step is (14)/(15):
               Hᵀ[k+p] q[k+p] + E[k+p] ≤ 0                      p = 1..P  (couples the DoF)
               joint position / velocity limits on x_f[k+p]      p = 1..P  (beyond the paper)
 
-``ΔX_f = Φ x_f[k] + Z Γ_f`` (12) and ``X_f = Φ₁ x_f[k] + Υ Γ_f``; :func:`~drake_dmp.online.mpc.prediction.prediction_Z` and
+``ΔX_f = Φ x_f[k] + Z Γ_f`` (12) and ``X_f = Φ₁ x_f[k] + Υ Γ_f``;
+:func:`~drake_dmp.online.mpc.prediction.prediction_Z` and
 :func:`~drake_dmp.online.mpc.prediction.prediction_upsilon` build them. Two formulations
 of the same QP:
 
@@ -80,6 +81,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from drake_dmp.model.dynamics import zoh_step
 from drake_dmp.model.primitives import PrimitiveSet, Trajectory
 from drake_dmp.online.mpc.condensed import CondensedFormulation
 from drake_dmp.online.mpc.sparse import SparseFormulation
@@ -319,11 +321,13 @@ class DmpMpc:
         # applied input and exact next state
         lam0, aux0 = G[:, 0, : self.D], G[:, 0, self.D]
         drive = np.sum(u[0] * lam0, axis=1) + aux0
-        x_next = xs @ self.references.A_d.T + drive[:, None] * self.references.B_d
+        A_d, B_d = self.references.A_d, self.references.B_d
+        x_next = zoh_step(xs, drive, A_d, B_d)
+        # the planned x[k+1+P]: the ray cast (16) and the systems' prediction output use it
+        drive_end = np.sum(u[self.P] * G[:, self.P, : self.D], axis=1) + G[:, self.P, self.D]
+        x_end = zoh_step(X[:, -1], drive_end, A_d, B_d)
         # constraint for time k+1+P from the planned q[k+1+P]
         if self.obstacles:
-            drive_end = np.sum(u[self.P] * G[:, self.P, : self.D], axis=1) + G[:, self.P, self.D]
-            x_end = X[:, -1] @ self.references.A_d.T + drive_end[:, None] * self.references.B_d
             self._cast(k + 1 + self.P, x_end, faces)
             for fo in faces:
                 for t in [t for t in fo if t <= k + 1]:
@@ -331,6 +335,8 @@ class DmpMpc:
         pred = X.transpose(1, 0, 2).copy()  # (P, F, 2)
         pred[..., 0] += self.goal
         x_next[:, 0] += self.goal
+        x_end = x_end.copy()
+        x_end[:, 0] += self.goal
         Hn, En = Hc.copy(), Ec.copy()
         En = En - Hn @ self.goal  # back to absolute: hᵀq + (e_s - hᵀg)
         new_memory = MpcMemory(plan=plan, faces=tuple(faces), first=False, working_sets=ws)
@@ -339,6 +345,7 @@ class DmpMpc:
             aux=aux0.copy(),
             next_state=x_next,
             predicted_states=pred,
+            end_state=x_end,
             plan=G.transpose(1, 0, 2).copy(),
             status=status,
             qp_status=qp_status,
@@ -479,7 +486,7 @@ class DmpMpc:
         xp = xs
         for p in range(self.P):
             drive = np.sum(u[p] * proj.weights, axis=1)
-            xp = xp @ self.references.A_d.T + drive[:, None] * self.references.B_d
+            xp = zoh_step(xp, drive, self.references.A_d, self.references.B_d)
             X[:, p] = xp
         return G, X, MpcStatus.FALLBACK_PROJECTOR, None, ms
 

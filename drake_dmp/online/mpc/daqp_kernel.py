@@ -62,8 +62,6 @@ class DaqpProblem:
         with the unscaled rows and then with DAQP's default tolerance; a retry counts only
         if its solution meets the original rows within 1e-8 (absolute) and λ ≥ -1e-7.
         """
-
-
         t0 = time.perf_counter()
         sense = ws.get(key)
         if sense is None or len(sense) != len(hi):
@@ -94,15 +92,15 @@ class DaqpProblem:
         ws.pop(key, None)  # next time cold
         if dHf is not None:
             H, f = H - dHf[0], f - dHf[1]
-        x = retry_cold(H, f, A, hi, lo, scale, n_bounds=len(hi) - A.shape[0], settings=self.settings)
+        x = retry_cold(
+            H, f, A, hi, lo, scale, n_bounds=len(hi) - A.shape[0], settings=self.settings
+        )
         ms = (time.perf_counter() - t0) * 1e3
         return (x, 1, ms) if x is not None else (None, flag, ms)
 
 
 def retry_cold(H, f, A, hi, lo, scale, *, n_bounds, settings):
     """Cold one-shot DAQP solves of a failed problem (see :meth:`DaqpProblem.solve`)."""
-
-
     if scale is None:
         scale = np.ones(A.shape[0])
     gl, gh = lo[n_bounds:], hi[n_bounds:]

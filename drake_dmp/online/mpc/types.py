@@ -138,6 +138,8 @@ class MpcStep:
         aux: λ̃[k] (F,).
         next_state: x[k+1] (F, 2) = [q, q̇] under the applied input.
         predicted_states: Planned x[k+1..k+P] (P, F, 2).
+        end_state: Planned x[k+1+P] (F, 2): the plan's last input applied once more (the
+            ray cast (16) starts there).
         plan: Planned γ[k..k+P] (P+1, F, D+1).
         status: Which path produced the input.
         qp_status: Status of the main QP solve.
@@ -152,6 +154,7 @@ class MpcStep:
     aux: np.ndarray
     next_state: np.ndarray
     predicted_states: np.ndarray
+    end_state: np.ndarray
     plan: np.ndarray
     status: MpcStatus
     qp_status: QpStatus

@@ -1,0 +1,302 @@
+"""Runs of the grasping diagram and their evaluation.
+
+:func:`run_grasp` and :func:`run_grasps` build, simulate and score grasps; :class:`GraspResult`
+holds the figures (the JSON of ``drake-dmp grasp``).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import Meshcat
+from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.systems.analysis import Simulator
+
+from drake_dmp.diagrams.grasping import (
+    GraspDiagram,
+    GraspSettings,
+    build_grasp_diagram,
+)
+from drake_dmp.hand.grasps import GraspLibrary, load_grasps
+from drake_dmp.hand.names import CONTROLLED_DOF_NAMES, FINGERS, JOINT_PREFIX
+from drake_dmp.hand.primitives import learn_grasps
+from drake_dmp.hand.scene import set_camera
+from drake_dmp.model.primitives import PrimitiveSet
+
+_log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class GraspResult:
+    """Outcome of one simulated grasp (the first fields are the JSON of ``drake-dmp grasp``).
+
+    Attributes:
+        grasp: Grasp key.
+        object: ``"large"`` or ``"small"``.
+        start: Start configuration name (or ``"custom"``).
+        final_joint_error_rad: Max over the 20 DoF of |q(T) - final configuration|.
+        max_joint_limit_violation_rad: Largest excursion of any controlled DoF beyond its
+            limits over the run (0 if none).
+        fingers_in_contact: Fingertips within ``contact_distance`` of the object at the end.
+        object_displacement_m: Distance the cylinder moved, m.
+        sim_seconds: Simulated time, s.
+        wall_seconds: Wall time of ``Simulator.AdvanceTo``, s.
+        realtime_factor: sim_seconds / wall_seconds.
+        mode: ``"open-loop"`` or ``"closed-loop"``.
+        generator: ``"mpc"`` or ``"generalized-dmp"``.
+        duration: τ used, s.
+        contact_fingers: The grasp's contact fingertips (from the library).
+        times: Log times (T,), s.
+        positions: Measured controlled DoF (T, 20), rad.
+        desired: Commanded controlled DoF (T, 20), rad.
+        goal: Goal (20,), rad.
+    """
+
+    grasp: str
+    object: str
+    start: str
+    final_joint_error_rad: float
+    max_joint_limit_violation_rad: float
+    fingers_in_contact: list[str]
+    object_displacement_m: float
+    sim_seconds: float
+    wall_seconds: float
+    realtime_factor: float
+    mode: str = "open-loop"
+    generator: str = "mpc"
+    duration: float = 0.0
+    contact_fingers: tuple[str, ...] = ()
+    times: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 20)), repr=False)
+    desired: np.ndarray = field(default_factory=lambda: np.zeros((0, 20)), repr=False)
+    goal: np.ndarray = field(default_factory=lambda: np.zeros(20), repr=False)
+
+    _JSON_FIELDS = (
+        "grasp",
+        "object",
+        "start",
+        "final_joint_error_rad",
+        "max_joint_limit_violation_rad",
+        "fingers_in_contact",
+        "object_displacement_m",
+        "sim_seconds",
+        "wall_seconds",
+        "realtime_factor",
+    )
+
+    @property
+    def all_contacts(self) -> bool:
+        """Whether every contact fingertip of the grasp touches the object."""
+        return set(self.contact_fingers) <= set(self.fingers_in_contact)
+
+    def to_json_dict(self) -> dict:
+        """The JSON fields of issue 4 (plus mode, generator and duration)."""
+        data = asdict(self)
+        out = {k: data[k] for k in self._JSON_FIELDS}
+        out["fingers_in_contact"] = list(self.fingers_in_contact)
+        out.update(mode=self.mode, generator=self.generator, duration=self.duration)
+        return out
+
+    def to_json(self) -> str:
+        """JSON text of :meth:`to_json_dict`."""
+        return json.dumps(self.to_json_dict(), indent=2)
+
+
+def _fingertip_distances(gd: GraspDiagram, context) -> dict[str, float]:
+    """Signed distance of each fingertip body's collision geometry to the object, m."""
+    plant, sg = gd.plant, gd.scene_graph
+    query = plant.get_geometry_query_input_port().Eval(plant.GetMyContextFromRoot(context))
+    inspector = query.inspector()
+    object_ids = plant.GetCollisionGeometriesForBody(gd.object_body)
+    del sg
+    result = {}
+    for finger, body_name in FINGERS.items():
+        body = plant.GetBodyByName(JOINT_PREFIX + body_name, gd.hand.model_instance)
+        distances = [
+            query.ComputeSignedDistancePairClosestPoints(a, b).distance
+            for a in plant.GetCollisionGeometriesForBody(body)
+            for b in object_ids
+            if inspector.GetProximityProperties(a) is not None
+        ]
+        result[finger] = min(distances) if distances else np.inf
+    return result
+
+
+def _reset(gd: GraspDiagram, context, q0: np.ndarray, X_WO) -> None:
+    """Start a new motion at the current time: hand at ``q0``, object at ``X_WO``, phase 0."""
+    gd.initialize(context, q0)
+    plant_context = gd.plant.GetMyMutableContextFromRoot(context)
+    gd.plant.SetFreeBodyPose(plant_context, gd.object_body, X_WO)
+    gd.plant.SetFreeBodySpatialVelocity(plant_context, gd.object_body, SpatialVelocity.Zero())
+    canonical_context = gd.canonical.GetMyMutableContextFromRoot(context)
+    canonical_context.get_mutable_continuous_state_vector().SetAtIndex(0, 0.0)
+    if gd.controller is not None:
+        gd.controller.reset(gd.controller.GetMyMutableContextFromRoot(context))
+
+
+def run_grasps(
+    grasp: str,
+    object: str,
+    starts: Sequence[str | np.ndarray],
+    *,
+    mode: str = "open-loop",
+    meshcat: Meshcat | None = None,
+    html: str | Path | None = None,
+    primitives: PrimitiveSet | None = None,
+    goal: np.ndarray | None = None,
+    settings: GraspSettings | None = None,
+    library: GraspLibrary | None = None,
+    realtime_rate: float = 0.0,
+) -> list[GraspResult]:
+    """Simulate one grasp from several starts, one after the other in one diagram.
+
+    Each motion runs for τ + ``settle_time`` (rounded up to the control period); then hand,
+    object and phase are reset for the next start, so a Meshcat recording (and the HTML
+    replay) shows all motions in sequence.
+
+    Args:
+        grasp: Grasp key or name.
+        object: ``"large"`` or ``"small"``.
+        starts: Each ``"open"``, ``"closed"``, ``"pronated"`` or a configuration (20,).
+        mode: ``"open-loop"`` or ``"closed-loop"``.
+        meshcat: Show the runs in this Meshcat (recorded; see ``html``).
+        html: Write a self-contained HTML replay here (needs ``meshcat``).
+        primitives: The grasp's primitives (default: learned/cached by
+            :func:`drake_dmp.hand.primitives.learn_grasps`).
+        goal: Goal (20,); default the grasp's final configuration on ``object``.
+        settings: Simulation settings.
+        library: Grasp library.
+        realtime_rate: Simulator target realtime rate (0: as fast as possible).
+
+    Returns:
+        One :class:`GraspResult` per start.
+
+    Raises:
+        ValueError: For ``html`` without ``meshcat``, no starts or a bad start.
+    """
+    if html is not None and meshcat is None:
+        raise ValueError("html needs a meshcat instance to record; got meshcat=None")
+    if len(starts) == 0:
+        raise ValueError("starts is empty; expected at least one start configuration")
+    settings = GraspSettings() if settings is None else settings
+    library = load_grasps() if library is None else library
+    g = library.grasp(grasp)
+    if primitives is None:
+        primitives = learn_grasps(library=library)[g.key]
+    named = []
+    for start in starts:
+        if isinstance(start, str):
+            named.append((start, library.start(start)))
+        else:
+            q = np.asarray(start, dtype=float)
+            if q.shape != (len(CONTROLLED_DOF_NAMES),) or not np.all(np.isfinite(q)):
+                raise ValueError(f"start must be a start name or a finite (20,) array; got {q}")
+            named.append(("custom", q))
+    gd = build_grasp_diagram(
+        primitives, g.key, object, mode=mode, goal=goal, settings=settings, library=library,
+        meshcat=meshcat,
+    )  # fmt: skip
+    context = gd.diagram.CreateDefaultContext()
+    plant = gd.plant
+    X_WO = plant.EvalBodyPoseInWorld(plant.GetMyContextFromRoot(context), gd.object_body)
+    X_WO = RigidTransform(X_WO)
+    simulator = Simulator(gd.diagram, context)
+    simulator.set_target_realtime_rate(realtime_rate)
+    if meshcat is not None:
+        set_camera(meshcat)
+        gd.visualizer.StartRecording(True)
+    period = settings.control_period
+    motion = gd.references.duration * settings.motion_phase
+    segment = np.ceil((motion + settings.settle_time) / period - 1e-9) * period
+    hand = gd.hand
+    n = hand.selection.shape[1]
+    results = []
+    for i, (start_name, q0) in enumerate(named):
+        t0 = i * segment
+        _reset(gd, context, q0, X_WO)
+        if i == 0:
+            simulator.Initialize()
+        wall = time.perf_counter()
+        simulator.AdvanceTo(t0 + segment)
+        wall = time.perf_counter() - wall
+        plant_context = plant.GetMyContextFromRoot(context)
+        X1 = plant.EvalBodyPoseInWorld(plant_context, gd.object_body).translation()
+        q_end = hand.to_controlled(plant.GetPositions(plant_context, hand.model_instance))
+        # The sample at t0 of a later run was logged before the reset (the previous run's
+        # final state): start after it.
+        first = t0 - 1e-9 if i == 0 else t0 + 1e-9
+        log = gd.state_log.FindLog(context)
+        keep = (log.sample_times() >= first) & (log.sample_times() <= t0 + segment + 1e-9)
+        q_log = (hand.selection @ log.data()[:n, keep]).T
+        desired_log = gd.desired_log.FindLog(context)
+        keep_d = (desired_log.sample_times() >= first) & (
+            desired_log.sample_times() <= t0 + segment + 1e-9
+        )
+        desired = desired_log.data()[: len(CONTROLLED_DOF_NAMES), keep_d].T
+        over = np.maximum(hand.position_lower - q_log, q_log - hand.position_upper)
+        violation = float(max(0.0, over.max())) if over.size else 0.0
+        distances = _fingertip_distances(gd, context)
+        touching = [f for f, d in distances.items() if d <= settings.contact_distance]
+        results.append(
+            GraspResult(
+                grasp=g.key,
+                object=object,
+                start=start_name,
+                final_joint_error_rad=float(np.max(np.abs(q_end - gd.goal))),
+                max_joint_limit_violation_rad=violation,
+                fingers_in_contact=touching,
+                object_displacement_m=float(np.linalg.norm(X1 - X_WO.translation())),
+                sim_seconds=float(segment),
+                wall_seconds=float(wall),
+                realtime_factor=float(segment / wall) if wall > 0 else float("inf"),
+                mode=mode,
+                generator=gd.generator_name,
+                duration=float(gd.references.duration),
+                contact_fingers=tuple(g.contact_fingers),
+                times=log.sample_times()[keep] - t0,
+                positions=q_log,
+                desired=desired,
+                goal=gd.goal.copy(),
+            )
+        )
+    if meshcat is not None:
+        gd.visualizer.StopRecording()
+        gd.visualizer.PublishRecording()
+        if html is not None:
+            Path(html).write_text(meshcat.StaticHtml())
+    return results
+
+
+def run_grasp(
+    grasp: str,
+    object: str,
+    start: str | np.ndarray,
+    *,
+    mode: str = "open-loop",
+    meshcat: Meshcat | None = None,
+    html: str | Path | None = None,
+    **kwargs,
+) -> GraspResult:
+    """Simulate one grasp from one start and evaluate it (see :func:`run_grasps`).
+
+    Args:
+        grasp: Grasp key or name.
+        object: ``"large"`` or ``"small"``.
+        start: ``"open"``, ``"closed"``, ``"pronated"`` or a configuration (20,).
+        mode: ``"open-loop"`` or ``"closed-loop"``.
+        meshcat: Show the run in this Meshcat.
+        html: Write a self-contained HTML replay here (needs ``meshcat``).
+        **kwargs: ``primitives``, ``goal``, ``settings``, ``library``, ``realtime_rate`` of
+            :func:`run_grasps`.
+
+    Returns:
+        The evaluation, with the JSON fields of ``drake-dmp grasp``.
+    """
+    return run_grasps(grasp, object, [start], mode=mode, meshcat=meshcat, html=html, **kwargs)[0]
