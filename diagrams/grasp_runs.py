@@ -91,6 +91,17 @@ class GraspResult:
         "realtime_factor",
     )
 
+    def __repr__(self) -> str:
+        """One line: the grasp, the start and the scored figures."""
+        return (
+            f"GraspResult({self.grasp} on {self.object} from {self.start}, {self.mode}, "
+            f"{self.generator}: final error {self.final_joint_error_rad:.4f} rad, limit "
+            f"violation {self.max_joint_limit_violation_rad:.2g} rad, contacts "
+            f"{sorted(self.fingers_in_contact)} of {sorted(self.contact_fingers)}, object moved "
+            f"{1e3 * self.object_displacement_m:.2f} mm, {self.sim_seconds:.2f} s simulated "
+            f"at x{self.realtime_factor:.1f})"
+        )
+
     @property
     def all_contacts(self) -> bool:
         """Whether every contact fingertip of the grasp touches the object."""

@@ -175,7 +175,7 @@ class _Problem:
         return 0.5 * float(np.sum(r * r)) / self.scale, grad / self.scale
 
 
-def _repair(p: np.ndarray, n: int, config: DmpConfig, n_samples: int) -> np.ndarray:
+def repair_parameters(p: np.ndarray, n: int, config: DmpConfig, n_samples: int) -> np.ndarray:
     """Push a nearly feasible point into (5): clip, order the centres, clip the widths."""
     c = np.clip(p[:n].copy(), 0.0, 1.0)
     for i in range(1, n):
@@ -184,7 +184,7 @@ def _repair(p: np.ndarray, n: int, config: DmpConfig, n_samples: int) -> np.ndar
     return np.concatenate([c, sig])
 
 
-def _check_fit(
+def check_fit(
     name: str,
     centers: np.ndarray,
     widths: np.ndarray,
@@ -218,7 +218,7 @@ def _minimize(problem: _Problem, p0: np.ndarray, config: DmpConfig, n_samples: i
         if not np.all(np.isfinite(p)):
             return
         if np.max(G @ p - g) > 0:
-            p = _repair(p, problem.n, config, n_samples)
+            p = repair_parameters(p, problem.n, config, n_samples)
         if np.max(G @ p - g) > FEASIBILITY_TOL:
             return
         f = problem.value(p)
@@ -338,7 +338,7 @@ def fit_dof(
         weights = traj.weights_and_residual(p)[0]
     else:
         weights = accel.weights_and_residual(p)[0]
-    _check_fit(name, c, sig, weights, config, M)
+    check_fit(name, c, sig, weights, config, M)
     return DofFit(
         centers=c,
         widths=sig,

@@ -35,9 +35,9 @@ from drake_dmp.learning.fit import (
     FEASIBILITY_TOL,
     DofFit,
     FitWarning,
-    _check_fit,
-    _repair,
     acceleration_targets,
+    check_fit,
+    repair_parameters,
 )
 from drake_dmp.model.basis import (
     basis_jacobians,
@@ -160,7 +160,7 @@ def _solve(
         return x0, f0, status, success, False, objective.evaluations
     p = xs[k:]
     if np.max(G @ p - g) > 0:
-        p = _repair(p, n, config, n_samples)
+        p = repair_parameters(p, n, config, n_samples)
         phi = gaussian_basis(objective.phase, p[:n], p[n:])  # weights for the repaired basis
         w = np.linalg.lstsq(phi, objective.targets, rcond=None)[0].T
         xs = objective.to_solver(w, p)
@@ -249,7 +249,7 @@ def fit_dof_mathprog(
             )
             method = "fixed"
     weights, c, sig = objective.split(x)
-    _check_fit(name, c, sig, weights, config, M)
+    check_fit(name, c, sig, weights, config, M)
     return DofFit(
         centers=c.copy(),
         widths=sig.copy(),

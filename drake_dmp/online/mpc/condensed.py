@@ -9,6 +9,7 @@ Ec (P, C) / act (P, C) the coupling rows in shifted coordinates.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -21,6 +22,27 @@ from drake_dmp.online.mpc.daqp_kernel import (
 from drake_dmp.online.mpc.prediction import state_powers
 from drake_dmp.online.mpc.types import MpcSpec
 from drake_dmp.online.qp import INF_BOUND, QpStatus
+
+
+@dataclass(frozen=True)
+class CondensedData:
+    """One step's condensed QP data of every DoF, in the reduced variables y (``ny`` per DoF).
+
+    Attributes:
+        Hy: Hessians (F, ny, ny).
+        fy: Linear terms (F, ny).
+        Uy: Predicted states' map Υ T (F, 2P, ny).
+        Uq: Its position rows (F, P, ny).
+        Uv: Its velocity rows (F, P, ny).
+        xfree: Predicted states with y = 0, (F, P, 2).
+    """
+
+    Hy: np.ndarray
+    fy: np.ndarray
+    Uy: np.ndarray
+    Uq: np.ndarray
+    Uv: np.ndarray
+    xfree: np.ndarray
 
 
 class CondensedFormulation:
@@ -135,8 +157,8 @@ class CondensedFormulation:
             My[..., : self.nly] -= np.repeat(M[..., self.lastc], Dm, axis=-1)
         return My
 
-    def _condense(self, xs, R, u):
-        """Condensed data ``(Hy, fy, Uy, Uq, Uv, xfree)`` of every DoF (see the class)."""
+    def _condense(self, xs, R, u) -> CondensedData:
+        """The condensed data of every DoF for this step (see the class)."""
         spec = self.spec
         F, D, P = spec.F, spec.D, spec.P
         Dm = D - 1
@@ -146,7 +168,7 @@ class CondensedFormulation:
         dist = np.sqrt(np.sum((xs[:, None, :] - R[0]) ** 2, axis=-1))  # κ lᵀλ[k]
         fy[:, :Dm] += spec.kappa * (dist[:, :-1] - dist[:, -1:])
         xfree = (xs @ self.PhiQ.T + Ut0).reshape(F, P, 2)
-        return Hy, fy, Uy, Uq, Uv, xfree
+        return CondensedData(Hy, fy, Uy, Uq, Uv, xfree)
 
     def _window_data(self, R, u):
         """The part of :meth:`_condense` that depends on the window ``(R, u)`` only.
@@ -238,7 +260,7 @@ class CondensedFormulation:
 
     def solve(self, xs, R, u, Hc, Ec, act, ws):
         """Return ``(ok, status, raw, Γ (F, P+1, D+1), X (F, P, 2), ms)``; updates ``ws``."""
-        Hy, fy, Uy, Uq, Uv, xfree = self._condense(xs, R, u)
+        d = self._condense(xs, R, u)
         # bounds on the predicted positions (shifted), tightened by single-DoF rows, and
         # the groups of DoF coupled by multi-DoF rows
         qlo, qhi, groups, multi = self._row_classes(Hc, Ec, act)
@@ -257,7 +279,7 @@ class CondensedFormulation:
         for kind, Sk in (("free", S_free), ("bounded", S_bounded)):
             if Sk.size == 0:
                 continue
-            args = (Sk, kind == "bounded", Hy, fy, Uq, Uv, xfree, qlo, qhi, ws)
+            args = (Sk, kind == "bounded", d, qlo, qhi, ws)
             for f, x, flag, ms in self._solve_batch(kind, *args):
                 total += ms
                 if x is None:
@@ -266,9 +288,7 @@ class CondensedFormulation:
                     Y[f] = x
         # ---- joint problems of coupled DoF
         for grp in groups:
-            H, f, A, lo, hi, _soft = self._group_problem(
-                grp, Hy, fy, Uq, Uv, xfree, qlo, qhi, Hc, Ec, act & multi
-            )
+            H, f, A, lo, hi, _soft = self._group_problem(grp, d, qlo, qhi, Hc, Ec, act & multi)
             if np.any(lo > hi):
                 x, flag, ms = None, -1, 0.0
             else:
@@ -284,7 +304,7 @@ class CondensedFormulation:
                 fail(flag, f"DoF {list(grp)}")
             else:
                 Y[list(grp)] = x[self._idx(len(grp))]
-        G, X = self._assemble(Y, Uy, xfree)
+        G, X = self._assemble(Y, d.Uy, d.xfree)
         return status is QpStatus.SOLVED, status, raw, G, X, total
 
     def solve_soft(self, xs, R, u, Hc, Ec, act):
@@ -301,19 +321,17 @@ class CondensedFormulation:
 
         t0 = time.perf_counter()
         F = self.spec.F
-        Hy, fy, Uy, Uq, Uv, xfree = self._condense(xs, R, u)
+        d = self._condense(xs, R, u)
         qlo, qhi, groups, multi = self._row_classes(Hc, Ec, act)
         in_group = np.zeros(F, dtype=bool)
         problems = []
         for grp in groups:
             in_group[list(grp)] = True
-            data = self._group_problem(grp, Hy, fy, Uq, Uv, xfree, qlo, qhi, Hc, Ec, act & multi)
+            data = self._group_problem(grp, d, qlo, qhi, Hc, Ec, act & multi)
             problems.append((list(grp), self._idx(len(grp)), len(grp) * self.nly, data))
         S = np.flatnonzero(~in_group)
         if S.size:
-            As, los, his, Hs, fs, soft = self._batch_problem(
-                S, True, Hy, fy, Uq, Uv, xfree, qlo, qhi
-            )
+            As, los, his, Hs, fs, soft = self._batch_problem(S, True, d, qlo, qhi)
             for i, f in enumerate(S.tolist()):
                 data = (Hs[i], fs[i], As[i], los[i], his[i], soft)
                 problems.append(([f], slice(None), self.nly, data))
@@ -326,7 +344,7 @@ class CondensedFormulation:
             if flag not in (1, 2) or not np.all(np.isfinite(x)):
                 return False, None, None, (time.perf_counter() - t0) * 1e3
             Y[dofs] = x[: len(dofs) * self.ny][idx] if len(dofs) > 1 else x[: self.ny]
-        G, X = self._assemble(Y, Uy, xfree)
+        G, X = self._assemble(Y, d.Uy, d.xfree)
         return True, G, X, (time.perf_counter() - t0) * 1e3
 
     def _compute_row_classes(self, Hc, Ec, act):
@@ -356,12 +374,13 @@ class CondensedFormulation:
                 groups = dof_components(F, nz[multi])
         return qlo, qhi, groups, multi
 
-    def _batch_problem(self, S, bounded, Hy, fy, Uq, Uv, xfree, qlo, qhi):
+    def _batch_problem(self, S, bounded, d: CondensedData, qlo, qhi):
         """One-DoF QP data of the DoF S (same layout), unscaled.
 
         Returns ``(A, lo, hi, H, f, soft)``: A (|S|, m, ny), bounds (|S|, nly + m) (the
         simple bounds λ ≥ 0 first), H, f, and the mask (m,) of the position rows.
         """
+        Hy, fy, Uq, Uv, xfree = d.Hy, d.fy, d.Uq, d.Uv, d.xfree
         F = self.spec.F
         nly, n_sum = self.nly, self.n_sum
         all_dofs = S.size == F
@@ -390,12 +409,13 @@ class CondensedFormulation:
         his = np.concatenate(hi_parts, axis=1)
         return As, los, his, pick(Hy), pick(fy), np.concatenate(soft)
 
-    def _solve_batch(self, kind, S, bounded, Hy, fy, Uq, Uv, xfree, qlo, qhi, ws):
+    def _solve_batch(self, kind, S, bounded, d: CondensedData, qlo, qhi, ws):
         """One-DoF QPs of the DoF S (same layout), yields ``(f, y or None, flag, ms)``.
 
         The same data as :meth:`_batch_problem` scaled by :func:`normalise_rows`, with the
         scaled rows kept while ``S`` and the window (``self._ver``) are unchanged.
         """
+        Hy, fy, Uq, Uv, xfree = d.Hy, d.fy, d.Uq, d.Uv, d.xfree
         nly, n_sum, P = self.nly, self.n_sum, self.spec.P
         n = S.size
         # rows (scaled) and the row scales: a function of S and (bounded only) the window
@@ -496,11 +516,12 @@ class CondensedFormulation:
             axis=1,
         )
 
-    def _group_problem(self, grp, Hy, fy, Uq, Uv, xfree, qlo, qhi, Hc, Ec, act):
+    def _group_problem(self, grp, d: CondensedData, qlo, qhi, Hc, Ec, act):
         """Data ``(H, f, A, lo, hi, soft)`` of one joint QP over the DoF ``grp``, unscaled.
 
         ``act``: the multi-DoF rows; ``soft``: mask of the position and multi-DoF rows.
         """
+        Hy, fy, Uq, Uv, xfree = d.Hy, d.fy, d.Uq, d.Uv, d.xfree
         spec = self.spec
         P, C = spec.P, spec.C
         Fp = len(grp)
