@@ -46,6 +46,7 @@ from drake_dmp.systems import (
 )
 
 DT = 0.01  #: Control period (s), the paper's 100 Hz.
+#: The paper's scenarios (the one list; the CLI offers these).
 SCENARIOS = ("fig8", "fig10", "fig11")
 
 
@@ -486,8 +487,8 @@ def run_fig11(
 def run_scenario(name: str) -> ScenarioResult:
     """Run ``fig8``, ``fig10`` or ``fig11``."""
     runners = {"fig8": run_fig8, "fig10": run_fig10, "fig11": run_fig11}
-    if name not in runners:
-        raise ValueError(f"scenario must be one of {sorted(runners)}; got {name!r}")
+    if name not in SCENARIOS:
+        raise ValueError(f"scenario must be one of {list(SCENARIOS)}; got {name!r}")
     return runners[name]()
 
 

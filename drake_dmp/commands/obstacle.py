@@ -8,13 +8,12 @@ import logging
 
 logger = logging.getLogger(__name__)
 
-_SCENARIOS = ("fig8", "fig10", "fig11")
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the ``obstacle`` command."""
+    from drake_dmp.diagrams.obstacle_2d import SCENARIOS
+
     parser.add_argument(
-        "--scenario", required=True, choices=_SCENARIOS, help="which of the paper's figures"
+        "--scenario", required=True, choices=SCENARIOS, help="which of the paper's figures"
     )
     parser.add_argument("--png", metavar="FILE", help="write the figure (PNG)")
     parser.add_argument("--json", metavar="FILE", help="write the per-run summary (JSON)")

@@ -149,14 +149,6 @@ class CondensedFormulation:
         if self.has_vel:
             self.vlim = spec.velocity_limits
 
-    def _reduce(self, M: np.ndarray) -> np.ndarray:
-        """``M T`` for a stack of matrices over Γ (..., ng) -> (..., ny)."""
-        My = M[..., self.col]
-        Dm = self.D1 - 2
-        if Dm > 0:
-            My[..., : self.nly] -= np.repeat(M[..., self.lastc], Dm, axis=-1)
-        return My
-
     def _condense(self, xs, R, u) -> CondensedData:
         """The condensed data of every DoF for this step (see the class)."""
         spec = self.spec

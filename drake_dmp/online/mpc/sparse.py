@@ -20,10 +20,9 @@ class _SparseQp:
     """Index bookkeeping and value assembly of the sparse form of (14)/(15)."""
 
     def __init__(
-        self, F, D, P, C, *, has_pos, has_vel, smoothing, nu, aux_scale, soft_penalty=None
+        self, F, D, P, C, *, has_pos, has_vel, smoothing, nu, soft_penalty=None
     ):
         self.F, self.D, self.P, self.C = F, D, P, C
-        self.aux_scale = aux_scale  # λ̃ = aux_scale · (solver variable), for conditioning
         self.D1 = D + 1
         self.ng = (P + 1) * self.D1
         self.nf = self.ng + 2 * P
@@ -67,7 +66,6 @@ class _SparseQp:
             acols.append(ac.ravel())
             arows.append(np.repeat(self.r_dyn[..., None], self.D1, axis=3).ravel())
             acols.append(np.repeat(self.i_gam[:, :-1, None, :], 2, axis=2).ravel())
-        self._n_const_dyn = F * P * 2 + F * max(P - 1, 0) * 4
         # simplex sums (F, P+1), non-negativity (F, P+1, D)
         self.r_sum = r + np.arange(F * (P + 1)).reshape(F, P + 1)
         r += F * (P + 1)
@@ -98,7 +96,6 @@ class _SparseQp:
             arows.append(np.repeat(self.r_cpl[..., None], F, axis=2).ravel())
             acols.append(np.broadcast_to(self.i_x[:, :, 0].T[:, None, :], (P, C, F)).ravel())
             soft_rows.append(self.r_cpl.ravel())
-        self.n_const_rows = r
         # soft slacks: one free variable per softened row, penalty soft_penalty/2 s²
         self.n_slack = 0
         if self.soft:
@@ -114,9 +111,6 @@ class _SparseQp:
         self.m = r
         self._P_perm, self.P_indptr, self.P_indices = _pattern(rows, cols, self.n, self.n)
         self._A_perm, self.A_indptr, self.A_indices = _pattern(arows, acols, self.m, self.n)
-        # constant value pieces
-        self._Pn = sum(len(x) for x in rows)
-        self._An = sum(len(x) for x in arows)
 
     # -- values -----------------------------------------------------------------------
     def P_values(self, R, H):
@@ -131,7 +125,7 @@ class _SparseQp:
             M[:, :, idx, idx] += 2.0 * self.smoothing * mult[None, :, None]
         vals = [
             M[:, :, self._iu, self._ju].ravel(),
-            np.full(F * (P + 1), 2.0 * self.nu * self.aux_scale**2),
+            np.full(F * (P + 1), 2.0 * self.nu),
         ]
         if P > 0:
             vals.append(np.broadcast_to(2.0 * H[self._hu, self._hv], (F, P, 3)).ravel())
@@ -150,7 +144,6 @@ class _SparseQp:
             vals.append(np.ones(F * P * 2))
             vals.append(np.broadcast_to(-A_d, (F, P - 1, 2, 2)).ravel())
             mu = mu_vectors(u[:P].transpose(1, 0, 2))  # (F, P, D+1)
-            mu[..., -1] = self.aux_scale
             vals.append((-B_d[None, None, :, None] * mu[:, :, None, :]).ravel())
         vals.append(np.ones(F * (P + 1) * self.D * 2))
         if self.r_qlim is not None:
@@ -199,7 +192,6 @@ class SparseFormulation:
             has_vel=spec.velocity_limits is not None,
             smoothing=spec.smoothing,
             nu=spec.nu,
-            aux_scale=1.0,
         )
         self.decoupled = spec.C == 0
         F = 1 if self.decoupled else spec.F
@@ -303,6 +295,4 @@ class SparseFormulation:
 
     @staticmethod
     def _unpack(qp, z):
-        G = z[qp.i_gam]  # (F, P+1, D+1)
-        G[..., -1] *= qp.aux_scale
-        return G, z[qp.i_x]  # (F, P, 2)
+        return z[qp.i_gam], z[qp.i_x]  # (F, P+1, D+1), (F, P, 2)
