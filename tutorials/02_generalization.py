@@ -42,6 +42,7 @@ import drake_dmp
 from drake_dmp.demonstrations.recordings import DemonstrationSet
 from drake_dmp.demonstrations.synthetic import minimum_jerk_set
 from drake_dmp.diagrams import obstacle_2d as o2
+from drake_dmp.diagrams.obstacle_plots import PINK
 from drake_dmp.online.generalization import generalize, generalized_step
 from drake_dmp.online.projector import project
 from drake_dmp.online.references import ReferenceTable
@@ -49,7 +50,7 @@ from drake_dmp.online.references import ReferenceTable
 # Under test the notebook runs a shorter version of itself.
 FAST = os.environ.get("DRAKE_DMP_TUTORIAL_FAST", "") not in ("", "0")
 DT = 0.01  # control period (s): the paper's 100 Hz
-PINK = o2.PINK  # the paper's colour for demonstrations
+
 
 # %% [markdown]
 # ## Four demonstrations of one joint

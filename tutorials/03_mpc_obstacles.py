@@ -45,6 +45,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_dmp.diagrams import obstacle_2d as o2
+from drake_dmp.diagrams.obstacle_plots import PINK
 from drake_dmp.online.generalization import generalize
 from drake_dmp.online.mpc import DmpMpc, StateConstraint
 from drake_dmp.online.obstacles import Polytope
@@ -59,7 +60,7 @@ from drake_dmp.systems import (
 # Under test the notebook runs a shorter version of itself.
 FAST = os.environ.get("DRAKE_DMP_TUTORIAL_FAST", "") not in ("", "0")
 DT = o2.DT  # 10 ms
-PINK = o2.PINK
+
 
 primitives = o2.planar_primitives()  # F = 2 (x, y), D = 6, goal at the origin
 print(f"F = {primitives.n_dofs}, D = {primitives.n_demos}, goal {primitives.goal.round(6)}")

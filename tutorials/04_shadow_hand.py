@@ -40,7 +40,7 @@ from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_dmp.diagrams import grasp_runs, grasping
-from drake_dmp.diagrams.obstacle_2d import PINK  # the paper's colour for demonstrations
+from drake_dmp.diagrams.obstacle_plots import PINK  # the paper's colour for demonstrations
 from drake_dmp.hand.demonstrations import DEMO_ORDER, grasp_demonstrations
 from drake_dmp.hand.grasps import load_grasps
 from drake_dmp.hand.plant import CONTROLLED_DOF_NAMES, add_shadow_hand
