@@ -10,6 +10,26 @@ Three steps act on one demonstration sampled at times ``t`` (shape ``(T,)``) wit
 3. :func:`resample_segment`: cubic Hermite resampling of a segment onto ``M`` equidistant
    points of normalised time t̄ ∈ [0, 1], with derivatives converted to t̄.
 
+:func:`smooth_and_segment` couples the first two, because the smoothing window is chosen
+from the *motion*, not from the whole record:
+
+- The window is measured in samples of the motion segment (rest before and after the
+  motion does not widen it), so the segment and the window are found together by a
+  fixed-point iteration (smooth, segment, re-choose the window on the segment, ...), started
+  from a window of 2 % of the record; it stops when the segment repeats (at most
+  :data:`MAX_SEGMENT_ITERATIONS` rounds).
+- ``smoothing="auto"`` (the default) is a cubic Savitzky-Golay filter whose window is
+  chosen by *generalized cross-validation* (Craven & Wahba 1979) on the motion segment,
+  :func:`select_window_length`: for a linear smoother ``q̂ = S q`` the score
+  ``GCV(w) = m⁻¹ ‖q̂ - q‖² / (1 - tr(S)/m)²`` over the m segment samples estimates the
+  prediction error without knowing the noise level, and is minimised over a grid of odd
+  windows from the floor (2 % of the segment's samples, :data:`DEFAULT_WINDOW_FRACTION`)
+  up to a third of the segment. On clean recordings the bias term dominates and GCV stays
+  at the floor, which is the fixed ``"savgol"`` default, so clean data are processed as
+  before; white noise raises the residual, and GCV widens the window (on LASA with noise
+  of 1/2/5 % of the range: about 4/6/8 times the floor).
+- ``smoothing="savgol"`` keeps the window at the floor (or at ``window_length``).
+
 :meth:`~drake_dmp.demonstrations.recordings.DemonstrationSet.preprocess` chains them; they
 are public so that a caller can inspect or replace a step.
 """
@@ -21,18 +41,25 @@ from typing import Literal
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, CubicSpline, make_smoothing_spline
-from scipy.signal import savgol_filter
+from scipy.signal import savgol_coeffs, savgol_filter
 
-Smoothing = Literal["savgol", "spline", "none"]
-SMOOTHING_METHODS: tuple[str, ...] = ("savgol", "spline", "none")
+Smoothing = Literal["auto", "savgol", "spline", "none"]
+SMOOTHING_METHODS: tuple[str, ...] = ("auto", "savgol", "spline", "none")
 
 #: Default relative velocity threshold for segmentation (fraction of the peak speed).
 DEFAULT_VELOCITY_THRESHOLD = 0.02
 #: Savitzky-Golay polynomial order: cubic, the lowest order whose second derivative is not
 #: a constant over the window.
 DEFAULT_POLYORDER = 3
-#: Default Savitzky-Golay window as a fraction of the number of samples.
+#: Default Savitzky-Golay window (and floor of the GCV choice) as a fraction of the number
+#: of samples of the motion segment.
 DEFAULT_WINDOW_FRACTION = 0.02
+#: Largest window the GCV choice considers, as a fraction of the motion's samples.
+MAX_WINDOW_FRACTION = 1.0 / 3.0
+#: Number of candidate windows of the GCV choice (geometric grid, rounded to odd).
+N_WINDOW_CANDIDATES = 40
+#: Rounds of the smooth/segment fixed-point iteration of :func:`smooth_and_segment`.
+MAX_SEGMENT_ITERATIONS = 5
 #: Numerically at rest: speed below this fraction of the peak speed.
 _REST_FRACTION = 1e-6
 
@@ -85,13 +112,88 @@ def _spline(times: np.ndarray, values: np.ndarray, lam: float | None) -> list:
     return [make_smoothing_spline(times, values[:, f], lam=lam) for f in range(values.shape[1])]
 
 
+def _on_uniform_grid(times: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """The values on a uniform grid of the same length (cubic spline when non-uniform)."""
+    if _is_uniform(times):
+        return values
+    return CubicSpline(times, values, axis=0)(np.linspace(times[0], times[-1], len(times)))
+
+
+def _savgol_leverages(n_samples: int, window_length: int, polyorder: int) -> np.ndarray:
+    """Diagonal of the Savitzky-Golay smoothing matrix (``mode="interp"``), shape (T,).
+
+    Interior samples get the centre coefficient of the filter; the first and last
+    ``window_length // 2`` samples are values of the polynomial fitted to the first/last
+    window, whose leverages are the diagonal of that least-squares fit's hat matrix.
+    """
+    half = window_length // 2
+    x = np.vander(np.arange(window_length) - half, polyorder + 1, increasing=True)
+    hat = np.diag(x @ np.linalg.pinv(x))
+    leverages = np.full(n_samples, hat[half])
+    leverages[:half] = hat[:half]
+    leverages[n_samples - half :] = hat[window_length - half :]
+    return leverages
+
+
+def select_window_length(
+    times: np.ndarray,
+    positions: np.ndarray,
+    *,
+    polyorder: int = DEFAULT_POLYORDER,
+    segment: tuple[int, int] | None = None,
+    min_window: int | None = None,
+) -> int:
+    """Savitzky-Golay window that minimises generalized cross-validation on a segment.
+
+    ``GCV(w) = m⁻¹ Σ_k ‖q̂_k(w) - q_k‖² / (1 - m⁻¹ Σ_k S_kk(w))²`` over the m samples
+    ``k`` of ``segment`` (all DoF share the window), for odd windows ``w`` on a geometric
+    grid from ``min_window`` to a third of the segment (:data:`MAX_WINDOW_FRACTION`). Only
+    the segment's samples are scored, so rest outside it does not change the choice.
+
+    Args:
+        times: Sample times (T,), strictly increasing (non-uniform times are interpolated
+            onto a uniform grid first, as the filter does).
+        positions: Positions (T, F).
+        polyorder: Polynomial order of the filter.
+        segment: Inclusive sample indices ``(start, stop)`` to score; None: all samples.
+        min_window: Smallest window; None: 2 % of the segment's samples
+            (:func:`default_window_length`).
+
+    Returns:
+        An odd window length, at least ``min_window`` and at most the number of samples.
+    """
+    n = len(times)
+    i0, i1 = (0, n - 1) if segment is None else segment
+    m = i1 - i0 + 1
+    floor = default_window_length(m, polyorder) if min_window is None else min_window
+    floor = min(floor, n if n % 2 == 1 else n - 1)
+    cap = max(floor, min(round(MAX_WINDOW_FRACTION * m), n))
+    grid = np.round(np.geomspace(floor, cap, N_WINDOW_CANDIDATES)).astype(int)
+    candidates = np.unique(np.clip(grid | 1, floor, n if n % 2 == 1 else n - 1))
+    q = _on_uniform_grid(times, np.asarray(positions, float))
+    sl = slice(i0, i1 + 1)
+    best, best_score = floor, np.inf
+    for w in candidates:
+        w = int(w)
+        if w <= polyorder:
+            continue
+        r = savgol_filter(q, w, polyorder, axis=0)[sl] - q[sl]
+        dof_fraction = np.sum(_savgol_leverages(n, w, polyorder)[sl]) / m
+        if dof_fraction >= 1.0:
+            continue
+        score = float(np.sum(r * r)) / m / (1.0 - dof_fraction) ** 2
+        if score < best_score:
+            best, best_score = w, score
+    return best
+
+
 def smooth_and_differentiate(
     times: np.ndarray,
     positions: np.ndarray,
     *,
     velocities: np.ndarray | None = None,
     accelerations: np.ndarray | None = None,
-    smoothing: Smoothing = "savgol",
+    smoothing: Smoothing = "auto",
     window_length: int | None = None,
     polyorder: int = DEFAULT_POLYORDER,
     spline_lambda: float | None = None,
@@ -102,8 +204,11 @@ def smooth_and_differentiate(
         ``"savgol"``: Savitzky-Golay filter (local least-squares polynomial of order
         ``polyorder`` over ``window_length`` samples, ``scipy.signal.savgol_filter`` with
         ``deriv=0, 1, 2``; edges by the ``"interp"`` mode, i.e. the polynomial fitted to the
-        first/last window). Default, because it is linear, has no tuning beyond the window,
-        and keeps the shape of fast human motions.
+        first/last window). Linear, no tuning beyond the window, and it keeps the shape of
+        fast human motions.
+        ``"auto"`` (default): ``"savgol"`` with the window chosen by generalized
+        cross-validation over the whole record (:func:`select_window_length`) unless
+        ``window_length`` is given; :func:`smooth_and_segment` scores the motion only.
         ``"spline"``: cubic smoothing spline (``scipy.interpolate.make_smoothing_spline``)
         per DoF; ``spline_lambda=None`` picks the smoothing by generalised cross-validation.
         Its natural end conditions force zero acceleration at both ends of the record, which
@@ -118,8 +223,9 @@ def smooth_and_differentiate(
         positions: Positions, shape (T, F).
         velocities: Optional measured velocities, shape (T, F).
         accelerations: Optional measured accelerations, shape (T, F).
-        smoothing: ``"savgol"``, ``"spline"`` or ``"none"``.
-        window_length: Savitzky-Golay window (odd, samples); None: :func:`default_window_length`.
+        smoothing: ``"auto"``, ``"savgol"``, ``"spline"`` or ``"none"``.
+        window_length: Savitzky-Golay window (odd, samples); None: :func:`default_window_length`
+            (``"savgol"``) or the GCV choice (``"auto"``).
         polyorder: Savitzky-Golay polynomial order (>= 2 so accelerations exist).
         spline_lambda: Smoothing-spline regularisation; None: generalised cross-validation.
 
@@ -132,10 +238,15 @@ def smooth_and_differentiate(
     n = len(times)
     if smoothing not in SMOOTHING_METHODS:
         raise ValueError(f"smoothing must be one of {SMOOTHING_METHODS}; got {smoothing!r}")
-    if smoothing == "savgol":
+    if smoothing in ("auto", "savgol"):
         if polyorder < 2:
             raise ValueError(f"polyorder must be >= 2 (accelerations); got {polyorder}")
-        window = default_window_length(n, polyorder) if window_length is None else window_length
+        if window_length is not None:
+            window = window_length
+        elif smoothing == "auto":
+            window = select_window_length(times, positions, polyorder=polyorder)
+        else:
+            window = default_window_length(n, polyorder)
         if window % 2 == 0 or window <= polyorder or window > n:
             raise ValueError(
                 f"window_length must be odd, > polyorder ({polyorder}) and <= the number of "
@@ -237,6 +348,155 @@ def find_motion_segment(velocities: np.ndarray, *, threshold: float) -> MotionSe
         start_speed_ratio=float(speed[start] / peak),
         stop_speed_ratio=float(speed[stop] / peak),
         threshold=threshold,
+    )
+
+
+@dataclass(frozen=True)
+class SmoothedMotion:
+    """Result of :func:`smooth_and_segment`: smoothed record (T, F) and its motion segment.
+
+    Attributes:
+        positions: Smoothed positions (T, F).
+        velocities: Velocities (T, F) per second.
+        accelerations: Accelerations (T, F) per second².
+        segment: The motion segment, or None when the record never moves.
+        window_length: The Savitzky-Golay window used (None for ``"spline"``/``"none"``).
+    """
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+    segment: MotionSegment | None
+    window_length: int | None
+
+
+def smooth_and_segment(
+    times: np.ndarray,
+    positions: np.ndarray,
+    *,
+    velocities: np.ndarray | None = None,
+    accelerations: np.ndarray | None = None,
+    smoothing: Smoothing = "auto",
+    window_length: int | None = None,
+    polyorder: int = DEFAULT_POLYORDER,
+    spline_lambda: float | None = None,
+    threshold: float = DEFAULT_VELOCITY_THRESHOLD,
+) -> SmoothedMotion:
+    """Smooth, differentiate and segment one record, with a window chosen on the motion.
+
+    For ``"auto"`` and ``"savgol"`` without a ``window_length``, the window and the segment
+    are found by the fixed-point iteration of the module docstring, so that rest before and
+    after the motion changes neither. Otherwise one pass of
+    :func:`smooth_and_differentiate` and :func:`find_motion_segment`.
+
+    Args:
+        times: Sample times (T,), strictly increasing.
+        positions: Positions (T, F).
+        velocities: Optional measured velocities (T, F).
+        accelerations: Optional measured accelerations (T, F).
+        smoothing: ``"auto"``, ``"savgol"``, ``"spline"`` or ``"none"``.
+        window_length: Fixed Savitzky-Golay window (odd); None: chosen on the motion.
+        polyorder: Savitzky-Golay polynomial order.
+        spline_lambda: Smoothing-spline regularisation; None: generalised cross-validation.
+        threshold: Relative velocity threshold of the segmentation, in (0, 1).
+
+    Returns:
+        The smoothed record, its segment and the window used.
+    """
+
+    def smooth(method: str, window: int | None) -> tuple[np.ndarray, ...]:
+        return smooth_and_differentiate(
+            times,
+            positions,
+            velocities=velocities,
+            accelerations=accelerations,
+            smoothing=method,
+            window_length=window,
+            polyorder=polyorder,
+            spline_lambda=spline_lambda,
+        )
+
+    if smoothing in ("spline", "none") or window_length is not None:
+        q, v, a = smooth(smoothing, window_length)
+        window = window_length if smoothing in ("auto", "savgol") else None
+        return SmoothedMotion(q, v, a, find_motion_segment(v, threshold=threshold), window)
+    if smoothing not in SMOOTHING_METHODS:
+        raise ValueError(f"smoothing must be one of {SMOOTHING_METHODS}; got {smoothing!r}")
+    window = default_window_length(len(times), polyorder)
+    tried = []
+    for _ in range(MAX_SEGMENT_ITERATIONS):
+        q, v, a = smooth("savgol", window)
+        seg = find_motion_segment(v, threshold=threshold)
+        if seg is None:
+            break
+        if smoothing == "auto":
+            following = select_window_length(
+                times, positions, polyorder=polyorder, segment=(seg.start, seg.stop)
+            )
+        else:
+            following = default_window_length(seg.stop - seg.start + 1, polyorder)
+        if following == window or following in tried:
+            break
+        tried.append(window)
+        window = following
+    if seg is not None and velocities is None:
+        seg = _refine_segment(times, positions, q, seg, window, polyorder)
+    return SmoothedMotion(q, v, a, seg, window)
+
+
+def _refine_segment(
+    times: np.ndarray,
+    positions: np.ndarray,
+    smoothed: np.ndarray,
+    seg: MotionSegment,
+    window: int,
+    polyorder: int,
+) -> MotionSegment:
+    """Sharpen the segment boundaries with the narrowest window the noise allows.
+
+    A window of w samples spreads the onset and the stop of the motion over ≈ w/2 samples,
+    which moves the boundaries outward. The boundaries are searched again, within one
+    window inward of the first estimate, in the speed of the narrowest Savitzky-Golay
+    differentiator whose velocity noise (the noise level estimated from the smoothing
+    residual, times the filter's gain) stays below a third of the threshold speed.
+    """
+    n = len(times)
+    i0, i1 = seg.start, seg.stop
+    m = i1 - i0 + 1
+    sl = slice(i0, i1 + 1)
+    q = _on_uniform_grid(times, np.asarray(positions, float))
+    dof_fraction = np.sum(_savgol_leverages(n, window, polyorder)[sl]) / m
+    residual = _on_uniform_grid(times, smoothed)[sl] - q[sl]
+    sigma = float(np.max(np.sqrt(np.sum(residual**2, axis=0) / max(m * (1 - dof_fraction), 1))))
+    delta = (times[-1] - times[0]) / (n - 1)
+    limit = seg.threshold * seg.peak_speed
+    fine = window
+    for w in range(polyorder + 2 | 1, window, 2):
+        gain = float(np.linalg.norm(savgol_coeffs(w, polyorder, deriv=1, delta=delta)))
+        if 3.0 * sigma * gain <= limit:
+            fine = w
+            break
+    if fine >= window:
+        return seg
+    speed = np.max(np.abs(_savgol(times, positions, 1, fine, polyorder)), axis=1)
+    rest = _REST_FRACTION * seg.peak_speed
+    start = i0
+    while start < min(i0 + window, i1) and speed[start] <= limit:
+        start += 1
+    while start > i0 and speed[start] > rest and speed[start - 1] < speed[start]:
+        start -= 1
+    stop = i1
+    while stop > max(i1 - window, start) and speed[stop] <= limit:
+        stop -= 1
+    while stop < i1 and speed[stop] > rest and speed[stop + 1] < speed[stop]:
+        stop += 1
+    return MotionSegment(
+        start=start,
+        stop=stop,
+        peak_speed=seg.peak_speed,
+        start_speed_ratio=float(speed[start] / seg.peak_speed),
+        stop_speed_ratio=float(speed[stop] / seg.peak_speed),
+        threshold=seg.threshold,
     )
 
 

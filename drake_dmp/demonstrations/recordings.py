@@ -260,7 +260,7 @@ class DemonstrationSet:
         n_samples: int = 100,
         segment: bool = True,
         velocity_threshold: float | None = None,
-        smoothing: Smoothing = "savgol",
+        smoothing: Smoothing = "auto",
         window_length: int | None = None,
         polyorder: int = DEFAULT_POLYORDER,
         spline_lambda: float | None = None,
@@ -323,7 +323,7 @@ class DemonstrationSet:
         raw_times, raw_positions, moving_at_end = [], [], []
         for d, demo in enumerate(self._demos):
             try:
-                q, v, a = preprocessing.smooth_and_differentiate(
+                smoothed = preprocessing.smooth_and_segment(
                     demo.times,
                     demo.positions,
                     velocities=demo.velocities,
@@ -332,10 +332,12 @@ class DemonstrationSet:
                     window_length=window_length,
                     polyorder=polyorder,
                     spline_lambda=spline_lambda,
+                    threshold=threshold,
                 )
             except ValueError as err:
                 raise ValueError(f"demonstration {d}: {err}") from err
-            seg = preprocessing.find_motion_segment(v, threshold=threshold)
+            q, v, a = smoothed.positions, smoothed.velocities, smoothed.accelerations
+            seg = smoothed.segment
             scale = 1.0 + float(np.max(np.abs(q)))
             if seg is None or seg.peak_speed * demo.duration <= 1e-12 * scale:
                 raise ValueError(
