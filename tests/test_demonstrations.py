@@ -280,6 +280,13 @@ def test_warns_when_demonstration_does_not_come_to_rest():
     ):
         p = DemonstrationSet([demos[0], cut]).preprocess()
     np.testing.assert_array_equal(p.positions[..., -1], 0.0)
+    # A set that ends in motion by design does not warn.
+    by_design = DemonstrationSet([demos[0], cut], ends_at_rest=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        by_design.preprocess()
+    with pytest.raises(TypeError, match="ends_at_rest must be a bool; got str"):
+        DemonstrationSet([cut], ends_at_rest="no")
 
 
 def test_given_velocities_are_used():

@@ -1,4 +1,4 @@
-"""The README's Python examples run as written (in a temporary directory)."""
+"""The README's Python examples run as written (in a temporary directory), silently."""
 
 import re
 import warnings
@@ -7,13 +7,15 @@ from pathlib import Path
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
-def test_readme_python_examples_run(tmp_path, monkeypatch):
+def test_readme_python_examples_run_without_drake_dmp_warnings(tmp_path, monkeypatch):
     blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.DOTALL)
     assert len(blocks) >= 2
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # LASA demonstrations end in motion (a warning)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         for block in blocks:
             exec(compile(block, str(README), "exec"), namespace)
     assert (tmp_path / "sshape.npz").exists()
+    ours = [w for w in caught if type(w.message).__module__.startswith("drake_dmp")]
+    assert not ours, [str(w.message) for w in ours]

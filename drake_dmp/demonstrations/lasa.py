@@ -7,6 +7,15 @@ stdout). No network access is needed.
 
 Each demonstration has 1000 samples of 2-D positions (mm) at its own constant sample period
 (``t`` from 0, about 2-5 s), and ends at the origin.
+
+Most recordings end *before* the hand has come to rest: in 187 of the 210 demonstrations
+the smoothed speed at the last sample is above 2 % of the peak speed (median 17 %, 95th
+percentile 63 %, some end at their fastest; Sshape: 6-26 %), and the data set's own ``vel``
+arrays just append a zero. This is how the
+data set is, not a recording error, so :func:`load_lasa` builds its set with
+``ends_at_rest=False`` and preprocessing does not warn about it. The learned DS still end
+at the goal: the transformation system (2) pulls every motion to it once the forcing term
+has vanished.
 """
 
 from __future__ import annotations
@@ -56,11 +65,14 @@ def load_lasa(name: str, *, include_derivatives: bool = False) -> DemonstrationS
             positions are loaded, so that preprocessing smooths and differentiates them.
 
     Returns:
-        D = 7 demonstrations of F = 2 DoF named ``"x"``, ``"y"``, 1000 samples each.
+        D = 7 demonstrations of F = 2 DoF named ``"x"``, ``"y"``, 1000 samples each, with
+        ``ends_at_rest=False`` (see the module docstring).
 
     Raises:
         ValueError: For an unknown name (the message lists the names).
     """
+    if not isinstance(name, str):
+        raise TypeError(f"name must be a LASA shape name (str); got {type(name).__name__}")
     names = lasa_names()
     if name not in names:
         same_case = [n for n in names if n.lower() == str(name).lower()]
@@ -81,4 +93,4 @@ def load_lasa(name: str, *, include_derivatives: bool = False) -> DemonstrationS
             demos.append(Demonstration(times, positions, velocities, accelerations))
         else:
             demos.append(Demonstration(times, positions))
-    return DemonstrationSet(demos, dof_names=LASA_DOF_NAMES)
+    return DemonstrationSet(demos, dof_names=LASA_DOF_NAMES, ends_at_rest=False)

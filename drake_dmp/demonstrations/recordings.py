@@ -14,6 +14,7 @@ Demonstration indices in messages are 0-based (``demonstration 3`` is ``demos[3]
 
 from __future__ import annotations
 
+import logging
 import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -26,6 +27,8 @@ from drake_dmp.demonstrations.preprocessing import (
     DEFAULT_VELOCITY_THRESHOLD,
     Smoothing,
 )
+
+logger = logging.getLogger(__name__)
 
 #: Fewest samples a demonstration (or its segmented motion) may have.
 MIN_SAMPLES = 4
@@ -161,11 +164,35 @@ def _check_dof_names(dof_names: Sequence[str] | None, n_dofs: int) -> tuple[str,
 
 
 class DemonstrationSet:
-    """D demonstrations of the same F DoF, each with its own time vector."""
+    """D demonstrations of the same F DoF, each with its own time vector.
+
+    Args:
+        demonstrations: The D demonstrations.
+        dof_names: Optional F names (default ``"q0", "q1", ...``).
+        ends_at_rest: Whether the recordings are expected to end at rest. When True (the
+            default) :meth:`preprocess` warns (:class:`DemonstrationWarning`) about any
+            demonstration still moving at its last sample, which usually means a recording
+            cut too early. Data sets that end in motion by design (LASA, see
+            :func:`drake_dmp.datasets.load_lasa`) set it to False; the speeds are then only
+            logged. The learned DS still converge to the goal either way.
+    """
 
     def __init__(
-        self, demonstrations: Sequence[Demonstration], *, dof_names: Sequence[str] | None = None
+        self,
+        demonstrations: Sequence[Demonstration],
+        *,
+        dof_names: Sequence[str] | None = None,
+        ends_at_rest: bool = True,
     ) -> None:
+        if not isinstance(ends_at_rest, bool | np.bool_):
+            raise TypeError(f"ends_at_rest must be a bool; got {type(ends_at_rest).__name__}")
+        if isinstance(demonstrations, Demonstration | str) or not hasattr(
+            demonstrations, "__iter__"
+        ):
+            raise TypeError(
+                "demonstrations must be a sequence of Demonstration; got "
+                f"{type(demonstrations).__name__}"
+            )
         demos = tuple(demonstrations)
         if not demos:
             raise ValueError("demonstrations is empty; expected at least one Demonstration")
@@ -183,6 +210,7 @@ class DemonstrationSet:
                 )
         self._demos = demos
         self._dof_names = _check_dof_names(dof_names, n_dofs)
+        self._ends_at_rest = bool(ends_at_rest)
 
     @classmethod
     def from_arrays(
@@ -235,6 +263,11 @@ class DemonstrationSet:
         return self._dof_names
 
     @property
+    def ends_at_rest(self) -> bool:
+        """Whether the recordings are expected to end at rest (see the class docstring)."""
+        return self._ends_at_rest
+
+    @property
     def demonstrations(self) -> tuple[Demonstration, ...]:
         """The demonstrations."""
         return self._demos
@@ -248,7 +281,9 @@ class DemonstrationSet:
     def __getitem__(self, index):
         """Demonstration ``index``, or a DemonstrationSet for a slice."""
         if isinstance(index, slice):
-            return DemonstrationSet(self._demos[index], dof_names=self._dof_names)
+            return DemonstrationSet(
+                self._demos[index], dof_names=self._dof_names, ends_at_rest=self._ends_at_rest
+            )
         return self._demos[index]
 
     def __repr__(self) -> str:
@@ -374,13 +409,20 @@ class DemonstrationSet:
             raw_positions.append(demo.positions[sl])
         if moving_at_end:
             listed = ", ".join(f"demonstration {d} ({100 * r:.1f} %)" for d, r in moving_at_end)
-            warnings.warn(
+            message = (
                 f"{len(moving_at_end)} demonstration(s) do not come to rest at the end; speed at "
                 f"the last sample as a fraction of the peak speed: {listed}; expected at most "
-                f"{100 * threshold:g} % (velocity_threshold)",
-                DemonstrationWarning,
-                stacklevel=2,
+                f"{100 * threshold:g} % (velocity_threshold)"
             )
+            if self._ends_at_rest:
+                warnings.warn(
+                    f"{message}. If your recordings end in motion by design, build the set "
+                    "with ends_at_rest=False",
+                    DemonstrationWarning,
+                    stacklevel=2,
+                )
+            else:
+                logger.info("%s (expected: the set ends in motion by design)", message)
         return ProcessedDemonstrations(
             phase=np.linspace(0.0, 1.0, M),
             positions=positions,
