@@ -479,16 +479,24 @@ def _refine_segment(
     if fine >= window:
         return seg
     speed = np.max(np.abs(_savgol(times, positions, 1, fine, polyorder)), axis=1)
+    # The filter leaks ≈ fine/2 samples of speed into rest: where the raw record holds
+    # still (equal consecutive samples, as in rest padding) the motion has stopped.
+    steps = np.max(np.abs(np.diff(q, axis=0)), axis=1)
+    moves = steps > 1e-12 * (1.0 + float(np.max(np.abs(q))))  # between samples k, k + 1
     rest = _REST_FRACTION * seg.peak_speed
     start = i0
     while start < min(i0 + window, i1) and speed[start] <= limit:
         start += 1
     while start > i0 and speed[start] > rest and speed[start - 1] < speed[start]:
+        if not moves[start - 1]:
+            break
         start -= 1
     stop = i1
     while stop > max(i1 - window, start) and speed[stop] <= limit:
         stop -= 1
     while stop < i1 and speed[stop] > rest and speed[stop + 1] < speed[stop]:
+        if not moves[stop]:
+            break
         stop += 1
     return MotionSegment(
         start=start,

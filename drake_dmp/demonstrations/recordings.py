@@ -396,7 +396,9 @@ class DemonstrationSet:
                     f"({', '.join(map(repr, self._dof_names))}) within 1e-9 of the position "
                     "scale; expected at least one DoF to move from its start to its goal"
                 )
-            stop_ratio = float(np.max(np.abs(v[i1]))) / seg.peak_speed
+            stop_ratio = (
+                seg.stop_speed_ratio if segment else float(np.max(np.abs(v[i1]))) / seg.peak_speed
+            )
             if stop_ratio > threshold:
                 moving_at_end.append((d, stop_ratio))
             qm, vm, am = preprocessing.resample_segment(t, q[sl] - goal, v[sl], a[sl], M)
