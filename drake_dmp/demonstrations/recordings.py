@@ -396,10 +396,10 @@ class DemonstrationSet:
                     f"({', '.join(map(repr, self._dof_names))}) within 1e-9 of the position "
                     "scale; expected at least one DoF to move from its start to its goal"
                 )
-            stop_ratio = (
-                seg.stop_speed_ratio if segment else float(np.max(np.abs(v[i1]))) / seg.peak_speed
-            )
-            if stop_ratio > threshold:
+            # Still moving at the last sample of the record; a stop followed by rest (an
+            # abrupt one in held padding, say) has come to rest.
+            stop_ratio = float(np.max(np.abs(v[-1]))) / seg.peak_speed
+            if stop_ratio > threshold and (not segment or seg.stop == demo.n_samples - 1):
                 moving_at_end.append((d, stop_ratio))
             qm, vm, am = preprocessing.resample_segment(t, q[sl] - goal, v[sl], a[sl], M)
             qm[-1] = 0.0
