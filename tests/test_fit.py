@@ -5,7 +5,7 @@ import pytest
 import scipy.optimize
 
 from drake_dmp.learning.fit import FitWarning, fit_dof
-from drake_dmp.model.basis import constraint_violation, gaussian_basis
+from drake_dmp.model.basis import constraint_violation, fixed_basis, gaussian_basis
 from drake_dmp.model.config import DmpConfig
 from drake_dmp.model.dynamics import hermite_resample, simulate
 
@@ -59,23 +59,42 @@ def test_optimized_basis_beats_fixed_and_is_feasible(data):
     assert opt.weights.shape == (3, 4)
 
 
-def test_weights_are_the_least_squares_solution(data):
+def test_weights_are_the_least_squares_solution_without_ridge(data):
     q, v, a = data
-    fit = fit_dof(q, v, a, PHASE, n_basis=4, config=CFG)
+    cfg = DmpConfig(ridge=0.0)
+    fit = fit_dof(q, v, a, PHASE, n_basis=4, config=cfg)
     phi = gaussian_basis(PHASE, fit.centers, fit.widths)
-    target = a - CFG.alpha * q - CFG.beta * v
+    target = a - cfg.alpha * q - cfg.beta * v
     ref = np.linalg.lstsq(phi, target.T, rcond=None)[0].T
     np.testing.assert_allclose(fit.weights, ref, rtol=1e-8, atol=1e-8 * np.abs(ref).max())
     r = phi @ fit.weights.T - target.T
     assert fit.objective == pytest.approx(0.5 * np.sum(r**2), rel=1e-9)
+    assert fit.condition_number == pytest.approx(np.linalg.cond(phi), rel=1e-9)
 
 
-def test_variable_projection_gradient_matches_finite_differences(data):
+def test_weights_solve_the_ridge_normal_equations(data):
+    q, v, a = data
+    cfg = DmpConfig(ridge=1e-3)
+    fit = fit_dof(q, v, a, PHASE, n_basis=4, config=cfg)
+    phi = gaussian_basis(PHASE, fit.centers, fit.widths)
+    phi0 = gaussian_basis(PHASE, *fixed_basis(4, cfg, M))
+    lam = cfg.ridge * np.sum(phi0**2) / 4
+    target = a - cfg.alpha * q - cfg.beta * v
+    ref = np.linalg.solve(phi.T @ phi + lam * np.eye(4), phi.T @ target.T).T
+    np.testing.assert_allclose(fit.weights, ref, rtol=1e-7, atol=1e-9 * np.abs(ref).max())
+    # The reported objective is the plain residual (6), without the ridge term.
+    r = phi @ fit.weights.T - target.T
+    assert fit.objective == pytest.approx(0.5 * np.sum(r**2), rel=1e-9)
+
+
+@pytest.mark.parametrize("ridge", [0.0, 1e-3])
+def test_variable_projection_gradient_matches_finite_differences(data, ridge):
     from drake_dmp.learning.fit import _Problem, acceleration_targets
 
     q, v, a = data
     problem = _Problem(PHASE, acceleration_targets(q, v, a, CFG), 4, None)
     p = np.concatenate([TRUE_C + 0.01, TRUE_S * 1.1])
+    problem.set_ridge(p, ridge)
     _, grad = problem(p)
     num = scipy.optimize.approx_fprime(p, lambda x: problem(x)[0], 1e-7)
     np.testing.assert_allclose(grad, num, rtol=1e-4, atol=1e-6 * np.abs(num).max())

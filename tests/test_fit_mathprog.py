@@ -44,7 +44,8 @@ def data():
 
 @pytest.fixture(scope="module")
 def varpro(data):
-    return fit_dof(*data, PHASE, n_basis=4, config=CFG)
+    # The MathematicalProgram NLP solves the plain (6): compare without the ridge term.
+    return fit_dof(*data, PHASE, n_basis=4, config=DmpConfig(ridge=0.0))
 
 
 @pytest.fixture(scope="module")

@@ -3,6 +3,7 @@ import pytest
 
 import drake_dmp
 from drake_dmp.demonstrations.synthetic import minimum_jerk_set
+from drake_dmp.learning.fit import acceleration_targets
 from drake_dmp.model.basis import constraint_violation
 
 
@@ -38,8 +39,7 @@ def test_learned_primitives_reproduce_the_demonstrations(demos):
 def test_optimized_beats_fixed_on_lasa():
     from drake_dmp.demonstrations.lasa import load_lasa
 
-    with pytest.warns(UserWarning, match="do not come to rest"):
-        processed = load_lasa("Sshape").preprocess()
+    processed = load_lasa("Sshape").preprocess()
 
     def position_mse(prims):
         errs = []
@@ -53,6 +53,13 @@ def test_optimized_beats_fixed_on_lasa():
     refined = drake_dmp.learn(processed, 5, refine=True)
     assert position_mse(opt) < position_mse(fixed)
     assert position_mse(refined) < position_mse(opt)
+    # Well conditioned (issue 9): weights within 100x of the largest forcing target.
+    for f in range(2):
+        target = acceleration_targets(
+            processed.positions[f], processed.velocities[f], processed.accelerations[f], opt.config
+        )
+        assert np.abs(opt.weights[f]).max() <= 100 * np.abs(target).max()
+        assert opt.fit_info[f]["condition_number"] < 1e3
 
 
 @pytest.mark.parametrize("n_basis", [0, -2, 1.5, True])

@@ -12,6 +12,16 @@ solution, and the reduced objective ``f(p)`` has the exact gradient
 centres, widths on the constraint) is the feasible start and the fallback: the returned
 objective is never worse than it.
 
+Conditioning (our addition): the weights solve a ridge-regularised least squares,
+``min ‖Φ w_d - y_d‖² + λ ‖w_d‖²`` with ``λ = ρ ‖Φ₀‖_F² / N`` (``ρ = DmpConfig.ridge``,
+Φ₀ the fixed-basis matrix of the problem, held constant during the optimisation), and the
+reduced objective includes ``½ λ Σ_d ‖w_d‖²``; the gradient formula is unchanged because the
+weights are still stationary. Without it the optimiser may pile centres at the minimum
+spacing Δc, where neighbouring Gaussians are nearly collinear and the weights grow to
+10⁴-10⁷ times the forcing values while cancelling each other (LASA, N = 5-15).
+``objective`` reports the plain
+residual (6); ``condition_number`` the 2-norm condition number of Φ at the result.
+
 The optional *trajectory refinement* minimises the integrated position error instead,
 ``½ Σ_d ‖q_d(x̄_d(0); w_d, p) - q̄_d‖²``. The reproduced positions are affine in the
 weights, ``q_d = q_free,d + L Φ_nodes(p) w_d`` with a fixed linear operator ``L`` (exact
@@ -64,6 +74,8 @@ class DofFit:
         iterations: Solver iterations (accumulated over both stages).
         seconds: Wall time of the fit.
         method: ``"fixed"``, ``"optimized"`` or ``"refined"``.
+        condition_number: 2-norm condition number of the basis matrix Φ at the samples
+            (the matrix whose least squares gives the weights).
     """
 
     centers: np.ndarray
@@ -78,10 +90,17 @@ class DofFit:
     iterations: int
     seconds: float
     method: str
+    condition_number: float = float("nan")
 
 
-def _lstsq(phi: np.ndarray, y: np.ndarray) -> np.ndarray:
-    return np.linalg.lstsq(phi, y, rcond=None)[0]
+def _lstsq(phi: np.ndarray, y: np.ndarray, ridge: float = 0.0) -> np.ndarray:
+    """Least squares ``argmin ‖Φ w - y‖² + ridge ‖w‖²`` (an augmented, stable lstsq)."""
+    if ridge <= 0.0:
+        return np.linalg.lstsq(phi, y, rcond=None)[0]
+    n = phi.shape[1]
+    augmented = np.vstack([phi, np.sqrt(ridge) * np.eye(n)])
+    rhs = np.vstack([y, np.zeros((n, y.shape[1]))])
+    return np.linalg.lstsq(augmented, rhs, rcond=None)[0]
 
 
 def acceleration_targets(
@@ -145,6 +164,16 @@ class _Problem:
         self.n = n_basis
         self.operator = operator
         self.scale = 1.0
+        self.ridge = 0.0
+
+    def set_ridge(self, p0: np.ndarray, relative: float) -> None:
+        """Fix ``λ = relative ‖Φ(p0)‖_F² / N`` for this problem."""
+        phi = self._basis(p0, with_jacobians=False)[0]
+        self.ridge = relative * float(np.sum(phi * phi)) / self.n
+
+    def condition_number(self, p: np.ndarray) -> float:
+        """2-norm condition number of Φ(p)."""
+        return float(np.linalg.cond(self._basis(p, with_jacobians=False)[0]))
 
     def _basis(self, p: np.ndarray, with_jacobians: bool) -> tuple[np.ndarray, ...]:
         c, sig = p[: self.n], p[self.n :]
@@ -159,20 +188,27 @@ class _Problem:
 
     def weights_and_residual(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         phi = self._basis(p, with_jacobians=False)[0]
-        w = _lstsq(phi, self.targets)
+        w = _lstsq(phi, self.targets, self.ridge)
         return w, phi @ w - self.targets
 
     def value(self, p: np.ndarray) -> float:
+        """Reduced objective ``½ (‖r‖² + λ ‖w‖²)`` (the one minimised)."""
+        w, r = self.weights_and_residual(p)
+        return 0.5 * float(np.sum(r * r) + self.ridge * np.sum(w * w))
+
+    def residual_value(self, p: np.ndarray) -> float:
+        """Plain residual objective ``½ ‖r‖²`` (what is reported)."""
         _, r = self.weights_and_residual(p)
         return 0.5 * float(np.sum(r * r))
 
     def __call__(self, p: np.ndarray) -> tuple[float, np.ndarray]:
         phi, dc, ds = self._basis(p, with_jacobians=True)
-        w = _lstsq(phi, self.targets)
+        w = _lstsq(phi, self.targets, self.ridge)
         r = phi @ w - self.targets
         g = r @ w.T  # (M, N)
         grad = np.concatenate([np.sum(g * dc, axis=0), np.sum(g * ds, axis=0)])
-        return 0.5 * float(np.sum(r * r)) / self.scale, grad / self.scale
+        f = 0.5 * float(np.sum(r * r) + self.ridge * np.sum(w * w))
+        return f / self.scale, grad / self.scale
 
 
 def repair_parameters(p: np.ndarray, n: int, config: DmpConfig, n_samples: int) -> np.ndarray:
@@ -280,8 +316,8 @@ def fit_dof(
     p0 = np.concatenate([centers, widths])
     targets = acceleration_targets(positions, velocities, accelerations, config)
     accel = _Problem(phase, targets, n_basis, None)
-    weights, r = accel.weights_and_residual(p0)
-    fixed_objective = 0.5 * float(np.sum(r * r))
+    accel.set_ridge(p0, config.ridge)
+    fixed_objective = accel.residual_value(p0)
     p, objective, status, success, iterations, method = (
         p0,
         fixed_objective,
@@ -313,7 +349,7 @@ def fit_dof(
         x0 = np.stack([positions[:, 0], velocities[:, 0]], axis=1)  # (D, 2)
         traj_targets = (positions - x0 @ prop.free.T).T  # (M, D)
         traj = _Problem(prop.nodes, traj_targets, n_basis, prop.L)
-        traj_obj0 = traj.value(p)
+        traj.set_ridge(p0, config.ridge)
         # The reproduced-motion landscape has poor local minima: start from both the
         # acceleration fit and the fixed basis and keep the better result.
         p_ref, traj_obj, res, improved = _minimize(traj, p, config, M, max_iter)
@@ -323,9 +359,9 @@ def fit_dof(
             iterations += int(res_alt.nit)
             if obj_alt < traj_obj:
                 p_ref, traj_obj, res, improved = p_alt, obj_alt, res_alt, True
+        traj_obj0 = traj.residual_value(p)
         if improved:
             p, method, status, success = p_ref, "refined", str(res.message), bool(res.success)
-            objective = accel.value(p)
         else:
             warnings.warn(
                 f"DoF '{name}': the trajectory refinement found no feasible improvement "
@@ -334,10 +370,11 @@ def fit_dof(
                 stacklevel=3,
             )
     c, sig = p[:n_basis], p[n_basis:]
-    if method == "refined":
-        weights = traj.weights_and_residual(p)[0]
-    else:
-        weights = accel.weights_and_residual(p)[0]
+    solved = traj if method == "refined" else accel
+    weights = solved.weights_and_residual(p)[0]
+    objective = accel.residual_value(p)
+    if traj_obj is not None:
+        traj_obj = traj.residual_value(p)
     check_fit(name, c, sig, weights, config, M)
     return DofFit(
         centers=c,
@@ -352,4 +389,5 @@ def fit_dof(
         iterations=iterations,
         seconds=time.perf_counter() - start,
         method=method,
+        condition_number=solved.condition_number(p),
     )

@@ -101,6 +101,7 @@ def learn(
             "success": fit.success,
             "iterations": fit.iterations,
             "seconds": fit.seconds,
+            "condition_number": fit.condition_number,
         }
         for name, fit in zip(demos.dof_names, fits, strict=True)
     )

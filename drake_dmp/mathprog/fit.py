@@ -187,8 +187,9 @@ def fit_dof_mathprog(
 ) -> DofFit:
     """Learn the shared basis and D weight vectors of one DoF with a ``MathematicalProgram``.
 
-    Same inputs and result as :func:`drake_dmp.learning.fit.fit_dof` with ``optimize_basis=True``
-    and no refinement.
+    Same inputs and result as :func:`drake_dmp.learning.fit.fit_dof` with ``optimize_basis=True``,
+    no refinement and ``DmpConfig.ridge = 0``: this NLP solves the plain (6), without the
+    ridge term (``config.ridge`` is ignored).
 
     Args:
         positions: Shifted positions q̄ (D, M), ending at 0.

@@ -10,6 +10,7 @@ constraints (5): ``σ_n ≤ σ̂ (1 - c_n)``, ``0 ≤ c_n ≤ 1`` and ``c_n - c_
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
@@ -28,6 +29,14 @@ class DmpConfig:
             ``1 / (M - 1)`` for M samples. Without a floor the fit (6) drives the last
             basis function to a spike near ``s = 1`` whose weight blows up the reproduced
             motion (see DESIGN.md); this is our addition to the paper's constraints (5).
+        ridge: Relative ridge (Tikhonov) weight ρ of the weight fits, our addition: the
+            weights minimise ``‖Φ w - y‖² + λ ‖w‖²`` with ``λ = ρ ‖Φ₀‖_F² / N`` (Φ₀ the
+            fixed-basis matrix of the same problem, so ρ is free of units and of M). Without
+            it the optimised centres of some LASA shapes pile up at the minimum spacing
+            with weights that cancel each other, up to 4e4 (N = 5) and 2e7 (N = 15) times
+            the largest forcing value; with the default 1e-6 at most 33 times, and the
+            LASA benchmark's position MSE at N = 5 changes from 0.797 to 0.813 mm².
+            ``0`` is the paper's plain least squares.
     """
 
     alpha: float = -132.5
@@ -35,8 +44,18 @@ class DmpConfig:
     epsilon: float = 1e-4
     delta_c: float = 0.05
     min_width: float | None = None
+    ridge: float = 1e-6
 
     def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if value is None and f.name == "min_width":
+                continue
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
+                raise TypeError(
+                    f"DmpConfig.{f.name} must be a real number; got {type(value).__name__} "
+                    f"{value!r}"
+                )
         for name in ("alpha", "beta"):
             value = getattr(self, name)
             if not math.isfinite(value) or value >= 0:
@@ -45,6 +64,8 @@ class DmpConfig:
             raise ValueError(f"DmpConfig.epsilon must be in (0, 1); got {self.epsilon}")
         if not 0 <= self.delta_c < 1:
             raise ValueError(f"DmpConfig.delta_c must be in [0, 1); got {self.delta_c}")
+        if not (math.isfinite(self.ridge) and 0 <= self.ridge < 1):
+            raise ValueError(f"DmpConfig.ridge must be in [0, 1); got {self.ridge}")
         if self.min_width is not None and not 0 < self.min_width < self.sigma_hat:
             raise ValueError(
                 f"DmpConfig.min_width must be in (0, sigma_hat={self.sigma_hat:.4g}); "
