@@ -91,3 +91,14 @@ def test_settles_at_goal(primitives, start):
 def test_errors(primitives, kwargs, match):
     with pytest.raises(ValueError, match=match):
         generalize(primitives, **kwargs)
+
+
+def test_result_repr_is_a_compact_summary(primitives):
+    result = generalize(primitives, primitives.goal + 0.5)
+    text = repr(result)
+    K1, F, D = result.weights.shape
+    assert text.startswith(f"GeneralizationResult({K1} steps over ")
+    assert f"F={F} DoF, D={D} demonstrations" in text
+    error = np.max(np.abs(result.trajectory.positions[-1] - result.goal))
+    assert f"final |q - goal|={error:.3g}" in text
+    assert "array(" not in text and len(text) < 250

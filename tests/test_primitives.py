@@ -156,3 +156,20 @@ def test_select_picks_dofs_by_name_and_index():
         prims.select([3])
     with pytest.raises(ValueError, match="at least one DoF"):
         prims.select([])
+
+
+def test_repr_is_a_compact_summary():
+    prims = _primitives(F=3, D=4, N=5)
+    text = repr(prims)
+    assert text.startswith("PrimitiveSet(F=3 DoF x D=4 demonstrations, N=5 basis functions")
+    assert f"duration={prims.duration:.3g} s" in text
+    assert f"max |w|={np.abs(prims.weights).max():.3g}" in text
+    assert "array(" not in text and len(text) < 250
+    many = _primitives(F=24, D=2, N=3)
+    assert "24 names" in repr(many) and len(repr(many)) < 250
+    traj = prims.reproduce(1, n_samples=50)
+    text = repr(traj)
+    assert text == (
+        f"Trajectory(50 samples, 0..{prims.durations[1]:.3g} s, positions (50, 3), "
+        "dof_names=['j0', 'j1', 'j2'])"
+    )

@@ -47,6 +47,15 @@ class Trajectory:
     velocities: np.ndarray
     dof_names: tuple[str, ...] = ()
 
+    def __repr__(self) -> str:
+        t = np.asarray(self.times)
+        span = f"{t[0]:.3g}..{t[-1]:.3g} s" if t.size else "empty"
+        names = list(self.dof_names) if len(self.dof_names) <= 6 else f"{len(self.dof_names)} DoF"
+        return (
+            f"Trajectory({t.size} samples, {span}, positions {np.shape(self.positions)}, "
+            f"dof_names={names})"
+        )
+
 
 @dataclass(frozen=True)
 class PrimitiveSet:
@@ -96,6 +105,16 @@ class PrimitiveSet:
             object.__setattr__(self, name, value)
         object.__setattr__(self, "dof_names", names)
         object.__setattr__(self, "fit_info", tuple(dict(x) for x in self.fit_info))
+
+    def __repr__(self) -> str:
+        names = list(self.dof_names) if self.n_dofs <= 6 else f"{self.n_dofs} names"
+        methods = sorted({str(x.get("method")) for x in self.fit_info if "method" in x})
+        fit = f", fit={'/'.join(methods)}" if methods else ""
+        return (
+            f"PrimitiveSet(F={self.n_dofs} DoF x D={self.n_demos} demonstrations, "
+            f"N={self.n_basis} basis functions, duration={self.duration:.3g} s, "
+            f"max |w|={float(np.abs(self.weights).max()):.3g}{fit}, dof_names={names})"
+        )
 
     @property
     def n_dofs(self) -> int:

@@ -50,6 +50,16 @@ class GeneralizationResult:
     goal: np.ndarray
     duration: float
 
+    def __repr__(self) -> str:
+        K1, F, D = self.weights.shape
+        error = float(np.max(np.abs(self.trajectory.positions[-1] - self.goal)))
+        residual = float(np.max(np.abs(self.residuals)))
+        return (
+            f"GeneralizationResult({K1} steps over {self.trajectory.times[-1]:.3g} s, F={F} "
+            f"DoF, D={D} demonstrations, duration={self.duration:.3g} s, final |q - goal|="
+            f"{error:.3g}, max |residual|={residual:.3g})"
+        )
+
 
 def generalized_step(
     x: np.ndarray,
