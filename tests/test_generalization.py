@@ -101,4 +101,5 @@ def test_result_repr_is_a_compact_summary(primitives):
     assert f"F={F} DoF, D={D} demonstrations" in text
     error = np.max(np.abs(result.trajectory.positions[-1] - result.goal))
     assert f"final |q - goal|={error:.3g}" in text
-    assert "array(" not in text and len(text) < 250
+    assert "array(" not in text
+    assert len(text) < 250

@@ -164,9 +164,11 @@ def test_repr_is_a_compact_summary():
     assert text.startswith("PrimitiveSet(F=3 DoF x D=4 demonstrations, N=5 basis functions")
     assert f"duration={prims.duration:.3g} s" in text
     assert f"max |w|={np.abs(prims.weights).max():.3g}" in text
-    assert "array(" not in text and len(text) < 250
+    assert "array(" not in text
+    assert len(text) < 250
     many = _primitives(F=24, D=2, N=3)
-    assert "24 names" in repr(many) and len(repr(many)) < 250
+    assert "24 names" in repr(many)
+    assert len(repr(many)) < 250
     traj = prims.reproduce(1, n_samples=50)
     text = repr(traj)
     assert text == (
