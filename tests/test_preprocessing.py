@@ -5,12 +5,6 @@ import pytest
 from scipy.signal import savgol_filter
 
 from drake_dmp.demonstrations.lasa import load_lasa
-from drake_dmp.demonstrations.recordings import (
-    Demonstration,
-    DemonstrationSet,
-    DemonstrationWarning,
-)
-from drake_dmp.learning.learn import learn
 from drake_dmp.demonstrations.preprocessing import (
     default_window_length,
     find_motion_segment,
@@ -19,7 +13,13 @@ from drake_dmp.demonstrations.preprocessing import (
     smooth_and_differentiate,
     smooth_and_segment,
 )
+from drake_dmp.demonstrations.recordings import (
+    Demonstration,
+    DemonstrationSet,
+    DemonstrationWarning,
+)
 from drake_dmp.demonstrations.synthetic import minimum_jerk_set
+from drake_dmp.learning.learn import learn
 
 
 @pytest.mark.parametrize(("n", "expected"), [(30, 5), (101, 5), (1000, 21), (6, 5), (4, 3)])
