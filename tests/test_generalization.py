@@ -83,9 +83,9 @@ def test_settles_at_goal(primitives, start):
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"q0": [1.0]}, r"q0 must be a finite array of shape \(2,\)"),
-        ({"q0": [1.0, 1.0], "qd0": [np.nan, 0.0]}, "qd0 must be a finite"),
-        ({"q0": [1.0, 1.0], "t_end": -1.0}, "t_end must be a positive"),
+        ({"q0": [1.0]}, r"q0 must have shape \(2,\); got shape \(1,\)"),
+        ({"q0": [1.0, 1.0], "qd0": [np.nan, 0.0]}, "qd0 must be finite"),
+        ({"q0": [1.0, 1.0], "t_end": -1.0}, r"t_end must be a finite number > 0 \(seconds\)"),
     ],
 )
 def test_errors(primitives, kwargs, match):

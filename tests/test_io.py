@@ -122,10 +122,10 @@ def test_npz_round_trip_keeps_derivatives(tmp_path):
 
 def test_npz_rejects_foreign_and_corrupt_files(demos, tmp_path):
     np.savez(tmp_path / "other.npz", a=np.zeros(3))
-    with pytest.raises(ValueError, match="format is ''; expected 'drake-dmp-demonstrations'"):
+    with pytest.raises(ValueError, match="no 'format' entry; not a drake-dmp demonstration file"):
         load_npz(tmp_path / "other.npz")
     np.savez(tmp_path / "v2.npz", format=np.array(NPZ_FORMAT), version=np.array(2))
-    with pytest.raises(ValueError, match="version 2; expected 1"):
+    with pytest.raises(ValueError, match="version 2 is not supported; expected 1"):
         load_npz(tmp_path / "v2.npz")
     np.savez(
         tmp_path / "short.npz",

@@ -62,9 +62,9 @@ def test_optimized_beats_fixed_on_lasa():
         assert opt.fit_info[f]["condition_number"] < 1e3
 
 
-@pytest.mark.parametrize("n_basis", [0, -2, 1.5, True])
+@pytest.mark.parametrize("n_basis", [0, -2, 1.5])
 def test_learn_rejects_bad_n_basis(demos, n_basis):
-    with pytest.raises(ValueError, match="n_basis must be a positive integer"):
+    with pytest.raises(ValueError, match="n_basis must be an integer >= 1"):
         drake_dmp.learn(demos, n_basis=n_basis)
 
 

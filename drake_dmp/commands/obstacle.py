@@ -8,6 +8,7 @@ import logging
 
 logger = logging.getLogger(__name__)
 
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the ``obstacle`` command."""
     from drake_dmp.diagrams.obstacle_2d import SCENARIOS

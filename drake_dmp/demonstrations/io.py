@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import os
+import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -30,6 +31,15 @@ PathLike = str | os.PathLike
 
 
 def _read_csv(path: Path, time_column: str, delimiter: str) -> tuple[list[str], np.ndarray]:
+    try:
+        return _parse_csv(path, time_column, delimiter)
+    except UnicodeDecodeError as err:
+        raise ValueError(f"{path}: not a text CSV file ({err})") from None
+    except OSError as err:
+        raise ValueError(f"{path}: cannot read ({err})") from None
+
+
+def _parse_csv(path: Path, time_column: str, delimiter: str) -> tuple[list[str], np.ndarray]:
     with path.open(newline="") as handle:
         reader = csv.reader(handle, delimiter=delimiter)
         try:
@@ -81,6 +91,10 @@ def load_csv(
         ValueError: On a missing file/time column, unparsable rows, inconsistent headers
             (naming the file), or invalid samples (naming the file and demonstration).
     """
+    if not isinstance(time_column, str) or not time_column:
+        raise TypeError(f"time_column must be a non-empty string; got {time_column!r}")
+    if not isinstance(delimiter, str) or len(delimiter) != 1:
+        raise TypeError(f"delimiter must be a one-character string; got {delimiter!r}")
     if isinstance(path_or_paths, str | os.PathLike):
         root = Path(path_or_paths)
         paths = sorted(root.glob("*.csv")) if root.is_dir() else [root]
@@ -181,25 +195,51 @@ def load_npz(path: PathLike) -> DemonstrationSet:
         The set.
 
     Raises:
-        ValueError: If the file is not a drake-dmp demonstration file of a known version,
-            or misses arrays.
+        ValueError: If the file is missing, empty, truncated or not an ``.npz`` file, is not
+            a drake-dmp demonstration file of a known version, misses arrays, holds arrays
+            the layout does not name (rejected, so that a typo in a writer is not silently
+            ignored), or holds invalid samples.
     """
     try:
         with np.load(path, allow_pickle=False) as data:
             content = {key: data[key] for key in data.files}
-    except (OSError, ValueError) as err:
-        raise ValueError(f"{path}: not a readable .npz file ({err})") from err
-    fmt = str(content.get("format", ""))
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as err:
+        raise ValueError(
+            f"{path}: not a readable .npz file ({type(err).__name__}: {err})"
+        ) from None
+    if not isinstance(content, dict) or "format" not in content:
+        raise ValueError(f"{path}: no 'format' entry; not a drake-dmp demonstration file")
+    fmt = str(content["format"])
     if fmt != NPZ_FORMAT:
         raise ValueError(f"{path}: format is {fmt!r}; expected {NPZ_FORMAT!r}")
-    version = int(content.get("version", -1))
+    try:
+        version = int(content.get("version", -1))
+    except (TypeError, ValueError):
+        version = -1
     if version != NPZ_VERSION:
-        raise ValueError(f"{path}: version {version}; expected {NPZ_VERSION}")
+        raise ValueError(
+            f"{path}: version {np.asarray(content.get('version')).tolist()!r} is not supported; "
+            f"expected {NPZ_VERSION}"
+        )
     try:
         n_demos = int(content["n_demos"])
-        names = [str(n) for n in content["dof_names"]]
-        demos = []
-        for d in range(n_demos):
+        names = [str(n) for n in np.atleast_1d(content["dof_names"])]
+    except KeyError as err:
+        raise ValueError(f"{path}: missing array {err.args[0]!r}") from None
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{path}: corrupt n_demos or dof_names ({err})") from None
+    known = {"format", "version", "dof_names", "n_demos"}
+    for d in range(n_demos):
+        known |= {f"{k}_{d}" for k in ("times", "positions", "velocities", "accelerations")}
+    unknown = sorted(set(content) - known)
+    if unknown:
+        raise ValueError(
+            f"{path}: unknown arrays {unknown}; expected only the layout of drake-dmp "
+            f"demonstration files version {NPZ_VERSION} (n_demos = {n_demos})"
+        )
+    demos = []
+    for d in range(n_demos):
+        try:
             demos.append(
                 Demonstration(
                     content[f"times_{d}"],
@@ -208,6 +248,11 @@ def load_npz(path: PathLike) -> DemonstrationSet:
                     content.get(f"accelerations_{d}"),
                 )
             )
-    except KeyError as err:
-        raise ValueError(f"{path}: missing array {err.args[0]!r}") from None
-    return DemonstrationSet(demos, dof_names=names)
+        except KeyError as err:
+            raise ValueError(f"{path}: missing array {err.args[0]!r}") from None
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"{path} (demonstration {d}): {err}") from None
+    try:
+        return DemonstrationSet(demos, dof_names=names)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{path}: {err}") from None

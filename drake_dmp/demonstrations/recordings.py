@@ -27,6 +27,7 @@ from drake_dmp.demonstrations.preprocessing import (
     DEFAULT_VELOCITY_THRESHOLD,
     Smoothing,
 )
+from drake_dmp.model import checks
 
 logger = logging.getLogger(__name__)
 
@@ -60,7 +61,7 @@ def _check_finite(name: str, values: np.ndarray, where: str, dof_names) -> None:
 
 def _validated(times, positions, velocities, accelerations, *, where: str = "", dof_names=None):
     """Validate and convert the arrays of one demonstration; ``where`` prefixes messages."""
-    t = np.asarray(times, dtype=float)
+    t = checks.real_array(f"{where}times", times, finite=False)
     if t.ndim != 1:
         raise ValueError(f"{where}times must be 1-D (T,); got shape {t.shape}")
     if len(t) < MIN_SAMPLES:
@@ -75,7 +76,7 @@ def _validated(times, positions, velocities, accelerations, *, where: str = "", 
             f"{where}times must be strictly increasing; got times[{k}] = {t[k]} and "
             f"times[{k + 1}] = {t[k + 1]}"
         )
-    q = np.asarray(positions, dtype=float)
+    q = checks.real_array(f"{where}positions", positions, finite=False)
     if q.ndim == 1:
         q = q[:, None]
     if q.ndim != 2 or q.shape[0] != len(t):
@@ -93,7 +94,7 @@ def _validated(times, positions, velocities, accelerations, *, where: str = "", 
         if values is None:
             out.append(None)
             continue
-        v = np.asarray(values, dtype=float)
+        v = checks.real_array(f"{where}{name}", values, finite=False)
         if v.ndim == 1:
             v = v[:, None]
         if v.shape != q.shape:
@@ -343,6 +344,17 @@ class DemonstrationSet:
         if n_samples < 2:
             raise ValueError(f"n_samples must be an integer >= 2; got {n_samples}")
         threshold = DEFAULT_VELOCITY_THRESHOLD if velocity_threshold is None else velocity_threshold
+        if isinstance(threshold, bool) or not isinstance(threshold, int | float | np.number):
+            raise TypeError(
+                f"velocity_threshold must be a fraction of the peak speed in (0, 1); got "
+                f"{type(threshold).__name__} {threshold!r}"
+            )
+        checks.instance("segment", segment, bool | np.bool_)
+        if window_length is not None:
+            window_length = checks.integer("window_length", window_length, minimum=1)
+        polyorder = checks.integer("polyorder", polyorder, minimum=0)
+        if spline_lambda is not None:
+            spline_lambda = checks.real_number("spline_lambda", spline_lambda, minimum=0.0)
         if not 0.0 < threshold < 1.0:
             raise ValueError(
                 f"velocity_threshold must be a fraction of the peak speed in (0, 1); got "

@@ -11,6 +11,7 @@ from tqdm import tqdm
 from drake_dmp.blas import one_blas_thread
 from drake_dmp.demonstrations.recordings import DemonstrationSet, ProcessedDemonstrations
 from drake_dmp.learning.fit import fit_dof
+from drake_dmp.model import checks
 from drake_dmp.model.basis import fixed_basis
 from drake_dmp.model.config import DmpConfig
 from drake_dmp.model.primitives import PrimitiveSet
@@ -49,9 +50,17 @@ def learn(
         The learned primitives; ``fit_info`` holds per-DoF objectives and timings.
 
     Raises:
-        ValueError: For invalid ``n_basis`` or too few samples.
+        TypeError: For arguments of the wrong type (``n_basis=None``, a dict as ``config``).
+        ValueError: For invalid values (``n_basis`` not a positive integer, NaN) or too
+            few samples.
     """
-    config = config or DmpConfig()
+    config = DmpConfig() if config is None else checks.instance("config", config, DmpConfig)
+    n_basis = checks.integer("n_basis", n_basis, minimum=1)
+    max_iter = checks.integer("max_iter", max_iter, minimum=1)
+    for name, flag in (("optimize_basis", optimize_basis), ("refine", refine)):
+        checks.instance(name, flag, bool | np.bool_)
+    if progress is not None:
+        checks.instance("progress", progress, bool | np.bool_)
     if isinstance(demos, DemonstrationSet):
         demos = demos.preprocess(n_samples=n_samples)
     elif not isinstance(demos, ProcessedDemonstrations):
@@ -59,9 +68,6 @@ def learn(
             "demos must be a DemonstrationSet or ProcessedDemonstrations; "
             f"got {type(demos).__name__}"
         )
-    if isinstance(n_basis, bool) or int(n_basis) != n_basis or n_basis < 1:
-        raise ValueError(f"n_basis must be a positive integer; got {n_basis!r}")
-    n_basis = int(n_basis)
     M = demos.n_samples
     if n_basis > M:
         raise ValueError(f"each demonstration has {M} samples; expected at least n_basis={n_basis}")

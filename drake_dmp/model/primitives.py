@@ -8,7 +8,7 @@ seconds, ``goals`` (D, F) in the original position units.
 File format (``.npz``, loaded with ``allow_pickle=False``, so loading never runs code):
 the arrays above under their names, plus ``meta``: a JSON string with
 ``{"format": "drake-dmp-primitives", "version": 1, "dof_names": [...], "config": {...},
-"fit": [...]}``.
+"fit": [...]}``. Nothing else: :meth:`PrimitiveSet.load` rejects unknown arrays.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from drake_dmp.model import checks
 from drake_dmp.model.basis import gaussian_basis
 from drake_dmp.model.config import DmpConfig
 from drake_dmp.model.dynamics import hermite_resample, simulate
@@ -75,7 +76,18 @@ class PrimitiveSet:
     fit_info: tuple[dict[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
-        arrays = {name: np.array(getattr(self, name), dtype=float) for name in _ARRAYS}
+        arrays = {name: checks.real_array(name, getattr(self, name)) for name in _ARRAYS}
+        checks.instance("config", self.config, DmpConfig)
+        if isinstance(self.dof_names, str) or not hasattr(self.dof_names, "__iter__"):
+            raise TypeError(
+                f"dof_names must be a sequence of strings; got {type(self.dof_names).__name__} "
+                f"{self.dof_names!r}"
+            )
+        for name in self.dof_names:
+            if not isinstance(name, str) or not name:
+                raise TypeError(f"dof_names must hold non-empty strings; got {name!r}")
+        if isinstance(self.fit_info, dict) or not all(isinstance(x, dict) for x in self.fit_info):
+            raise TypeError("fit_info must be a sequence of dicts (one per DoF)")
         F, N = arrays["centers"].shape if arrays["centers"].ndim == 2 else (None, None)
         if F is None:
             raise ValueError(f"centers must have shape (F, N); got {arrays['centers'].shape}")
@@ -256,40 +268,67 @@ class PrimitiveSet:
 
     @classmethod
     def load(cls, path: str | Path) -> PrimitiveSet:
-        """Read primitives written by :meth:`save`.
+        """Read primitives written by :meth:`save` (the saved DmpConfig included).
+
+        Files hold exactly the entries of the module docstring: unknown extra arrays are
+        rejected (a writer's typo or a different file type, not something to ignore). A
+        ``config`` without ``ridge`` (written before the ridge term existed) loads with
+        ``ridge=0``, the value it was fitted with.
 
         Raises:
-            ValueError: If the file is not a drake-dmp primitives file, has another
-                version, or its contents are inconsistent.
+            ValueError: If the file is missing, empty, truncated or not an ``.npz``, is not
+                a drake-dmp primitives file, has another version, holds unknown arrays, or
+                its contents are inconsistent.
         """
         try:
             with np.load(path, allow_pickle=False) as data:
                 contents = {key: data[key] for key in data.files}
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-            raise ValueError(f"{path}: not a readable drake-dmp primitives file ({exc})") from exc
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError) as exc:
+            raise ValueError(
+                f"{path}: not a readable drake-dmp primitives file ({type(exc).__name__}: {exc})"
+            ) from None
         missing = [k for k in ("meta", *_ARRAYS) if k not in contents]
         if missing:
             raise ValueError(f"{path}: missing entries {missing}; not a drake-dmp primitives file")
+        unknown = sorted(set(contents) - {"meta", *_ARRAYS})
+        if unknown:
+            raise ValueError(
+                f"{path}: unknown arrays {unknown}; expected only meta and {list(_ARRAYS)}"
+            )
         try:
             meta = json.loads(str(contents["meta"]))
         except json.JSONDecodeError as exc:
-            raise ValueError(f"{path}: corrupt metadata ({exc})") from exc
-        if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
+            raise ValueError(f"{path}: corrupt metadata ({exc})") from None
+        if not isinstance(meta, dict):
+            raise ValueError(f"{path}: meta must be a JSON object; got a JSON {_json_kind(meta)}")
+        if meta.get("format") != FORMAT_NAME:
             raise ValueError(f"{path}: format is {meta.get('format')!r}; expected {FORMAT_NAME!r}")
-        if meta.get("version") != FORMAT_VERSION:
+        version = meta.get("version")
+        if isinstance(version, bool) or version != FORMAT_VERSION:
             raise ValueError(
-                f"{path}: file format version {meta.get('version')!r} is not supported; "
+                f"{path}: file format version {version!r} is not supported; "
                 f"expected {FORMAT_VERSION}"
             )
+        for key, kind in (("dof_names", list), ("config", dict), ("fit", list)):
+            if key in meta and not isinstance(meta[key], kind):
+                raise ValueError(
+                    f"{path}: meta[{key!r}] must be a JSON "
+                    f"{'array' if kind is list else 'object'}; got a JSON {_json_kind(meta[key])}"
+                )
         try:
             return cls(
                 **{k: contents[k] for k in _ARRAYS},
                 dof_names=tuple(meta["dof_names"]),
-                config=DmpConfig.from_dict(meta["config"]),
+                config=DmpConfig.from_dict({"ridge": 0.0, **meta["config"]}),
                 fit_info=tuple(meta.get("fit", ())),
             )
         except (KeyError, TypeError, ValueError) as exc:
-            raise ValueError(f"{path}: inconsistent primitives file ({exc})") from exc
+            raise ValueError(f"{path}: inconsistent primitives file ({exc})") from None
+
+
+def _json_kind(value: Any) -> str:
+    kinds = {dict: "object", list: "array", str: "string", bool: "boolean", type(None): "null"}
+    return kinds.get(type(value), "number")
 
 
 def _jsonable(info: dict[str, Any]) -> dict[str, Any]:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_dmp.model import checks
 from drake_dmp.model.dynamics import zoh_step
 from drake_dmp.model.primitives import PrimitiveSet, Trajectory
 from drake_dmp.online.projector import (
@@ -122,22 +123,22 @@ def generalize(
     Returns:
         The motion with its weight and residual histories.
     """
+    checks.instance("primitives", primitives, PrimitiveSet)
     F = primitives.n_dofs
+    for name, value in (("dt", dt), ("duration", duration), ("t_end", t_end)):
+        if value is not None:
+            checks.real_number(name, value, minimum=0.0, strict=True, what="seconds")
+    checks.real_number("kappa", kappa, minimum=0.0)
     if references is None:
         references = ReferenceTable(primitives, dt=dt, duration=duration)
-    elif references.primitives is not primitives:
+    elif not isinstance(references, ReferenceTable) or references.primitives is not primitives:
         raise ValueError("references must be a ReferenceTable built from primitives")
     tau, dt = references.duration, references.dt
-    g = primitives.goal if goal is None else np.asarray(goal, dtype=float)
-    q0 = np.asarray(q0, dtype=float)
-    qd0 = np.zeros(F) if qd0 is None else np.asarray(qd0, dtype=float)
-    for name, value in (("q0", q0), ("qd0", qd0), ("goal", g)):
-        if value.shape != (F,) or not np.all(np.isfinite(value)):
-            raise ValueError(f"{name} must be a finite array of shape ({F},); got {value.shape}")
+    q0 = checks.real_array("q0", q0, shape=(F,))
+    qd0 = np.zeros(F) if qd0 is None else checks.real_array("qd0", qd0, shape=(F,))
+    g = primitives.goal if goal is None else checks.real_array("goal", goal, shape=(F,))
     H = check_weight_matrix(H)
     t_end = 1.5 * tau if t_end is None else float(t_end)
-    if not (np.isfinite(t_end) and t_end > 0):
-        raise ValueError(f"t_end must be a positive number of seconds; got {t_end}")
     K = int(np.ceil(t_end / dt - 1e-9))
     R_all = references.states(K)
     u_all = references.inputs(K)

@@ -19,9 +19,7 @@ from drake_dmp.online.qp import QpStatus, make_qp_solver
 class _SparseQp:
     """Index bookkeeping and value assembly of the sparse form of (14)/(15)."""
 
-    def __init__(
-        self, F, D, P, C, *, has_pos, has_vel, smoothing, nu, soft_penalty=None
-    ):
+    def __init__(self, F, D, P, C, *, has_pos, has_vel, smoothing, nu, soft_penalty=None):
         self.F, self.D, self.P, self.C = F, D, P, C
         self.D1 = D + 1
         self.ng = (P + 1) * self.D1
