@@ -20,6 +20,7 @@ from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.analysis import Simulator
 
 from drake_dmp.diagrams.grasping import (
+    MODES,
     GraspDiagram,
     GraspSettings,
     build_grasp_diagram,
@@ -27,7 +28,8 @@ from drake_dmp.diagrams.grasping import (
 from drake_dmp.hand.grasps import GraspLibrary, load_grasps
 from drake_dmp.hand.names import CONTROLLED_DOF_NAMES, FINGERS, JOINT_PREFIX
 from drake_dmp.hand.primitives import learn_grasps
-from drake_dmp.hand.scene import set_camera
+from drake_dmp.hand.scene import CYLINDERS, set_camera
+from drake_dmp.model import checks
 from drake_dmp.model.primitives import PrimitiveSet
 
 _log = logging.getLogger(__name__)
@@ -152,6 +154,23 @@ def _reset(gd: GraspDiagram, context, q0: np.ndarray, X_WO) -> None:
         gd.controller.reset(gd.controller.GetMyMutableContextFromRoot(context))
 
 
+def _check_arguments(grasp, object, mode, realtime_rate, settings, primitives, meshcat) -> None:
+    """Validate the arguments of :func:`run_grasps` before anything is built."""
+    checks.instance("grasp", grasp, str)
+    checks.instance("object", object, str)
+    if object not in CYLINDERS:
+        raise ValueError(f"object must be one of {sorted(CYLINDERS)}; got {object!r}")
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}; got {mode!r}")
+    checks.real_number("realtime_rate", realtime_rate, minimum=0.0)
+    if settings is not None:
+        checks.instance("settings", settings, GraspSettings)
+    if primitives is not None:
+        checks.instance("primitives", primitives, PrimitiveSet)
+    if meshcat is not None:
+        checks.instance("meshcat", meshcat, Meshcat)
+
+
 def run_grasps(
     grasp: str,
     object: str,
@@ -192,10 +211,14 @@ def run_grasps(
     Raises:
         ValueError: For ``html`` without ``meshcat``, no starts or a bad start.
     """
+    _check_arguments(grasp, object, mode, realtime_rate, settings, primitives, meshcat)
     if html is not None and meshcat is None:
         raise ValueError("html needs a meshcat instance to record; got meshcat=None")
-    if len(starts) == 0:
-        raise ValueError("starts is empty; expected at least one start configuration")
+    if isinstance(starts, str | np.ndarray) or len(starts) == 0:
+        raise ValueError(
+            f"starts must be a non-empty sequence of start names or (20,) arrays; got {starts!r}"
+        )
+    starts = [s if isinstance(s, str) else checks.real_array("start", s) for s in starts]
     settings = GraspSettings() if settings is None else settings
     library = load_grasps() if library is None else library
     g = library.grasp(grasp)

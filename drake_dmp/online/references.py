@@ -30,6 +30,7 @@ from typing import Literal
 
 import numpy as np
 
+from drake_dmp.model import checks
 from drake_dmp.model.dynamics import system_matrices, zoh
 from drake_dmp.model.primitives import PrimitiveSet
 
@@ -61,6 +62,10 @@ class ReferenceTable:
         t_end: float | None = None,
         input_phase: InputPhase = "midpoint",
     ) -> None:
+        checks.instance("primitives", primitives, PrimitiveSet)
+        checks.real_number("dt", dt, what="seconds")
+        if duration is not None:
+            checks.real_number("duration", duration, what="seconds")
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive number of seconds; got {dt}")
         tau = primitives.duration if duration is None else float(duration)

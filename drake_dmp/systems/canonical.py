@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from drake_dmp.model import checks
+
 
 class CanonicalSystem(LeafSystem):
     """Phase ``s(t) = s(0) + t / τ`` of a motion of duration τ (continuous state).
@@ -28,7 +30,8 @@ class CanonicalSystem(LeafSystem):
 
     def __init__(self, *, duration: float, initial_phase: float = 0.0) -> None:
         super().__init__()
-        duration = float(duration)
+        duration = checks.real_number("duration", duration, what="seconds")
+        checks.real_number("initial_phase", initial_phase)
         if not (np.isfinite(duration) and duration > 0):
             raise ValueError(f"duration must be a positive number of seconds; got {duration}")
         if not np.isfinite(initial_phase):

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from drake_dmp.model import checks
 from drake_dmp.model.primitives import PrimitiveSet
 from drake_dmp.online.references import ReferenceTable
 
@@ -51,8 +52,8 @@ class DmpBank(LeafSystem):
         references: ReferenceTable | None = None,
     ) -> None:
         super().__init__()
-        if int(horizon) != horizon or horizon < 0:
-            raise ValueError(f"horizon must be an integer >= 0; got {horizon}")
+        checks.instance("primitives", primitives, PrimitiveSet)
+        horizon = checks.integer("horizon", horizon, minimum=0)
         if references is None:
             if dt is None:
                 raise ValueError("dt must be given (seconds) when references is None")

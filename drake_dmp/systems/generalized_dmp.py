@@ -14,6 +14,7 @@ import logging
 import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
+from drake_dmp.model import checks
 from drake_dmp.model.dynamics import zoh_step
 from drake_dmp.online.references import ReferenceTable
 
@@ -57,11 +58,11 @@ class GeneralizedDmp(LeafSystem):
 
     def __init__(self, references: ReferenceTable, *, goal: np.ndarray | None = None) -> None:
         super().__init__()
-        self.references = references
+        self.references = checks.instance("references", references, ReferenceTable)
         prim = references.primitives
         F, D = prim.n_dofs, prim.n_demos
         self.n_dofs, self.n_demos = F, D
-        g = prim.goal if goal is None else np.asarray(goal, dtype=float)
+        g = prim.goal if goal is None else checks.real_array("goal", goal, finite=False)
         if g.shape != (F,) or not np.all(np.isfinite(g)):
             raise ValueError(f"goal must be a finite array of shape ({F},); got {g.shape}")
         self._goal_index = self.DeclareNumericParameter(BasicVector(g))

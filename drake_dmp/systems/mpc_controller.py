@@ -11,6 +11,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
+from drake_dmp.model import checks
 from drake_dmp.online.mpc import DmpMpc, MpcMemory
 from drake_dmp.systems.status import INVALID_INPUT, QP_CODES, STATUS_CODES
 
@@ -69,6 +70,7 @@ class DmpMpcController(LeafSystem):
 
     def __init__(self, mpc: DmpMpc) -> None:
         super().__init__()
+        checks.instance("mpc", mpc, DmpMpc)
         if mpc.obstacles:
             raise ValueError(
                 "mpc must be built with obstacles=(); got "

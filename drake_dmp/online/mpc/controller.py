@@ -81,6 +81,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from drake_dmp.model import checks
 from drake_dmp.model.dynamics import zoh_step
 from drake_dmp.model.primitives import PrimitiveSet, Trajectory
 from drake_dmp.online.mpc.condensed import CondensedFormulation
@@ -154,11 +155,11 @@ class DmpMpc:
         soft_penalty: float = 1e6,
         references: ReferenceTable | None = None,
     ) -> None:
+        checks.instance("primitives", primitives, PrimitiveSet)
         F, D = primitives.n_dofs, primitives.n_demos
-        if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
-            raise ValueError(f"horizon must be an integer >= 1; got {horizon!r}")
-        self.P = P = int(horizon)
+        self.P = P = checks.integer("horizon", horizon, minimum=1)
         for name, value in (("kappa", kappa), ("nu", nu), ("smoothing", smoothing)):
+            checks.real_number(name, value)
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0; got {value}")
         if not nu > 0:
@@ -494,7 +495,7 @@ class DmpMpc:
 def _limits(value, F, name, *, symmetric):
     if value is None:
         return None
-    a = np.asarray(value, dtype=float)
+    a = checks.real_array(name, value, finite=False)
     if symmetric and a.shape == (F,):
         if np.any(~(a > 0)):
             raise ValueError(f"{name} must be positive; got {a}")
