@@ -9,6 +9,7 @@ list). Messages read ``"<name> must be <what was expected>; got <what came>"``.
 from __future__ import annotations
 
 import numbers
+import typing
 from typing import Any
 
 import numpy as np
@@ -150,10 +151,10 @@ def real_number(
     return number
 
 
-def instance(name: str, value: Any, kind: type | tuple[type, ...]) -> Any:
+def instance(name: str, value: Any, kind: Any) -> Any:
     """Return ``value`` if it is a ``kind``; else raise a TypeError naming ``name``."""
     if not isinstance(value, kind):
-        kinds = kind if isinstance(kind, tuple) else (kind,)
+        kinds = kind if isinstance(kind, tuple) else typing.get_args(kind) or (kind,)
         expected = " or ".join(k.__name__ for k in kinds)
         raise TypeError(f"{name} must be a {expected}; got {_describe(value)}")
     return value
