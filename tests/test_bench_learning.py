@@ -81,3 +81,26 @@ def test_unknown_shape():
 def test_invalid_n_basis():
     with pytest.raises(ValueError, match="n_basis must hold positive integers; got 0"):
         bench_learning.run_benchmark(["Angle"], [0], peers=False)
+
+
+def test_noise_columns(tmp_path, capsys):
+    path = tmp_path / "noise.json"
+    argv = ["bench", "learning", "--noise", "0.05", "--shapes", "Angle", "--n-basis", "5"]
+    assert main([*argv, "--json", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "noise 0 %" in out  # the clean column is always added
+    assert "noise 5 %" in out
+    data = json.loads(path.read_text())["noise"]
+    assert data["levels"] == [0.0, 0.05]
+    rms = data["rms"]["Angle"]
+    assert data["excess"]["Angle"] == pytest.approx([0.0, rms[1] - rms[0]])
+    assert 0 < rms[0] < 0.05  # a few % of the range on clean data
+    assert rms[1] - rms[0] <= 0.03  # the issue-9 target, as measured by the command
+
+
+@pytest.mark.parametrize("levels", ["a,b", "0,1.5", ""])
+def test_noise_levels_are_validated(levels, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["bench", "learning", "--noise", levels])
+    assert exc.value.code == 2
+    assert "noise" in capsys.readouterr().err

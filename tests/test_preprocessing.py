@@ -1,9 +1,8 @@
-import warnings
-
 import numpy as np
 import pytest
 from scipy.signal import savgol_filter
 
+from drake_dmp.bench.noise import reproduction_rms
 from drake_dmp.demonstrations.lasa import load_lasa
 from drake_dmp.demonstrations.preprocessing import (
     default_window_length,
@@ -13,13 +12,7 @@ from drake_dmp.demonstrations.preprocessing import (
     smooth_and_differentiate,
     smooth_and_segment,
 )
-from drake_dmp.demonstrations.recordings import (
-    Demonstration,
-    DemonstrationSet,
-    DemonstrationWarning,
-)
-from drake_dmp.demonstrations.synthetic import minimum_jerk_set
-from drake_dmp.learning.learn import learn
+from drake_dmp.demonstrations.synthetic import minimum_jerk_set, with_rest, with_white_noise
 
 
 @pytest.mark.parametrize(("n", "expected"), [(30, 5), (101, 5), (1000, 21), (6, 5), (4, 3)])
@@ -83,52 +76,11 @@ def test_resample_segment_is_exact_on_cubics_and_scales_derivatives():
 # --- Noise-adaptive smoothing and rest-independent segmentation (issue 9) -------------
 
 
-def _noisy(demos, level, seed=0):
-    """White noise of ``level`` times each DoF's range added to the positions."""
-    rng = np.random.default_rng(seed)
-    out = [
-        Demonstration(
-            d.times,
-            d.positions
-            + level * np.ptp(d.positions, axis=0) * rng.standard_normal(d.positions.shape),
-        )
-        for d in demos
-    ]
-    return DemonstrationSet(out, dof_names=demos.dof_names, ends_at_rest=demos.ends_at_rest)
-
-
-def _padded(demos, before, after):
-    """The records with ``before``/``after`` seconds of rest (held end positions) added."""
-    out = []
-    for d in demos:
-        dt = d.times[1] - d.times[0]
-        nb, na = round(before / dt), round(after / dt)
-        q = d.positions
-        q = np.vstack([np.repeat(q[:1], nb, axis=0), q, np.repeat(q[-1:], na, axis=0)])
-        out.append(Demonstration(dt * np.arange(len(q)), q))
-    return DemonstrationSet(out, dof_names=demos.dof_names, ends_at_rest=True)
-
-
-def _reproduction_rms(clean, demos):
-    """RMS over the demonstrations of (reproduction - clean positions) / range, N = 5."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DemonstrationWarning)
-        processed = demos.preprocess()
-    prims = learn(processed, 5, progress=False)
-    errors = []
-    for d, c in enumerate(clean):
-        t = c.times - processed.start_times[d]
-        q = np.tile(prims.reproduce(d, times=np.array([0.0])).positions[0], (len(t), 1))
-        q[t >= 0] = prims.reproduce(d, times=t[t >= 0]).positions
-        errors.append(np.mean(((q - c.positions) / np.ptp(c.positions, axis=0)) ** 2))
-    return float(np.sqrt(np.mean(errors)))
-
-
 def test_gcv_window_stays_at_the_floor_on_clean_lasa_and_grows_with_noise():
     clean = load_lasa("Sshape")
     windows = {}
     for level in (0.0, 0.01, 0.05):
-        demos = _noisy(clean, level) if level else clean
+        demos = with_white_noise(clean, level) if level else clean
         windows[level] = [smooth_and_segment(d.times, d.positions).window_length for d in demos]
     # Clean: the fixed default (2 % of the 1000 motion samples), so nothing changes.
     assert windows[0.0] == [default_window_length(1000)] * 7
@@ -139,11 +91,11 @@ def test_gcv_window_stays_at_the_floor_on_clean_lasa_and_grows_with_noise():
 @pytest.mark.parametrize("shape", ["Sshape", "Angle"])
 def test_noisy_lasa_reproduces_within_3_percent_of_the_clean_result(shape):
     # Measured excess over the clean RMS (% of the range) at 1/2/5 % noise: Sshape
-    # 1.1/1.3/1.9, Angle 0.3/0.4/0.2 (the fixed 2 % window gave 6.6/15/36 and 9.4/20/48).
+    # 0.53/0.67/1.25, Angle 0.08/0.21/-0.03 (the fixed 2 % window: 6.6/15/36, 9.4/20/48).
     clean = load_lasa(shape)
-    reference = _reproduction_rms(clean, clean)
+    reference = reproduction_rms(clean, clean)
     for level in (0.01, 0.05):
-        assert _reproduction_rms(clean, _noisy(clean, level)) <= reference + 0.03
+        assert reproduction_rms(clean, with_white_noise(clean, level)) <= reference + 0.03
 
 
 def test_noisy_synthetic_rest_to_rest_reproduces_within_3_percent():
@@ -155,8 +107,8 @@ def test_noisy_synthetic_rest_to_rest_reproduces_within_3_percent():
         n_samples=500,
         via_points=[[0.8, 0.9]],
     )
-    reference = _reproduction_rms(clean, clean)
-    assert _reproduction_rms(clean, _noisy(clean, 0.05)) <= reference + 0.03
+    reference = reproduction_rms(clean, clean)
+    assert reproduction_rms(clean, with_white_noise(clean, 0.05)) <= reference + 0.03
 
 
 # Measured max change: Angle 0.1 %, GShape 0.6 %, WShape 1.0 %, Sshape 1.1 % (one demonstration
@@ -166,7 +118,7 @@ def test_rest_padding_changes_lasa_durations_by_less_than_1_percent(shape):
     clean = load_lasa(shape)
     durations = clean.preprocess().durations
     for before, after in ((1.0, 1.0), (1.5, 1.5), (1.0, 1.5)):
-        padded = _padded(clean, before, after).preprocess().durations
+        padded = with_rest(clean, before, after).preprocess().durations
         assert np.max(np.abs(padded / durations - 1)) <= 0.01
 
 
@@ -175,7 +127,7 @@ def test_rest_padding_does_not_change_the_window_or_the_synthetic_duration():
         [[0.0, 1.0], [0.3, 0.8]], [1.0, 0.0], duration=[1.0, 2.0], n_samples=500
     )
     for d, demo in enumerate(demos):
-        padded = _padded(demos[d : d + 1], 1.5, 1.5)[0]
+        padded = with_rest(demos[d : d + 1], 1.5, 1.5)[0]
         a = smooth_and_segment(demo.times, demo.positions)
         b = smooth_and_segment(padded.times, padded.positions)
         assert a.window_length == b.window_length

@@ -141,3 +141,27 @@ def test_minimum_jerk_rejects_mismatched_points():
         minimum_jerk_set(START, GOAL, duration=1.0)
     with pytest.raises(ValueError, match=r"goal must have shape \(2,\) or \(1, 2\); got \(3,\)"):
         minimum_jerk_set([START], [0.0, 0.0, 0.0], duration=1.0)
+
+
+def test_with_white_noise_and_with_rest():
+    from drake_dmp.demonstrations.synthetic import with_rest, with_white_noise
+
+    demos = minimum_jerk_set([[0.0, 1.0], [0.5, 2.0]], [1.0, 0.0], duration=1.0, n_samples=201)
+    noisy = with_white_noise(demos, 0.01, seed=4)
+    for n, d in zip(noisy, demos, strict=True):
+        # 1 % of each DoF's range in that demonstration as the standard deviation (201
+        # samples: the sample standard deviation is within 15 % of it).
+        sigma = (n.positions - d.positions).std(axis=0)
+        np.testing.assert_allclose(sigma, 0.01 * np.ptp(d.positions, axis=0), rtol=0.15)
+    assert noisy.dof_names == demos.dof_names
+    assert with_white_noise(demos, 0.0)[1].positions.tolist() == demos[1].positions.tolist()
+    padded = with_rest(demos, 0.5, 0.25)
+    assert padded[0].n_samples == 201 + 100 + 50
+    np.testing.assert_allclose(np.diff(padded[0].times), 1.0 / 200)
+    q, q_pad = demos[0].positions, padded[0].positions
+    np.testing.assert_array_equal(q_pad[:101], np.tile(q[0], (101, 1)))
+    np.testing.assert_array_equal(q_pad[-51:], np.tile(q[-1], (51, 1)))
+    with pytest.raises(ValueError, match=r"level must be a fraction of the range >= 0; got -0\.1"):
+        with_white_noise(demos, -0.1)
+    with pytest.raises(ValueError, match="after must be >= 0 seconds; got nan"):
+        with_rest(demos, 0.0, float("nan"))

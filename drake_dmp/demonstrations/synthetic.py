@@ -276,3 +276,58 @@ def minimum_jerk_set(
         for d in range(n_demos)
     ]
     return DemonstrationSet(demos, dof_names=dof_names)
+
+
+def with_white_noise(
+    demos: DemonstrationSet, level: float, *, seed: int | None = 0
+) -> DemonstrationSet:
+    """The set with white Gaussian noise added to the positions (robustness studies).
+
+    Args:
+        demos: The recordings.
+        level: Noise standard deviation as a fraction of each DoF's range in each
+            demonstration (``0.01`` is 1 % of the range).
+        seed: Seed of the generator (one for the whole set, demonstrations in order).
+
+    Returns:
+        A new set with the same times, DoF names and ``ends_at_rest``; measured
+        velocities/accelerations are dropped (they would not be noisy).
+    """
+    if not (np.isfinite(level) and level >= 0):
+        raise ValueError(f"level must be a fraction of the range >= 0; got {level}")
+    rng = np.random.default_rng(seed)
+    noisy = []
+    for demo in demos:
+        sigma = level * np.ptp(demo.positions, axis=0)
+        noisy.append(
+            Demonstration(
+                demo.times, demo.positions + sigma * rng.standard_normal(demo.positions.shape)
+            )
+        )
+    return DemonstrationSet(noisy, dof_names=demos.dof_names, ends_at_rest=demos.ends_at_rest)
+
+
+def with_rest(demos: DemonstrationSet, before: float, after: float) -> DemonstrationSet:
+    """The set with ``before``/``after`` seconds of rest (held end positions) added.
+
+    Each demonstration keeps its (mean) sample period; times start at 0. The padded set
+    comes to rest, so its ``ends_at_rest`` is True.
+    """
+    for name, value in (("before", before), ("after", after)):
+        if not (np.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be >= 0 seconds; got {value}")
+    padded = []
+    for demo in demos:
+        dt = demo.duration / (demo.n_samples - 1)
+        n_before, n_after = round(before / dt), round(after / dt)
+        q = demo.positions
+        q = np.vstack([np.repeat(q[:1], n_before, axis=0), q, np.repeat(q[-1:], n_after, axis=0)])
+        t = np.concatenate(
+            [
+                demo.times[0] - dt * np.arange(n_before, 0, -1),
+                demo.times,
+                demo.times[-1] + dt * np.arange(1, n_after + 1),
+            ]
+        )
+        padded.append(Demonstration(t - t[0], q))
+    return DemonstrationSet(padded, dof_names=demos.dof_names, ends_at_rest=True)
