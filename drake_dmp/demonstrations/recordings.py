@@ -305,30 +305,34 @@ class DemonstrationSet:
 
         Per demonstration:
 
-        1. Smoothing and numerical differentiation by least squares
-           (:func:`~drake_dmp.demonstrations.preprocessing.smooth_and_differentiate`;
-           default Savitzky-Golay,
-           cubic, window ≈ 2 % of the samples). Given velocities/accelerations are used.
-        2. Segmentation (if ``segment``): from the first sample where any DoF moves until all
-           stopped. A DoF moves when its speed exceeds ``velocity_threshold`` (default 0.02)
-           times the peak speed of the fastest DoF of that demonstration; the cut is moved
-           outward to the nearest speed minimum (see
-           :func:`drake_dmp.demonstrations.preprocessing.find_motion_segment`).
+        1. Smoothing and numerical differentiation by least squares, and
+        2. segmentation (if ``segment``), found together
+           (:func:`drake_dmp.demonstrations.preprocessing.smooth_and_segment`): by default a
+           cubic Savitzky-Golay filter whose window generalized cross-validation chooses on
+           the motion segment (at least 2 % of the motion's samples; wider for noisy
+           recordings), so rest before and after the motion changes neither the window nor
+           the segment. Given velocities/accelerations are used. The motion runs from the
+           first sample where any DoF moves until all stopped: a DoF moves when its speed
+           exceeds ``velocity_threshold`` (default 0.02) times the peak speed of the fastest
+           DoF of that demonstration; the cut is moved outward to the nearest speed minimum
+           (see :func:`drake_dmp.demonstrations.preprocessing.find_motion_segment`).
         3. Time rescaled to t̄ = (t - t_start) / T_d ∈ [0, 1].
         4. Shift by the goal (smoothed position at the end of the segment) so each ends at 0.
         5. Resampling to ``n_samples`` points by cubic Hermite interpolation.
 
         A DoF that does not move in a demonstration (start == goal) is allowed; its
         forcing term just learns (near) zero weights. A demonstration in which *no* DoF moves
-        is an error. A demonstration that still moves at its end gets one
-        :class:`DemonstrationWarning` per call naming all such demonstrations.
+        is an error. A demonstration whose record ends while it still moves gets one
+        :class:`DemonstrationWarning` per call naming all such demonstrations (logged
+        instead when the set was built with ``ends_at_rest=False``, as LASA is).
 
         Args:
             n_samples: Number M of resampled points (>= 2).
             segment: Whether to cut the rest before and after the motion.
             velocity_threshold: Relative threshold in (0, 1); None: 0.02.
-            smoothing: ``"savgol"`` (default), ``"spline"`` or ``"none"``.
-            window_length: Savitzky-Golay window in samples (odd); None: ≈ 2 % of T_d.
+            smoothing: ``"auto"`` (default: Savitzky-Golay, window by GCV), ``"savgol"``
+                (window 2 % of the motion's samples), ``"spline"`` or ``"none"``.
+            window_length: Savitzky-Golay window in samples (odd); None: chosen on the motion.
             polyorder: Savitzky-Golay order (default 3).
             spline_lambda: Smoothing-spline regularisation; None: cross-validation.
 
