@@ -83,11 +83,23 @@ def test_settles_at_goal(primitives, start):
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"q0": [1.0]}, r"q0 must be a finite array of shape \(2,\)"),
-        ({"q0": [1.0, 1.0], "qd0": [np.nan, 0.0]}, "qd0 must be a finite"),
-        ({"q0": [1.0, 1.0], "t_end": -1.0}, "t_end must be a positive"),
+        ({"q0": [1.0]}, r"q0 must have shape \(2,\); got shape \(1,\)"),
+        ({"q0": [1.0, 1.0], "qd0": [np.nan, 0.0]}, "qd0 must be finite"),
+        ({"q0": [1.0, 1.0], "t_end": -1.0}, r"t_end must be a finite number > 0 \(seconds\)"),
     ],
 )
 def test_errors(primitives, kwargs, match):
     with pytest.raises(ValueError, match=match):
         generalize(primitives, **kwargs)
+
+
+def test_result_repr_is_a_compact_summary(primitives):
+    result = generalize(primitives, primitives.goal + 0.5)
+    text = repr(result)
+    K1, F, D = result.weights.shape
+    assert text.startswith(f"GeneralizationResult({K1} steps over ")
+    assert f"F={F} DoF, D={D} demonstrations" in text
+    error = np.max(np.abs(result.trajectory.positions[-1] - result.goal))
+    assert f"final |q - goal|={error:.3g}" in text
+    assert "array(" not in text
+    assert len(text) < 250

@@ -14,6 +14,7 @@ Demonstration indices in messages are 0-based (``demonstration 3`` is ``demos[3]
 
 from __future__ import annotations
 
+import logging
 import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -26,6 +27,9 @@ from drake_dmp.demonstrations.preprocessing import (
     DEFAULT_VELOCITY_THRESHOLD,
     Smoothing,
 )
+from drake_dmp.model import checks
+
+logger = logging.getLogger(__name__)
 
 #: Fewest samples a demonstration (or its segmented motion) may have.
 MIN_SAMPLES = 4
@@ -57,7 +61,7 @@ def _check_finite(name: str, values: np.ndarray, where: str, dof_names) -> None:
 
 def _validated(times, positions, velocities, accelerations, *, where: str = "", dof_names=None):
     """Validate and convert the arrays of one demonstration; ``where`` prefixes messages."""
-    t = np.asarray(times, dtype=float)
+    t = checks.real_array(f"{where}times", times, finite=False)
     if t.ndim != 1:
         raise ValueError(f"{where}times must be 1-D (T,); got shape {t.shape}")
     if len(t) < MIN_SAMPLES:
@@ -72,7 +76,7 @@ def _validated(times, positions, velocities, accelerations, *, where: str = "", 
             f"{where}times must be strictly increasing; got times[{k}] = {t[k]} and "
             f"times[{k + 1}] = {t[k + 1]}"
         )
-    q = np.asarray(positions, dtype=float)
+    q = checks.real_array(f"{where}positions", positions, finite=False)
     if q.ndim == 1:
         q = q[:, None]
     if q.ndim != 2 or q.shape[0] != len(t):
@@ -90,7 +94,7 @@ def _validated(times, positions, velocities, accelerations, *, where: str = "", 
         if values is None:
             out.append(None)
             continue
-        v = np.asarray(values, dtype=float)
+        v = checks.real_array(f"{where}{name}", values, finite=False)
         if v.ndim == 1:
             v = v[:, None]
         if v.shape != q.shape:
@@ -161,11 +165,35 @@ def _check_dof_names(dof_names: Sequence[str] | None, n_dofs: int) -> tuple[str,
 
 
 class DemonstrationSet:
-    """D demonstrations of the same F DoF, each with its own time vector."""
+    """D demonstrations of the same F DoF, each with its own time vector.
+
+    Args:
+        demonstrations: The D demonstrations.
+        dof_names: Optional F names (default ``"q0", "q1", ...``).
+        ends_at_rest: Whether the recordings are expected to end at rest. When True (the
+            default) :meth:`preprocess` warns (:class:`DemonstrationWarning`) about any
+            demonstration still moving at its last sample, which usually means a recording
+            cut too early. Data sets that end in motion by design (LASA, see
+            :func:`drake_dmp.datasets.load_lasa`) set it to False; the speeds are then only
+            logged. The learned DS still converge to the goal either way.
+    """
 
     def __init__(
-        self, demonstrations: Sequence[Demonstration], *, dof_names: Sequence[str] | None = None
+        self,
+        demonstrations: Sequence[Demonstration],
+        *,
+        dof_names: Sequence[str] | None = None,
+        ends_at_rest: bool = True,
     ) -> None:
+        if not isinstance(ends_at_rest, bool | np.bool_):
+            raise TypeError(f"ends_at_rest must be a bool; got {type(ends_at_rest).__name__}")
+        if isinstance(demonstrations, Demonstration | str) or not hasattr(
+            demonstrations, "__iter__"
+        ):
+            raise TypeError(
+                "demonstrations must be a sequence of Demonstration; got "
+                f"{type(demonstrations).__name__}"
+            )
         demos = tuple(demonstrations)
         if not demos:
             raise ValueError("demonstrations is empty; expected at least one Demonstration")
@@ -183,6 +211,7 @@ class DemonstrationSet:
                 )
         self._demos = demos
         self._dof_names = _check_dof_names(dof_names, n_dofs)
+        self._ends_at_rest = bool(ends_at_rest)
 
     @classmethod
     def from_arrays(
@@ -235,6 +264,11 @@ class DemonstrationSet:
         return self._dof_names
 
     @property
+    def ends_at_rest(self) -> bool:
+        """Whether the recordings are expected to end at rest (see the class docstring)."""
+        return self._ends_at_rest
+
+    @property
     def demonstrations(self) -> tuple[Demonstration, ...]:
         """The demonstrations."""
         return self._demos
@@ -248,7 +282,9 @@ class DemonstrationSet:
     def __getitem__(self, index):
         """Demonstration ``index``, or a DemonstrationSet for a slice."""
         if isinstance(index, slice):
-            return DemonstrationSet(self._demos[index], dof_names=self._dof_names)
+            return DemonstrationSet(
+                self._demos[index], dof_names=self._dof_names, ends_at_rest=self._ends_at_rest
+            )
         return self._demos[index]
 
     def __repr__(self) -> str:
@@ -260,7 +296,7 @@ class DemonstrationSet:
         n_samples: int = 100,
         segment: bool = True,
         velocity_threshold: float | None = None,
-        smoothing: Smoothing = "savgol",
+        smoothing: Smoothing = "auto",
         window_length: int | None = None,
         polyorder: int = DEFAULT_POLYORDER,
         spline_lambda: float | None = None,
@@ -269,30 +305,34 @@ class DemonstrationSet:
 
         Per demonstration:
 
-        1. Smoothing and numerical differentiation by least squares
-           (:func:`~drake_dmp.demonstrations.preprocessing.smooth_and_differentiate`;
-           default Savitzky-Golay,
-           cubic, window ≈ 2 % of the samples). Given velocities/accelerations are used.
-        2. Segmentation (if ``segment``): from the first sample where any DoF moves until all
-           stopped. A DoF moves when its speed exceeds ``velocity_threshold`` (default 0.02)
-           times the peak speed of the fastest DoF of that demonstration; the cut is moved
-           outward to the nearest speed minimum (see
-           :func:`drake_dmp.demonstrations.preprocessing.find_motion_segment`).
+        1. Smoothing and numerical differentiation by least squares, and
+        2. segmentation (if ``segment``), found together
+           (:func:`drake_dmp.demonstrations.preprocessing.smooth_and_segment`): by default a
+           cubic Savitzky-Golay filter whose window generalized cross-validation chooses on
+           the motion segment (at least 2 % of the motion's samples; wider for noisy
+           recordings), so rest before and after the motion changes neither the window nor
+           the segment. Given velocities/accelerations are used. The motion runs from the
+           first sample where any DoF moves until all stopped: a DoF moves when its speed
+           exceeds ``velocity_threshold`` (default 0.02) times the peak speed of the fastest
+           DoF of that demonstration; the cut is moved outward to the nearest speed minimum
+           (see :func:`drake_dmp.demonstrations.preprocessing.find_motion_segment`).
         3. Time rescaled to t̄ = (t - t_start) / T_d ∈ [0, 1].
         4. Shift by the goal (smoothed position at the end of the segment) so each ends at 0.
         5. Resampling to ``n_samples`` points by cubic Hermite interpolation.
 
         A DoF that does not move in a demonstration (start == goal) is allowed; its
         forcing term just learns (near) zero weights. A demonstration in which *no* DoF moves
-        is an error. A demonstration that still moves at its end gets one
-        :class:`DemonstrationWarning` per call naming all such demonstrations.
+        is an error. A demonstration whose record ends while it still moves gets one
+        :class:`DemonstrationWarning` per call naming all such demonstrations (logged
+        instead when the set was built with ``ends_at_rest=False``, as LASA is).
 
         Args:
             n_samples: Number M of resampled points (>= 2).
             segment: Whether to cut the rest before and after the motion.
             velocity_threshold: Relative threshold in (0, 1); None: 0.02.
-            smoothing: ``"savgol"`` (default), ``"spline"`` or ``"none"``.
-            window_length: Savitzky-Golay window in samples (odd); None: ≈ 2 % of T_d.
+            smoothing: ``"auto"`` (default: Savitzky-Golay, window by GCV), ``"savgol"``
+                (window 2 % of the motion's samples), ``"spline"`` or ``"none"``.
+            window_length: Savitzky-Golay window in samples (odd); None: chosen on the motion.
             polyorder: Savitzky-Golay order (default 3).
             spline_lambda: Smoothing-spline regularisation; None: cross-validation.
 
@@ -308,6 +348,17 @@ class DemonstrationSet:
         if n_samples < 2:
             raise ValueError(f"n_samples must be an integer >= 2; got {n_samples}")
         threshold = DEFAULT_VELOCITY_THRESHOLD if velocity_threshold is None else velocity_threshold
+        if isinstance(threshold, bool) or not isinstance(threshold, int | float | np.number):
+            raise TypeError(
+                f"velocity_threshold must be a fraction of the peak speed in (0, 1); got "
+                f"{type(threshold).__name__} {threshold!r}"
+            )
+        checks.instance("segment", segment, bool | np.bool_)
+        if window_length is not None:
+            window_length = checks.integer("window_length", window_length, minimum=1)
+        polyorder = checks.integer("polyorder", polyorder, minimum=0)
+        if spline_lambda is not None:
+            spline_lambda = checks.real_number("spline_lambda", spline_lambda, minimum=0.0)
         if not 0.0 < threshold < 1.0:
             raise ValueError(
                 f"velocity_threshold must be a fraction of the peak speed in (0, 1); got "
@@ -323,7 +374,7 @@ class DemonstrationSet:
         raw_times, raw_positions, moving_at_end = [], [], []
         for d, demo in enumerate(self._demos):
             try:
-                q, v, a = preprocessing.smooth_and_differentiate(
+                smoothed = preprocessing.smooth_and_segment(
                     demo.times,
                     demo.positions,
                     velocities=demo.velocities,
@@ -332,10 +383,12 @@ class DemonstrationSet:
                     window_length=window_length,
                     polyorder=polyorder,
                     spline_lambda=spline_lambda,
+                    threshold=threshold,
                 )
             except ValueError as err:
                 raise ValueError(f"demonstration {d}: {err}") from err
-            seg = preprocessing.find_motion_segment(v, threshold=threshold)
+            q, v, a = smoothed.positions, smoothed.velocities, smoothed.accelerations
+            seg = smoothed.segment
             scale = 1.0 + float(np.max(np.abs(q)))
             if seg is None or seg.peak_speed * demo.duration <= 1e-12 * scale:
                 raise ValueError(
@@ -359,8 +412,10 @@ class DemonstrationSet:
                     f"({', '.join(map(repr, self._dof_names))}) within 1e-9 of the position "
                     "scale; expected at least one DoF to move from its start to its goal"
                 )
-            stop_ratio = float(np.max(np.abs(v[i1]))) / seg.peak_speed
-            if stop_ratio > threshold:
+            # Still moving at the last sample of the record; a stop followed by rest (an
+            # abrupt one in held padding, say) has come to rest.
+            stop_ratio = float(np.max(np.abs(v[-1]))) / seg.peak_speed
+            if stop_ratio > threshold and (not segment or seg.stop == demo.n_samples - 1):
                 moving_at_end.append((d, stop_ratio))
             qm, vm, am = preprocessing.resample_segment(t, q[sl] - goal, v[sl], a[sl], M)
             qm[-1] = 0.0
@@ -372,13 +427,20 @@ class DemonstrationSet:
             raw_positions.append(demo.positions[sl])
         if moving_at_end:
             listed = ", ".join(f"demonstration {d} ({100 * r:.1f} %)" for d, r in moving_at_end)
-            warnings.warn(
+            message = (
                 f"{len(moving_at_end)} demonstration(s) do not come to rest at the end; speed at "
                 f"the last sample as a fraction of the peak speed: {listed}; expected at most "
-                f"{100 * threshold:g} % (velocity_threshold)",
-                DemonstrationWarning,
-                stacklevel=2,
+                f"{100 * threshold:g} % (velocity_threshold)"
             )
+            if self._ends_at_rest:
+                warnings.warn(
+                    f"{message}. If your recordings end in motion by design, build the set "
+                    "with ends_at_rest=False",
+                    DemonstrationWarning,
+                    stacklevel=2,
+                )
+            else:
+                logger.info("%s (expected: the set ends in motion by design)", message)
         return ProcessedDemonstrations(
             phase=np.linspace(0.0, 1.0, M),
             positions=positions,
