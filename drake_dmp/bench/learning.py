@@ -485,7 +485,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=_noise_levels,
         metavar="LEVELS",
         help="instead: learn from noisy recordings, e.g. 0,0.01,0.05 (fractions of the range); "
-        "a column per level, at the first --n-basis",
+        "a column per level, at N = 5 or the first --n-basis",
     )
 
 
@@ -537,7 +537,8 @@ def run(args: argparse.Namespace) -> int:
 def _run_noise(args: argparse.Namespace) -> int:
     from drake_dmp.bench.noise import format_noise_table, noise_json, run_noise_study
 
-    study = run_noise_study(args.shapes, args.noise, n_basis=args.n_basis[0])
+    n_basis = 5 if list(args.n_basis) == list(DEFAULT_N_BASIS) else args.n_basis[0]
+    study = run_noise_study(args.shapes, args.noise, n_basis=n_basis)
     print(format_noise_table(study))
     if args.json:
         data = {"machine": machine_info(), "noise": noise_json(study)}

@@ -34,8 +34,10 @@ class DmpConfig:
             fixed-basis matrix of the same problem, so ρ is free of units and of M). Without
             it the optimised centres of some LASA shapes pile up at the minimum spacing
             with weights that cancel each other, up to 4e4 (N = 5) and 2e7 (N = 15) times
-            the largest forcing value; with the default 1e-6 at most 33 times, and the
-            LASA benchmark's position MSE at N = 5 changes from 0.797 to 0.813 mm².
+            the largest forcing value; with the default 3e-7 at most 63 times (N = 5, 9,
+            15), while the LASA benchmark's mean position MSE of the optimised fit goes
+            from 0.799 to 0.821 mm² at N = 5 and from 0.116 to 0.115 at N = 9 (1e-6 bounds
+            the weights to 33 times but costs 15 % at N = 9; 1e-7 lets them reach 104).
             ``0`` is the paper's plain least squares.
     """
 
@@ -44,7 +46,7 @@ class DmpConfig:
     epsilon: float = 1e-4
     delta_c: float = 0.05
     min_width: float | None = None
-    ridge: float = 1e-6
+    ridge: float = 3e-7
 
     def __post_init__(self) -> None:
         for f in fields(self):
