@@ -91,7 +91,7 @@ def test_gcv_window_stays_at_the_floor_on_clean_lasa_and_grows_with_noise():
 @pytest.mark.parametrize("shape", ["Sshape", "Angle"])
 def test_noisy_lasa_reproduces_within_3_percent_of_the_clean_result(shape):
     # Measured excess over the clean RMS (% of the range) at 1/2/5 % noise: Sshape
-    # 0.53/0.67/1.25, Angle 0.08/0.21/-0.03 (the fixed 2 % window: 6.6/15/36, 9.4/20/48).
+    # 0.79/0.92/1.42, Angle 0.32/0.42/0.18 (the fixed 2 % window: 6.6/15/36, 9.4/20/48).
     clean = load_lasa(shape)
     reference = reproduction_rms(clean, clean)
     for level in (0.01, 0.05):
@@ -99,7 +99,7 @@ def test_noisy_lasa_reproduces_within_3_percent_of_the_clean_result(shape):
 
 
 def test_noisy_synthetic_rest_to_rest_reproduces_within_3_percent():
-    # Measured excess at 1/2/5 % noise: 0.08/0.20/0.60 % of the range.
+    # Measured excess at 1/2/5 % noise: 0.08/0.18/0.43 % of the range.
     clean = minimum_jerk_set(
         [[0.0, 1.0], [0.3, 0.8], [-0.2, 1.2]],
         [1.0, 0.0],
