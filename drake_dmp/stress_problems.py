@@ -155,7 +155,7 @@ def random_scenario(seed: int) -> Scenario:
     rng = np.random.default_rng([11, int(seed)])
     family = int(rng.integers(N_FAMILIES))
     horizon = int(rng.integers(HORIZONS[0], HORIZONS[1] + 1))
-    duration = float(rng.uniform(0.7, 1.3))
+    duration = float(rng.uniform(0.5, 1.3))
     t_end = round(1.5 * duration + 0.5, 2)
     paths = _demo_paths(family)
     D, n = paths.shape[:2]
@@ -167,10 +167,10 @@ def random_scenario(seed: int) -> Scenario:
         d = int(rng.integers(D))
         s = rng.uniform(0.2, 0.85)
         c = paths[d, int(s * (n - 1))] + rng.uniform(-0.05, 0.05, 2)
-        V = _random_polygon(rng, c, sliver=rng.uniform() < 0.25)
+        V = _random_polygon(rng, c, sliver=rng.uniform() < 0.3)
         if not _polygon_ok(V):
             continue
-        vel = rng.uniform(-0.4, 0.4, 2) if rng.uniform() < 0.3 else np.zeros(2)
+        vel = rng.uniform(-0.6, 0.6, 2) if rng.uniform() < 0.3 else np.zeros(2)
         ob = Polytope.from_vertices_2d(V, velocity=vel)
         times = np.linspace(0.0, t_end, 30)
         if any(ob.at_time(t).signed_distance(np.zeros(2)) < 0.05 for t in times):
@@ -187,7 +187,7 @@ def random_scenario(seed: int) -> Scenario:
     v0 = np.zeros(2)
     if rng.uniform() < 0.5:
         th = rng.uniform(0, 2 * np.pi)
-        v0 = rng.uniform(0.0, 1.0) * np.array([np.cos(th), np.sin(th)])
+        v0 = rng.uniform(0.0, 2.0) * np.array([np.cos(th), np.sin(th)])
     return Scenario(
         seed=int(seed),
         family=family,
@@ -408,7 +408,9 @@ def random_one_step(seed: int) -> OneStepProblem:
     """Draw the one-step problem of ``seed`` (deterministic; see the module docstring).
 
     The state is a demonstration's reference state at a random step k ≤ 1.2 τ / dt moved by
-    up to 0.4 in position and up to 3 units/s in velocity (a push). Rows: 1-3 random
+    up to 0.4 in position and up to 3 units/s in velocity (a push); or, with probability
+    0.3, 1e-4..0.03 outside a face of a random polygon, moving into it at 0.1-5 units/s
+    (that face is then imposed on the whole window). Rows: 1-3 random
     polygons on the demonstrations' paths; for each, at each prediction step (with
     probability 0.7) the face that the ray from the free (unconstrained) motion's
     prediction would hit, or else the face nearest to that prediction, as ``stay on the
@@ -430,10 +432,24 @@ def random_one_step(seed: int) -> OneStepProblem:
     x = R[0, :, d].copy()  # shifted (goal 0) = absolute here
     x[:, 0] += rng.uniform(-0.4, 0.4, 2) * (rng.uniform() < 0.8)
     x[:, 1] += rng.uniform(-3.0, 3.0, 2) * (rng.uniform() < 0.6)
-    free = mpc.step(k, x)  # free prediction
-    Xp = free.predicted_states  # (P, F, 2)
     paths = _demo_paths(family)
     rows: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (p mask, h, e) per slot
+    if rng.uniform() < 0.3:  # imminent contact: just outside a face, moving into it
+        for _t in range(50):
+            c = paths[int(rng.integers(paths.shape[0])), int(rng.uniform(0.1, 0.9) * 100)]
+            V = _random_polygon(rng, c, sliver=rng.uniform() < 0.2)
+            if _polygon_ok(V):
+                break
+        ob = Polytope.from_vertices_2d(V)
+        face = int(rng.integers(ob.n_faces))
+        n = ob.normals[face]
+        on_face = V.mean(0) + (ob.offsets[face] - n @ V.mean(0)) * n
+        x[:, 0] = on_face + 10.0 ** rng.uniform(-4, -1.5) * n
+        tang = np.array([-n[1], n[0]])
+        x[:, 1] = rng.uniform(0.1, 5.0) * (-n + rng.uniform(-1, 1) * tang)
+        rows.append((np.ones(P, dtype=bool), np.broadcast_to(-n, (P, 2)), np.full(P, ob.offsets[face])))
+    free = mpc.step(k, x)  # free prediction
+    Xp = free.predicted_states  # (P, F, 2)
     for _ in range(int(rng.integers(1, 4))):
         for _t in range(50):
             c = paths[int(rng.integers(paths.shape[0])), int(rng.uniform(0.1, 0.9) * 100)]
