@@ -1,6 +1,6 @@
 """An independent formulation of the MPC step (13)-(15), solved by Clarabel, to check it.
 
-Written from the paper's equations, not from :mod:`drake_dmp.mpc`'s matrices: per DoF f
+Written from the paper's equations, not from :mod:`drake_dmp.online.mpc`'s matrices: per DoF f
 the decision variables are ``γ_f[k+p] = [λ_f[k+p]; λ̃_f[k+p]]`` (p = 0..P) and the
 predicted states ``x_f[k+p]`` (p = 1..P), tied by the augmented dynamics (11)
 ``x_f[k+p+1] = Ā x_f[k+p] + B̄ (u_f[k+p]ᵀ λ_f[k+p] + λ̃_f[k+p])`` as equality rows. The
@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_dmp.mpc import DmpMpc
-from drake_dmp.stress_problems import OneStepProblem, problem_mpc
+from drake_dmp.online.mpc import DmpMpc
+from drake_dmp.online.mpc.stress import OneStepProblem, problem_mpc
 
 
 @dataclass(frozen=True)
@@ -73,7 +73,7 @@ def objective(prob: OneStepProblem, plan: np.ndarray, mpc: DmpMpc | None = None)
     dist = np.linalg.norm(xs[:, None, :] - R[0], axis=-1)  # (F, D)
     J += mpc.kappa * float(np.sum(dist * lam[:, 0]))
     J += mpc.nu * float(np.sum(aux**2))
-    rho = mpc._layout_args["smoothing"]
+    rho = mpc.spec.smoothing
     J += rho * float(np.sum(np.diff(lam, axis=1) ** 2))
     return J
 
@@ -103,7 +103,7 @@ def solve_reference(prob: OneStepProblem, *, tol: float = 1e-9) -> ReferenceSolu
 
     Condensed: the positions and residuals are affine in the plan; their matrices are
     built column by column by simulating (11) for unit plans (:func:`_rollout`), so they
-    share no code with :mod:`drake_dmp.mpc`'s prediction matrices. The auxiliary input
+    share no code with :mod:`drake_dmp.online.mpc`'s prediction matrices. The auxiliary input
     is scaled by ``1/B̄_q̇`` (``λ̃ = w / B̄_q̇``), the objective by its value at the zero
     plan and every row to unit norm; Clarabel's tolerances are ``tol``.
     """
@@ -116,7 +116,7 @@ def solve_reference(prob: OneStepProblem, *, tol: float = 1e-9) -> ReferenceSolu
     xs = prob.x.copy()
     xs[:, 0] -= mpc.goal
     s_aux = 1.0 / abs(mpc.references.B_d[1])
-    rho = mpc._layout_args["smoothing"]
+    rho = mpc.spec.smoothing
     nz = F * (P + 1) * D1
 
     def plan_of(z):

@@ -9,8 +9,8 @@ Two generators, both a pure function of an integer seed (numpy ``default_rng(see
   them, and random half-planes), sometimes position limits. Every generated problem is
   feasible (λ̃ is free, so any positions q[k+1..k+P] can be reached; the rows of each
   step are checked to leave a non-empty set). :func:`solve_one_step` solves it with
-  :class:`~drake_dmp.mpc.DmpMpc`; an independent formulation lives in
-  :mod:`drake_dmp.mpc_reference`.
+  :class:`~drake_dmp.online.mpc.DmpMpc`; an independent formulation lives in
+  :mod:`drake_dmp.mathprog.mpc_check`.
 - :func:`random_scenario(seed) <random_scenario>` -> :class:`Scenario`: F = 2 primitives
   learned from one of :data:`N_FAMILIES` seeded families of D = 6 minimum-jerk
   demonstrations (unit circle to the origin, bowed), 1-3 random convex polygons on the
@@ -33,12 +33,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_dmp.demonstrations import DemonstrationSet
-from drake_dmp.learning import learn
-from drake_dmp.mpc import DmpMpc, MpcStatus, MpcStep
-from drake_dmp.obstacles import Polytope
-from drake_dmp.primitives import PrimitiveSet
-from drake_dmp.synthetic import minimum_jerk
+from drake_dmp.demonstrations.recordings import DemonstrationSet
+from drake_dmp.demonstrations.synthetic import minimum_jerk
+from drake_dmp.learning.learn import learn
+from drake_dmp.model.primitives import PrimitiveSet
+from drake_dmp.online.mpc.controller import DmpMpc
+from drake_dmp.online.mpc.types import MpcStatus, MpcStep
+from drake_dmp.online.obstacles import Polytope
 
 DT = 0.01  #: Control period (s).
 N_FAMILIES = 8  #: Number of seeded demonstration families.
@@ -527,5 +528,5 @@ def solve_one_step(prob: OneStepProblem, mpc: DmpMpc | None = None, **mpc_option
     """Solve ``prob`` with :class:`DmpMpc` from a fresh memory (cold working sets)."""
     mpc = problem_mpc(prob, **mpc_options) if mpc is None else mpc
     extra = (prob.H, prob.E) if prob.H.shape[1] else None
-    step, _ = mpc.step_from(mpc.initial_memory(), prob.k, prob.x, extra_constraints=extra)
+    step, _ = mpc.step_from_memory(mpc.initial_memory(), prob.k, prob.x, extra_constraints=extra)
     return step
