@@ -58,9 +58,9 @@ class DaqpProblem:
         (None: compare); unchanged ones keep their factorisation. ``scale``: the row
         scales of :func:`normalise_rows`. When the solve fails (DAQP can cycle or report
         infeasible on the feasible but badly scaled problems that need a large λ̃), the
-        problem is retried cold with ``retry_tikhonov`` (``dHf``: the change of H and f),
-        with the unscaled rows and then with DAQP's default tolerance; a retry counts only
-        if its solution meets the original rows within 1e-8 (absolute) and λ ≥ -1e-7.
+        problem is retried cold (:func:`retry_cold`). A solve counts only if its point meets
+        the bounds and rows within :data:`CHECK_TOL` (:func:`violation`), whatever DAQP's
+        exitflag (-6 here: "optimal" but off its rows).
         """
         t0 = time.perf_counter()
         sense = ws.get(key)
@@ -85,22 +85,63 @@ class DaqpProblem:
                 kw["A"] = self.A = A
             self.model.update(**kw)
         x, _fval, flag, info = self.model.solve()
-        if flag in (1, 2) and np.isfinite(x).all():
+        n_bounds = len(hi) - A.shape[0]
+        if flag in (1, 2) and violation(x, A, hi, lo, n_bounds) <= CHECK_TOL:
             lam = np.asarray(info["lam"])
             ws[key] = np.where(lam > 0, 1, np.where(lam < 0, 3, 0)).astype(np.intc)
             return x, flag, (time.perf_counter() - t0) * 1e3
+        if flag in (1, 2):  # "optimal" but off its rows: ill-conditioned, not solved
+            logger.debug("DAQP exitflag %d with violation %.2g: retried", flag, violation(
+                x, A, hi, lo, n_bounds))  # fmt: skip
+            flag = -6
         ws.pop(key, None)  # next time cold
-        if dHf is not None:
-            H, f = H - dHf[0], f - dHf[1]
         x = retry_cold(
-            H, f, A, hi, lo, scale, n_bounds=len(hi) - A.shape[0], settings=self.settings
+            H, f, A, hi, lo, scale, n_bounds=n_bounds, settings=self.settings, dHf=dHf
         )
         ms = (time.perf_counter() - t0) * 1e3
         return (x, 1, ms) if x is not None else (None, flag, ms)
 
 
-def retry_cold(H, f, A, hi, lo, scale, *, n_bounds, settings):
-    """Cold one-shot DAQP solves of a failed problem (see :meth:`DaqpProblem.solve`)."""
+#: Largest violation (unit-norm rows, simple bounds) of a DAQP solution that is accepted.
+CHECK_TOL = 1e-8
+#: DAQP's proximal-point regularisation in the robust retry.
+RETRY_EPS_PROX = 1e-6
+
+
+def violation(x, A, hi, lo, n_bounds) -> float:
+    """Largest violation of ``lo ≤ x_b ≤ hi`` (simple bounds) and ``lo ≤ A x ≤ hi`` (inf if NaN).
+
+    Bounds at ±INF_BOUND are absent. DAQP's exitflag 1 does not guarantee this: on the
+    ill-conditioned problems that need a large λ̃ (Hessian condition ~1e11: 2ν on λ̃
+    against the Tikhonov term on the non-unique λ) it returned "optimal" points 1e-4..4e-3
+    off their bounds.
+    """
+    if not np.all(np.isfinite(x)):
+        return np.inf
+    v = A @ x
+    vb = x[:n_bounds]
+    gl, gh = lo[n_bounds:], hi[n_bounds:]
+    return max(
+        float(np.max(np.where(lo[:n_bounds] > -INF_BOUND, lo[:n_bounds] - vb, 0.0), initial=0.0)),
+        float(np.max(np.where(hi[:n_bounds] < INF_BOUND, vb - hi[:n_bounds], 0.0), initial=0.0)),
+        float(np.max(np.where(gl > -INF_BOUND, gl - v, 0.0), initial=0.0)),
+        float(np.max(np.where(gh < INF_BOUND, v - gh, 0.0), initial=0.0)),
+    )
+
+
+def retry_cold(H, f, A, hi, lo, scale, *, n_bounds, settings, dHf=None):
+    """Cold one-shot DAQP solves of a failed problem (see :meth:`DaqpProblem.solve`).
+
+    First the robust solve: the objective scaled by ``1 / max(1, ‖f‖∞)`` and DAQP's
+    proximal iterations (``eps_prox`` :data:`RETRY_EPS_PROX`). DAQP's zero and dual
+    tolerances are absolute, and with ``|f|`` up to 1e8 and a Hessian condition of 1e11
+    it reported feasible problems infeasible (exitflag -1, e.g. |λ̃*| ≈ 1.1e3) or
+    "optimal" points off their rows; scaled and proximal it solved every such problem of
+    the stress set to 1e-11. Then the older attempts: ``retry_tikhonov`` (``dHf``: the
+    change of H and f), unscaled rows, DAQP's default tolerance. A retry counts only if
+    its solution meets the rows within :data:`CHECK_TOL` (unit-norm rows) and the
+    original (unscaled) rows within 1e-8.
+    """
     if scale is None:
         scale = np.ones(A.shape[0])
     gl, gh = lo[n_bounds:], hi[n_bounds:]
@@ -111,19 +152,22 @@ def retry_cold(H, f, A, hi, lo, scale, *, n_bounds, settings):
     hi0[n_bounds:] = np.where(big[1], gh, gh / scale)
     sense = np.zeros(len(hi), dtype=np.intc)
     tol = settings["primal_tol"]
-    for Ak, lk, hk, ptol in ((A0, lo0, hi0, tol), (A, lo, hi, 1e-6), (A0, lo0, hi0, 1e-6)):
-        x, _f, flag, _i = daqp.solve(
-            H, f, Ak, hk, lk, sense, primal_tol=ptol, iter_limit=settings["iter_limit"]
-        )
+    it = settings["iter_limit"]
+    s = 1.0 / max(1.0, float(np.max(np.abs(f), initial=0.0)))
+    Hr, fr = (H, f) if dHf is None else (H - dHf[0], f - dHf[1])
+    attempts = (
+        (H * s, f * s, A, lo, hi, {"primal_tol": tol, "eps_prox": RETRY_EPS_PROX}),
+        (Hr, fr, A0, lo0, hi0, {"primal_tol": tol}),
+        (Hr, fr, A, lo, hi, {"primal_tol": 1e-6}),
+        (Hr, fr, A0, lo0, hi0, {"primal_tol": 1e-6}),
+    )
+    for Hk, fk, Ak, lk, hk, opts in attempts:
+        x, _f, flag, _i = daqp.solve(Hk, fk, Ak, hk, lk, sense, iter_limit=it, **opts)
         if flag not in (1, 2) or not np.all(np.isfinite(x)):
             continue
-        v = A0 @ x
-        viol = max(
-            float(np.max(np.where(big[0], 0.0, lo0[n_bounds:] - v), initial=0.0)),
-            float(np.max(np.where(big[1], 0.0, v - hi0[n_bounds:]), initial=0.0)),
-        )
-        if viol <= 1e-8 and np.min(x[:n_bounds], initial=0.0) >= -1e-7:
-            logger.debug("DAQP retry solved (primal_tol %g, violation %.2g)", ptol, viol)
+        viol = max(violation(x, A, hi, lo, n_bounds), violation(x, A0, hi0, lo0, n_bounds))
+        if viol <= CHECK_TOL:
+            logger.debug("DAQP retry solved (%s, violation %.2g)", opts, viol)
             return np.asarray(x, dtype=float)
     return None
 
