@@ -192,7 +192,8 @@ def test_contradictory_constraints_fall_back(primitives):
     assert all(s.qp_status.name in ("INFEASIBLE", "MAX_ITER", "FAILED") for s in roll.steps)
 
 
-def test_transient_infeasibility_uses_shifted_plan(primitives):
+def test_infeasible_rows_break_least_and_report_it(primitives):
+    """Contradictory rows: the softened step breaks them by exactly the gap, and says so."""
     mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, n_extra_constraints=2)
     x0 = _start(primitives, 0)
     first = mpc.step(0, x0)
@@ -201,11 +202,34 @@ def test_transient_infeasibility_uses_shifted_plan(primitives):
     Hx[:, 0], Ex[:, 0] = [1.0, 0.0], -0.5  # q_x <= 0.5
     Hx[:, 1], Ex[:, 1] = [-1.0, 0.0], 0.7  # q_x >= 0.7
     bad = mpc.step(1, first.next_state, extra_constraints=(Hx, Ex))
+    # the previous plan breaks this step's rows too: no shifted plan, the least violation
+    assert bad.status is MpcStatus.FALLBACK_SOFT
+    assert {b.step for b in bad.breaches} == set(range(2, 7))
+    per_step = {}
+    for b in bad.breaches:
+        assert b.kind == "row"
+        per_step[b.step] = per_step.get(b.step, 0.0) + b.amount
+    np.testing.assert_allclose(list(per_step.values()), 0.2, atol=1e-6)  # the gap, no more
+    good = mpc.step(2, bad.next_state)
+    assert good.status is MpcStatus.SOLVED
+    assert good.breaches == ()
+
+
+def test_failed_solve_uses_shifted_plan(primitives, monkeypatch):
+    """A numerical failure on a feasible QP: the previous plan, which still meets the rows."""
+    mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL)
+    first = mpc.step(0, _start(primitives, 0))
+    solve = mpc._formulation.solve
+
+    def failing(*args):
+        ok, _st, _raw, G, X, ms = solve(*args)
+        return False, QpStatus.FAILED, "made to fail", G, X, ms
+
+    monkeypatch.setattr(mpc._formulation, "solve", failing)
+    bad = mpc.step(1, first.next_state)
     assert bad.status is MpcStatus.FALLBACK_SHIFTED
     np.testing.assert_allclose(bad.plan[0], first.plan[1])
     np.testing.assert_allclose(bad.next_state, first.predicted_states[1], atol=1e-9)
-    good = mpc.step(2, bad.next_state)
-    assert good.status is MpcStatus.SOLVED
 
 
 @pytest.mark.parametrize("backend", ["daqp", "osqp", "mathprog"])

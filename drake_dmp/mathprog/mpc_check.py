@@ -98,24 +98,41 @@ def violation(prob: OneStepProblem, plan: np.ndarray, mpc: DmpMpc | None = None)
     return float(max(v))
 
 
-def solve_reference(prob: OneStepProblem, *, tol: float = 1e-9) -> ReferenceSolution:
+#: Scalings of λ̃ (as multiples of ``1/B̄_q̇``) and Clarabel tolerances tried in turn.
+ATTEMPTS = ((1.0, 1e-9), (0.01, 1e-9), (100.0, 1e-9), (1.0, 1e-8))
+
+
+def solve_reference(prob: OneStepProblem) -> ReferenceSolution:
     """Solve ``prob`` by the independent formulation with Clarabel (module docstring).
 
     Condensed: the positions and residuals are affine in the plan; their matrices are
     built column by column by simulating (11) for unit plans (:func:`_rollout`), so they
-    share no code with :mod:`drake_dmp.online.mpc`'s prediction matrices. The auxiliary input
-    is scaled by ``1/B̄_q̇`` (``λ̃ = w / B̄_q̇``), the objective by its value at the zero
-    plan and every row to unit norm; Clarabel's tolerances are ``tol``.
+    share no code with :mod:`drake_dmp.online.mpc`'s prediction matrices. The auxiliary
+    input is scaled (``λ̃ = s w``, ``s`` a multiple of ``1/B̄_q̇``), the objective by its
+    value at the zero plan and every row to unit norm. Clarabel (interior point) stalls on
+    some of these problems (InsufficientProgress, AlmostSolved off the rows, a false
+    PrimalInfeasible on 1 of 300): the :data:`ATTEMPTS` are tried until one is
+    ``Solved`` within 1e-7 of every row; the best feasible one (lowest J) is returned.
     """
+    mpc = problem_mpc(prob)
+    best = None
+    for s_mult, tol in ATTEMPTS:
+        sol = _solve_once(prob, mpc, s_mult / abs(mpc.references.B_d[1]), tol)
+        if sol.solved and (best is None or sol.objective < best.objective):
+            best = sol
+        if sol.status == "Solved" and sol.max_violation <= 1e-7:
+            break
+    return sol if best is None else best
+
+
+def _solve_once(prob, mpc, s_aux, tol) -> ReferenceSolution:
     from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
 
-    mpc = problem_mpc(prob)
     F, D, P = mpc.F, mpc.D, mpc.P
     D1 = D + 1
     R, u = mpc.references.window(prob.k, P)
     xs = prob.x.copy()
     xs[:, 0] -= mpc.goal
-    s_aux = 1.0 / abs(mpc.references.B_d[1])
     rho = mpc.spec.smoothing
     nz = F * (P + 1) * D1
 
@@ -197,3 +214,50 @@ def solve_reference(prob: OneStepProblem, *, tol: float = 1e-9) -> ReferenceSolu
     J = objective(prob, G, mpc)
     ok = status in ("Solved", "AlmostSolved") and viol <= 1e-6
     return ReferenceSolution(ok, status, G, X, J, viol)
+
+
+@dataclass(frozen=True)
+class StepCheck:
+    """A :class:`DmpMpc` step compared with the reference (:func:`check_step`).
+
+    Attributes:
+        solved: The step's status is SOLVED.
+        reference_solved: The reference solved the problem (see :func:`solve_reference`).
+        objective: J of the step's plan; ``reference_objective``: J of the reference's.
+        relative_excess: ``(J_step - J_ref) / max(|J_ref|, floor)``.
+        aux_error: ``max |λ̃_step - λ̃_ref| / max(1, |λ̃_ref|)`` over the window.
+        violation: Largest row violation of the step's plan.
+    """
+
+    solved: bool
+    reference_solved: bool
+    objective: float
+    reference_objective: float
+    relative_excess: float
+    aux_error: float
+    violation: float
+
+
+#: Floor of the objective in the relative comparison (J is ≥ 0; J of the problems ranges
+#: from 1e-12 to 1e11, and below 1 a relative test would compare rounding).
+OBJECTIVE_FLOOR = 1.0
+
+
+def check_step(prob: OneStepProblem, step, ref: ReferenceSolution | None = None) -> StepCheck:
+    """Compare the step ``step`` (an ``MpcStep`` of ``prob``) with the reference."""
+    from drake_dmp.online.mpc.types import MpcStatus
+
+    mpc = problem_mpc(prob)
+    ref = solve_reference(prob) if ref is None else ref
+    G = step.plan.transpose(1, 0, 2)
+    J = objective(prob, G, mpc)
+    aux_ref = ref.plan[..., -1]
+    return StepCheck(
+        solved=step.status is MpcStatus.SOLVED,
+        reference_solved=ref.solved,
+        objective=J,
+        reference_objective=ref.objective,
+        relative_excess=(J - ref.objective) / max(abs(ref.objective), OBJECTIVE_FLOOR),
+        aux_error=float(np.max(np.abs(G[..., -1] - aux_ref) / np.maximum(1.0, np.abs(aux_ref)))),
+        violation=violation(prob, G, mpc),
+    )

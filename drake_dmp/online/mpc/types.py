@@ -148,6 +148,8 @@ class MpcStep:
         constraint_normals: (P, C, F) normals h of the coupling slots at k+1..k+P.
         constraint_offsets: (P, C) offsets e (``hᵀq + e ≤ 0``).
         constraint_active: (P, C) which slots were imposed.
+        breaches: What the applied plan breaks, by how much
+            (:class:`~drake_dmp.online.mpc.checks.Breach`; empty when SOLVED).
     """
 
     weights: np.ndarray
@@ -163,6 +165,7 @@ class MpcStep:
     constraint_normals: np.ndarray
     constraint_offsets: np.ndarray
     constraint_active: np.ndarray
+    breaches: tuple = ()
 
 
 @dataclass(frozen=True)

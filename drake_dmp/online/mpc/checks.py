@@ -1,0 +1,188 @@
+"""What a plan promises, checked: row violations (breaches), weights, minimal violations.
+
+A step reports SOLVED only if its plan meets every imposed row within :data:`SOLVED_TOL`
+(task units): the coupling rows ``Hᵀq + E ≤ 0`` (normalised to unit normals, so the
+amount is a distance), the position and velocity limits, ``1ᵀλ = 1`` and ``λ ≥ 0``.
+:func:`plan_breaches` measures it on the predicted states (:func:`rollout` recomputes
+them from the plan for formulations whose states are solver variables). Weights that are
+negative within the tolerance are clipped and renormalised (:func:`clip_weights`).
+
+:func:`minimal_violation` is the first stage of the softened fallback: the least total
+violation (L1, distance units) with which the rows can be met, by an exact LP (HiGHS),
+before the objective is minimised with the rows relaxed by exactly that much. Keeping a
+row is then always preferred to breaking it, whatever the weights ν and κ.
+
+Shapes as in :mod:`drake_dmp.online.mpc.controller` (shifted positions).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize as so
+import scipy.sparse as sp
+
+from drake_dmp.model.dynamics import zoh_step
+from drake_dmp.online.mpc.prediction import prediction_upsilon, state_powers
+from drake_dmp.online.mpc.types import MpcSpec
+
+#: Largest violation of an imposed row, limit or simplex condition of a SOLVED plan.
+SOLVED_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class Breach:
+    """One imposed condition that a plan breaks.
+
+    Attributes:
+        kind: ``"row"`` (coupling slot ``index``: a fixed constraint, an obstacle face or
+            an extra row), ``"position_limit"`` / ``"velocity_limit"`` (DoF ``index``) or
+            ``"weights"`` (DoF ``index``: ``1ᵀλ = 1`` or ``λ ≥ 0``).
+        index: Slot or DoF.
+        step: Absolute step index of the predicted state (k+1 .. k+P; k for weights).
+        amount: By how much (distance for rows, units or units/s for limits).
+    """
+
+    kind: str
+    index: int
+    step: int
+    amount: float
+
+
+def rollout(spec: MpcSpec, xs: np.ndarray, u: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """Shifted states x[k+1..k+P] (F, P, 2) of plan G (F, P+1, D+1) from xs (F, 2)."""
+    D = spec.D
+    X = np.empty((spec.F, spec.P, 2))
+    x = xs
+    for p in range(spec.P):
+        x = zoh_step(x, np.sum(u[p] * G[:, p, :D], axis=1) + G[:, p, D], spec.A_d, spec.B_d)
+        X[:, p] = x
+    return X
+
+
+def plan_breaches(spec, k, Hc, Ec, act, G, X, *, tol=SOLVED_TOL):
+    """``(largest violation, breaches above tol)`` of plan G with predicted states X."""
+    out = []
+    worst = 0.0
+    q = X[..., 0]  # (F, P)
+    if act.any():
+        norm = np.linalg.norm(Hc, axis=-1)
+        g = (np.einsum("pcf,fp->pc", Hc, q) + Ec) / np.where(norm > 0, norm, 1.0)
+        g = np.where(act, g, -np.inf)
+        worst = max(worst, float(g.max()))
+        for p, c in zip(*np.nonzero(g > tol), strict=True):
+            out.append(Breach("row", int(c), k + 1 + int(p), float(g[p, c])))
+    for kind, lim, vals in (
+        ("position_limit", spec.position_limits, q + spec.goal[:, None]),
+        ("velocity_limit", spec.velocity_limits, X[..., 1]),
+    ):
+        if lim is None:
+            continue
+        over = np.maximum(lim[:, :1] - vals, vals - lim[:, 1:])  # (F, P)
+        worst = max(worst, float(over.max()))
+        for f, p in zip(*np.nonzero(over > tol), strict=True):
+            out.append(Breach(kind, int(f), k + 1 + int(p), float(over[f, p])))
+    lam = G[..., : spec.D]
+    wv = np.maximum(np.abs(lam.sum(-1) - 1.0), -lam.min(-1))  # (F, P+1)
+    worst = max(worst, float(wv.max()))
+    for f, p in zip(*np.nonzero(wv > tol), strict=True):
+        out.append(Breach("weights", int(f), k + int(p), float(wv[f, p])))
+    return worst, tuple(out)
+
+
+def clip_weights(G: np.ndarray, D: int) -> np.ndarray:
+    """λ ≥ 0: weights below -1e-12 (within tolerance of a solved QP) clipped, renormalised.
+
+    Rounding-level negatives (≥ -1e-12, e.g. -2e-29 from the eliminated λ_D) are left as
+    they are, and such a plan is returned unchanged (the same array); otherwise a copy.
+    Measured before the clip: -5e-9 at |λ̃| ~ 1e3 on the stress set.
+    """
+    lam = G[..., :D]
+    if lam.min() >= -1e-12:
+        return G
+    G = G.copy()
+    lam = np.maximum(G[..., :D], 0.0)
+    G[..., :D] = lam / lam.sum(-1, keepdims=True)
+    return G
+
+
+def minimal_violation(spec: MpcSpec, xs, u, Hc, Ec, act):
+    """Least L1 violation of the rows and position limits: ``(t_rows (P, C), t_pos (F, P))``.
+
+    An LP (HiGHS) over the plan Γ with ``1ᵀλ = 1``, ``λ ≥ 0`` and the velocity limits hard
+    (always feasible: λ̃ is free) and a slack ``t ≥ 0`` on every active unit-normal row
+    and every finite position limit, minimising ``Σ t``. Returns None if the LP fails.
+    """
+    F, D, P = spec.F, spec.D, spec.P
+    D1, ng = D + 1, (P + 1) * (D + 1)
+    PhiQ = state_powers(spec.A_d, P, start=1)  # (2P, 2)
+    free = (xs @ PhiQ.T).reshape(F, P, 2)
+    U = np.stack([prediction_upsilon(u[:, f], spec.A_d, spec.B_d) for f in range(F)])
+    Uq, Uv = U[:, 0::2], U[:, 1::2]  # (F, P, ng)
+    p_idx, c_idx = np.nonzero(act)
+    n_rows = len(p_idx)
+    lim = spec.position_limits
+    n_pos = 0 if lim is None else 2 * F * P
+    n = F * ng + n_rows + n_pos
+    rows, rhs = [], []
+
+    def block(f, M):  # M (m, ng) on DoF f's Γ
+        out = sp.lil_matrix((M.shape[0], n))
+        out[:, f * ng : (f + 1) * ng] = M
+        return out
+
+    for i, (p, c) in enumerate(zip(p_idx, c_idx, strict=True)):
+        h = Hc[p, c] / np.linalg.norm(Hc[p, c])
+        r = sp.lil_matrix((1, n))
+        for f in range(F):
+            if h[f] != 0:
+                r[0, f * ng : (f + 1) * ng] = h[f] * Uq[f, p]
+        r[0, F * ng + i] = -1.0
+        rows.append(r)
+        rhs.append([-Ec[p, c] / np.linalg.norm(Hc[p, c]) - h @ free[:, p, 0]])
+    if lim is not None:
+        qlo = lim[:, 0] - spec.goal
+        qhi = lim[:, 1] - spec.goal
+        for f in range(F):
+            for side, sign, b in ((0, 1.0, qhi[f]), (1, -1.0, -qlo[f])):
+                r = block(f, sign * Uq[f])
+                j0 = F * ng + n_rows + (2 * f + side) * P
+                r[np.arange(P), j0 + np.arange(P)] = -1.0
+                rows.append(r)
+                rhs.append(np.where(np.isfinite(b), b - sign * free[f, :, 0], 1e30))
+    if spec.velocity_limits is not None:
+        vl = spec.velocity_limits
+        for f in range(F):
+            rows.append(block(f, Uv[f]))
+            rhs.append(vl[f, 1] - free[f, :, 1])
+            rows.append(block(f, -Uv[f]))
+            rhs.append(free[f, :, 1] - vl[f, 0])
+    eq = sp.lil_matrix((F * (P + 1), n))
+    for f in range(F):
+        for p in range(P + 1):
+            eq[f * (P + 1) + p, f * ng + p * D1 + np.arange(D)] = 1.0
+    bounds = np.zeros((n, 2))
+    bounds[:, 1] = np.inf
+    aux = (np.arange(F * ng) % D1) == D
+    bounds[: F * ng][aux] = (-np.inf, np.inf)
+    cost = np.r_[np.zeros(F * ng), np.ones(n_rows + n_pos)]
+    res = so.linprog(
+        cost,
+        A_ub=sp.vstack(rows).tocsr() if rows else None,
+        b_ub=np.concatenate([np.ravel(r) for r in rhs]) if rhs else None,
+        A_eq=eq.tocsr(),
+        b_eq=np.ones(F * (P + 1)),
+        bounds=bounds,
+        method="highs",
+    )
+    if res.status != 0:
+        return None
+    t = res.x[F * ng :]
+    t_rows = np.zeros((P, spec.C))
+    t_rows[p_idx, c_idx] = t[:n_rows]
+    t_pos = np.zeros((F, P))
+    if lim is not None:
+        tp = t[n_rows:].reshape(F, 2, P)
+        t_pos = tp.max(axis=1)
+    return t_rows, t_pos
