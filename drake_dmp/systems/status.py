@@ -11,6 +11,8 @@ code  MpcStatus / QpStatus        meaning
 3     FALLBACK_PROJECTOR          both failed; projector DS (8) (λ from (10), λ̃ = 0)
 4     INVALID_INPUT               non-finite state input; λ uniform, λ̃ = 0, the state
                                   is held (no NaN leaves the controller)
+5     BLOCKED                     solved, but no progress toward the goal for
+                                  ``blocked_time`` while an imposed row binds
 ====  ==========================  ====================================================
 
 QP status codes (element 1): 0 solved, 1 solved inaccurate, 2 infeasible, 3 max_iter,
@@ -25,6 +27,7 @@ STATUS_CODES = {
     MpcStatus.FALLBACK_SHIFTED: 1,
     MpcStatus.FALLBACK_SOFT: 2,
     MpcStatus.FALLBACK_PROJECTOR: 3,
+    MpcStatus.BLOCKED: 5,
 }
 INVALID_INPUT = 4
 QP_CODES = {

@@ -104,7 +104,8 @@ from drake_dmp.online.mpc.types import (
     MpcStep,
     StateConstraint,
 )
-from drake_dmp.online.obstacles import Polytope, ray_cast
+from drake_dmp.online.mpc.faces import choose_face, guard_face, segments_to_guard
+from drake_dmp.online.obstacles import Polytope
 from drake_dmp.online.projector import DEFAULT_KAPPA, check_weight_matrix, project
 from drake_dmp.online.qp import QpStatus
 from drake_dmp.online.references import ReferenceTable
@@ -136,8 +137,17 @@ class DmpMpc:
         constraints: Fixed half-spaces with activity intervals.
         n_extra_constraints: Slots per step for constraints passed to :meth:`step`.
         smoothing: ρ ≥ 0, see the module docstring.
-        soft_penalty: Quadratic slack penalty of the softened fallback QP.
+        soft_penalty: Quadratic slack penalty of the softened fallback QP (used only when
+            a position limit must be broken; otherwise the fallback is lexicographic).
         references: A prebuilt table of ``primitives`` (its dt and duration are used).
+        swept: Impose each obstacle face also on the sample before it (the default), so
+            the straight segment between samples is clear, not only the samples
+            (:mod:`~drake_dmp.online.mpc.faces`); ``False`` is the paper's rule.
+        blocked_time: A SOLVED step is reported BLOCKED when the distance to the goal has
+            not decreased by ``blocked_progress`` for this long (s) while an imposed row
+            is binding (within 1e-4) and the state is not within ``10 blocked_progress``
+            of the goal.
+        blocked_progress: See ``blocked_time`` (task units).
     """
 
     def __init__(
@@ -162,6 +172,9 @@ class DmpMpc:
         smoothing: float = 1e-9,
         soft_penalty: float = 1e6,
         references: ReferenceTable | None = None,
+        swept: bool = True,
+        blocked_time: float = 0.3,
+        blocked_progress: float = 1e-3,
     ) -> None:
         checks.instance("primitives", primitives, PrimitiveSet)
         F, D = primitives.n_dofs, primitives.n_demos
@@ -205,7 +218,14 @@ class DmpMpc:
             np.array([c.t_start for c in self.constraints], dtype=float),
             np.array([c.t_end for c in self.constraints], dtype=float),
         )
-        self.C = len(self.constraints) + len(self.obstacles) + self.n_extra
+        self.swept = bool(swept)
+        for name, value in (("blocked_time", blocked_time), ("blocked_progress", blocked_progress)):
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0; got {value}")
+        self.blocked_steps = max(1, round(blocked_time / references.dt))
+        self.blocked_progress = float(blocked_progress)
+        self._per_obstacle = 2 if self.swept else 1
+        self.C = len(self.constraints) + self._per_obstacle * len(self.obstacles) + self.n_extra
         if formulation not in FORMULATIONS:
             raise ValueError(f"formulation must be one of {FORMULATIONS}; got {formulation!r}")
         if formulation == CONDENSED and backend != "daqp":
@@ -326,6 +346,16 @@ class DmpMpc:
             ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
             if not ok:
                 qp_status, raw = QpStatus.SOLVED_INACCURATE, why
+        for _ in range(2 if self.obstacles else 0):  # re-check the plan (faces.py)
+            if not (ok and self._recheck(k, x, X, faces)):
+                break
+            Hc, Ec, act = self._constraints(k, extra, faces)
+            ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
+            solve_ms += ms
+            if ok:
+                ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
+                if not ok:
+                    qp_status, raw = QpStatus.SOLVED_INACCURATE, why
         if ok:
             status = MpcStatus.SOLVED
             plan = (k, G, X, True)
@@ -355,7 +385,12 @@ class DmpMpc:
         x_end[:, 0] += self.goal
         Hn, En = Hc.copy(), Ec.copy()
         En = En - Hn @ self.goal  # back to absolute: hᵀq + (e_s - hᵀg)
-        new_memory = MpcMemory(plan=plan, faces=tuple(faces), first=False, working_sets=ws)
+        progress = self._progress(memory.progress, k, xs)
+        if status is MpcStatus.SOLVED and self._blocked(progress, k, xs, Hc, Ec, act, X):
+            status = MpcStatus.BLOCKED
+        new_memory = MpcMemory(
+            plan=plan, faces=tuple(faces), first=False, working_sets=ws, progress=progress
+        )
         result = MpcStep(
             weights=lam0.copy(),
             aux=aux0.copy(),
@@ -444,14 +479,15 @@ class DmpMpc:
             Ec[:, :c] = np.where(on, co, 0.0)
             act[:, :c] = on
         for o, ob in enumerate(self.obstacles):
-            for p in range(P):
-                face = faces[o].get(k + 1 + p)
-                if face is not None:
-                    n = ob.normals[face]
-                    Hc[p, c] = -n
-                    Ec[p, c] = ob.offsets[face] + n @ ob.velocity * t[p]
-                    act[p, c] = True
-            c += 1
+            for p in range(P):  # slot c: the face of t; slot c+1 (swept): the face of t+1
+                for j in range(self._per_obstacle):
+                    face = faces[o].get(k + 1 + p + j)
+                    if face is not None:
+                        n = ob.normals[face]
+                        Hc[p, c + j] = -n
+                        Ec[p, c + j] = ob.offsets[face] + n @ ob.velocity * t[p]
+                        act[p, c + j] = True
+            c += self._per_obstacle
         if extra is not None:
             Hx, Ex = extra
             on = np.any(Hx != 0, axis=-1)
@@ -472,11 +508,49 @@ class DmpMpc:
         for o, ob in enumerate(self.obstacles):
             moving = np.any(ob.velocity != 0)
             poly = ob.at_time(t) if moving else ob
-            hit = ray_cast(poly, q, x_s[:, 1] - ob.velocity)
-            if hit is None:
+            face = choose_face(poly, q, x_s[:, 1] - ob.velocity, self.goal)
+            if face is None:
                 faces[o].pop(t_index, None)
             else:
-                faces[o][t_index] = hit.face
+                faces[o][t_index] = face
+
+    def _recheck(self, k, x, X, faces) -> bool:
+        """Attach faces where the plan's segments enter an obstacle; whether any changed.
+
+        ``x`` the absolute state x[k], ``X`` the shifted plan (F, P, 2). In each
+        obstacle's frame (``q - v t``) the segments x[k]→q[k+1]→…→q[k+P] are tested
+        (:func:`~drake_dmp.online.mpc.faces.segments_to_guard`); a segment ending at
+        time t gets the face of :func:`~drake_dmp.online.mpc.faces.guard_face`.
+        """
+        Q = np.concatenate([x[None, :, 0], (X[..., 0] + self.goal[:, None]).T])  # (P+1, F)
+        times = (k + np.arange(self.P + 1)) * self.dt
+        changed = False
+        for o, ob in enumerate(self.obstacles):
+            rel = Q - times[:, None] * ob.velocity
+            for i in np.flatnonzero(segments_to_guard(ob, rel)):
+                goal = self.goal - times[i + 1] * ob.velocity
+                face = guard_face(ob, rel[i], rel[i + 1], goal)
+                if faces[o].get(k + 1 + i) != face:
+                    faces[o][k + 1 + i] = face
+                    changed = True
+        return changed
+
+    def _progress(self, best, k, xs):
+        """The best distance to the goal so far and its step: ``(distance, k)``."""
+        d = float(np.linalg.norm(xs[:, 0]))
+        if best is None or d < best[0] - self.blocked_progress:
+            return (d, k)
+        return best
+
+    def _blocked(self, progress, k, xs, Hc, Ec, act, X) -> bool:
+        """No progress for ``blocked_time`` while a row binds, away from the goal."""
+        if k - progress[1] < self.blocked_steps or not act.any():
+            return False
+        if np.linalg.norm(xs[:, 0]) <= 10 * self.blocked_progress:
+            return False
+        norm = np.linalg.norm(Hc, axis=-1)
+        g = (np.einsum("pcf,fp->pc", Hc, X[..., 0]) + Ec) / np.where(norm > 0, norm, 1.0)
+        return bool(np.any(act & (g >= -1e-4)))
 
     def _verified(self, k, xs, u, Hc, Ec, act, G, X):
         """A solved plan checked against every imposed row: ``(ok, Γ, X, why)``.

@@ -307,7 +307,7 @@ def run_scenario(scenario: Scenario, **mpc_options) -> ScenarioFigures:
     for k in range(K):
         step = mpc.step(k, x)
         counts[step.status.value] += 1
-        if step.status not in (MpcStatus.SOLVED, _BLOCKED):
+        if step.status not in (MpcStatus.SOLVED, MpcStatus.BLOCKED):
             fallback.append(k)
             problems.append(problem_from_step(mpc, k, x, step))
         max_aux = max(max_aux, float(np.abs(step.aux).max()))
@@ -347,7 +347,6 @@ def run_scenario(scenario: Scenario, **mpc_options) -> ScenarioFigures:
     )
 
 
-_BLOCKED = getattr(MpcStatus, "BLOCKED", None)
 
 
 # -- one-step problems ----------------------------------------------------------------------

@@ -100,6 +100,7 @@ class MpcStatus(enum.Enum):
     FALLBACK_SHIFTED = "fallback_shifted"  # previous plan, shifted
     FALLBACK_SOFT = "fallback_soft"  # constraints softened with penalised slacks
     FALLBACK_PROJECTOR = "fallback_projector"  # the projector DS (8)
+    BLOCKED = "blocked"  # solved, but no progress toward the goal while a row binds
 
 
 @dataclass(frozen=True)
@@ -121,12 +122,14 @@ class MpcMemory:
             λ̃ whether it succeeds can depend on where it starts (measured: cold starts
             on the hand benchmark failed 32 of 480 steps that warm starts solve), so the
             working set is state too.
+        progress: ``(best distance to the goal, its step index)`` so far (BLOCKED).
     """
 
     plan: tuple[int, np.ndarray, np.ndarray, bool] | None = None
     faces: tuple[dict[int, int], ...] = ()
     first: bool = True
     working_sets: dict[tuple, np.ndarray] = field(default_factory=dict)
+    progress: tuple[float, int] | None = None
 
 
 @dataclass(frozen=True)

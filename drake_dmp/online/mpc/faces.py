@@ -1,0 +1,89 @@
+"""Which obstacle face constrains which predicted state: the ray cast (16) and its repairs.
+
+The paper attaches, per obstacle, the face hit by the ray from the planned ``q[k+1+P]``
+along its velocity (LP (16), :func:`~drake_dmp.online.obstacles.ray_cast`) to time
+k+1+P. Three repairs (used by :class:`~drake_dmp.online.mpc.DmpMpc`):
+
+- **Goal-aware choice** (:func:`choose_face`): a hit face whose line cuts the goal off
+  (the goal on the obstacle's side of it) is replaced by another separating face, one
+  with both the predicted state and the goal on its free side, when there is one (the
+  one with the most clearance at the state). Otherwise the robot can come to rest
+  against the face's extension while a free path exists.
+- **Swept segments**: the face attached to time t is imposed on q[t-1] too (with the
+  obstacle where it is at t-1), so both ends of the straight segment q[t-1]→q[t] are on
+  the free side of one face line, and so is the whole segment (in the obstacle's frame,
+  where a moving obstacle is still). Without it, segments clipped obstacle corners by up
+  to 6 mm on the stress scenarios while every sample was outside.
+- **Re-check after the solve** (:func:`segments_to_guard`): a plan can move a predicted
+  state, or a segment, into an obstacle at a time that carries no face of it (the ray
+  missed when that time entered the window). Such times get a face (:func:`guard_face`)
+  and the step is solved again.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drake_dmp.online.obstacles import Polytope, ray_cast
+
+
+def choose_face(poly: Polytope, q: np.ndarray, qdot: np.ndarray, goal: np.ndarray) -> int | None:
+    """The face for a predicted state q moving at q̇ (obstacle frame), or None (ray misses).
+
+    The ray cast (16); when its face cuts the goal off and another face has q and the
+    goal on its free side, that one instead (largest residual at q).
+    """
+    hit = ray_cast(poly, q, qdot)
+    if hit is None:
+        return None
+    return _goal_aware(poly, q, goal, hit.face)
+
+
+def _goal_aware(poly: Polytope, q: np.ndarray, goal: np.ndarray, face: int) -> int:
+    rg = poly.face_residuals(goal)
+    if rg[face] >= 0.0:
+        return face
+    rq = poly.face_residuals(q)
+    ok = (rq > 0.0) & (rg > 0.0)
+    if not ok.any():
+        return face
+    return int(np.argmax(np.where(ok, rq, -np.inf)))
+
+
+def segments_to_guard(poly: Polytope, Q: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Which straight segments Q[i]→Q[i+1] (obstacle frame, Q (n, F)) enter the obstacle.
+
+    A segment is clear if both ends are on the free side of one face; otherwise the exact
+    test: the largest depth ``min_h (b_h - n_hᵀq)`` along it (concave, piecewise linear in
+    the segment parameter; its maximum is at an end or where two faces' lines cross) is
+    checked against ``tol``. Returns a mask (n-1,).
+    """
+    r = Q @ poly.normals.T - poly.offsets  # (n, H), > 0 on the free side
+    clear = np.any((r[:-1] > 0.0) & (r[1:] > 0.0), axis=1)
+    out = np.zeros(len(Q) - 1, dtype=bool)
+    for i in np.flatnonzero(~clear):
+        c = -r[i]  # depth per face at τ = 0
+        g = -(r[i + 1] - r[i])
+        dg = g[:, None] - g[None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (c[None, :] - c[:, None]) / dg
+        t = t[np.isfinite(t) & (t > 0.0) & (t < 1.0)]
+        T = np.concatenate([[0.0, 1.0], t])
+        depth = np.min(c[None, :] + g[None, :] * T[:, None], axis=1)
+        out[i] = depth.max() > tol
+    return out
+
+
+def guard_face(poly: Polytope, a: np.ndarray, b: np.ndarray, goal: np.ndarray) -> int:
+    """A face that keeps the segment a→b clear if b moves onto its free side (a outside it).
+
+    Among the faces with a on their free side (a is outside the obstacle), the one the
+    segment enters through (the ray from a along b - a), goal-aware as in
+    :func:`choose_face`; if a is inside, its nearest face.
+    """
+    ra = poly.face_residuals(a)
+    if ra.max() <= 0.0:
+        return int(np.argmax(ra))
+    hit = ray_cast(poly, a, b - a)
+    face = int(np.argmax(ra)) if hit is None else hit.face
+    return _goal_aware(poly, a, goal, face)
