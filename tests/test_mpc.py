@@ -222,7 +222,7 @@ def test_failed_solve_uses_shifted_plan(primitives, monkeypatch):
     solve = mpc._formulation.solve
 
     def failing(*args):
-        ok, _st, _raw, G, X, ms = solve(*args)
+        _ok, _st, _raw, G, X, ms = solve(*args)
         return False, QpStatus.FAILED, "made to fail", G, X, ms
 
     monkeypatch.setattr(mpc._formulation, "solve", failing)

@@ -186,3 +186,22 @@ def minimal_violation(spec: MpcSpec, xs, u, Hc, Ec, act):
         tp = t[n_rows:].reshape(F, 2, P)
         t_pos = tp.max(axis=1)
     return t_rows, t_pos
+
+
+def goal_progress(best, k: int, xs: np.ndarray, eps: float):
+    """The best distance to the goal so far and its step, ``(distance, k)`` (shifted xs)."""
+    d = float(np.linalg.norm(xs[:, 0]))
+    if best is None or d < best[0] - eps:
+        return (d, k)
+    return best
+
+
+def is_blocked(progress, k, xs, Hc, Ec, act, X, n_steps: int, eps: float) -> bool:
+    """No progress (by ``eps``) for ``n_steps`` while a row binds (1e-4), away from the goal."""
+    if k - progress[1] < n_steps or not act.any():
+        return False
+    if np.linalg.norm(xs[:, 0]) <= 10 * eps:
+        return False
+    norm = np.linalg.norm(Hc, axis=-1)
+    g = (np.einsum("pcf,fp->pc", Hc, X[..., 0]) + Ec) / np.where(norm > 0, norm, 1.0)
+    return bool(np.any(act & (g >= -1e-4)))

@@ -30,7 +30,9 @@ of the same QP:
   non-zero component (joint limits, ``q_y ≥ 0.4``, axis-aligned faces) is a bound on one
   DoF's predicted positions; only DoF joined by an active row with several non-zero
   components are solved as one joint QP. A Tikhonov term 1e-7 ‖λ‖² makes the Hessian
-  positive definite (a failed solve is retried cold with 1e-10).
+  positive definite; a DAQP point counts only if it meets its rows within 1e-8, and a
+  failed one is retried cold, first with the objective scaled and DAQP's proximal
+  iterations (:mod:`~drake_dmp.online.mpc.daqp_kernel`).
 - ``formulation="sparse"`` (:mod:`~drake_dmp.online.mpc.sparse`) on any
   :mod:`drake_dmp.online.qp` backend (``"daqp"``, ``"osqp"``, ``"mathprog"``, ``"clarabel"``):
   the *sparse* form, with the predicted states as extra variables tied by the dynamics
@@ -54,15 +56,28 @@ along its velocity (relative to the obstacle's) is cast at every obstacle
 obstacle at the absolute time index ``k+1+P``, and constraints stay attached to their
 time index as the window slides (one face per obstacle and time; a miss leaves that time
 unconstrained). On the first step the faces are cast from every predicted state of an
-unconstrained first plan, so obstacles close to the start are covered too.
+unconstrained first plan, so obstacles close to the start are covered too. Beyond the
+paper (:mod:`~drake_dmp.online.mpc.faces`): a face that cuts the goal off is replaced by
+another separating face when one exists; with ``swept=True`` (the default) each face is
+also imposed on the sample before its time, so the straight segment between two samples
+is clear, not only the samples (two slots per obstacle); and after the solve the plan's
+segments are re-checked against every obstacle, faces are attached where a segment
+enters one, and the step is solved again (at most twice).
 
-Faults (never NaN, never an exception inside :meth:`DmpMpc.step`): when the QP is not
-solved the controller falls back, in this order, to (1) the previous hard-constrained plan
-shifted by the steps since it was made (at most P), (2) the same QP with every position
-and constraint row softened by a slack with a large quadratic penalty (logged as a
-warning; velocity limits stay hard, which is always feasible since λ̃ is free), (3) the
-projector DS (8) (λ from (10), λ̃ = 0). :class:`MpcStatus` reports which. Everything a
-step leaves for the next that can change its result is an :class:`MpcMemory`.
+Faults (never NaN, never an exception inside :meth:`DmpMpc.step`): a QP counts as solved
+only if its plan meets every imposed row, limit and ``1ᵀλ = 1, λ ≥ 0`` within 1e-6
+(:mod:`~drake_dmp.online.mpc.checks`, whatever the formulation or backend; otherwise
+SOLVED_INACCURATE and the fallbacks). They are, in this order, (1) the previous
+hard-constrained plan shifted by the steps since it was made (at most P), if it meets
+this step's rows from this state, (2) the softened QP, lexicographic: first the least
+total violation (an LP), then the QP with the rows relaxed by exactly that much, so
+keeping a row is never traded against ν λ̃² (velocity limits stay hard, which is always
+feasible since λ̃ is free; when a position limit must be broken, the quadratic slack
+penalty ``soft_penalty``); the step's ``breaches`` say which row it breaks by how much,
+(3) the projector DS (8) (λ from (10), λ̃ = 0). :class:`MpcStatus` reports which, and
+BLOCKED a solved step that makes no progress toward the goal while a row binds.
+Everything a step leaves for the next that can change its result is an
+:class:`MpcMemory`.
 
 A state on the wrong side of a constraint imposed at k+1 (a start inside an obstacle: the
 first cast gives its nearest face for every step of the window) is not infeasible as such:
@@ -87,11 +102,14 @@ from drake_dmp.model.primitives import PrimitiveSet, Trajectory
 from drake_dmp.online.mpc.checks import (
     SOLVED_TOL,
     clip_weights,
+    goal_progress,
+    is_blocked,
     minimal_violation,
     plan_breaches,
     rollout,
 )
 from drake_dmp.online.mpc.condensed import CondensedFormulation
+from drake_dmp.online.mpc.faces import choose_face, recheck_faces
 from drake_dmp.online.mpc.sparse import SparseFormulation
 from drake_dmp.online.mpc.types import (
     CONDENSED,
@@ -103,8 +121,8 @@ from drake_dmp.online.mpc.types import (
     MpcStatus,
     MpcStep,
     StateConstraint,
+    as_limits,
 )
-from drake_dmp.online.mpc.faces import choose_face, guard_face, segments_to_guard
 from drake_dmp.online.obstacles import Polytope
 from drake_dmp.online.projector import DEFAULT_KAPPA, check_weight_matrix, project
 from drake_dmp.online.qp import QpStatus
@@ -198,8 +216,8 @@ class DmpMpc:
         self.goal = primitives.goal.copy() if goal is None else np.asarray(goal, dtype=float)
         if self.goal.shape != (F,) or not np.all(np.isfinite(self.goal)):
             raise ValueError(f"goal must be a finite array of shape ({F},); got {self.goal.shape}")
-        self.position_limits = _limits(position_limits, F, "position_limits", symmetric=False)
-        self.velocity_limits = _limits(velocity_limits, F, "velocity_limits", symmetric=True)
+        self.position_limits = as_limits(position_limits, F, "position_limits", symmetric=False)
+        self.velocity_limits = as_limits(velocity_limits, F, "velocity_limits", symmetric=True)
         self.obstacles = tuple(obstacles)
         for i, ob in enumerate(self.obstacles):
             if not isinstance(ob, Polytope) or ob.dim != F:
@@ -220,6 +238,7 @@ class DmpMpc:
         )
         self.swept = bool(swept)
         for name, value in (("blocked_time", blocked_time), ("blocked_progress", blocked_progress)):
+            checks.real_number(name, value)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0; got {value}")
         self.blocked_steps = max(1, round(blocked_time / references.dt))
@@ -347,7 +366,7 @@ class DmpMpc:
             if not ok:
                 qp_status, raw = QpStatus.SOLVED_INACCURATE, why
         for _ in range(2 if self.obstacles else 0):  # re-check the plan (faces.py)
-            if not (ok and self._recheck(k, x, X, faces)):
+            if not (ok and recheck_faces(self.obstacles, self.goal, self.dt, k, x, X, faces)):
                 break
             Hc, Ec, act = self._constraints(k, extra, faces)
             ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
@@ -385,8 +404,10 @@ class DmpMpc:
         x_end[:, 0] += self.goal
         Hn, En = Hc.copy(), Ec.copy()
         En = En - Hn @ self.goal  # back to absolute: hᵀq + (e_s - hᵀg)
-        progress = self._progress(memory.progress, k, xs)
-        if status is MpcStatus.SOLVED and self._blocked(progress, k, xs, Hc, Ec, act, X):
+        progress = goal_progress(memory.progress, k, xs, self.blocked_progress)
+        if status is MpcStatus.SOLVED and is_blocked(
+            progress, k, xs, Hc, Ec, act, X, self.blocked_steps, self.blocked_progress
+        ):
             status = MpcStatus.BLOCKED
         new_memory = MpcMemory(
             plan=plan, faces=tuple(faces), first=False, working_sets=ws, progress=progress
@@ -514,44 +535,6 @@ class DmpMpc:
             else:
                 faces[o][t_index] = face
 
-    def _recheck(self, k, x, X, faces) -> bool:
-        """Attach faces where the plan's segments enter an obstacle; whether any changed.
-
-        ``x`` the absolute state x[k], ``X`` the shifted plan (F, P, 2). In each
-        obstacle's frame (``q - v t``) the segments x[k]→q[k+1]→…→q[k+P] are tested
-        (:func:`~drake_dmp.online.mpc.faces.segments_to_guard`); a segment ending at
-        time t gets the face of :func:`~drake_dmp.online.mpc.faces.guard_face`.
-        """
-        Q = np.concatenate([x[None, :, 0], (X[..., 0] + self.goal[:, None]).T])  # (P+1, F)
-        times = (k + np.arange(self.P + 1)) * self.dt
-        changed = False
-        for o, ob in enumerate(self.obstacles):
-            rel = Q - times[:, None] * ob.velocity
-            for i in np.flatnonzero(segments_to_guard(ob, rel)):
-                goal = self.goal - times[i + 1] * ob.velocity
-                face = guard_face(ob, rel[i], rel[i + 1], goal)
-                if faces[o].get(k + 1 + i) != face:
-                    faces[o][k + 1 + i] = face
-                    changed = True
-        return changed
-
-    def _progress(self, best, k, xs):
-        """The best distance to the goal so far and its step: ``(distance, k)``."""
-        d = float(np.linalg.norm(xs[:, 0]))
-        if best is None or d < best[0] - self.blocked_progress:
-            return (d, k)
-        return best
-
-    def _blocked(self, progress, k, xs, Hc, Ec, act, X) -> bool:
-        """No progress for ``blocked_time`` while a row binds, away from the goal."""
-        if k - progress[1] < self.blocked_steps or not act.any():
-            return False
-        if np.linalg.norm(xs[:, 0]) <= 10 * self.blocked_progress:
-            return False
-        norm = np.linalg.norm(Hc, axis=-1)
-        g = (np.einsum("pcf,fp->pc", Hc, X[..., 0]) + Ec) / np.where(norm > 0, norm, 1.0)
-        return bool(np.any(act & (g >= -1e-4)))
-
     def _verified(self, k, xs, u, Hc, Ec, act, G, X):
         """A solved plan checked against every imposed row: ``(ok, Γ, X, why)``.
 
@@ -614,17 +597,3 @@ class DmpMpc:
         X = rollout(self.spec, xs, u, G)
         breaches = plan_breaches(self.spec, k, Hc, Ec, act, G, X)[1]
         return G, X, MpcStatus.FALLBACK_PROJECTOR, None, ms, breaches
-
-
-def _limits(value, F, name, *, symmetric):
-    if value is None:
-        return None
-    a = checks.real_array(name, value, finite=False)
-    if symmetric and a.shape == (F,):
-        if np.any(~(a > 0)):
-            raise ValueError(f"{name} must be positive; got {a}")
-        a = np.column_stack([-a, a])
-    if a.shape != (F, 2) or np.isnan(a).any() or np.any(a[:, 0] >= a[:, 1]):
-        shape = f"({F},) or ({F}, 2)" if symmetric else f"({F}, 2)"
-        raise ValueError(f"{name} must have shape {shape} with lower < upper; got {a.tolist()}")
-    return a

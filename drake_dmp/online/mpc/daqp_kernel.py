@@ -95,9 +95,7 @@ class DaqpProblem:
                 x, A, hi, lo, n_bounds))  # fmt: skip
             flag = -6
         ws.pop(key, None)  # next time cold
-        x = retry_cold(
-            H, f, A, hi, lo, scale, n_bounds=n_bounds, settings=self.settings, dHf=dHf
-        )
+        x = retry_cold(H, f, A, hi, lo, scale, n_bounds=n_bounds, settings=self.settings, dHf=dHf)
         ms = (time.perf_counter() - t0) * 1e3
         return (x, 1, ms) if x is not None else (None, flag, ms)
 

@@ -87,3 +87,25 @@ def guard_face(poly: Polytope, a: np.ndarray, b: np.ndarray, goal: np.ndarray) -
     hit = ray_cast(poly, a, b - a)
     face = int(np.argmax(ra)) if hit is None else hit.face
     return _goal_aware(poly, a, goal, face)
+
+
+def recheck_faces(obstacles, goal, dt, k, x, X, faces) -> bool:
+    """Attach faces where a plan's segments enter an obstacle; whether any changed.
+
+    ``x`` the absolute state x[k] (F, 2), ``X`` the shifted plan (F, P, 2) (positions
+    minus ``goal``), ``faces`` per obstacle ``{time index: face}`` (updated). In each
+    obstacle's frame (``q - v t``) the segments x[k]→q[k+1]→…→q[k+P] are tested
+    (:func:`segments_to_guard`); a segment ending at time t gets :func:`guard_face`.
+    """
+    P = X.shape[1]
+    Q = np.concatenate([x[None, :, 0], (X[..., 0] + goal[:, None]).T])  # (P+1, F)
+    times = (k + np.arange(P + 1)) * dt
+    changed = False
+    for o, ob in enumerate(obstacles):
+        rel = Q - times[:, None] * ob.velocity
+        for i in np.flatnonzero(segments_to_guard(ob, rel)):
+            face = guard_face(ob, rel[i], rel[i + 1], goal - times[i + 1] * ob.velocity)
+            if faces[o].get(k + 1 + i) != face:
+                faces[o][k + 1 + i] = face
+                changed = True
+    return changed

@@ -67,7 +67,9 @@ def family_primitives(family: int) -> PrimitiveSet:
     for angle in np.deg2rad(first + np.linspace(0.0, spread, 6)):
         start = np.array([np.cos(angle), np.sin(angle)])
         side = np.array([start[1], -start[0]])
-        demos.append(minimum_jerk(start, [0.0, 0.0], duration=1.0, via_points=[0.5 * start + bow * side]))
+        demos.append(
+            minimum_jerk(start, [0.0, 0.0], duration=1.0, via_points=[0.5 * start + bow * side])
+        )
     return learn(DemonstrationSet(demos, dof_names=["x", "y"]), 5, progress=False)
 
 
@@ -347,8 +349,6 @@ def run_scenario(scenario: Scenario, **mpc_options) -> ScenarioFigures:
     )
 
 
-
-
 # -- one-step problems ----------------------------------------------------------------------
 @dataclass(frozen=True)
 class OneStepProblem:
@@ -447,7 +447,8 @@ def random_one_step(seed: int) -> OneStepProblem:
         x[:, 0] = on_face + 10.0 ** rng.uniform(-4, -1.5) * n
         tang = np.array([-n[1], n[0]])
         x[:, 1] = rng.uniform(0.1, 5.0) * (-n + rng.uniform(-1, 1) * tang)
-        rows.append((np.ones(P, dtype=bool), np.broadcast_to(-n, (P, 2)), np.full(P, ob.offsets[face])))
+        whole = np.ones(P, dtype=bool)
+        rows.append((whole, np.broadcast_to(-n, (P, 2)), np.full(P, ob.offsets[face])))
     free = mpc.step(k, x)  # free prediction
     Xp = free.predicted_states  # (P, F, 2)
     for _ in range(int(rng.integers(1, 4))):

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from drake_dmp.model import checks
 from drake_dmp.model.primitives import Trajectory
 from drake_dmp.online.qp import QpStatus
 
@@ -192,3 +193,18 @@ class MpcRollout:
     solve_ms: np.ndarray
     step_ms: np.ndarray
     steps: tuple[MpcStep, ...] = field(repr=False)
+
+
+def as_limits(value, F: int, name: str, *, symmetric: bool) -> np.ndarray | None:
+    """Validated (F, 2) lower/upper limits (``symmetric``: (F,) positive allowed), or None."""
+    if value is None:
+        return None
+    a = checks.real_array(name, value, finite=False)
+    if symmetric and a.shape == (F,):
+        if np.any(~(a > 0)):
+            raise ValueError(f"{name} must be positive; got {a}")
+        a = np.column_stack([-a, a])
+    if a.shape != (F, 2) or np.isnan(a).any() or np.any(a[:, 0] >= a[:, 1]):
+        shape = f"({F},) or ({F}, 2)" if symmetric else f"({F}, 2)"
+        raise ValueError(f"{name} must have shape {shape} with lower < upper; got {a.tolist()}")
+    return a

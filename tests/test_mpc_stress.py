@@ -1,0 +1,202 @@
+"""The MPC under seeded stress: one-step optimality against Clarabel, and each failure class.
+
+Seeds are those of :mod:`drake_dmp.online.mpc.stress`; the numbers in the comments were
+measured before the fixes (issue: false infeasible, SOLVED off its rows, corner clipping,
+resting against a face without saying so).
+"""
+
+import numpy as np
+import pytest
+
+from drake_dmp.mathprog.mpc_check import check_step, solve_reference, violation
+from drake_dmp.online.mpc import DmpMpc, MpcStatus
+from drake_dmp.online.mpc.checks import clip_weights
+from drake_dmp.online.mpc.faces import choose_face, segments_to_guard
+from drake_dmp.online.mpc.stress import (
+    family_primitives,
+    random_one_step,
+    random_scenario,
+    run_scenario,
+    segment_penetration,
+    solve_one_step,
+)
+from drake_dmp.online.obstacles import Polytope
+from drake_dmp.online.qp import QpStatus
+
+TOL = 1e-6
+
+
+def _agrees(ch):
+    assert ch.solved
+    assert ch.reference_solved
+    assert ch.violation <= TOL
+    # the reference is an interior-point solution: the step may beat it by its accuracy,
+    # never be worse by more than 1e-6 relative (floor 1, see OBJECTIVE_FLOOR)
+    assert ch.relative_excess <= TOL
+
+
+@pytest.mark.parametrize("seed", [87, 262, 60])
+def test_ill_conditioned_steps_solved_on_their_rows(seed):
+    """Before: seed 87 SOLVED with λ = -3.8e-3, 60 with -6e-4; 262 "infeasible" (|λ̃*| 1.1e3)."""
+    prob = random_one_step(seed)
+    step = solve_one_step(prob)
+    assert step.status is MpcStatus.SOLVED
+    assert step.plan[..., :-1].min() >= -1e-12  # clip_weights: rounding left alone
+    ch = check_step(prob, step)
+    _agrees(ch)
+    assert ch.aux_error <= TOL
+
+
+def test_false_infeasible_fallback_keeps_the_constraint(monkeypatch):
+    """A feasible step whose QP "fails": the softened step keeps every row (lexicographic).
+
+    The old quadratic slack penalty (1e6 t²) was cheaper than ν λ̃² at the |λ̃| ≈ 1.1e3 that
+    seed 262 needs: it broke the face by 0.12.
+    """
+    prob = random_one_step(262)
+    from drake_dmp.online.mpc.stress import problem_mpc
+
+    mpc = problem_mpc(prob)
+    solve = mpc._formulation.solve
+    calls = []
+
+    def fail_first(*args):
+        out = solve(*args)
+        calls.append(1)
+        if len(calls) == 1:
+            return (False, QpStatus.INFEASIBLE, "made to fail", *out[3:])
+        return out
+
+    monkeypatch.setattr(mpc._formulation, "solve", fail_first)
+    step = solve_one_step(prob, mpc)
+    assert step.status is MpcStatus.FALLBACK_SOFT
+    assert step.breaches == ()
+    assert violation(prob, step.plan.transpose(1, 0, 2)) <= TOL
+    assert np.abs(step.plan[..., -1]).max() > 1e3  # it paid for λ̃ instead
+
+
+def test_sparse_clarabel_solved_means_on_the_rows():
+    """Before: "clarabel" plans reported solved broke a row by 1.39 and Σλ = 1 by 0.078."""
+    for seed in range(12):
+        prob = random_one_step(seed)
+        step = solve_one_step(prob, formulation="sparse", backend="clarabel")
+        if step.status is MpcStatus.SOLVED:
+            assert violation(prob, step.plan.transpose(1, 0, 2)) <= TOL, seed
+
+
+def test_weights_clipped_within_tolerance():
+    G = np.array([[[0.5, 0.5 + 5e-9, -5e-9, 3.0]]])
+    out = clip_weights(G, 3)
+    assert out[..., :3].min() >= 0.0
+    np.testing.assert_allclose(out[..., :3].sum(-1), 1.0)
+    assert out[0, 0, 3] == 3.0
+    same = np.array([[[1.0, -1e-20, 0.0]]])
+    assert clip_weights(same, 2) is same  # rounding-level: untouched
+
+
+def test_segment_tests_agree_with_dense_sampling():
+    rng = np.random.default_rng(3)
+    ob = Polytope.from_vertices_2d(rng.normal(size=(6, 2)))
+    Q = rng.normal(scale=1.5, size=(200, 2))
+    guard = segments_to_guard(ob, Q)
+    tau = np.linspace(0, 1, 2001)
+    for i in range(len(Q) - 1):
+        pts = Q[i] + tau[:, None] * (Q[i + 1] - Q[i])
+        dense = max(0.0, float(np.max(-np.max(pts @ ob.normals.T - ob.offsets, axis=1))))
+        exact = segment_penetration(ob, Q[i], Q[i + 1])
+        assert exact >= dense - 1e-12
+        assert exact <= dense + 2e-3 * np.linalg.norm(Q[i + 1] - Q[i])
+        assert guard[i] == (exact > 1e-9)
+
+
+def test_goal_aware_face():
+    box = Polytope.box([0.0, 0.0], [1.0, 1.0])  # faces +x, +y, -x, -y
+    q, qdot = np.array([-0.5, -0.1]), np.array([1.0, 0.3])  # enters through the left face
+    assert choose_face(box, q, qdot, np.array([2.0, 0.5])) == 2  # no other separating face
+    assert choose_face(box, q, qdot, np.array([2.0, -0.5])) == 3  # bottom: q and goal free
+    assert choose_face(box, q, -qdot, np.array([2.0, -0.5])) is None  # the ray misses
+
+
+@pytest.mark.parametrize("seed", [16, 2])
+def test_swept_faces_clear_the_segments(seed):
+    """Before: every sample outside, segments clipping corners by 2.6 mm (16), 3.5 mm (2)."""
+    sc = random_scenario(seed)
+    paper = run_scenario(sc, swept=False)
+    fig = run_scenario(sc)
+    assert paper.penetration_at_samples <= TOL
+    assert paper.penetration_between_samples > 1e-3
+    assert fig.penetration_at_samples <= TOL
+    assert fig.penetration_between_samples <= TOL
+    assert fig.final_goal_distance <= 0.01 * fig.extent
+
+
+def test_resting_against_a_face_is_blocked():
+    """Seed 62: comes to rest 36 % of the extent from the goal; every step said SOLVED."""
+    fig = run_scenario(random_scenario(62))
+    assert fig.final_goal_distance > 0.05 * fig.extent
+    assert fig.blocked_steps > 0
+    assert fig.penetration_at_samples <= TOL
+
+
+def test_free_runs_are_not_blocked():
+    mpc = DmpMpc(family_primitives(0), dt=0.01, horizon=5)
+    x0 = family_primitives(0).initial_states[:, 0].copy()
+    x0[:, 0] += mpc.goal
+    roll = mpc.run(x0, 150)
+    assert set(roll.statuses) == {MpcStatus.SOLVED}
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"blocked_time": 0.0}, "blocked_time must be a finite number > 0"),
+        ({"blocked_progress": -1.0}, "blocked_progress must be a finite number > 0"),
+    ],
+)
+def test_blocked_option_errors(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        DmpMpc(family_primitives(0), dt=0.01, horizon=5, **kwargs)
+
+
+def test_generator_errors_and_determinism():
+    with pytest.raises(ValueError, match="seed must be a non-negative integer"):
+        random_scenario(-1)
+    with pytest.raises(ValueError, match="seed must be a non-negative integer"):
+        random_one_step(1.5)
+    with pytest.raises(ValueError, match="family must be an integer in"):
+        family_primitives(99)
+    a, b = random_scenario(5), random_scenario(5)
+    np.testing.assert_array_equal(a.start, b.start)
+    assert [o.offsets.tolist() for o in a.obstacles] == [o.offsets.tolist() for o in b.obstacles]
+    p = random_one_step(5)
+    np.testing.assert_array_equal(p.E, random_one_step(5).E)
+
+
+def test_reference_is_independent_and_feasible():
+    """The Clarabel formulation meets its rows and matches the fast path on a plain step."""
+    prob = random_one_step(1)
+    ref = solve_reference(prob)
+    assert ref.solved
+    assert ref.max_violation <= 1e-7
+    ch = check_step(prob, solve_one_step(prob), ref)
+    assert abs(ch.relative_excess) <= TOL
+    assert ch.aux_error <= TOL
+
+
+@pytest.mark.slow
+def test_hundred_random_steps_against_clarabel():
+    """100 seeded one-step problems: every step SOLVED, on its rows, optimal within 1e-6.
+
+    Objective: ``(J_step - J_ref) / max(|J_ref|, 1) ≤ 1e-6`` (one-sided: the interior
+    point reference is the less accurate one when the step is better). λ̃: within 1e-5
+    relative to ``max(1, |λ̃|)`` (measured worst over these 100: 2.3e-6, at |λ̃| ~ 1e3
+    where the reference's own accuracy is of that order).
+    """
+    worst_aux = 0.0
+    for seed in range(100):
+        prob = random_one_step(seed)
+        step = solve_one_step(prob)
+        ch = check_step(prob, step)
+        _agrees(ch)
+        worst_aux = max(worst_aux, ch.aux_error)
+    assert worst_aux <= 1e-5
