@@ -200,3 +200,18 @@ def test_hundred_random_steps_against_clarabel():
         _agrees(ch)
         worst_aux = max(worst_aux, ch.aux_error)
     assert worst_aux <= 1e-5
+
+
+def test_blocking_wall_reports_blocked_on_the_status_port():
+    """Fig. 10's wall kept for ever cuts the goal off: the status port says BLOCKED (5)."""
+    from drake_dmp.diagrams import obstacle_2d as o2
+    from drake_dmp.online.mpc import StateConstraint
+    from drake_dmp.systems.status import STATUS_CODES
+
+    wall = StateConstraint(np.array([0.0, -1.0]), 0.4)  # y >= 0.4, no end
+    md = o2.build_mpc_diagram(o2.planar_primitives(), horizon=10, constraints=(wall,))
+    run, _ = o2.simulate_mpc(md, o2.FIG10_STARTS[0], t_end=1.5)
+    blocked = run.status == STATUS_CODES[MpcStatus.BLOCKED]
+    assert blocked[-1]
+    assert not blocked[:30].any()  # not while it still moves toward the goal
+    assert run.positions[:, 1].min() >= 0.4 - TOL
