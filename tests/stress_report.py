@@ -1,0 +1,85 @@
+"""Measure the MPC under seeded stress (the numbers in the README's "MPC promises").
+
+    python tests/stress_report.py one-step 0 1000     # vs the independent Clarabel check
+    python tests/stress_report.py closed-loop 0 300   # 2-D scenarios, default options
+
+One-step: per seed, :func:`random_one_step`, the fast path from a fresh memory, and
+:func:`check_step` (objective floor 1, λ̃ relative to ``max(1, |λ̃|)``). Closed loop: per
+seed, :func:`run_scenario` of :func:`random_scenario`; a run "misses" when it ends more
+than 1 % of the demonstrations' extent from the goal.
+"""
+
+import argparse
+import json
+import logging
+import time
+from collections import Counter
+
+from drake_dmp.mathprog.mpc_check import check_step
+from drake_dmp.online.mpc.stress import (
+    random_one_step,
+    random_scenario,
+    run_scenario,
+    solve_one_step,
+)
+
+
+def one_step(a: int, b: int) -> dict:
+    c: Counter = Counter()
+    worst = {"objective_excess": 0.0, "objective_deficit": 0.0, "aux": 0.0, "violation": 0.0}
+    for seed in range(a, b):
+        prob = random_one_step(seed)
+        ch = check_step(prob, solve_one_step(prob))
+        c["problems"] += 1
+        c["solved"] += ch.solved
+        c["reference_solved"] += ch.reference_solved
+        c["on_rows_1e-6"] += ch.violation <= 1e-6
+        if ch.reference_solved:
+            c["objective_not_worse_1e-6"] += ch.relative_excess <= 1e-6
+            c["objective_within_1e-6"] += abs(ch.relative_excess) <= 1e-6
+            c["aux_within_1e-6"] += ch.aux_error <= 1e-6
+            worst["objective_excess"] = max(worst["objective_excess"], ch.relative_excess)
+            worst["objective_deficit"] = max(worst["objective_deficit"], -ch.relative_excess)
+            worst["aux"] = max(worst["aux"], ch.aux_error)
+        worst["violation"] = max(worst["violation"], ch.violation)
+    return {**c, "worst": worst}
+
+
+def closed_loop(a: int, b: int) -> dict:
+    c: Counter = Counter()
+    statuses: Counter = Counter()
+    worst = {"penetration_at_samples": 0.0, "penetration_between_samples": 0.0}
+    for seed in range(a, b):
+        fig = run_scenario(random_scenario(seed))
+        statuses.update(fig.status_counts)
+        miss = fig.final_goal_distance > 0.01 * fig.extent
+        c["runs"] += 1
+        c["penetrating_at_samples"] += fig.penetration_at_samples > 1e-6
+        c["penetrating_between_samples"] += fig.penetration_between_samples > 1e-6
+        c["runs_with_fallback"] += bool(fig.fallback_steps)
+        c["fallback_steps"] += len(fig.fallback_steps)
+        c["non_finite"] += not fig.finite
+        c["missing_goal"] += miss
+        c["blocked_runs"] += fig.blocked_steps > 0
+        c["missing_goal_not_blocked"] += miss and fig.blocked_steps == 0
+        for key in worst:
+            worst[key] = max(worst[key], getattr(fig, key))
+    return {**c, "statuses": dict(statuses), "worst": worst}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("what", choices=["one-step", "closed-loop"])
+    parser.add_argument("first", type=int)
+    parser.add_argument("end", type=int)
+    args = parser.parse_args()
+    logging.disable(logging.WARNING)
+    t0 = time.perf_counter()
+    run = one_step if args.what == "one-step" else closed_loop
+    out = run(args.first, args.end)
+    out["seconds"] = round(time.perf_counter() - t0, 1)
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()
