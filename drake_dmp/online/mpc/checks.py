@@ -63,31 +63,29 @@ def rollout(spec: MpcSpec, xs: np.ndarray, u: np.ndarray, G: np.ndarray) -> np.n
 
 def plan_breaches(spec, k, Hc, Ec, act, G, X, *, tol=SOLVED_TOL):
     """``(largest violation, breaches above tol)`` of plan G with predicted states X."""
-    out = []
-    worst = 0.0
     q = X[..., 0]  # (F, P)
+    parts = []
     if act.any():
         norm = np.linalg.norm(Hc, axis=-1)
         g = (np.einsum("pcf,fp->pc", Hc, q) + Ec) / np.where(norm > 0, norm, 1.0)
-        g = np.where(act, g, -np.inf)
-        worst = max(worst, float(g.max()))
-        for p, c in zip(*np.nonzero(g > tol), strict=True):
-            out.append(Breach("row", int(c), k + 1 + int(p), float(g[p, c])))
+        parts.append(("row", np.where(act, g, -np.inf)))  # (P, C)
     for kind, lim, vals in (
         ("position_limit", spec.position_limits, q + spec.goal[:, None]),
         ("velocity_limit", spec.velocity_limits, X[..., 1]),
     ):
-        if lim is None:
-            continue
-        over = np.maximum(lim[:, :1] - vals, vals - lim[:, 1:])  # (F, P)
-        worst = max(worst, float(over.max()))
-        for f, p in zip(*np.nonzero(over > tol), strict=True):
-            out.append(Breach(kind, int(f), k + 1 + int(p), float(over[f, p])))
+        if lim is not None:
+            parts.append((kind, np.maximum(lim[:, :1] - vals, vals - lim[:, 1:]).T))  # (P, F)
     lam = G[..., : spec.D]
     wv = np.maximum(np.abs(lam.sum(-1) - 1.0), -lam.min(-1))  # (F, P+1)
-    worst = max(worst, float(wv.max()))
-    for f, p in zip(*np.nonzero(wv > tol), strict=True):
-        out.append(Breach("weights", int(f), k + int(p), float(wv[f, p])))
+    parts.append(("weights", wv.T))  # (P+1, F)
+    worst = max(0.0, *(float(a.max()) for _k, a in parts))
+    if worst <= tol:
+        return worst, ()
+    out = []
+    for kind, a in parts:
+        first = k if kind == "weights" else k + 1
+        for p, i in zip(*np.nonzero(a > tol), strict=True):
+            out.append(Breach(kind, int(i), first + int(p), float(a[p, i])))
     return worst, tuple(out)
 
 

@@ -114,17 +114,10 @@ def violation(x, A, hi, lo, n_bounds) -> float:
     against the Tikhonov term on the non-unique λ) it returned "optimal" points 1e-4..4e-3
     off their bounds.
     """
-    if not np.all(np.isfinite(x)):
-        return np.inf
-    v = A @ x
-    vb = x[:n_bounds]
-    gl, gh = lo[n_bounds:], hi[n_bounds:]
-    return max(
-        float(np.max(np.where(lo[:n_bounds] > -INF_BOUND, lo[:n_bounds] - vb, 0.0), initial=0.0)),
-        float(np.max(np.where(hi[:n_bounds] < INF_BOUND, vb - hi[:n_bounds], 0.0), initial=0.0)),
-        float(np.max(np.where(gl > -INF_BOUND, gl - v, 0.0), initial=0.0)),
-        float(np.max(np.where(gh < INF_BOUND, v - gh, 0.0), initial=0.0)),
-    )
+    z = np.concatenate([x[:n_bounds], A @ x])
+    # absent bounds (±INF_BOUND) can never be the largest violation of a finite z
+    v = float(np.maximum(lo - z, z - hi).max(initial=0.0))
+    return v if np.isfinite(v) else np.inf
 
 
 def retry_cold(H, f, A, hi, lo, scale, *, n_bounds, settings, dHf=None):
