@@ -30,7 +30,9 @@ of the same QP:
   non-zero component (joint limits, ``q_y ≥ 0.4``, axis-aligned faces) is a bound on one
   DoF's predicted positions; only DoF joined by an active row with several non-zero
   components are solved as one joint QP. A Tikhonov term 1e-7 ‖λ‖² makes the Hessian
-  positive definite (a failed solve is retried cold with 1e-10).
+  positive definite; a DAQP point counts only if it meets its rows within 1e-8, and a
+  failed one is retried cold, first with the objective scaled and DAQP's proximal
+  iterations (:mod:`~drake_dmp.online.mpc.daqp_kernel`).
 - ``formulation="sparse"`` (:mod:`~drake_dmp.online.mpc.sparse`) on any
   :mod:`drake_dmp.online.qp` backend (``"daqp"``, ``"osqp"``, ``"mathprog"``, ``"clarabel"``):
   the *sparse* form, with the predicted states as extra variables tied by the dynamics
@@ -54,15 +56,28 @@ along its velocity (relative to the obstacle's) is cast at every obstacle
 obstacle at the absolute time index ``k+1+P``, and constraints stay attached to their
 time index as the window slides (one face per obstacle and time; a miss leaves that time
 unconstrained). On the first step the faces are cast from every predicted state of an
-unconstrained first plan, so obstacles close to the start are covered too.
+unconstrained first plan, so obstacles close to the start are covered too. Beyond the
+paper (:mod:`~drake_dmp.online.mpc.faces`): a face that cuts the goal off is replaced by
+another separating face when one exists; with ``swept=True`` (the default) each face is
+also imposed on the sample before its time, so the straight segment between two samples
+is clear, not only the samples (two slots per obstacle); and after the solve the plan's
+segments are re-checked against every obstacle, faces are attached where a segment
+enters one, and the step is solved again (at most twice).
 
-Faults (never NaN, never an exception inside :meth:`DmpMpc.step`): when the QP is not
-solved the controller falls back, in this order, to (1) the previous hard-constrained plan
-shifted by the steps since it was made (at most P), (2) the same QP with every position
-and constraint row softened by a slack with a large quadratic penalty (logged as a
-warning; velocity limits stay hard, which is always feasible since λ̃ is free), (3) the
-projector DS (8) (λ from (10), λ̃ = 0). :class:`MpcStatus` reports which. Everything a
-step leaves for the next that can change its result is an :class:`MpcMemory`.
+Faults (never NaN, never an exception inside :meth:`DmpMpc.step`): a QP counts as solved
+only if its plan meets every imposed row, limit and ``1ᵀλ = 1, λ ≥ 0`` within 1e-6
+(:mod:`~drake_dmp.online.mpc.checks`, whatever the formulation or backend; otherwise
+SOLVED_INACCURATE and the fallbacks). They are, in this order, (1) the previous
+hard-constrained plan shifted by the steps since it was made (at most P), if it meets
+this step's rows from this state, (2) the softened QP, lexicographic: first the least
+total violation (an LP), then the QP with the rows relaxed by exactly that much, so
+keeping a row is never traded against ν λ̃² (velocity limits stay hard, which is always
+feasible since λ̃ is free; when a position limit must be broken, the quadratic slack
+penalty ``soft_penalty``); the step's ``breaches`` say which row it breaks by how much,
+(3) the projector DS (8) (λ from (10), λ̃ = 0). :class:`MpcStatus` reports which, and
+BLOCKED a solved step that makes no progress toward the goal while a row binds.
+Everything a step leaves for the next that can change its result is an
+:class:`MpcMemory`.
 
 A state on the wrong side of a constraint imposed at k+1 (a start inside an obstacle: the
 first cast gives its nearest face for every step of the window) is not infeasible as such:
@@ -84,7 +99,17 @@ import numpy as np
 from drake_dmp.model import checks
 from drake_dmp.model.dynamics import zoh_step
 from drake_dmp.model.primitives import PrimitiveSet, Trajectory
+from drake_dmp.online.mpc.checks import (
+    SOLVED_TOL,
+    clip_weights,
+    goal_progress,
+    is_blocked,
+    minimal_violation,
+    plan_breaches,
+    rollout,
+)
 from drake_dmp.online.mpc.condensed import CondensedFormulation
+from drake_dmp.online.mpc.faces import choose_face, recheck_faces
 from drake_dmp.online.mpc.sparse import SparseFormulation
 from drake_dmp.online.mpc.types import (
     CONDENSED,
@@ -96,9 +121,11 @@ from drake_dmp.online.mpc.types import (
     MpcStatus,
     MpcStep,
     StateConstraint,
+    as_limits,
 )
-from drake_dmp.online.obstacles import Polytope, ray_cast
+from drake_dmp.online.obstacles import Polytope
 from drake_dmp.online.projector import DEFAULT_KAPPA, check_weight_matrix, project
+from drake_dmp.online.qp import QpStatus
 from drake_dmp.online.references import ReferenceTable
 
 logger = logging.getLogger(__name__)
@@ -128,8 +155,17 @@ class DmpMpc:
         constraints: Fixed half-spaces with activity intervals.
         n_extra_constraints: Slots per step for constraints passed to :meth:`step`.
         smoothing: ρ ≥ 0, see the module docstring.
-        soft_penalty: Quadratic slack penalty of the softened fallback QP.
+        soft_penalty: Quadratic slack penalty of the softened fallback QP (used only when
+            a position limit must be broken; otherwise the fallback is lexicographic).
         references: A prebuilt table of ``primitives`` (its dt and duration are used).
+        swept: Impose each obstacle face also on the sample before it (the default), so
+            the straight segment between samples is clear, not only the samples
+            (:mod:`~drake_dmp.online.mpc.faces`); ``False`` is the paper's rule.
+        blocked_time: A SOLVED step is reported BLOCKED when the distance to the goal has
+            not decreased by ``blocked_progress`` for this long (s) while an imposed row
+            is binding (within 1e-4) and the state is not within ``10 blocked_progress``
+            of the goal.
+        blocked_progress: See ``blocked_time`` (task units).
     """
 
     def __init__(
@@ -154,6 +190,9 @@ class DmpMpc:
         smoothing: float = 1e-9,
         soft_penalty: float = 1e6,
         references: ReferenceTable | None = None,
+        swept: bool = True,
+        blocked_time: float = 0.3,
+        blocked_progress: float = 1e-3,
     ) -> None:
         checks.instance("primitives", primitives, PrimitiveSet)
         F, D = primitives.n_dofs, primitives.n_demos
@@ -177,8 +216,8 @@ class DmpMpc:
         self.goal = primitives.goal.copy() if goal is None else np.asarray(goal, dtype=float)
         if self.goal.shape != (F,) or not np.all(np.isfinite(self.goal)):
             raise ValueError(f"goal must be a finite array of shape ({F},); got {self.goal.shape}")
-        self.position_limits = _limits(position_limits, F, "position_limits", symmetric=False)
-        self.velocity_limits = _limits(velocity_limits, F, "velocity_limits", symmetric=True)
+        self.position_limits = as_limits(position_limits, F, "position_limits", symmetric=False)
+        self.velocity_limits = as_limits(velocity_limits, F, "velocity_limits", symmetric=True)
         self.obstacles = tuple(obstacles)
         for i, ob in enumerate(self.obstacles):
             if not isinstance(ob, Polytope) or ob.dim != F:
@@ -197,7 +236,15 @@ class DmpMpc:
             np.array([c.t_start for c in self.constraints], dtype=float),
             np.array([c.t_end for c in self.constraints], dtype=float),
         )
-        self.C = len(self.constraints) + len(self.obstacles) + self.n_extra
+        self.swept = bool(swept)
+        for name, value in (("blocked_time", blocked_time), ("blocked_progress", blocked_progress)):
+            checks.real_number(name, value)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0; got {value}")
+        self.blocked_steps = max(1, round(blocked_time / references.dt))
+        self.blocked_progress = float(blocked_progress)
+        self._per_obstacle = 2 if self.swept else 1
+        self.C = len(self.constraints) + self._per_obstacle * len(self.obstacles) + self.n_extra
         if formulation not in FORMULATIONS:
             raise ValueError(f"formulation must be one of {FORMULATIONS}; got {formulation!r}")
         if formulation == CONDENSED and backend != "daqp":
@@ -313,11 +360,28 @@ class DmpMpc:
         Hc, Ec, act = self._constraints(k, extra, faces)
         ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
         solve_ms += ms
+        breaches = ()
+        if ok:
+            ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
+            if not ok:
+                qp_status, raw = QpStatus.SOLVED_INACCURATE, why
+        for _ in range(2 if self.obstacles else 0):  # re-check the plan (faces.py)
+            if not (ok and recheck_faces(self.obstacles, self.goal, self.dt, k, x, X, faces)):
+                break
+            Hc, Ec, act = self._constraints(k, extra, faces)
+            ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
+            solve_ms += ms
+            if ok:
+                ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
+                if not ok:
+                    qp_status, raw = QpStatus.SOLVED_INACCURATE, why
         if ok:
             status = MpcStatus.SOLVED
             plan = (k, G, X, True)
         else:
-            G, X, status, plan, ms = self._fallback(memory.plan, k, xs, R, u, Hc, Ec, act, raw)
+            G, X, status, plan, ms, breaches = self._fallback(
+                memory.plan, k, xs, R, u, Hc, Ec, act, raw
+            )
             solve_ms += ms
         # applied input and exact next state
         lam0, aux0 = G[:, 0, : self.D], G[:, 0, self.D]
@@ -340,7 +404,14 @@ class DmpMpc:
         x_end[:, 0] += self.goal
         Hn, En = Hc.copy(), Ec.copy()
         En = En - Hn @ self.goal  # back to absolute: hᵀq + (e_s - hᵀg)
-        new_memory = MpcMemory(plan=plan, faces=tuple(faces), first=False, working_sets=ws)
+        progress = goal_progress(memory.progress, k, xs, self.blocked_progress)
+        if status is MpcStatus.SOLVED and is_blocked(
+            progress, k, xs, Hc, Ec, act, X, self.blocked_steps, self.blocked_progress
+        ):
+            status = MpcStatus.BLOCKED
+        new_memory = MpcMemory(
+            plan=plan, faces=tuple(faces), first=False, working_sets=ws, progress=progress
+        )
         result = MpcStep(
             weights=lam0.copy(),
             aux=aux0.copy(),
@@ -355,6 +426,7 @@ class DmpMpc:
             constraint_normals=Hn,
             constraint_offsets=np.where(act, En, 0.0),
             constraint_active=act.copy(),
+            breaches=breaches,
         )
         return result, new_memory
 
@@ -428,14 +500,15 @@ class DmpMpc:
             Ec[:, :c] = np.where(on, co, 0.0)
             act[:, :c] = on
         for o, ob in enumerate(self.obstacles):
-            for p in range(P):
-                face = faces[o].get(k + 1 + p)
-                if face is not None:
-                    n = ob.normals[face]
-                    Hc[p, c] = -n
-                    Ec[p, c] = ob.offsets[face] + n @ ob.velocity * t[p]
-                    act[p, c] = True
-            c += 1
+            for p in range(P):  # slot c: the face of t; slot c+1 (swept): the face of t+1
+                for j in range(self._per_obstacle):
+                    face = faces[o].get(k + 1 + p + j)
+                    if face is not None:
+                        n = ob.normals[face]
+                        Hc[p, c + j] = -n
+                        Ec[p, c + j] = ob.offsets[face] + n @ ob.velocity * t[p]
+                        act[p, c + j] = True
+            c += self._per_obstacle
         if extra is not None:
             Hx, Ex = extra
             on = np.any(Hx != 0, axis=-1)
@@ -456,51 +529,71 @@ class DmpMpc:
         for o, ob in enumerate(self.obstacles):
             moving = np.any(ob.velocity != 0)
             poly = ob.at_time(t) if moving else ob
-            hit = ray_cast(poly, q, x_s[:, 1] - ob.velocity)
-            if hit is None:
+            face = choose_face(poly, q, x_s[:, 1] - ob.velocity, self.goal)
+            if face is None:
                 faces[o].pop(t_index, None)
             else:
-                faces[o][t_index] = hit.face
+                faces[o][t_index] = face
+
+    def _verified(self, k, xs, u, Hc, Ec, act, G, X):
+        """A solved plan checked against every imposed row: ``(ok, Γ, X, why)``.
+
+        The sparse formulation's states are solver variables: they are recomputed from the
+        plan (the input is applied from Γ). Weights clipped by :func:`clip_weights`.
+        """
+        if self.formulation != CONDENSED:
+            X = rollout(self.spec, xs, u, G)
+        worst, breaches = plan_breaches(self.spec, k, Hc, Ec, act, G, X)
+        if worst > SOLVED_TOL:
+            return False, G, X, f"solver's plan off its rows by {worst:.3g} ({breaches[0]})"
+        return True, clip_weights(G, self.D), X, ""
 
     def _fallback(self, plan, k, xs, R, u, Hc, Ec, act, why):
-        """Fallbacks (1)-(3): ``(Γ, X, status, plan to remember, ms)``."""
+        """Fallbacks (1)-(3): ``(Γ, X, status, plan to remember, ms, breaches)``.
+
+        (1) the previous hard plan, shifted, if it meets this step's rows from this state;
+        (2) the softened QP, lexicographic: the least violation first
+        (:func:`~drake_dmp.online.mpc.checks.minimal_violation`, an LP), then the QP with
+        the rows relaxed by exactly that much (keeping a row is never traded against ν or
+        κ). When a position limit must be broken, or that fails, the formulation's
+        quadratic-penalty soft QP; (3) the projector DS (8).
+        """
+        t0 = time.perf_counter()
         if plan is not None and plan[3] and 0 < k - plan[0] < self.P:
             i = k - plan[0]
             G = np.concatenate([plan[1][:, i:], np.repeat(plan[1][:, -1:], i, axis=1)], axis=1)
-            X = np.concatenate([plan[2][:, i:], np.repeat(plan[2][:, -1:], i, axis=1)], axis=1)
-            logger.info(
-                "MPC step %d: QP not solved (%s); using the plan of step %d", k, why, plan[0]
-            )
-            return G, X, MpcStatus.FALLBACK_SHIFTED, plan, 0.0
-        ok, G, X, ms = self._formulation.solve_soft(xs, R, u, Hc, Ec, act)
+            X = rollout(self.spec, xs, u, G)
+            if plan_breaches(self.spec, k, Hc, Ec, act, G, X)[0] <= SOLVED_TOL:
+                logger.info(
+                    "MPC step %d: QP not solved (%s); using the plan of step %d", k, why, plan[0]
+                )
+                return G, X, MpcStatus.FALLBACK_SHIFTED, plan, 0.0, ()
+        ok = False
+        mv = minimal_violation(self.spec, xs, u, Hc, Ec, act)
+        if mv is not None and not np.any(mv[1] > 0.0):
+            norm = np.linalg.norm(Hc, axis=-1)
+            Ec2 = Ec - np.where(act, (mv[0] + SOLVED_TOL / 10) * norm, 0.0)
+            ok, _st, _raw, G, X, _ms = self._formulation.solve(xs, R, u, Hc, Ec2, act, {})
+            if ok:
+                ok, G, X, _why = self._verified(k, xs, u, Hc, Ec2, act, G, X)
+        if not ok:
+            ok, G, X, _ms = self._formulation.solve_soft(xs, R, u, Hc, Ec, act)
+            if ok and self.formulation != CONDENSED:
+                X = rollout(self.spec, xs, u, G)
+        ms = (time.perf_counter() - t0) * 1e3
         if ok:
+            G = clip_weights(G, self.D)
+            _worst, breaches = plan_breaches(self.spec, k, Hc, Ec, act, G, X)
             logger.warning(
-                "MPC step %d: QP not solved (%s); state constraints softened (penalty %g)",
-                k, why, self.spec.soft_penalty,
+                "MPC step %d: QP not solved (%s); constraints softened, breaking %s",
+                k, why, ", ".join(f"{b.kind} {b.index} at step {b.step} by {b.amount:.3g}"
+                                  for b in breaches) or "none",
             )  # fmt: skip
-            return G, X, MpcStatus.FALLBACK_SOFT, (k, G, X, False), ms
+            return G, X, MpcStatus.FALLBACK_SOFT, (k, G, X, False), ms, breaches
         logger.warning("MPC step %d: QP and softened QP failed (%s); projector DS (8)", k, why)
         proj = project(xs, R[0], H=self.H, kappa=self.kappa)
         G = np.zeros((self.F, self.P + 1, self.D + 1))
         G[..., : self.D] = proj.weights[:, None, :]
-        X = np.empty((self.F, self.P, 2))
-        xp = xs
-        for p in range(self.P):
-            drive = np.sum(u[p] * proj.weights, axis=1)
-            xp = zoh_step(xp, drive, self.references.A_d, self.references.B_d)
-            X[:, p] = xp
-        return G, X, MpcStatus.FALLBACK_PROJECTOR, None, ms
-
-
-def _limits(value, F, name, *, symmetric):
-    if value is None:
-        return None
-    a = checks.real_array(name, value, finite=False)
-    if symmetric and a.shape == (F,):
-        if np.any(~(a > 0)):
-            raise ValueError(f"{name} must be positive; got {a}")
-        a = np.column_stack([-a, a])
-    if a.shape != (F, 2) or np.isnan(a).any() or np.any(a[:, 0] >= a[:, 1]):
-        shape = f"({F},) or ({F}, 2)" if symmetric else f"({F}, 2)"
-        raise ValueError(f"{name} must have shape {shape} with lower < upper; got {a.tolist()}")
-    return a
+        X = rollout(self.spec, xs, u, G)
+        breaches = plan_breaches(self.spec, k, Hc, Ec, act, G, X)[1]
+        return G, X, MpcStatus.FALLBACK_PROJECTOR, None, ms, breaches

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from drake_dmp.model import checks
 from drake_dmp.model.primitives import Trajectory
 from drake_dmp.online.qp import QpStatus
 
@@ -100,6 +101,7 @@ class MpcStatus(enum.Enum):
     FALLBACK_SHIFTED = "fallback_shifted"  # previous plan, shifted
     FALLBACK_SOFT = "fallback_soft"  # constraints softened with penalised slacks
     FALLBACK_PROJECTOR = "fallback_projector"  # the projector DS (8)
+    BLOCKED = "blocked"  # solved, but no progress toward the goal while a row binds
 
 
 @dataclass(frozen=True)
@@ -121,12 +123,14 @@ class MpcMemory:
             λ̃ whether it succeeds can depend on where it starts (measured: cold starts
             on the hand benchmark failed 32 of 480 steps that warm starts solve), so the
             working set is state too.
+        progress: ``(best distance to the goal, its step index)`` so far (BLOCKED).
     """
 
     plan: tuple[int, np.ndarray, np.ndarray, bool] | None = None
     faces: tuple[dict[int, int], ...] = ()
     first: bool = True
     working_sets: dict[tuple, np.ndarray] = field(default_factory=dict)
+    progress: tuple[float, int] | None = None
 
 
 @dataclass(frozen=True)
@@ -148,6 +152,8 @@ class MpcStep:
         constraint_normals: (P, C, F) normals h of the coupling slots at k+1..k+P.
         constraint_offsets: (P, C) offsets e (``hᵀq + e ≤ 0``).
         constraint_active: (P, C) which slots were imposed.
+        breaches: What the applied plan breaks, by how much
+            (:class:`~drake_dmp.online.mpc.checks.Breach`; empty when SOLVED).
     """
 
     weights: np.ndarray
@@ -163,6 +169,7 @@ class MpcStep:
     constraint_normals: np.ndarray
     constraint_offsets: np.ndarray
     constraint_active: np.ndarray
+    breaches: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -186,3 +193,18 @@ class MpcRollout:
     solve_ms: np.ndarray
     step_ms: np.ndarray
     steps: tuple[MpcStep, ...] = field(repr=False)
+
+
+def as_limits(value, F: int, name: str, *, symmetric: bool) -> np.ndarray | None:
+    """Validated (F, 2) lower/upper limits (``symmetric``: (F,) positive allowed), or None."""
+    if value is None:
+        return None
+    a = checks.real_array(name, value, finite=False)
+    if symmetric and a.shape == (F,):
+        if np.any(~(a > 0)):
+            raise ValueError(f"{name} must be positive; got {a}")
+        a = np.column_stack([-a, a])
+    if a.shape != (F, 2) or np.isnan(a).any() or np.any(a[:, 0] >= a[:, 1]):
+        shape = f"({F},) or ({F}, 2)" if symmetric else f"({F}, 2)"
+        raise ValueError(f"{name} must have shape {shape} with lower < upper; got {a.tolist()}")
+    return a
