@@ -122,6 +122,39 @@ class GraspResult:
         return json.dumps(self.to_json_dict(), indent=2)
 
 
+@dataclass(frozen=True)
+class JointPush:
+    """A push of one controlled joint: at ``time`` (s) its position jumps by ``size`` (rad).
+
+    The pushed position is clipped to the joint's limits (a push never starts a run
+    outside them); the velocity is kept.
+    """
+
+    time: float
+    joint: str
+    size: float
+
+    def __post_init__(self) -> None:
+        if self.joint not in CONTROLLED_DOF_NAMES:
+            raise ValueError(
+                f"JointPush.joint must be a controlled DoF {CONTROLLED_DOF_NAMES}; "
+                f"got {self.joint!r}"
+            )
+        if not (np.isfinite(self.time) and self.time >= 0 and np.isfinite(self.size)):
+            raise ValueError(
+                f"JointPush needs a finite time >= 0 s and size; got {self.time}, {self.size}"
+            )
+
+    def apply(self, gd: GraspDiagram, context) -> None:
+        """Move the joint in the plant's state of ``context``."""
+        plant_context = gd.plant.GetMyMutableContextFromRoot(context)
+        instance = gd.hand.model_instance
+        q = gd.hand.to_controlled(gd.plant.GetPositions(plant_context, instance))
+        f = CONTROLLED_DOF_NAMES.index(self.joint)
+        q[f] = np.clip(q[f] + self.size, gd.hand.position_lower[f], gd.hand.position_upper[f])
+        gd.plant.SetPositions(plant_context, instance, gd.hand.to_positions(q))
+
+
 def _fingertip_distances(gd: GraspDiagram, context) -> dict[str, float]:
     """Signed distance of each fingertip body's collision geometry to the object, m."""
     plant, sg = gd.plant, gd.scene_graph
@@ -184,6 +217,7 @@ def run_grasps(
     settings: GraspSettings | None = None,
     library: GraspLibrary | None = None,
     realtime_rate: float = 0.0,
+    pushes: Sequence[JointPush] = (),
 ) -> list[GraspResult]:
     """Simulate one grasp from several starts, one after the other in one diagram.
 
@@ -204,6 +238,7 @@ def run_grasps(
         settings: Simulation settings.
         library: Grasp library.
         realtime_rate: Simulator target realtime rate (0: as fast as possible).
+        pushes: Disturbances applied in every run, at their time after the run's start.
 
     Returns:
         One :class:`GraspResult` per start.
@@ -258,6 +293,9 @@ def run_grasps(
         if i == 0:
             simulator.Initialize()
         wall = time.perf_counter()
+        for push in sorted(pushes, key=lambda p: p.time):
+            simulator.AdvanceTo(t0 + min(push.time, segment))
+            push.apply(gd, context)
         simulator.AdvanceTo(t0 + segment)
         wall = time.perf_counter() - wall
         plant_context = plant.GetMyContextFromRoot(context)
@@ -327,7 +365,8 @@ def run_grasp(
         mode: ``"open-loop"`` or ``"closed-loop"``.
         meshcat: Show the run in this Meshcat.
         html: Write a self-contained HTML replay here (needs ``meshcat``).
-        **kwargs: ``primitives``, ``goal``, ``settings``, ``library``, ``realtime_rate`` of
+        **kwargs: ``primitives``, ``goal``, ``settings``, ``library``, ``realtime_rate``,
+            ``pushes`` of
             :func:`run_grasps`.
 
     Returns:

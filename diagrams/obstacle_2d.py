@@ -23,17 +23,18 @@ paper's 100 Hz).
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import Context, DiagramBuilder
 
 from drake_dmp.demonstrations.recordings import DemonstrationSet
 from drake_dmp.demonstrations.synthetic import minimum_jerk
 from drake_dmp.learning.learn import learn
 from drake_dmp.model.primitives import PrimitiveSet
-from drake_dmp.online.mpc import DmpMpc, StateConstraint
+from drake_dmp.online.mpc import DmpMpc, MpcStep, StateConstraint
 from drake_dmp.online.obstacles import Polytope
 from drake_dmp.online.projector import DEFAULT_KAPPA
 from drake_dmp.systems import (
@@ -353,10 +354,14 @@ def simulate_mpc(
     t_end: float,
     label: str = "",
     snapshot_times: tuple[float, ...] = (),
+    on_step: Callable[[int, Context, MpcStep | None], None] | None = None,
 ) -> tuple[Run, dict[float, np.ndarray]]:
     """Run the MPC diagram with the Simulator; returns the run and predicted windows.
 
     The predicted windows (P+1, F) of positions at ``snapshot_times`` are for the plot.
+    ``on_step(k, root context, step)`` is called at every step k with the controller's
+    :class:`~drake_dmp.online.mpc.MpcStep` (None on invalid input), e.g. to keep the
+    inputs of the steps that fell back (``drake-dmp sweep`` re-solves them).
     """
     sim, root, ctx, q0, qd0 = _start_simulator(md.diagram, md.dmp, q0, qd0)
     cctx = md.controller.GetMyContextFromRoot(root)
@@ -378,6 +383,8 @@ def simulate_mpc(
         ms[k] = md.controller.solve_ms(cctx)
         step = md.controller.step_result(cctx)
         rows.append(None if step is None else _first_rows(step))
+        if on_step is not None:
+            on_step(k, root, step)
         if k in snaps:
             pred = md.controller.GetOutputPort("predicted_states").Eval(cctx)
             windows[snaps[k]] = pred.reshape(-1, F, 2)[:, :, 0]

@@ -26,6 +26,10 @@ _COMMANDS = {
         "2-D MPC scenarios of the paper (Fig. 8, 10, 11)",
     ),
     "lasa": ("drake_dmp.commands.lasa", "learn LASA handwriting shapes and plot the reproductions"),
+    "sweep": (
+        "drake_dmp.campaign.command",
+        "campaigns of seeded randomised trials (process pool or Dask), Parquet + summary",
+    ),
 }
 _BENCH = {
     "learning": ("drake_dmp.bench.learning", "fit quality and time on LASA vs peers (Table 2)"),

@@ -1,0 +1,124 @@
+"""``drake-dmp sweep CONFIG.yaml``: run a campaign of seeded randomised trials.
+
+Examples::
+
+    drake-dmp sweep smoke                                # a packaged example config
+    drake-dmp sweep my.yaml --out runs/my --workers 2
+    drake-dmp sweep my.yaml --out runs/my --resume       # continue an interrupted campaign
+    drake-dmp sweep my.yaml --scheduler tcp://10.0.0.5:8786   # on a Dask cluster
+    drake-dmp sweep my.yaml --out runs/my --replay 417   # rerun trial 417, compare its row
+    drake-dmp sweep my.yaml --replay 2026/417            # the same with the campaign seed
+
+Writes ``OUT/trials.parquet`` (one row per trial), ``OUT/summary.json``,
+``OUT/summary.txt`` and ``OUT/summary.png``; OUT defaults to ``campaign-<name>``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+CONFIG_HELP = "campaign YAML file, or the name of a packaged example (smoke, obstacle_2d_10k, ...)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``sweep`` options."""
+    parser.add_argument("config", help=CONFIG_HELP)
+    parser.add_argument("--workers", type=int, help="process-pool size (default: CPU count)")
+    parser.add_argument(
+        "--scheduler", metavar="ADDRESS", help="run on the Dask cluster of this scheduler"
+    )
+    parser.add_argument("--out", type=Path, help="output directory (default campaign-<name>)")
+    parser.add_argument(
+        "--resume", action="store_true", help="skip the trials already in the output"
+    )
+    parser.add_argument(
+        "--replay",
+        metavar="[SEED/]ID",
+        help="rerun one trial here, print its row and compare it with the stored one",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _config(text: str):
+    from drake_dmp.campaign import example_config, load_config
+
+    path = Path(text)
+    if not path.exists() and path.suffix == "":
+        path = example_config(text)
+    return load_config(path)
+
+
+def _replay(config, spec: str, out: Path) -> int:
+    from drake_dmp.campaign.engine import TABLE, comparable, run_trial
+
+    seed, _, trial = spec.rpartition("/")
+    try:
+        trial_id = int(trial)
+        if seed:
+            config = dataclasses.replace(config, seed=int(seed))
+    except ValueError:
+        raise SystemExit(f"drake-dmp sweep: --replay must be ID or SEED/ID; got {spec!r}") from None
+    row = run_trial(config, trial_id)
+    print(json.dumps(row, indent=2))
+    table_path = out / TABLE
+    if seed or not table_path.exists():
+        return 0 if row["outcome"] == "ok" else 1
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    stored = pq.read_table(table_path)
+    match = stored.filter(pa.compute.equal(stored["trial_id"], trial_id))
+    if match.num_rows == 0:
+        print(f"trial {trial_id} is not in {table_path}")
+        return 0 if row["outcome"] == "ok" else 1
+    before = comparable(match).to_pylist()[0]
+    diff = {k: (v, row.get(k)) for k, v in before.items() if not _same(v, row.get(k))}
+    if diff:
+        print(f"trial {trial_id} differs from {table_path}: {diff}")
+        return 1
+    print(f"trial {trial_id} reproduces its row in {table_path}")
+    return 0
+
+
+def _same(a, b) -> bool:
+    return a == b or (isinstance(a, float) and isinstance(b, float) and a != a and b != b)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the ``sweep`` command."""
+    from drake_dmp.campaign.engine import run_campaign
+    from drake_dmp.campaign.summary import format_summary, plot_summary, summarise
+
+    try:
+        config = _config(args.config)
+    except ValueError as err:
+        raise SystemExit(f"drake-dmp sweep: {err}") from err
+    out = args.out or Path(f"campaign-{config.name}")
+    if args.replay:
+        return _replay(config, args.replay, out)
+    if args.scheduler and args.workers:
+        print("--workers is ignored with --scheduler (the cluster has its own workers)")
+    try:
+        result = run_campaign(
+            config, out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+            progress=not args.no_progress,
+        )  # fmt: skip
+    except ValueError as err:
+        raise SystemExit(f"drake-dmp sweep: {err}") from err
+    summary = summarise(result.table, name=config.name, kind=config.kind, trials=config.trials)
+    summary["engine"] = result.engine
+    summary["this_run"] = {
+        "ran": result.ran,
+        "skipped": result.skipped,
+        "wall_seconds": round(result.wall_seconds, 3),
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    text = format_summary(summary)
+    (out / "summary.txt").write_text(text + "\n")
+    plot_summary(result.table, summary, str(out / "summary.png"))
+    print(text)
+    print(f"wrote {out / 'trials.parquet'}, summary.json, summary.txt, summary.png")
+    return 0

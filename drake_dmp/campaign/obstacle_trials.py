@@ -1,0 +1,323 @@
+"""``obstacle_2d`` trials: random convex polygons on the planar demonstrations' paths.
+
+One trial (from its seed alone, :func:`sample_scenario`): 1-3 convex polygons, each the hull
+of random points around a point of a random demonstration's path (a moving one arrives there
+when that demonstration does), a start outside them, a horizon P; then the MPC diagram of
+``drake-dmp obstacle`` (:func:`drake_dmp.diagrams.obstacle_2d.build_mpc_diagram`, the
+ray cast (16)) runs from that start and :func:`run` measures the row:
+
+- the figures of ``drake-dmp obstacle`` (:func:`drake_dmp.diagrams.obstacle_2d.summary`);
+- status counts per step (one column per :class:`~drake_dmp.online.mpc.MpcStatus`);
+- NaN; penetration depth at samples and along the straight segments between them
+  (:mod:`drake_dmp.campaign.geometry`), counted above :data:`PENETRATION_TOL`;
+- every fallback step re-solved by :func:`~drake_dmp.campaign.feasibility.hard_step_feasibility`
+  (a feasible one is a *false infeasible*);
+- whether the goal was reached, whether a free path existed (occupancy grid with the
+  obstacles where they are at the end), and whether a ``BLOCKED`` status was reported.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+from dataclasses import dataclass
+
+import numpy as np
+import pyarrow as pa
+from scipy.spatial import ConvexHull
+
+from drake_dmp.campaign.config import Obstacle2dParams
+from drake_dmp.campaign.feasibility import hard_step_feasibility
+from drake_dmp.campaign.geometry import (
+    free_path,
+    polygon_signed_distance,
+    sample_depths,
+    segment_depths,
+)
+from drake_dmp.diagrams.obstacle_2d import (
+    Run,
+    ScenarioResult,
+    build_mpc_diagram,
+    planar_primitives,
+    simulate_mpc,
+    summary,
+)
+from drake_dmp.online.mpc import MpcStatus
+from drake_dmp.online.obstacles import Polytope
+from drake_dmp.systems.mpc_controller import INVALID_INPUT, STATUS_CODES
+
+#: A sample or segment penetrates when it is deeper than this inside an obstacle.
+PENETRATION_TOL = 1e-6
+#: Statuses whose steps are re-solved (the hard QP was not solved).
+FALLBACKS = tuple(s for s in MpcStatus if s.name.startswith("FALLBACK"))
+#: Status column names by the controller's status code (one per MpcStatus, invalid input).
+STATUS_NAMES = {code: status.value for status, code in STATUS_CODES.items()} | {
+    INVALID_INPUT: "invalid_input"
+}
+_MAX_DRAWS = 200
+RESOLVE_COLUMNS = (
+    "resolved_steps",
+    "false_infeasible_steps",
+    "confirmed_infeasible_steps",
+    "unverified_steps",
+    "failed_resolves",
+    "false_infeasible_max_aux",
+)
+
+_I, _F, _B, _S = pa.int64(), pa.float64(), pa.bool_(), pa.string()
+#: The kind's columns of the table (inputs, figures, counts, outcomes), in order.
+COLUMNS: dict[str, pa.DataType] = {
+    "horizon": _I,
+    "n_obstacles": _I,
+    "n_moving": _I,
+    "start_x": _F,
+    "start_y": _F,
+    "obstacles": _S,
+    "duration": _F,
+    "t_end": _F,
+    "min_signed_distance": _F,
+    "final_goal_distance": _F,
+    "max_constraint_violation": _F,
+    "fallback_steps": _I,
+    "wall_solve_ms_median": _F,
+    "wall_solve_ms_p95": _F,
+    **{f"steps_{name}": _I for _, name in sorted(STATUS_NAMES.items())},
+    "has_nan": _B,
+    "start_outside": _B,
+    "max_depth_samples": _F,
+    "n_penetrating_samples": _I,
+    "max_depth_between": _F,
+    "n_clipping_segments": _I,
+    **dict.fromkeys(RESOLVE_COLUMNS[:-1], _I),
+    RESOLVE_COLUMNS[-1]: _F,
+    "reached": _B,
+    "free_path": _B,
+    "blocked_reported": _B,
+    "missed_free_path": _B,
+    "unreported_block": _B,
+    "success": _B,
+}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """The inputs of one trial.
+
+    Attributes:
+        polygons: ``(vertices (V, 2) ccw at t = 0, velocity (2,))`` per obstacle.
+        start: Start position (2,) (at rest).
+        horizon: Preview window P.
+    """
+
+    polygons: tuple[tuple[np.ndarray, np.ndarray], ...]
+    start: np.ndarray
+    horizon: int
+
+    def polytopes(self) -> tuple[Polytope, ...]:
+        """The obstacles as moving polytopes."""
+        return tuple(Polytope.from_vertices_2d(v, velocity=vel) for v, vel in self.polygons)
+
+    def to_json(self) -> str:
+        """The polygons as JSON text (the table's ``obstacles`` column)."""
+        return json.dumps(
+            [{"vertices": v.tolist(), "velocity": vel.tolist()} for v, vel in self.polygons]
+        )
+
+
+@functools.cache
+def demonstration_paths() -> tuple[np.ndarray, float]:
+    """Positions (D, 101, 2) of the planar demonstrations over their normalised time, extent."""
+    ps = planar_primitives()
+    times = np.linspace(0.0, ps.duration, 101)
+    paths = np.stack([ps.reproduce(d, times=times).positions for d in range(ps.n_demos)])
+    flat = paths.reshape(-1, 2)
+    return paths, float(np.linalg.norm(flat.max(axis=0) - flat.min(axis=0)))
+
+
+def _uniform(rng, bounds) -> float:
+    return float(rng.uniform(bounds[0], bounds[1]))
+
+
+def _integer(rng, bounds) -> int:
+    return int(rng.integers(bounds[0], bounds[1] + 1))
+
+
+def _clear(polygon, point, clearance: float, t0: float, t1: float) -> bool:
+    """Whether ``point`` stays ``clearance`` outside the polygon's faces over [t0, t1]."""
+    vertices, velocity = polygon
+    ob = Polytope.from_vertices_2d(vertices, velocity=velocity)
+    grown = Polytope(ob.normals, ob.offsets + clearance, ob.velocity)
+    pts = np.array([point, point], dtype=float)
+    return bool(segment_depths(grown, pts, np.array([t0, t1]))[0] <= 0.0)
+
+
+def _polygon(params: Obstacle2dParams, rng, goal) -> tuple[np.ndarray, np.ndarray]:
+    paths, _ = demonstration_paths()
+    for _ in range(_MAX_DRAWS):
+        d = int(rng.integers(len(paths)))
+        s = _uniform(rng, params.path_fraction)
+        jitter = params.center_jitter * np.sqrt(rng.uniform()) * _unit(rng.uniform(0, 2 * np.pi))
+        center = paths[d, round(s * (paths.shape[1] - 1))] + jitter
+        n = _integer(rng, params.n_vertices)
+        angles = rng.uniform(0.0, 2 * np.pi, n)
+        radii = _uniform(rng, params.radius) * rng.uniform(0.5, 1.0, n)
+        points = center + radii[:, None] * np.column_stack([np.cos(angles), np.sin(angles)])
+        moving = rng.uniform() < params.moving_probability
+        velocity = (
+            _uniform(rng, params.speed) * _unit(rng.uniform(0, 2 * np.pi))
+            if moving
+            else np.zeros(2)
+        )
+        try:
+            hull = ConvexHull(points)
+        except Exception:  # QhullError: collinear points; draw again
+            continue
+        vertices = points[hull.vertices] - velocity * (s * params.duration)  # ccw, at t = 0
+        if _clear((vertices, velocity), goal, params.goal_clearance, 0.0, params.t_end):
+            return vertices, velocity
+    raise RuntimeError(f"no polygon clear of the goal in {_MAX_DRAWS} draws")
+
+
+def _unit(angle: float) -> np.ndarray:
+    return np.array([np.cos(angle), np.sin(angle)])
+
+
+def sample_scenario(params: Obstacle2dParams, seed: int) -> Scenario:
+    """Draw the trial of ``seed`` (see the module docstring)."""
+    rng = np.random.default_rng(seed)
+    goal = planar_primitives().goal
+    n = _integer(rng, params.n_obstacles)
+    polygons = tuple(_polygon(params, rng, goal) for _ in range(n))
+    horizon = _integer(rng, params.horizon)
+    for _ in range(_MAX_DRAWS):
+        angle = np.deg2rad(_uniform(rng, params.start_angle_deg))
+        start = goal + _uniform(rng, params.start_radius) * _unit(angle)
+        if all(_clear(p, start, params.start_clearance, 0.0, 0.0) for p in polygons):
+            return Scenario(polygons, start, horizon)
+    raise RuntimeError(f"no start outside the obstacles in {_MAX_DRAWS} draws")
+
+
+def run(params: Obstacle2dParams, seed: int) -> dict:
+    """Simulate the trial of ``seed`` and measure its row (see the module docstring)."""
+    scenario = sample_scenario(params, seed)
+    ps = planar_primitives()
+    obstacles = scenario.polytopes()
+    options = {} if params.margin is None else {"margin": params.margin}
+    md = build_mpc_diagram(
+        ps, horizon=scenario.horizon, obstacles=obstacles, duration=params.duration, **options
+    )
+    fallbacks = []
+
+    def keep_fallback(k, context, step) -> None:
+        if step is not None and step.status in FALLBACKS:
+            R = md.bank.GetOutputPort("reference_window").Eval(context)
+            u = md.bank.GetOutputPort("forcing_window").Eval(context)
+            fallbacks.append((k, step, R, u))
+
+    run, _ = simulate_mpc(md, scenario.start, t_end=params.t_end, on_step=keep_fallback)
+    row = _inputs(params, scenario)
+    row.update(_figures(run, obstacles, scenario))
+    row.update(_penetrations(run, obstacles))
+    row.update(_resolved(md, run, fallbacks if params.resolve_fallbacks else None))
+    _, extent = demonstration_paths()
+    reached = row["final_goal_distance"] <= params.goal_tolerance * extent
+    free = free_path(
+        scenario.start, ps.goal, list(scenario.polygons), params.t_end, cell=params.grid
+    )
+    blocked = any(row[f"steps_{n}"] > 0 for n in STATUS_NAMES.values() if "blocked" in n)
+    row.update(
+        reached=bool(reached),
+        free_path=free,
+        blocked_reported=blocked,
+        missed_free_path=bool(free and not reached),
+        unreported_block=bool(free and not reached and not blocked),
+        success=bool(reached and not row["has_nan"] and row["n_penetrating_samples"] == 0),
+    )
+    return row
+
+
+def _inputs(params: Obstacle2dParams, scenario: Scenario) -> dict:
+    return {
+        "horizon": scenario.horizon,
+        "n_obstacles": len(scenario.polygons),
+        "n_moving": sum(bool(np.any(v != 0)) for _, v in scenario.polygons),
+        "start_x": float(scenario.start[0]),
+        "start_y": float(scenario.start[1]),
+        "obstacles": scenario.to_json(),
+        "duration": params.duration,
+        "t_end": params.t_end,
+    }
+
+
+def _figures(run: Run, obstacles, scenario: Scenario) -> dict:
+    """``drake-dmp obstacle``'s per-run figures, status counts and NaN."""
+    sd = np.full(len(run.times), np.inf)
+    for (vertices, velocity), _ob in zip(scenario.polygons, obstacles, strict=True):
+        moved = run.positions - run.times[:, None] * velocity
+        sd = np.minimum(sd, polygon_signed_distance(vertices, moved))
+    run.signed_distance = sd
+    ps = planar_primitives()
+    result = ScenarioResult("obstacle_2d", ps, ps.goal, [run], [], demonstration_paths()[1])
+    figures = summary(result)["runs"][0]
+    codes = run.status.astype(int)
+    return {
+        "min_signed_distance": figures["min_signed_distance"],
+        "final_goal_distance": figures["final_goal_distance"],
+        "max_constraint_violation": figures["max_constraint_violation"],
+        "fallback_steps": figures["fallback_steps"],
+        "wall_solve_ms_median": figures["solve_ms"]["median"],
+        "wall_solve_ms_p95": figures["solve_ms"]["p95"],
+        **{f"steps_{name}": int(np.sum(codes == c)) for c, name in sorted(STATUS_NAMES.items())},
+        "has_nan": bool(
+            not (np.all(np.isfinite(run.positions)) and np.all(np.isfinite(run.velocities)))
+        ),
+    }
+
+
+def _penetrations(run: Run, obstacles) -> dict:
+    at = np.zeros(len(run.times))
+    between = np.zeros(len(run.times) - 1)
+    for ob in obstacles:
+        at = np.maximum(at, sample_depths(ob, run.positions, run.times))
+        between = np.maximum(between, segment_depths(ob, run.positions, run.times))
+    hit = at > PENETRATION_TOL
+    clipping = (between > PENETRATION_TOL) & ~hit[:-1] & ~hit[1:]
+    return {
+        "start_outside": bool(at[0] <= 0.0),
+        "max_depth_samples": float(max(at.max(), 0.0)),
+        "n_penetrating_samples": int(hit.sum()),
+        "max_depth_between": float(max(between.max(), 0.0)),
+        "n_clipping_segments": int(clipping.sum()),
+    }
+
+
+def _resolved(md, run: Run, fallbacks) -> dict:
+    """Re-solve each fallback step's hard QP with Clarabel (independent formulation).
+
+    ``fallbacks`` None (re-solving switched off): the columns are null.
+    """
+    if fallbacks is None:
+        return dict.fromkeys(RESOLVE_COLUMNS)
+    verdicts = {"feasible": 0, "infeasible": 0, "unverified": 0, "failed": 0}
+    needed = 0.0
+    mpc = md.mpc
+    ref = mpc.references
+    F, P, D = mpc.F, mpc.P, mpc.D
+    for k, step, R, u in fallbacks:
+        x = np.column_stack([run.positions[k], run.velocities[k]])
+        answer = hard_step_feasibility(
+            ref.A_d, ref.B_d, x, R.reshape(P + 1, F, D, 2), u.reshape(P + 1, F, D), mpc.goal,
+            step.constraint_normals, step.constraint_offsets, step.constraint_active,
+            position_limits=mpc.position_limits, velocity_limits=mpc.velocity_limits,
+        )  # fmt: skip
+        verdicts[answer.verdict] += 1
+        if answer.verdict == "feasible":
+            needed = max(needed, answer.max_aux)
+    return {
+        "resolved_steps": len(fallbacks),  # keys: RESOLVE_COLUMNS
+        "false_infeasible_steps": verdicts["feasible"],
+        "confirmed_infeasible_steps": verdicts["infeasible"],
+        "unverified_steps": verdicts["unverified"],
+        "failed_resolves": verdicts["failed"],
+        "false_infeasible_max_aux": float(needed),
+    }
