@@ -134,7 +134,7 @@ def _dask(config_data: dict, ids: list[int], address: str) -> Iterator[dict]:
             client.submit(_run_one, config_data, i, key=f"trial-{name}-{i}", pure=False): i
             for i in ids
         }
-        for future in dask_completed(futures):
+        for future in dask_completed(futures, loop=client.loop):
             yield _result(future, futures[future], config_data)
 
 

@@ -210,8 +210,10 @@ def run(params: Obstacle2dParams, seed: int) -> dict:
 
     def keep_fallback(k, context, step) -> None:
         if step is not None and step.status in FALLBACKS:
-            R = md.bank.GetOutputPort("reference_window").Eval(context)
-            u = md.bank.GetOutputPort("forcing_window").Eval(context)
+            R = md.bank.GetOutputPort("reference_window").Eval(
+                md.bank.GetMyContextFromRoot(context)
+            )
+            u = md.bank.GetOutputPort("forcing_window").Eval(md.bank.GetMyContextFromRoot(context))
             fallbacks.append((k, step, R, u))
 
     run, _ = simulate_mpc(md, scenario.start, t_end=params.t_end, on_step=keep_fallback)
