@@ -332,3 +332,31 @@ def test_grasp_trial_row_with_a_push():
         JointPush(0.1, "XXJ9", 0.1)
     with pytest.raises(ValueError, match="finite time >= 0 s and size"):
         JointPush(-1.0, "MFJ2", 0.1)
+
+
+def test_softened_steps_are_confirmed_infeasible():
+    # A start inside the Fig. 11 obstacle with velocity limits 2/s: the hard QP cannot
+    # leave in one step (mpc module docstring), the soft QP runs; the independent check
+    # (which has the velocity limits too) must agree that those steps are infeasible.
+    from drake_dmp.diagrams.obstacle_2d import (
+        FIG11_OBSTACLE_VERTICES,
+        build_mpc_diagram,
+        planar_primitives,
+        simulate_mpc,
+    )
+
+    from drake_dmp.campaign.obstacle_trials import FallbackRecorder, resolve_fallbacks
+
+    md = build_mpc_diagram(
+        planar_primitives(), horizon=5,
+        obstacles=(Polytope.from_vertices_2d(FIG11_OBSTACLE_VERTICES),),
+        margin=1e-4, velocity_limits=np.array([2.0, 2.0]),
+    )  # fmt: skip
+    recorder = FallbackRecorder(md)
+    run, _ = simulate_mpc(md, [-0.5, 0.3], t_end=0.15, on_step=recorder)
+    assert len(recorder.steps) >= 3
+    counts = resolve_fallbacks(md, run, recorder.steps)
+    assert counts["resolved_steps"] == len(recorder.steps)
+    assert counts["confirmed_infeasible_steps"] == len(recorder.steps)
+    assert counts["false_infeasible_steps"] == 0
+    assert resolve_fallbacks(md, run, None)["resolved_steps"] is None

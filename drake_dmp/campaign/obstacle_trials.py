@@ -206,21 +206,12 @@ def run(params: Obstacle2dParams, seed: int) -> dict:
     md = build_mpc_diagram(
         ps, horizon=scenario.horizon, obstacles=obstacles, duration=params.duration, **options
     )
-    fallbacks = []
-
-    def keep_fallback(k, context, step) -> None:
-        if step is not None and step.status in FALLBACKS:
-            R = md.bank.GetOutputPort("reference_window").Eval(
-                md.bank.GetMyContextFromRoot(context)
-            )
-            u = md.bank.GetOutputPort("forcing_window").Eval(md.bank.GetMyContextFromRoot(context))
-            fallbacks.append((k, step, R, u))
-
-    run, _ = simulate_mpc(md, scenario.start, t_end=params.t_end, on_step=keep_fallback)
+    recorder = FallbackRecorder(md)
+    run, _ = simulate_mpc(md, scenario.start, t_end=params.t_end, on_step=recorder)
     row = _inputs(params, scenario)
     row.update(_figures(run, obstacles, scenario))
     row.update(_penetrations(run, obstacles))
-    row.update(_resolved(md, run, fallbacks if params.resolve_fallbacks else None))
+    row.update(resolve_fallbacks(md, run, recorder.steps if params.resolve_fallbacks else None))
     _, extent = demonstration_paths()
     reached = row["final_goal_distance"] <= params.goal_tolerance * extent
     free = free_path(
@@ -293,7 +284,28 @@ def _penetrations(run: Run, obstacles) -> dict:
     }
 
 
-def _resolved(md, run: Run, fallbacks) -> dict:
+class FallbackRecorder:
+    """``on_step`` of :func:`~drake_dmp.diagrams.obstacle_2d.simulate_mpc`: keeps fallbacks.
+
+    ``steps`` collects ``(k, MpcStep, R, u)`` of every step whose status is a fallback,
+    with the reference and forcing windows the controller was given.
+    """
+
+    def __init__(self, md) -> None:
+        self.md = md
+        self.steps: list[tuple] = []
+
+    def __call__(self, k: int, context, step) -> None:
+        """Keep step k if it fell back."""
+        if step is not None and step.status in FALLBACKS:
+            bank = self.md.bank
+            sub = bank.GetMyContextFromRoot(context)
+            R = bank.GetOutputPort("reference_window").Eval(sub)
+            u = bank.GetOutputPort("forcing_window").Eval(sub)
+            self.steps.append((k, step, R, u))
+
+
+def resolve_fallbacks(md, run: Run, fallbacks: list | None) -> dict:
     """Re-solve each fallback step's hard QP with Clarabel (independent formulation).
 
     ``fallbacks`` None (re-solving switched off): the columns are null.
