@@ -225,7 +225,6 @@ def test_free_path():
 # -- the independent feasibility check ------------------------------------------------------
 def _window(P=5, F=2, D=3, seed=0):
     from drake_dmp.diagrams.obstacle_2d import planar_primitives
-
     from drake_dmp.online.references import ReferenceTable
 
     ps = planar_primitives()
@@ -301,9 +300,8 @@ def test_solved_mpc_steps_are_feasible_for_the_independent_check():
 
 # -- grasp trials --------------------------------------------------------------------------
 def test_grasp_trial_row_with_a_push():
-    from drake_dmp.diagrams.grasping import JointPush
-
     from drake_dmp.campaign.grasp_trials import sample_grasp_trial
+    from drake_dmp.diagrams.grasp_runs import JointPush
 
     data = {
         "name": "g",
@@ -338,14 +336,13 @@ def test_softened_steps_are_confirmed_infeasible():
     # A start inside the Fig. 11 obstacle with velocity limits 2/s: the hard QP cannot
     # leave in one step (mpc module docstring), the soft QP runs; the independent check
     # (which has the velocity limits too) must agree that those steps are infeasible.
+    from drake_dmp.campaign.obstacle_trials import FallbackRecorder, resolve_fallbacks
     from drake_dmp.diagrams.obstacle_2d import (
         FIG11_OBSTACLE_VERTICES,
         build_mpc_diagram,
         planar_primitives,
         simulate_mpc,
     )
-
-    from drake_dmp.campaign.obstacle_trials import FallbackRecorder, resolve_fallbacks
 
     md = build_mpc_diagram(
         planar_primitives(), horizon=5,

@@ -31,6 +31,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import yaml
 
+from drake_dmp.blas import one_blas_thread
 from drake_dmp.campaign.config import CampaignConfig, config_from_dict, trial_seed
 
 ENGINES: tuple[str, ...] = ("processes", "dask")
@@ -69,8 +70,6 @@ def run_trial(config: CampaignConfig, trial_id: int) -> dict:
         ``"exception"``), ``error_type``, ``error_message``, ``log_warnings``,
         ``wall_seconds`` and the kind's columns (null after an exception).
     """
-    from threadpoolctl import threadpool_limits
-
     seed = trial_seed(config.seed, trial_id)
     row: dict = {
         "trial_id": int(trial_id),
@@ -86,7 +85,7 @@ def run_trial(config: CampaignConfig, trial_id: int) -> dict:
     propagate, library.propagate = library.propagate, False
     t0 = time.perf_counter()
     try:
-        with threadpool_limits(limits=1, user_api="blas"):
+        with one_blas_thread():
             if trial_id in config.fail_trials:
                 raise RuntimeError(f"trial {trial_id} fails on purpose (config fail_trials)")
             row.update(_trials_module(config.kind).run(config.params, seed))

@@ -2,8 +2,8 @@
 
 One trial (from its seed alone, :func:`sample_grasp_trial`): a grasp, a cylinder, a named
 start perturbed joint by joint (within the limits), a mode (open or closed loop) and 0-2
-pushes ``(time, joint, size)`` (:class:`~drake_dmp.diagrams.grasping.JointPush`); then
-:func:`~drake_dmp.diagrams.grasping.run_grasp`, the diagram of ``drake-dmp grasp``. The row
+pushes ``(time, joint, size)`` (:class:`~drake_dmp.diagrams.grasp_runs.JointPush`); then
+:func:`~drake_dmp.diagrams.grasp_runs.run_grasp`, the diagram of ``drake-dmp grasp``. The row
 holds the inputs, the command's figures (final joint error, joint-limit excursion, contacts,
 object displacement) and ``success`` by the thresholds of
 :class:`~drake_dmp.campaign.config.GraspParams` (those of ``tests/test_grasping.py``).
@@ -21,9 +21,11 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_dmp.campaign.config import GraspParams
-from drake_dmp.diagrams.grasping import MODES, GraspSettings, JointPush, run_grasp
+from drake_dmp.diagrams.grasp_runs import JointPush, run_grasp
+from drake_dmp.diagrams.grasping import MODES, GraspSettings
 from drake_dmp.hand.grasps import GRASP_TYPES, OBJECTS, START_NAMES, load_grasps
-from drake_dmp.hand.plant import CONTROLLED_DOF_NAMES, add_shadow_hand
+from drake_dmp.hand.names import CONTROLLED_DOF_NAMES
+from drake_dmp.hand.plant import add_shadow_hand
 from drake_dmp.hand.primitives import learn_grasps
 
 _I, _F, _B, _S = pa.int64(), pa.float64(), pa.bool_(), pa.string()

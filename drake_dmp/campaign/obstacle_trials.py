@@ -38,13 +38,14 @@ from drake_dmp.diagrams.obstacle_2d import (
     Run,
     ScenarioResult,
     build_mpc_diagram,
+    demo_curves,
     planar_primitives,
     simulate_mpc,
     summary,
 )
 from drake_dmp.online.mpc import MpcStatus
 from drake_dmp.online.obstacles import Polytope
-from drake_dmp.systems.mpc_controller import INVALID_INPUT, STATUS_CODES
+from drake_dmp.systems.status import INVALID_INPUT, STATUS_CODES
 
 #: A sample or segment penetrates when it is deeper than this inside an obstacle.
 PENETRATION_TOL = 1e-6
@@ -126,10 +127,9 @@ class Scenario:
 
 @functools.cache
 def demonstration_paths() -> tuple[np.ndarray, float]:
-    """Positions (D, 101, 2) of the planar demonstrations over their normalised time, extent."""
+    """Positions (D, M, 2) of the planar demonstrations over their duration, and their extent."""
     ps = planar_primitives()
-    times = np.linspace(0.0, ps.duration, 101)
-    paths = np.stack([ps.reproduce(d, times=times).positions for d in range(ps.n_demos)])
+    paths = np.stack([q for _, q, _ in demo_curves(ps, ps.duration)])
     flat = paths.reshape(-1, 2)
     return paths, float(np.linalg.norm(flat.max(axis=0) - flat.min(axis=0)))
 
