@@ -1,4 +1,5 @@
 import json
+import shutil
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -133,10 +134,9 @@ def test_dask_local_cluster_gives_the_same_table(tmp_path, pool_run, small_confi
 def test_resume_skips_done_trials(tmp_path, pool_run, small_config):
     full = pool_run[1].table
     out = tmp_path / "resume"
-    first = run_campaign(config_from_dict({**SMALL, "trials": 8}), out, workers=1, progress=False)
-    assert first.ran == 8
+    shutil.copytree(pool_run[0], out)
     # keep three rows, as if the campaign had been interrupted
-    pq.write_table(first.table.slice(0, 3), out / TABLE)
+    pq.write_table(full.slice(0, 3), out / TABLE)
     assert done_ids(out) == {0, 1, 2}
     with pytest.raises(ValueError, match="already holds 3 trials of this campaign; pass --resume"):
         run_campaign(small_config, out, workers=1, progress=False)
@@ -156,6 +156,7 @@ def test_replay_reproduces_a_row(pool_run, small_config, capsys):
     config_path = out / "config.yaml"
     assert main(["sweep", str(config_path), "--out", str(out), "--replay", "5"]) == 0
     assert "trial 5 reproduces its row" in capsys.readouterr().out
+    assert (out / "replay-5.png").stat().st_size > 10_000
     assert main(["sweep", str(config_path), "--out", str(out), "--replay", "11/3"]) == 1
 
 

@@ -63,6 +63,13 @@ def _replay(config, spec: str, out: Path) -> int:
         raise SystemExit(f"drake-dmp sweep: --replay must be ID or SEED/ID; got {spec!r}") from None
     row = run_trial(config, trial_id)
     print(json.dumps(row, indent=2))
+    if config.kind == "obstacle_2d" and row["outcome"] == "ok":
+        from drake_dmp.campaign.obstacle_trials import plot_trial
+
+        out.mkdir(parents=True, exist_ok=True)
+        png = out / f"replay-{trial_id}.png"
+        plot_trial(config.params, row["seed"], str(png))
+        print(f"wrote {png}")
     table_path = out / TABLE
     if seed or not table_path.exists():
         return 0 if row["outcome"] == "ok" else 1

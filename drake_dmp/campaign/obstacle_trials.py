@@ -197,21 +197,28 @@ def sample_scenario(params: Obstacle2dParams, seed: int) -> Scenario:
     raise RuntimeError(f"no start outside the obstacles in {_MAX_DRAWS} draws")
 
 
-def run(params: Obstacle2dParams, seed: int) -> dict:
-    """Simulate the trial of ``seed`` and measure its row (see the module docstring)."""
+def simulate(params: Obstacle2dParams, seed: int):
+    """Draw and simulate the trial of ``seed``: ``(scenario, diagram, run, fallback recorder)``."""
     scenario = sample_scenario(params, seed)
-    ps = planar_primitives()
-    obstacles = scenario.polytopes()
     options = {} if params.margin is None else {"margin": params.margin}
     md = build_mpc_diagram(
-        ps, horizon=scenario.horizon, obstacles=obstacles, duration=params.duration, **options
-    )
+        planar_primitives(), horizon=scenario.horizon, obstacles=scenario.polytopes(),
+        duration=params.duration, **options,
+    )  # fmt: skip
     recorder = FallbackRecorder(md)
     run, _ = simulate_mpc(md, scenario.start, t_end=params.t_end, on_step=recorder)
+    return scenario, md, run, recorder
+
+
+def run(params: Obstacle2dParams, seed: int) -> dict:
+    """Simulate the trial of ``seed`` and measure its row (see the module docstring)."""
+    scenario, md, motion, recorder = simulate(params, seed)
+    obstacles = scenario.polytopes()
+    ps = planar_primitives()
     row = _inputs(params, scenario)
-    row.update(_figures(run, obstacles, scenario))
-    row.update(_penetrations(run, obstacles))
-    row.update(resolve_fallbacks(md, run, recorder.steps if params.resolve_fallbacks else None))
+    row.update(_figures(motion, scenario))
+    row.update(_penetrations(motion, obstacles))
+    row.update(resolve_fallbacks(md, motion, recorder.steps if params.resolve_fallbacks else None))
     _, extent = demonstration_paths()
     reached = row["final_goal_distance"] <= params.goal_tolerance * extent
     free = free_path(
@@ -242,10 +249,10 @@ def _inputs(params: Obstacle2dParams, scenario: Scenario) -> dict:
     }
 
 
-def _figures(run: Run, obstacles, scenario: Scenario) -> dict:
+def _figures(run: Run, scenario: Scenario) -> dict:
     """``drake-dmp obstacle``'s per-run figures, status counts and NaN."""
     sd = np.full(len(run.times), np.inf)
-    for (vertices, velocity), _ob in zip(scenario.polygons, obstacles, strict=True):
+    for vertices, velocity in scenario.polygons:
         moved = run.positions - run.times[:, None] * velocity
         sd = np.minimum(sd, polygon_signed_distance(vertices, moved))
     run.signed_distance = sd
@@ -335,3 +342,37 @@ def resolve_fallbacks(md, run: Run, fallbacks: list | None) -> dict:
         "failed_resolves": verdicts["failed"],
         "false_infeasible_max_aux": float(needed),
     }
+
+
+def plot_trial(params: Obstacle2dParams, seed: int, path: str) -> None:
+    """Draw the trial of ``seed`` (PNG).
+
+    Demonstrations, the obstacles at t = 0 (and, dashed, at the end when they move), the
+    controller's path, the start and the goal.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Polygon
+
+    scenario, _, run, _ = simulate(params, seed)
+    fig, ax = plt.subplots(figsize=(7, 6))
+    for q in demonstration_paths()[0]:
+        ax.plot(q[:, 0], q[:, 1], color="#f4a6c6", lw=2.5, zorder=1)
+    for vertices, velocity in scenario.polygons:
+        ax.add_patch(Polygon(vertices, closed=True, fc="0.75", ec="0.3", zorder=2))
+        if np.any(velocity != 0):
+            end = vertices + params.t_end * velocity
+            ax.add_patch(Polygon(end, closed=True, fill=False, ec="0.3", ls="--", zorder=2))
+            c = vertices.mean(axis=0)
+            ax.annotate("", c + params.t_end * velocity, c, arrowprops={"arrowstyle": "->"})
+    ax.plot(run.positions[:, 0], run.positions[:, 1], "k.--", lw=1, ms=2, zorder=3)
+    ax.plot(*scenario.start, "ko", ms=5)
+    ax.plot(*planar_primitives().goal, "k*", ms=10)
+    ax.set_aspect("equal")
+    ax.grid(alpha=0.3)
+    ax.set_title(f"obstacle_2d trial (seed {seed}), P = {scenario.horizon}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
