@@ -358,3 +358,19 @@ def test_softened_steps_are_confirmed_infeasible():
     assert counts["confirmed_infeasible_steps"] == len(recorder.steps)
     assert counts["false_infeasible_steps"] == 0
     assert resolve_fallbacks(md, run, None)["resolved_steps"] is None
+
+
+def test_joint_push_moves_the_measured_joint():
+    from drake_dmp.diagrams.grasp_runs import JointPush, run_grasp
+    from drake_dmp.diagrams.grasping import GraspSettings
+    from drake_dmp.hand.names import CONTROLLED_DOF_NAMES
+
+    settings = GraspSettings(settle_time=0.1)
+    push = JointPush(0.3, "MFJ2", 0.4)
+    pushed = run_grasp("tripod", "large", "open", settings=settings, pushes=(push,))
+    calm = run_grasp("tripod", "large", "open", settings=settings)
+    f = CONTROLLED_DOF_NAMES.index("MFJ2")
+    k = int(np.searchsorted(pushed.times, 0.3 + 1e-9))  # first sample after the push
+    jump = pushed.positions[k, f] - calm.positions[k, f]
+    assert jump > 0.3  # the plant's joint moved (a 0.4 rad push, one 10 ms sample after)
+    np.testing.assert_allclose(pushed.positions[: k - 1], calm.positions[: k - 1], atol=1e-12)
