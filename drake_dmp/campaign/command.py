@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import signal
 from pathlib import Path
 
 CONFIG_HELP = "campaign YAML file, or the name of a packaged example (smoke, obstacle_2d_10k, ...)"
@@ -94,6 +95,10 @@ def _same(a, b) -> bool:
     return a == b or (isinstance(a, float) and isinstance(b, float) and a != a and b != b)
 
 
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the ``sweep`` command."""
     from drake_dmp.campaign.engine import run_campaign
@@ -108,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
         return _replay(config, args.replay, out)
     if args.scheduler and args.workers:
         print("--workers is ignored with --scheduler (the cluster has its own workers)")
+    signal.signal(signal.SIGTERM, _interrupt)  # `kill PID` stops like Ctrl-C: rows kept
     try:
         result = run_campaign(
             config, out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
@@ -115,6 +121,11 @@ def run(args: argparse.Namespace) -> int:
         )  # fmt: skip
     except ValueError as err:
         raise SystemExit(f"drake-dmp sweep: {err}") from err
+    except KeyboardInterrupt:
+        from drake_dmp.campaign.engine import done_ids
+
+        print(f"interrupted: {len(done_ids(out))} trials kept in {out}; continue with --resume")
+        return 130
     summary = summarise(result.table, name=config.name, kind=config.kind, trials=config.trials)
     summary["engine"] = result.engine
     summary["this_run"] = {

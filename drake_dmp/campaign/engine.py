@@ -117,10 +117,13 @@ def _worker_init() -> None:
 
 def _processes(config_data: dict, ids: list[int], workers: int) -> Iterator[dict]:
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_init) as pool:
+    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_init)
+    try:
         futures = {pool.submit(_run_one, config_data, i): i for i in ids}
         for future in as_completed(futures):
             yield _result(future, futures[future], config_data)
+    finally:  # interrupted: drop the queued trials (the running ones finish)
+        pool.shutdown(wait=False, cancel_futures=True)
 
 
 def _dask(config_data: dict, ids: list[int], address: str) -> Iterator[dict]:
@@ -133,8 +136,11 @@ def _dask(config_data: dict, ids: list[int], address: str) -> Iterator[dict]:
             client.submit(_run_one, config_data, i, key=f"trial-{name}-{i}", pure=False): i
             for i in ids
         }
-        for future in dask_completed(futures, loop=client.loop):
-            yield _result(future, futures[future], config_data)
+        try:
+            for future in dask_completed(futures, loop=client.loop):
+                yield _result(future, futures[future], config_data)
+        finally:  # interrupted: cancel what is left
+            client.cancel(list(futures))
 
 
 def _result(future, trial_id: int, config_data: dict) -> dict:
@@ -180,6 +186,7 @@ def run_campaign(
     resume: bool = False,
     progress: bool = True,
     flush_every: int = 200,
+    flush_seconds: float = 30.0,
 ) -> CampaignRun:
     """Run every trial of ``config`` not yet in ``out``; write ``out/trials.parquet``.
 
@@ -191,7 +198,8 @@ def run_campaign(
         scheduler: Dask scheduler address (``tcp://host:port``): run on that cluster.
         resume: Continue the campaign in ``out`` (its config must be the same).
         progress: Show a tqdm progress bar.
-        flush_every: Write a part file every this many rows.
+        flush_every: Write a part file every this many rows ...
+        flush_seconds: ... or when this many seconds have passed since the last one.
 
     Raises:
         ValueError: For an ``out`` holding another campaign, or results without
@@ -216,7 +224,7 @@ def run_campaign(
         else:
             rows = _processes(data, ids, workers or os.cpu_count() or 1)
         bar = tqdm(total=len(ids), desc=config.name, unit="trial", disable=not progress)
-        _collect(rows, out, config.kind, flush_every, bar.update)
+        _collect(rows, out, config.kind, (flush_every, flush_seconds), bar.update)
         bar.close()
     wall = time.perf_counter() - t0
     table = _merge(out, config.kind)
@@ -261,7 +269,11 @@ def done_ids(out: str | Path) -> set[int]:
 
 
 def _collect(
-    rows: Iterable[dict], out: Path, kind: str, flush_every: int, tick: Callable[[int], object]
+    rows: Iterable[dict],
+    out: Path,
+    kind: str,
+    every: tuple[int, float],
+    tick: Callable[[int], object],
 ) -> None:
     schema = schema_of(kind)
     parts = out / PARTS
@@ -269,9 +281,11 @@ def _collect(
     stamp = time.strftime("%Y%m%d-%H%M%S")
     buffer: list[dict] = []
     n = 0
+    last = time.monotonic()
 
     def flush() -> None:
-        nonlocal n
+        nonlocal n, last
+        last = time.monotonic()
         if buffer:
             table = pa.Table.from_pylist(buffer, schema=schema)
             pq.write_table(table, parts / f"part-{stamp}-{os.getpid()}-{n:05d}.parquet")
@@ -285,7 +299,7 @@ def _collect(
                 raise RuntimeError(f"trial row has columns outside the schema: {sorted(unknown)}")
             buffer.append(row)
             tick(1)
-            if len(buffer) >= flush_every:
+            if len(buffer) >= every[0] or time.monotonic() - last >= every[1]:
                 flush()
     finally:
         flush()  # an interrupted campaign keeps what finished
