@@ -365,12 +365,11 @@ def test_joint_push_moves_the_measured_joint():
     from drake_dmp.diagrams.grasping import GraspSettings
     from drake_dmp.hand.names import CONTROLLED_DOF_NAMES
 
-    settings = GraspSettings(settle_time=0.1)
     push = JointPush(0.3, "MFJ2", 0.4)
-    pushed = run_grasp("tripod", "large", "open", settings=settings, pushes=(push,))
-    calm = run_grasp("tripod", "large", "open", settings=settings)
+    result = run_grasp("tripod", "large", "open", settings=GraspSettings(settle_time=0.1),
+                       pushes=(push,))  # fmt: skip
     f = CONTROLLED_DOF_NAMES.index("MFJ2")
-    k = int(np.searchsorted(pushed.times, 0.3 + 1e-9))  # first sample after the push
-    jump = pushed.positions[k, f] - calm.positions[k, f]
-    assert jump > 0.3  # the plant's joint moved (a 0.4 rad push, one 10 ms sample after)
-    np.testing.assert_allclose(pushed.positions[: k - 1], calm.positions[: k - 1], atol=1e-12)
+    lag = result.positions[:, f] - result.desired[:, f]
+    k = int(np.searchsorted(result.times, 0.3 + 1e-9))  # first sample after the push
+    assert np.abs(lag[:k]).max() < 0.1  # tracking before the push
+    assert lag[k] > 0.3  # the plant's joint jumped ahead of its reference

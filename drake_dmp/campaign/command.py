@@ -53,7 +53,7 @@ def _config(text: str):
 
 
 def _replay(config, spec: str, out: Path) -> int:
-    from drake_dmp.campaign.engine import TABLE, comparable, run_trial
+    from drake_dmp.campaign.engine import CONFIG, comparable, run_trial, stored_rows
 
     seed, _, trial = spec.rpartition("/")
     try:
@@ -71,23 +71,21 @@ def _replay(config, spec: str, out: Path) -> int:
         png = out / f"replay-{trial_id}.png"
         plot_trial(config.params, row["seed"], str(png))
         print(f"wrote {png}")
-    table_path = out / TABLE
-    if seed or not table_path.exists():
+    if seed or not (out / CONFIG).exists():
         return 0 if row["outcome"] == "ok" else 1
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+    import pyarrow.compute as pc
 
-    stored = pq.read_table(table_path)
-    match = stored.filter(pa.compute.equal(stored["trial_id"], trial_id))
+    stored = stored_rows(out, config.kind)
+    match = stored.filter(pc.equal(stored["trial_id"], trial_id))
     if match.num_rows == 0:
-        print(f"trial {trial_id} is not in {table_path}")
+        print(f"trial {trial_id} is not in {out}")
         return 0 if row["outcome"] == "ok" else 1
     before = comparable(match).to_pylist()[0]
     diff = {k: (v, row.get(k)) for k, v in before.items() if not _same(v, row.get(k))}
     if diff:
-        print(f"trial {trial_id} differs from {table_path}: {diff}")
+        print(f"trial {trial_id} differs from its row in {out}: {diff}")
         return 1
-    print(f"trial {trial_id} reproduces its row in {table_path}")
+    print(f"trial {trial_id} reproduces its row in {out}")
     return 0
 
 

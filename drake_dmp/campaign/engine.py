@@ -305,6 +305,13 @@ def _collect(
         flush()  # an interrupted campaign keeps what finished
 
 
+def stored_rows(out: str | Path, kind: str) -> pa.Table:
+    """Every row in ``out`` (table and parts, unmerged, unsorted; nothing is written)."""
+    schema = schema_of(kind)
+    tables = [t.select(schema.names).cast(schema) for t in _tables(Path(out))]
+    return pa.concat_tables(tables) if tables else schema.empty_table()
+
+
 def _merge(out: Path, kind: str) -> pa.Table:
     """All rows of ``out`` in one table sorted by trial id (first row of an id kept)."""
     tables = _tables(out)

@@ -13,6 +13,10 @@ from scipy import ndimage
 
 from drake_dmp.online.obstacles import Polytope
 
+#: A sample or segment penetrates when it is deeper than this inside an obstacle (the
+#: project's row tolerance).
+PENETRATION_TOL = 1e-6
+
 
 def sample_depths(polytope: Polytope, positions: np.ndarray, times: np.ndarray) -> np.ndarray:
     """Depth (K,) of each sample ``positions[k]`` (K, F) in the obstacle at ``times[k]``."""

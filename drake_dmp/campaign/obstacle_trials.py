@@ -9,7 +9,7 @@ ray cast (16)) runs from that start and :func:`run` measures the row:
 - the figures of ``drake-dmp obstacle`` (:func:`drake_dmp.diagrams.obstacle_2d.summary`);
 - status counts per step (one column per :class:`~drake_dmp.online.mpc.MpcStatus`);
 - NaN; penetration depth at samples and along the straight segments between them
-  (:mod:`drake_dmp.campaign.geometry`), counted above :data:`PENETRATION_TOL`;
+  (:mod:`drake_dmp.campaign.geometry`), counted above its ``PENETRATION_TOL`` (1e-6);
 - every fallback step re-solved by :func:`~drake_dmp.campaign.feasibility.hard_step_feasibility`
   (a feasible one is a *false infeasible*);
 - whether the goal was reached, whether a free path existed (occupancy grid with the
@@ -29,6 +29,7 @@ from scipy.spatial import ConvexHull
 from drake_dmp.campaign.config import Obstacle2dParams
 from drake_dmp.campaign.feasibility import hard_step_feasibility
 from drake_dmp.campaign.geometry import (
+    PENETRATION_TOL,
     free_path,
     polygon_signed_distance,
     sample_depths,
@@ -47,8 +48,6 @@ from drake_dmp.online.mpc import MpcStatus
 from drake_dmp.online.obstacles import Polytope
 from drake_dmp.systems.status import INVALID_INPUT, STATUS_CODES
 
-#: A sample or segment penetrates when it is deeper than this inside an obstacle.
-PENETRATION_TOL = 1e-6
 #: Statuses whose steps are re-solved (the hard QP was not solved).
 FALLBACKS = tuple(s for s in MpcStatus if s.name.startswith("FALLBACK"))
 #: Status column names by the controller's status code (one per MpcStatus, invalid input).

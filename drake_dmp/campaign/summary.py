@@ -15,6 +15,8 @@ import json
 import numpy as np
 import pyarrow as pa
 
+from drake_dmp.campaign.geometry import PENETRATION_TOL
+
 _WORST = 5
 
 
@@ -31,10 +33,12 @@ def _flag(table: pa.Table, name: str) -> np.ndarray:
     return np.array([bool(v) for v in table.column(name).to_pylist()])
 
 
-def _worst(table: pa.Table, score: np.ndarray, label: str, n: int = _WORST) -> list[dict]:
-    """The ``n`` trials of largest ``score`` (> 0 and finite only)."""
+def _worst(
+    table: pa.Table, score: np.ndarray, label: str, *, floor: float = 0.0, n: int = _WORST
+) -> list[dict]:
+    """The ``n`` trials of largest ``score`` (finite and above ``floor`` only)."""
     ids, seeds = _col(table, "trial_id"), _col(table, "seed")
-    order = [i for i in np.argsort(-np.nan_to_num(score, nan=-np.inf)) if score[i] > 0][:n]
+    order = [i for i in np.argsort(-np.nan_to_num(score, nan=-np.inf)) if score[i] > floor][:n]
     return [{"trial_id": int(ids[i]), "seed": int(seeds[i]), label: float(score[i])} for i in order]
 
 
@@ -105,8 +109,12 @@ def _obstacle(table: pa.Table, ok: np.ndarray) -> dict:
         "blocked_reported_trials": int((_flag(table, "blocked_reported") & ok).sum()),
         "missed_without_blocked": int(unreported.sum()),
         "worst": {
-            "penetration_at_samples": _worst(table, np.where(ok, depth, np.nan), "depth"),
-            "depth_between_samples": _worst(table, np.where(ok, between, np.nan), "depth"),
+            "penetration_at_samples": _worst(
+                table, np.where(ok, depth, np.nan), "depth", floor=PENETRATION_TOL
+            ),
+            "depth_between_samples": _worst(
+                table, np.where(ok, between, np.nan), "depth", floor=PENETRATION_TOL
+            ),
             "final_goal_distance": _worst(
                 table, np.where(ok, _num(table, "final_goal_distance"), np.nan), "distance"
             ),
