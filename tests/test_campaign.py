@@ -373,3 +373,20 @@ def test_joint_push_moves_the_measured_joint():
     k = int(np.searchsorted(result.times, 0.3 + 1e-9))  # first sample after the push
     assert np.abs(lag[:k]).max() < 0.1  # tracking before the push
     assert lag[k] > 0.3  # the plant's joint jumped ahead of its reference
+
+
+def test_summarise_only(tmp_path, pool_run):
+    out = tmp_path / "s"
+    shutil.copytree(pool_run[0], out)
+    table = pq.read_table(out / TABLE)
+    (out / TABLE).unlink()
+    (out / "parts").mkdir(exist_ok=True)
+    pq.write_table(table.slice(4), out / "parts" / "b.parquet")  # two parts, out of order
+    pq.write_table(table.slice(0, 4), out / "parts" / "a.parquet")
+    assert main(["sweep", str(out / "config.yaml"), "--out", str(out), "--summarise"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert (summary["done"], summary["exceptions"]) == (8, 1)
+    assert pq.read_table(out / TABLE).equals(table)
+    assert not list((out / "parts").glob("*.parquet"))
+    with pytest.raises(SystemExit, match="holds no campaign"):
+        main(["sweep", str(out / "config.yaml"), "--out", str(tmp_path / "x"), "--summarise"])

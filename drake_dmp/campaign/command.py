@@ -40,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="[SEED/]ID",
         help="rerun one trial here, print its row and compare it with the stored one",
     )
+    parser.add_argument(
+        "--summarise", action="store_true", help="only merge OUT's rows and write the summary"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -97,10 +100,22 @@ def _interrupt(signum, frame) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
 
+def _write_summary(config, out: Path, table, extra: dict) -> None:
+    from drake_dmp.campaign.summary import format_summary, plot_summary, summarise
+
+    summary = summarise(table, name=config.name, kind=config.kind, trials=config.trials)
+    summary.update(extra)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    text = format_summary(summary)
+    (out / "summary.txt").write_text(text + "\n")
+    plot_summary(table, summary, str(out / "summary.png"))
+    print(text)
+    print(f"wrote {out / 'trials.parquet'}, summary.json, summary.txt, summary.png")
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the ``sweep`` command."""
-    from drake_dmp.campaign.engine import run_campaign
-    from drake_dmp.campaign.summary import format_summary, plot_summary, summarise
+    from drake_dmp.campaign.engine import check_output, merge, run_campaign
 
     try:
         config = _config(args.config)
@@ -109,6 +124,13 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or Path(f"campaign-{config.name}")
     if args.replay:
         return _replay(config, args.replay, out)
+    if args.summarise:
+        try:
+            check_output(out, config)
+        except ValueError as err:
+            raise SystemExit(f"drake-dmp sweep: {err}") from err
+        _write_summary(config, out, merge(out, config.kind), {"this_run": "summary only"})
+        return 0
     if args.scheduler and args.workers:
         print("--workers is ignored with --scheduler (the cluster has its own workers)")
     signal.signal(signal.SIGTERM, _interrupt)  # `kill PID` stops like Ctrl-C: rows kept
@@ -120,21 +142,17 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as err:
         raise SystemExit(f"drake-dmp sweep: {err}") from err
     except KeyboardInterrupt:
-        from drake_dmp.campaign.engine import done_ids
-
-        print(f"interrupted: {len(done_ids(out))} trials kept in {out}; continue with --resume")
+        table = merge(out, config.kind)
+        print(f"interrupted: {table.num_rows} trials kept in {out}; continue with --resume")
+        _write_summary(config, out, table, {"this_run": "interrupted"})
         return 130
-    summary = summarise(result.table, name=config.name, kind=config.kind, trials=config.trials)
-    summary["engine"] = result.engine
-    summary["this_run"] = {
-        "ran": result.ran,
-        "skipped": result.skipped,
-        "wall_seconds": round(result.wall_seconds, 3),
+    extra = {
+        "engine": result.engine,
+        "this_run": {
+            "ran": result.ran,
+            "skipped": result.skipped,
+            "wall_seconds": round(result.wall_seconds, 3),
+        },
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    text = format_summary(summary)
-    (out / "summary.txt").write_text(text + "\n")
-    plot_summary(result.table, summary, str(out / "summary.png"))
-    print(text)
-    print(f"wrote {out / 'trials.parquet'}, summary.json, summary.txt, summary.png")
+    _write_summary(config, out, result.table, extra)
     return 0

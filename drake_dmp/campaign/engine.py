@@ -214,7 +214,7 @@ def run_campaign(
     if check is not None:
         check(config.params)
     data = config.to_dict()
-    done = _prepare(out, data, resume)
+    done = _prepare(out, config, resume)
     ids = [i for i in range(config.trials) if i not in done]
     engine = "dask" if scheduler else "processes"
     t0 = time.perf_counter()
@@ -227,20 +227,28 @@ def run_campaign(
         _collect(rows, out, config.kind, (flush_every, flush_seconds), bar.update)
         bar.close()
     wall = time.perf_counter() - t0
-    table = _merge(out, config.kind)
+    table = merge(out, config.kind)
     return CampaignRun(table, len(ids), len(done), wall, engine)
 
 
-def _prepare(out: Path, data: dict, resume: bool) -> set[int]:
+def check_output(out: str | Path, config: CampaignConfig) -> None:
+    """Raise ``ValueError`` unless ``out`` holds the campaign ``config``."""
+    path = Path(out) / CONFIG
+    if not path.exists():
+        raise ValueError(f"out {out} holds no campaign (no {CONFIG})")
+    stored = yaml.safe_load(path.read_text())
+    if stored != config.to_dict():
+        raise ValueError(
+            f"out {out} holds another campaign ({stored.get('name')!r}, a different "
+            "config); use another --out"
+        )
+
+
+def _prepare(out: Path, config: CampaignConfig, resume: bool) -> set[int]:
     """Check ``out`` against the config; the trial ids already done there."""
     path = out / CONFIG
     if path.exists():
-        stored = yaml.safe_load(path.read_text())
-        if stored != data:
-            raise ValueError(
-                f"out {out} holds another campaign ({stored.get('name')!r}, a different "
-                "config); use another --out"
-            )
+        check_output(out, config)
         done = done_ids(out)
         if done and not resume:
             raise ValueError(
@@ -249,15 +257,20 @@ def _prepare(out: Path, data: dict, resume: bool) -> set[int]:
             )
         return done
     out.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    path.write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
     return set()
 
 
-def _tables(out: Path) -> list[pa.Table]:
+def _files(out: Path) -> list[Path]:
+    """The table (first) and the part files of ``out``."""
     files = sorted((out / PARTS).glob("*.parquet")) if (out / PARTS).exists() else []
     if (out / TABLE).exists():
         files.insert(0, out / TABLE)
-    return [pq.read_table(f) for f in files]
+    return files
+
+
+def _tables(out: Path) -> list[pa.Table]:
+    return [pq.read_table(f) for f in _files(out)]
 
 
 def done_ids(out: str | Path) -> set[int]:
@@ -312,9 +325,15 @@ def stored_rows(out: str | Path, kind: str) -> pa.Table:
     return pa.concat_tables(tables) if tables else schema.empty_table()
 
 
-def _merge(out: Path, kind: str) -> pa.Table:
-    """All rows of ``out`` in one table sorted by trial id (first row of an id kept)."""
-    tables = _tables(out)
+def merge(out: str | Path, kind: str) -> pa.Table:
+    """Merge the rows of ``out`` into its ``trials.parquet`` and return that table.
+
+    Sorted by trial id, the first row of an id kept; the part files read are removed (a
+    part written meanwhile by a running campaign stays for its own merge).
+    """
+    out = Path(out)
+    files = _files(out)
+    tables = [pq.read_table(f) for f in files]
     schema = schema_of(kind)
     if not tables:
         return schema.empty_table()
@@ -323,8 +342,9 @@ def _merge(out: Path, kind: str) -> pa.Table:
     _, first = np.unique(ids, return_index=True)  # sorted ids, first occurrence
     table = table.take(pa.array(first))
     pq.write_table(table, out / TABLE)
-    for f in (out / PARTS).glob("*.parquet") if (out / PARTS).exists() else ():
-        f.unlink()
+    for f in files:
+        if f.parent.name == PARTS:
+            f.unlink()
     return table
 
 
