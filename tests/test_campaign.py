@@ -390,3 +390,17 @@ def test_summarise_only(tmp_path, pool_run):
     assert not list((out / "parts").glob("*.parquet"))
     with pytest.raises(SystemExit, match="holds no campaign"):
         main(["sweep", str(out / "config.yaml"), "--out", str(tmp_path / "x"), "--summarise"])
+
+
+def test_rows_of_an_older_schema_still_merge(tmp_path, pool_run):
+    from drake_dmp.campaign.engine import merge
+
+    out = tmp_path / "old"
+    shutil.copytree(pool_run[0], out)
+    table = pq.read_table(out / TABLE)
+    pq.write_table(table.drop_columns(["steps_fallback_soft"]).slice(0, 2), out / TABLE)
+    (out / "parts").mkdir(exist_ok=True)
+    pq.write_table(table.slice(2), out / "parts" / "new.parquet")
+    merged = merge(out, "obstacle_2d")
+    assert merged.column_names == table.column_names
+    assert merged.column("steps_fallback_soft").to_pylist()[:3] == [None, None, 0]

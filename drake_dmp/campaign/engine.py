@@ -321,8 +321,19 @@ def _collect(
 def stored_rows(out: str | Path, kind: str) -> pa.Table:
     """Every row in ``out`` (table and parts, unmerged, unsorted; nothing is written)."""
     schema = schema_of(kind)
-    tables = [t.select(schema.names).cast(schema) for t in _tables(Path(out))]
+    tables = [_conform(t, schema) for t in _tables(Path(out))]
     return pa.concat_tables(tables) if tables else schema.empty_table()
+
+
+def _conform(table: pa.Table, schema: pa.Schema) -> pa.Table:
+    """``table`` in ``schema``; its missing columns null, its extra columns dropped.
+
+    Rows written by an older version (e.g. before a new status column existed) still merge.
+    """
+    for name in schema.names:
+        if name not in table.column_names:
+            table = table.append_column(name, pa.nulls(table.num_rows, schema.field(name).type))
+    return table.select(schema.names).cast(schema)
 
 
 def merge(out: str | Path, kind: str) -> pa.Table:
@@ -337,7 +348,7 @@ def merge(out: str | Path, kind: str) -> pa.Table:
     schema = schema_of(kind)
     if not tables:
         return schema.empty_table()
-    table = pa.concat_tables([t.select(schema.names).cast(schema) for t in tables])
+    table = pa.concat_tables([_conform(t, schema) for t in tables])
     ids = table.column("trial_id").to_numpy()
     _, first = np.unique(ids, return_index=True)  # sorted ids, first occurrence
     table = table.take(pa.array(first))
