@@ -36,6 +36,27 @@ _log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
+class GraspCriteria:
+    """When a simulated grasp counts as a success (the same in the CLI, the tests, the JSON).
+
+    Attributes:
+        max_final_error_rad: Largest |q(T) - final configuration| over the 20 DoF, rad.
+        max_limit_violation_rad: Largest excursion beyond a joint limit, rad.
+        max_object_displacement_m: Largest distance the cylinder may be pushed, m.
+        all_contacts: Every contact fingertip of the grasp must touch the object.
+    """
+
+    max_final_error_rad: float = 0.05
+    max_limit_violation_rad: float = 1e-3
+    max_object_displacement_m: float = 0.02
+    all_contacts: bool = True
+
+
+#: The criteria of ``drake-dmp grasp`` / ``demo`` and of ``tests/test_grasping.py``.
+SUCCESS_CRITERIA = GraspCriteria()
+
+
+@dataclass(frozen=True)
 class GraspResult:
     """Outcome of one simulated grasp (the first fields are the JSON of ``drake-dmp grasp``).
 
@@ -109,12 +130,41 @@ class GraspResult:
         """Whether every contact fingertip of the grasp touches the object."""
         return set(self.contact_fingers) <= set(self.fingers_in_contact)
 
+    def failures(self, criteria: GraspCriteria = SUCCESS_CRITERIA) -> list[str]:
+        """The criteria this run misses, one readable reason each (empty: a success)."""
+        c, out = criteria, []
+        if not self.final_joint_error_rad < c.max_final_error_rad:
+            out.append(
+                f"final joint error {self.final_joint_error_rad:.3f} rad "
+                f">= {c.max_final_error_rad:g} rad"
+            )
+        if not self.max_joint_limit_violation_rad < c.max_limit_violation_rad:
+            out.append(
+                f"joint limit violation {self.max_joint_limit_violation_rad:.2g} rad "
+                f">= {c.max_limit_violation_rad:g} rad"
+            )
+        if c.all_contacts and not self.all_contacts:
+            missing = sorted(set(self.contact_fingers) - set(self.fingers_in_contact))
+            out.append(f"contact fingers missing: {', '.join(missing)}")
+        if not self.object_displacement_m < c.max_object_displacement_m:
+            out.append(
+                f"object moved {100 * self.object_displacement_m:.1f} cm "
+                f">= {100 * c.max_object_displacement_m:g} cm"
+            )
+        return out
+
+    @property
+    def success(self) -> bool:
+        """Whether the run meets :data:`SUCCESS_CRITERIA`."""
+        return not self.failures()
+
     def to_json_dict(self) -> dict:
-        """The JSON fields of issue 4 (plus mode, generator and duration)."""
+        """The JSON fields of issue 4, mode, generator, duration, success and failures."""
         data = asdict(self)
         out = {k: data[k] for k in self._JSON_FIELDS}
         out["fingers_in_contact"] = list(self.fingers_in_contact)
         out.update(mode=self.mode, generator=self.generator, duration=self.duration)
+        out.update(success=self.success, failures=self.failures())
         return out
 
     def to_json(self) -> str:

@@ -43,11 +43,11 @@ import time
 import warnings
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from drake_dmp.argtypes import n_basis_argument, name_of, output_file
 from drake_dmp.bench.cases import Case, reproduction_errors
 from drake_dmp.bench.machine import machine_info
 from drake_dmp.bench.peers import (
@@ -464,16 +464,24 @@ def to_json(result: BenchmarkResult, checks: dict[str, Any], argv: list[str]) ->
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``drake-dmp bench learning``."""
-    parser.add_argument("--shapes", nargs="+", metavar="NAME", help="LASA shapes (default: all 30)")
+    parser.add_argument(
+        "--shapes",
+        nargs="+",
+        type=name_of(lasa_names(), "LASA shape"),
+        metavar="NAME",
+        help="LASA shapes (default: all 30)",
+    )
     parser.add_argument(
         "--n-basis",
         nargs="+",
-        type=int,
+        type=n_basis_argument(N_SAMPLES),
         default=list(DEFAULT_N_BASIS),
         metavar="N",
         help="numbers of basis functions (default: 3 5 ... 15)",
     )
-    parser.add_argument("--json", type=Path, metavar="FILE", help="write all results to FILE")
+    parser.add_argument(
+        "--json", type=output_file(".json"), metavar="FILE", help="write all results to FILE"
+    )
     parser.add_argument(
         "--refine",
         action=argparse.BooleanOptionalAction,

@@ -29,11 +29,11 @@ import argparse
 import json
 import logging
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from drake_dmp.argtypes import int_range, output_file
 from drake_dmp.bench.machine import machine_info
 from drake_dmp.blas import one_blas_thread
 
@@ -51,9 +51,14 @@ HAND_F, HAND_D, HORIZON, DT = 20, 4, 10, 0.01
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``drake-dmp bench mpc``."""
-    parser.add_argument("--json", type=Path, default=None, help="write the results here")
     parser.add_argument(
-        "--steps", type=int, default=200, help="timed steps per case and backend (default 200)"
+        "--json", type=output_file(".json"), default=None, help="write the results here"
+    )
+    parser.add_argument(
+        "--steps",
+        type=int_range(1, 100_000),
+        default=200,
+        help="timed steps per case and backend (default 200)",
     )
 
 
@@ -256,8 +261,6 @@ def table(cases: list[dict[str, Any]], ratio: dict[str, float]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run the three cases, print the table, write the JSON."""
-    if args.steps < 1:
-        raise SystemExit(f"--steps must be >= 1; got {args.steps}")
     one_blas_thread()  # numpy may have been loaded before this module (tests)
     t0 = time.perf_counter()
     cases = [*bench_fig10(args.steps), *bench_hand(args.steps), *bench_projector(args.steps)]

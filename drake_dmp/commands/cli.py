@@ -12,6 +12,7 @@ import logging
 import sys
 from importlib import import_module
 
+from drake_dmp.argtypes import UsageError
 from drake_dmp.blas import one_blas_thread
 
 # command -> (module, help). "bench" has its own sub-commands below.
@@ -37,9 +38,17 @@ _BENCH = {
 }
 
 
+class _Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line: ``drake-dmp: error: ...`` (exit 2)."""
+
+    def error(self, message: str):
+        """Print one line naming the option and how to get help; exit with status 2."""
+        self.exit(2, f"drake-dmp: error: {message} (see '{self.prog} --help')\n")
+
+
 def _add(subparsers, name: str, module: str, help_text: str) -> None:
     parser = subparsers.add_parser(name, help=help_text, description=help_text)
-    parser.set_defaults(_module=module)
+    parser.set_defaults(_module=module, _prog=parser.prog)
     try:
         import_module(module).add_arguments(parser)
     except ModuleNotFoundError as exc:  # a command whose module is not installed
@@ -58,7 +67,7 @@ def _add_commands(subparsers, commands: dict[str, tuple[str, str]], chosen: str 
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     """Build the argument parser; only the module of the chosen command is imported."""
     argv = sys.argv[1:] if argv is None else argv
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="drake-dmp",
         description="Generalized DMPs and DMP-based MPC on Drake (Krug & Dimitrov 2015).",
     )
@@ -75,7 +84,12 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``drake-dmp`` console script."""
+    """Entry point of the ``drake-dmp`` console script.
+
+    Every option is checked before any work: a user mistake prints one line
+    ``drake-dmp: error: ...`` and exits with status 2 (``SystemExit``); a run that misses its
+    success criteria returns 1.
+    """
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(argv)
     args = parser.parse_args(argv)
@@ -88,10 +102,16 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if getattr(args, "_missing", None):
         parser.error(f"command unavailable: {args._missing}")
-    # Every problem here is small: one BLAS thread keeps the latency tails short (measured:
-    # the MPC's p95 per step was 2-3x worse with two threads on a 2-core machine).
-    with one_blas_thread():
-        return int(import_module(args._module).run(args) or 0)
+    module = import_module(args._module)
+    try:
+        if hasattr(module, "validate"):
+            module.validate(args)
+        # Every problem here is small: one BLAS thread keeps the latency tails short
+        # (measured: the MPC's p95 per step was 2-3x worse with two threads on 2 cores).
+        with one_blas_thread():
+            return int(module.run(args) or 0)
+    except UsageError as err:
+        parser.exit(2, f"drake-dmp: error: {err} (see '{args._prog} --help')\n")
 
 
 if __name__ == "__main__":

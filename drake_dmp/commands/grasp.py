@@ -15,29 +15,65 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-from pathlib import Path
 
-from drake_dmp.hand.grasps import GRASP_TYPES, OBJECTS, START_NAMES
+from drake_dmp.argtypes import UsageError, bounded_float, name_of, output_file
+from drake_dmp.hand.grasps import GRASP_TYPES, OBJECTS, START_NAMES, grasp_key
 
 _log = logging.getLogger(__name__)
+
+#: Longest motion duration τ the commands accept, s (the demonstrations last about 1 s).
+MAX_DURATION = 30.0
+#: ``--type`` values: a grasp key or display name (any case, spaces or dashes).
+grasp_type = name_of(GRASP_TYPES, "grasp type", normalise=grasp_key)
+
+
+def add_type_argument(parser: argparse.ArgumentParser, **kwargs) -> None:
+    """The ``--type`` option shared by ``grasp`` and ``demo`` (its help lists the types)."""
+    names = ", ".join(f"{k} ({v!r})" for k, v in GRASP_TYPES.items())
+    default = kwargs.get("default")
+    parser.add_argument(
+        "--type",
+        type=grasp_type,
+        metavar="TYPE",
+        help=f"grasp type{f' (default {default})' if default else ''}, key or name: {names}",
+        **kwargs,
+    )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``grasp`` options."""
     parser.add_argument("--list", action="store_true", help="list the grasp types and exit")
-    parser.add_argument("--type", help=f"grasp type: {', '.join(GRASP_TYPES)}")
+    add_type_argument(parser)
     parser.add_argument("--object", choices=OBJECTS, default="large", help="cylinder (65/33 mm)")
     parser.add_argument("--start", choices=START_NAMES, default="open", help="start configuration")
-    parser.add_argument("--mode", choices=("open-loop", "closed-loop"), default="open-loop")
+    parser.add_argument(
+        "--mode",
+        choices=("open-loop", "closed-loop"),
+        default="open-loop",
+        help="open loop (the DS alone) or closed loop (the DS kept in a band around the "
+        "measured joints); default open-loop",
+    )
     parser.add_argument(
         "--generator",
         choices=("mpc", "generalized-dmp"),
         default="mpc",
         help="motion generator: the implicit DS (8) or the MPC (14)/(15) with joint limits",
     )
-    parser.add_argument("--duration", type=float, help="motion duration τ in s")
-    parser.add_argument("--json", type=Path, help="write the result as JSON here")
-    parser.add_argument("--html", type=Path, help="write a self-contained HTML replay here")
+    parser.add_argument(
+        "--duration",
+        type=bounded_float(0.0, MAX_DURATION, unit="s"),
+        metavar="SECONDS",
+        help="motion duration τ in s (default: the demonstrations' mean duration)",
+    )
+    parser.add_argument(
+        "--json", type=output_file(".json"), metavar="FILE", help="write the result as JSON here"
+    )
+    parser.add_argument(
+        "--html",
+        type=output_file(".html"),
+        metavar="FILE",
+        help="write a self-contained HTML replay here",
+    )
     parser.add_argument("--no-meshcat", action="store_true", help="do not start Meshcat")
     parser.add_argument(
         "--realtime", action="store_true", help="play at real time (default: as fast as possible)"
@@ -73,24 +109,37 @@ def summary_line(result) -> str:
     )
 
 
+def verdict(result) -> str:
+    """``PASS`` or ``FAIL: <each missed criterion>`` of a grasp result."""
+    failures = result.failures()
+    return "PASS" if not failures else "FAIL: " + "; ".join(failures)
+
+
+def validate(args: argparse.Namespace) -> None:
+    """Checks across options (before any work).
+
+    Raises:
+        UsageError: For a missing ``--type`` or ``--html`` with ``--no-meshcat``.
+    """
+    if args.list:
+        return
+    if not args.type:
+        raise UsageError("the option --type is required; 'drake-dmp grasp --list' lists them")
+    if args.html is not None and args.no_meshcat:
+        raise UsageError("--html records through Meshcat; drop --no-meshcat")
+
+
 def run(args: argparse.Namespace) -> int:
-    """Run the ``grasp`` command."""
+    """Run the ``grasp`` command: 0 if the grasp meets its success criteria, else 1."""
     if args.list:
         _print_list()
         return 0
-    if not args.type:
-        raise SystemExit("drake-dmp grasp: --type is required (see --list)")
-    if args.html is not None and args.no_meshcat:
-        raise SystemExit("drake-dmp grasp: --html records through Meshcat; drop --no-meshcat")
     from drake_dmp.diagrams.grasp_runs import run_grasp
     from drake_dmp.diagrams.grasping import GraspSettings
     from drake_dmp.hand.grasps import load_grasps
 
     library = load_grasps()
-    try:
-        grasp = library.grasp(args.type)
-    except ValueError as err:
-        raise SystemExit(f"drake-dmp grasp: {err}") from err
+    grasp = library.grasp(args.type)
     meshcat = None
     if not args.no_meshcat:
         from pydrake.geometry import StartMeshcat
@@ -110,9 +159,10 @@ def run(args: argparse.Namespace) -> int:
         realtime_rate=1.0 if args.realtime else 0.0,
     )
     print(summary_line(result))
+    print(verdict(result))
     if args.json is not None:
         args.json.write_text(json.dumps(result.to_json_dict(), indent=2) + "\n")
         print(f"wrote {args.json}")
     if args.html is not None:
         print(f"wrote {args.html}")
-    return 0
+    return 0 if result.success else 1

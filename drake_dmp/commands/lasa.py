@@ -9,18 +9,20 @@ demonstration in its original units (mm) at its sample times, as in
 from __future__ import annotations
 
 import argparse
-import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 
+from drake_dmp.argtypes import n_basis_argument, name_of, output_file
 from drake_dmp.demonstrations.lasa import lasa_names, load_lasa
 from drake_dmp.demonstrations.recordings import DemonstrationWarning, ProcessedDemonstrations
 from drake_dmp.learning.learn import learn
 from drake_dmp.model.primitives import PrimitiveSet
 
 DEFAULT_SHAPE = "Angle"
+#: Samples per demonstration after preprocessing.
+N_SAMPLES = 100
 
 
 def reproduction_errors(
@@ -68,28 +70,33 @@ def plot(
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``drake-dmp lasa``."""
     parser.add_argument(
-        "--shape", default=DEFAULT_SHAPE, help=f"LASA shape name (default: {DEFAULT_SHAPE})"
+        "--shape",
+        default=DEFAULT_SHAPE,
+        type=name_of(lasa_names(), "LASA shape"),
+        metavar="NAME",
+        help=f"LASA shape name, case-sensitive (default: {DEFAULT_SHAPE})",
     )
     parser.add_argument(
-        "--n-basis", type=int, default=5, metavar="N", help="basis functions per DoF (default: 5)"
+        "--n-basis",
+        type=n_basis_argument(N_SAMPLES),
+        default=5,
+        metavar="N",
+        help="basis functions per DoF, 1 to 20 (default: 5)",
     )
     parser.add_argument(
-        "--png", type=Path, metavar="FILE", help="write the plot to FILE (default: lasa_SHAPE.png)"
+        "--png",
+        type=output_file(".png"),
+        metavar="FILE",
+        help="write the plot to FILE (default: lasa_SHAPE.png)",
     )
 
 
 def run(args: argparse.Namespace) -> int:
     """Learn, print the MSEs, write the plot."""
-    if args.shape not in lasa_names():
-        print(
-            f"error: unknown LASA shape {args.shape!r}; expected one of {lasa_names()}",
-            file=sys.stderr,
-        )
-        return 2
     with warnings.catch_warnings():
         # LASA demonstrations end while still moving; the benchmark reports it.
         warnings.simplefilter("ignore", DemonstrationWarning)
-        demos = load_lasa(args.shape).preprocess(n_samples=100)
+        demos = load_lasa(args.shape).preprocess(n_samples=N_SAMPLES)
     fits = {
         "fixed basis": learn(demos, args.n_basis, optimize_basis=False),
         "optimised basis": learn(demos, args.n_basis),

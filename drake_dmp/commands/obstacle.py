@@ -6,6 +6,8 @@ import argparse
 import json
 import logging
 
+from drake_dmp.argtypes import output_file
+
 logger = logging.getLogger(__name__)
 
 
@@ -16,8 +18,44 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--scenario", required=True, choices=SCENARIOS, help="which of the paper's figures"
     )
-    parser.add_argument("--png", metavar="FILE", help="write the figure (PNG)")
-    parser.add_argument("--json", metavar="FILE", help="write the per-run summary (JSON)")
+    parser.add_argument(
+        "--png", type=output_file(".png"), metavar="FILE", help="write the figure (PNG)"
+    )
+    parser.add_argument(
+        "--json",
+        type=output_file(".json"),
+        metavar="FILE",
+        help="write the per-run summary (JSON)",
+    )
+
+
+def _sci(value: float | None) -> str:
+    """``1.23e-04``; ``-`` for None and ``0`` for |value| < 1e-12 (never ``-0.00e+00``)."""
+    if value is None:
+        return "-"
+    return "0" if abs(value) < 1e-12 else f"{value:.2e}"
+
+
+def format_table(data: dict) -> str:
+    """The printed table of :func:`drake_dmp.diagrams.obstacle_2d.summary` (units named)."""
+    lines = [
+        f"scenario {data['scenario']}: {len(data['runs'])} runs, demonstrations' extent "
+        f"{data['extent']:.3f} (lengths in the task's units u, times in ms)",
+        f"{'run':<26} {'min dist u':>10} {'goal dist u':>11} {'violation u':>11} "
+        f"{'median ms':>9} {'p95 ms':>8} {'fallbacks':>9}",
+    ]
+    for r in data["runs"]:
+        lines.append(
+            f"{r['label']:<26} {_sci(r['min_signed_distance']):>10} "
+            f"{_sci(r['final_goal_distance']):>11} {_sci(r['max_constraint_violation']):>11} "
+            f"{r['solve_ms']['median']:>9.3f} {r['solve_ms']['p95']:>8.3f} "
+            f"{r['fallback_steps']:>9d}"
+        )
+    lines.append(
+        "min dist: smallest signed distance to the obstacle or constraint (< 0 inside); "
+        "fallbacks: steps not solved by the main QP"
+    )
+    return "\n".join(lines)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -27,18 +65,7 @@ def run(args: argparse.Namespace) -> int:
 
     result = run_scenario(args.scenario)
     data = summary(result)
-    print(f"scenario {data['scenario']}: {len(data['runs'])} runs, extent {data['extent']:.3f}")
-    print(
-        f"{'run':<26} {'min sd':>10} {'goal dist':>10} {'violation':>10} "
-        f"{'median ms':>9} {'p95 ms':>8} {'fallback':>8}"
-    )
-    for r in data["runs"]:
-        sd = "-" if r["min_signed_distance"] is None else f"{r['min_signed_distance']:.2e}"
-        print(
-            f"{r['label']:<26} {sd:>10} {r['final_goal_distance']:>10.2e} "
-            f"{r['max_constraint_violation']:>10.1e} {r['solve_ms']['median']:>9.3f} "
-            f"{r['solve_ms']['p95']:>8.3f} {r['fallback_steps']:>8d}"
-        )
+    print(format_table(data))
     if args.png:
         plot_scenario(result, args.png)
         print(f"wrote {args.png}")
