@@ -79,6 +79,7 @@ def test_hand_problem_limits_bind():
     assert np.all(q <= limits[:, 1] + 1e-6)
 
 
-def test_steps_must_be_positive():
-    with pytest.raises(SystemExit, match="--steps must be >= 1"):
+def test_steps_must_be_positive(capsys):
+    with pytest.raises(SystemExit, match="2"):
         main(["bench", "mpc", "--steps", "0"])
+    assert "argument --steps: expected an integer in [1, 100000]" in capsys.readouterr().err

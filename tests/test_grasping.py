@@ -28,6 +28,7 @@ def _check(result, library):
     assert result.max_joint_limit_violation_rad < 1e-3
     assert set(library.grasp(result.grasp).contact_fingers) <= set(result.fingers_in_contact)
     assert result.object_displacement_m < 0.02
+    assert result.success, result.failures()  # the CLI's criteria agree with these
 
 
 def _finish_times(result, fraction=0.05):

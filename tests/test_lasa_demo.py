@@ -1,5 +1,7 @@
 import re
 
+import pytest
+
 from drake_dmp.commands.cli import main
 
 
@@ -18,5 +20,6 @@ def test_lasa_command_prints_errors_and_writes_plot(tmp_path, capsys):
 
 
 def test_lasa_command_rejects_unknown_shape(capsys):
-    assert main(["lasa", "--shape", "Nope"]) == 2
+    with pytest.raises(SystemExit, match="2"):
+        main(["lasa", "--shape", "Nope"])
     assert "unknown LASA shape 'Nope'" in capsys.readouterr().err
