@@ -98,7 +98,7 @@ def test_banded_dmp_restarts_only_outside_the_band(learned):
     measured[1, 0] += 0.05  # inside the band
     dmp.GetInputPort("measured").FixValue(context, measured.ravel())
     expected = x.copy()
-    expected[0] = [measured[0, 0] - 0.1, -1.0]  # band edge, measured velocity
+    expected[0] = [measured[0, 0] - 0.1, 0.3]  # band edge, the DS's own velocity
     out = dmp.GetOutputPort("feedback_state").Eval(context).reshape(F, 2)
     np.testing.assert_allclose(out, expected, atol=1e-15)
     task = dmp.GetOutputPort("feedback_task_state").Eval(context).reshape(F, 2)
@@ -243,3 +243,12 @@ def test_recovers_from_a_push(library, learned, mode):
     simulator.AdvanceTo(gd.references.duration * settings.motion_phase + settings.settle_time)
     q_end = gd.hand.to_controlled(gd.plant.GetPositions(plant_context, instance))
     assert np.abs(q_end - gd.goal).max() < 0.05
+    # The command right after the push: the DS restarts from the band's edge with its own
+    # velocity, so it does not integrate the servo's rebound. Measured per 10 ms sample of
+    # the commanded MFJ2: open loop 0.008 rad, closed loop 0.118 rad (0.185 rad when the
+    # restart took the measured velocity); commanded velocity 0.83 / 12.0 (28.9) rad/s.
+    log = gd.desired_log.FindLog(context)
+    t, q_cmd = log.sample_times(), log.data()[f]
+    after = (t >= 0.3 - 1e-9) & (t <= 0.4)
+    jump = np.abs(np.diff(q_cmd[after])).max()
+    assert jump < (0.02 if mode == "open-loop" else 0.15), f"commanded jump {jump:.3f} rad"

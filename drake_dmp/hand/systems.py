@@ -182,7 +182,10 @@ class BandedDmp(GeneralizedDmp):
     ``x̂ = Π(x, x_m)`` (outputs ``feedback_state``, shifted, for a projector, and
     ``feedback_task_state``, task units, for an MPC): each DoF whose position is within
     ``band`` of the measured one keeps its own state; a DoF further away restarts from the
-    nearest state of the band, ``[q_m ± band, q̇_m]``. ``state`` (the PD reference) is the
+    band's edge ``q_m ± band`` with the DS's own velocity (not the measured one: after a push
+    the servo's transient velocity would be integrated into the command, measured on the
+    tripod push test: commanded MFJ2 velocity 28.9 rad/s with the measured velocity, 12.0
+    rad/s with the DS's own, 0.83 rad/s open loop). ``state`` (the PD reference) is the
     DS's own x. ``band = 0`` restarts every DoF from the measurement at every step (pure
     state feedback; the PD then sees only a one-step error and the hand loses its
     stiffness), ``band = inf`` is the open-loop DS.
@@ -222,7 +225,8 @@ class BandedDmp(GeneralizedDmp):
         error = x[:, 0] - measured[:, 0]
         out = np.abs(error) > self.band
         x[out, 0] = measured[out, 0] + np.sign(error[out]) * self.band
-        x[out, 1] = measured[out, 1]
+        # the velocity stays the DS's own: the measured one after a push or a contact is a
+        # servo transient (tens of rad/s) that the DS would integrate into its command
         return x
 
     def _calc_feedback_task(self, context, output) -> None:
