@@ -24,13 +24,11 @@ def test_json_schema(report):
     cases = report["cases"]
     pairs = {(c["name"], c["backend"]) for c in cases}
     assert pairs == {
-        ("fig10", bench_mpc.FAST),
-        ("fig10", bench_mpc.REFERENCE),
-        ("hand", bench_mpc.FAST),
-        ("hand", bench_mpc.REFERENCE),
+        *((case, b) for case in ("fig10", "hand") for b in (bench_mpc.FAST, *bench_mpc.REFERENCES)),
         ("projector", bench_mpc.PROJECTOR_FAST),
         ("projector", bench_mpc.REFERENCE),
     }
+    assert "clarabel" in bench_mpc.REFERENCES
     for c in cases:
         assert isinstance(c["backend"], str)
         assert c["steps"] == 3
@@ -54,8 +52,28 @@ def test_numbers_are_finite(report):
     fast = [c for c in report["cases"] if c["backend"] == bench_mpc.FAST]
     assert all(set(c["statuses"]) == {"solved"} for c in fast)
     for c in report["cases"]:
+        assert 0.0 <= c["solve_rate"] <= 1.0
         if c["name"] != "projector":
             assert sum(c["statuses"].values()) >= c["steps"]
+            total = sum(c["statuses"].values())
+            assert c["solve_rate"] == pytest.approx(c["statuses"].get("solved", 0) / total)
+            assert c["log_messages"] >= 0
+    assert all(c["solve_rate"] == 1.0 for c in fast)
+
+
+def test_table_shows_solve_rates_and_no_log_lines(capsys):
+    """Solver and fallback messages are counted into the JSON, never printed in the table."""
+    assert main(["bench", "mpc", "--steps", "40"]) == 0
+    captured = capsys.readouterr()
+    assert "WARNING" not in captured.out + captured.err
+    assert "Clarabel returns" not in captured.out + captured.err
+    rows = [line.split() for line in captured.out.splitlines()]
+    header = next(r for r in rows if r[:1] == ["case"])
+    assert "solved" in header
+    body = [r for r in rows if r[:1] in (["fig10"], ["hand"])]
+    assert len(body) == 2 * (1 + len(bench_mpc.REFERENCES))
+    for r in body:
+        assert r[-2].endswith("%")  # the solve rate beside the times
 
 
 def test_projector_paths_agree(report):

@@ -39,9 +39,14 @@ from drake_dmp.blas import one_blas_thread
 
 logger = logging.getLogger(__name__)
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 FAST = "condensed"
 REFERENCE = "mathprog"
+#: Every sparse backend through Drake's MathematicalProgram that the table compares: OSQP
+#: (the timing reference of the ratio) and Clarabel (interior point). Neither solves every
+#: step of these problems (measured, 200 steps: fig10 66 % / 86 %, hand 91 % / 93 %); the
+#: table prints each one's solve rate beside its time.
+REFERENCES = (REFERENCE, "clarabel")
 PROJECTOR_FAST = "project"
 #: Targets of issue 3 (median per step, ms) and the required speed-up on "hand".
 TARGETS_MS = {"fig10": 0.5, "hand": 2.0}
@@ -113,32 +118,88 @@ def _stats(ms: list[float]) -> dict[str, float]:
     return {"median_ms": float(np.median(a)), "p95_ms": float(np.percentile(a, 95))}
 
 
-def _time_mpcs(mpcs: dict[str, Any], starts: np.ndarray, k_max: int, n_steps: int):
-    """Closed loops of every controller; ``(times, status counts)``.
+class _CountingHandler(logging.Handler):
+    """Counts the log records of a backend's steps instead of printing them."""
 
-    The controllers take turns run by run (same start, k = 0 .. k_max-1 each), so both
-    see the same machine load while neither evicts the other's caches every step.
+    def __init__(self) -> None:
+        super().__init__(level=logging.INFO)
+        self.counts: dict[str, int] = {}
+        self.current = ""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if record.levelno >= logging.WARNING or record.name == "drake":
+            self.counts[self.current] = self.counts.get(self.current, 0) + 1
+
+
+class _CapturedLogs:
+    """Route the MPC's fallback warnings and Drake's solver messages into a counter.
+
+    The table stays readable; the counts go into the JSON (``log_messages``).
+    """
+
+    _NAMES = ("drake_dmp", "drake")
+
+    def __enter__(self) -> _CountingHandler:
+        self.handler = _CountingHandler()
+        self.saved = []
+        for name in self._NAMES:
+            log = logging.getLogger(name)
+            self.saved.append((log, log.propagate, log.level, list(log.handlers)))
+            log.handlers = [self.handler]
+            log.propagate = False
+            log.setLevel(logging.INFO)
+        return self.handler
+
+    def __exit__(self, *exc) -> None:
+        for log, propagate, level, handlers in self.saved:
+            log.handlers, log.propagate = handlers, propagate
+            log.setLevel(level)
+
+
+def _time_mpcs(mpcs: dict[str, Any], starts: np.ndarray, k_max: int, n_steps: int):
+    """Closed loops of every controller; ``(times, status counts, log message counts)``.
+
+    The controllers take turns run by run (same start, k = 0 .. k_max-1 each), so all
+    see the same machine load while none evicts the others' caches every step.
     """
     times = {name: [] for name in mpcs}
     statuses = {name: {} for name in mpcs}
     run = 0
-    while min(len(t) for t in times.values()) < n_steps:
-        for name, mpc in mpcs.items():
-            x = starts[run % len(starts)].copy()
-            mpc.reset()
-            for k in range(k_max):
-                if len(times[name]) >= n_steps:
-                    break
-                t0 = time.perf_counter()
-                step = mpc.step(k, x)
-                ms = (time.perf_counter() - t0) * 1e3
-                if run > 0 or k > 0:  # the very first step sets the solvers up
-                    times[name].append(ms)
-                count = statuses[name]
-                count[step.status.value] = count.get(step.status.value, 0) + 1
-                x = step.next_state
-        run += 1
-    return times, {n: dict(sorted(s.items())) for n, s in statuses.items()}
+    with _CapturedLogs() as logs:
+        while min(len(t) for t in times.values()) < n_steps:
+            for name, mpc in mpcs.items():
+                logs.current = name
+                x = starts[run % len(starts)].copy()
+                mpc.reset()
+                for k in range(k_max):
+                    if len(times[name]) >= n_steps:
+                        break
+                    t0 = time.perf_counter()
+                    step = mpc.step(k, x)
+                    ms = (time.perf_counter() - t0) * 1e3
+                    if run > 0 or k > 0:  # the very first step sets the solvers up
+                        times[name].append(ms)
+                    count = statuses[name]
+                    count[step.status.value] = count.get(step.status.value, 0) + 1
+                    x = step.next_state
+            run += 1
+    messages = {name: logs.counts.get(name, 0) for name in mpcs}
+    return times, {n: dict(sorted(s.items())) for n, s in statuses.items()}, messages
+
+
+def _mpc_row(name: str, backend: str, times, statuses, messages, **extra) -> dict[str, Any]:
+    """One row of a case: timing, statuses, the solve rate and the captured log messages."""
+    st = statuses[backend]
+    return {
+        "name": name,
+        "backend": backend,
+        **_stats(times[backend]),
+        "steps": len(times[backend]),
+        "statuses": st,
+        "solve_rate": st.get("solved", 0) / max(1, sum(st.values())),
+        "log_messages": messages[backend],
+        **extra,
+    }
 
 
 def _mpc(label: str, prims, **options):
@@ -154,25 +215,17 @@ def bench_fig10(n_steps: int) -> list[dict[str, Any]]:
     """Case (a): the Fig. 10 problem with its constraint active."""
     prims, con, starts = fig10_problem()
     k_active = round(con.t_end / DT)  # steps k < 70 impose it on x[k+1 .. k+P]
-    mpcs = {b: _mpc(b, prims, constraints=[con]) for b in (FAST, REFERENCE)}
-    times, statuses = _time_mpcs(mpcs, starts, k_active, n_steps)
-    return [
-        {"name": "fig10", "backend": b, **_stats(times[b]), "steps": len(times[b]),
-         "statuses": statuses[b], "F": 2, "D": prims.n_demos, "P": HORIZON}
-        for b in mpcs
-    ]  # fmt: skip
+    mpcs = {b: _mpc(b, prims, constraints=[con]) for b in (FAST, *REFERENCES)}
+    timed = _time_mpcs(mpcs, starts, k_active, n_steps)
+    return [_mpc_row("fig10", b, *timed, F=2, D=prims.n_demos, P=HORIZON) for b in mpcs]
 
 
 def bench_hand(n_steps: int) -> list[dict[str, Any]]:
     """Case (b): F = 20, D = 4, P = 10 with joint position limits."""
     prims, limits, starts = hand_problem()
-    mpcs = {b: _mpc(b, prims, position_limits=limits) for b in (FAST, REFERENCE)}
-    times, statuses = _time_mpcs(mpcs, starts, 120, n_steps)
-    return [
-        {"name": "hand", "backend": b, **_stats(times[b]), "steps": len(times[b]),
-         "statuses": statuses[b], "F": HAND_F, "D": HAND_D, "P": HORIZON}
-        for b in mpcs
-    ]  # fmt: skip
+    mpcs = {b: _mpc(b, prims, position_limits=limits) for b in (FAST, *REFERENCES)}
+    timed = _time_mpcs(mpcs, starts, 120, n_steps)
+    return [_mpc_row("hand", b, *timed, F=HAND_F, D=HAND_D, P=HORIZON) for b in mpcs]
 
 
 def bench_projector(n_steps: int) -> list[dict[str, Any]]:
@@ -188,6 +241,7 @@ def bench_projector(n_steps: int) -> list[dict[str, Any]]:
     solver = make_qp_solver(REFERENCE)
     ready = False
     max_err = 0.0
+    solved = 0
     for i in range(n_steps + 1):
         k = i % 120
         R = table.window(k, 0)[0][0]  # (F, D, 2)
@@ -208,13 +262,15 @@ def bench_projector(n_steps: int) -> list[dict[str, Any]]:
         if i > 0:
             times[PROJECTOR_FAST].append((t1 - t0) * 1e3)
             times[REFERENCE].append((t2 - t1) * 1e3)
+        solved += int(res.ok and i > 0)
         if res.ok:  # λ may be non-unique inside the hull; the projection R λ is unique
             lam = res.x.reshape(HAND_F, HAND_D)
             diff = np.einsum("fd,fdi->fi", lam - fast.weights, R)
             max_err = max(max_err, float(np.abs(diff).max()))
+    rates = {PROJECTOR_FAST: 1.0, REFERENCE: solved / n_steps}  # enumeration is exact
     return [
         {"name": "projector", "backend": b, **_stats(times[b]), "steps": len(times[b]),
-         "F": HAND_F, "D": HAND_D, "max_projection_difference": max_err}
+         "solve_rate": rates[b], "F": HAND_F, "D": HAND_D, "max_projection_difference": max_err}
         for b in times
     ]  # fmt: skip
 
@@ -230,7 +286,7 @@ def _machine() -> dict[str, Any]:
 
 
 def ratios(cases: list[dict[str, Any]]) -> dict[str, float]:
-    """Reference median / fast median per case name."""
+    """Reference (MathematicalProgram + OSQP) median / fast median per case name."""
     by = {(c["name"], c["backend"]): c["median_ms"] for c in cases}
     out = {}
     for name in dict.fromkeys(c["name"] for c in cases):
@@ -242,20 +298,28 @@ def ratios(cases: list[dict[str, Any]]) -> dict[str, float]:
 
 
 def table(cases: list[dict[str, Any]], ratio: dict[str, float]) -> str:
-    """The printed table (``solved``: share of steps whose QP was solved, no fallback)."""
+    """The printed table.
+
+    ``solved``: share of the steps whose main QP was solved (no fallback); ``log``: solver
+    and fallback messages captured during the timed steps (counted, not printed).
+    """
     head = (
-        f"{'case':<10} {'backend':<15} {'median ms':>10} {'p95 ms':>9} {'ratio':>7} {'solved':>7}"
+        f"{'case':<10} {'backend':<15} {'median ms':>10} {'p95 ms':>9} {'ratio':>7} "
+        f"{'solved':>7} {'log':>5}"
     )
     lines = [head]
     for c in cases:
-        fast = c["backend"] in (FAST, PROJECTOR_FAST)
-        r = "" if fast else f"{ratio.get(c['name'], float('nan')):6.1f}x"
-        st = c.get("statuses")
-        solved = f"{st.get('solved', 0) / max(1, sum(st.values())):6.0%}" if st else ""
+        r = f"{ratio[c['name']]:6.1f}x" if c["backend"] == REFERENCE and c["name"] in ratio else ""
+        solved = f"{c['solve_rate']:6.1%}" if "solve_rate" in c else ""
+        log = str(c["log_messages"]) if "log_messages" in c else ""
         lines.append(
             f"{c['name']:<10} {c['backend']:<15} {c['median_ms']:10.3f} {c['p95_ms']:9.3f} "
-            f"{r:>7} {solved:>7}"
+            f"{r:>7} {solved:>7} {log:>5}"
         )
+    lines.append(
+        f"ratio: {REFERENCE} median / fast median; solved: steps whose QP was solved "
+        "without a fallback; log: solver/fallback messages captured (see the JSON)"
+    )
     return "\n".join(lines)
 
 
