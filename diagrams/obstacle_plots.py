@@ -1,19 +1,27 @@
 """Figures of the 2-D scenarios in the paper's style (:mod:`drake_dmp.diagrams.obstacle_2d`).
 
-Pink demonstrations, dashed black controller positions, grey obstacle / constraint.
+Pink demonstrations, dashed black controller positions, grey obstacle / constraint. Each
+function draws into the axes it is given (``ax=`` / ``axes=``) or into a new
+:class:`matplotlib.figure.Figure` (no pyplot, no backend forced), and returns the figure;
+:func:`plot_scenario` writes it to a file if asked.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon
 
 from drake_dmp.diagrams.obstacle_2d import (
     DT,
     FIG11_OBSTACLE_VERTICES,
     ScenarioResult,
 )
+from drake_dmp.plotting import DEMO_COLOR, axes_grid
 
-PINK = "#f4a6c6"
+PINK = DEMO_COLOR
 
 
 def _plot_demos(ax, curves, x: int, y: int | None = None) -> None:
@@ -25,14 +33,17 @@ def _plot_demos(ax, curves, x: int, y: int | None = None) -> None:
             ax.plot(x(c), y(c), color=PINK, lw=2.5, zorder=1)
 
 
-def plot_fig8(result: ScenarioResult, path: str) -> None:
-    """Fig. 8: (a) position, (b) velocity, (c) phase plane; (d)-(f) the same under pushes."""
-    import matplotlib
+def plot_fig8(result: ScenarioResult, *, axes=None) -> Figure:
+    """Fig. 8: (a) position, (b) velocity, (c) phase plane; (d)-(f) the same under pushes.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Args:
+        result: The ``fig8`` scenario.
+        axes: A (2, 3) array of axes to draw into (default: a new figure).
 
-    fig, axes = plt.subplots(2, 3, figsize=(13, 7.5))
+    Returns:
+        The figure of ``axes``.
+    """
+    fig, axes = axes_grid(axes, (2, 3), figsize=(13, 7.5))
     free = [r for r in result.runs if not r.pushes]
     pushed = [r for r in result.runs if r.pushes]
     for row, runs in ((0, free), (1, pushed)):
@@ -69,9 +80,7 @@ def plot_fig8(result: ScenarioResult, path: str) -> None:
         "(pink: demonstrations, dashed: DS (8), x: push)",
         fontsize=11,
     )
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
 
 
 # -- the MPC diagram --------------------------------------------------------------------------
@@ -86,15 +95,19 @@ def _plane_axes(ax, result: ScenarioResult) -> None:
     ax.grid(alpha=0.3)
 
 
-def plot_fig10(result: ScenarioResult, path: str) -> None:
-    """Fig. 10: (a) obstacle space with the constraint and predicted windows, (b) positions."""
-    import matplotlib
+def plot_fig10(result: ScenarioResult, *, axes=None) -> Figure:
+    """Fig. 10: (a) obstacle space with the constraint and predicted windows, (b) positions.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Args:
+        result: The ``fig10`` scenario.
+        axes: Two axes to draw into (default: a new figure).
 
+    Returns:
+        The figure of ``axes``.
+    """
     c = result.info["constraint"]
-    fig, (ax, axq) = plt.subplots(1, 2, figsize=(13, 5.5), gridspec_kw={"width_ratios": [1, 1.2]})
+    fig, grid = axes_grid(axes, (1, 2), figsize=(13, 5.5), width_ratios=[1, 1.2])
+    ax, axq = grid.ravel()
     _plane_axes(ax, result)
     # forbidden side h^T q + e > 0 of the constraint line, shaded
     xs = np.array([-1.3, 0.3])
@@ -130,20 +143,21 @@ def plot_fig10(result: ScenarioResult, path: str) -> None:
     axq.set(xlabel="t [s]", ylabel="q", title="(b) positions")
     axq.grid(alpha=0.3)
     fig.suptitle("Fig. 10: MPC (14) with one half-plane constraint, P = 10", fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
 
 
-def plot_fig11(result: ScenarioResult, path: str) -> None:
-    """Fig. 11: obstacle avoidance with constraints from the ray cast (16), eight starts."""
-    import matplotlib
+def plot_fig11(result: ScenarioResult, *, ax=None) -> Figure:
+    """Fig. 11: obstacle avoidance with constraints from the ray cast (16), eight starts.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Polygon
+    Args:
+        result: The ``fig11`` scenario.
+        ax: Axes to draw into (default: a new figure).
 
-    fig, ax = plt.subplots(figsize=(7.5, 6.5))
+    Returns:
+        The figure of ``ax``.
+    """
+    fig, grid = axes_grid(None if ax is None else [[ax]], (1, 1), figsize=(7.5, 6.5))
+    ax = grid[0, 0]
     _plane_axes(ax, result)
     ob = result.info["obstacle"]
     verts = FIG11_OBSTACLE_VERTICES
@@ -158,14 +172,20 @@ def plot_fig11(result: ScenarioResult, path: str) -> None:
     del ob
     tau = result.info["duration"]
     ax.set_title(f"Fig. 11: automatic constraint update by (16), P = 5, τ = {tau:g} s", fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
 
 
 PLOTS = {"fig8": plot_fig8, "fig10": plot_fig10, "fig11": plot_fig11}
 
 
-def plot_scenario(result: ScenarioResult, path: str) -> None:
-    """Draw ``result`` in the paper's style to ``path`` (PNG)."""
-    PLOTS[result.scenario](result, path)
+def plot_scenario(result: ScenarioResult, path: str | Path | None = None, *, dpi: int = 120):
+    """Draw ``result`` in the paper's style; write it to ``path`` if given.
+
+    Returns:
+        The new :class:`~matplotlib.figure.Figure`.
+    """
+    fig = PLOTS[result.scenario](result)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=dpi)
+    return fig

@@ -13,12 +13,14 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from drake_dmp.argtypes import n_basis_argument, name_of, output_file
 from drake_dmp.demonstrations.lasa import lasa_names, load_lasa
 from drake_dmp.demonstrations.recordings import DemonstrationWarning, ProcessedDemonstrations
 from drake_dmp.learning.learn import learn
 from drake_dmp.model.primitives import PrimitiveSet
+from drake_dmp.plotting import plot_reproductions
 
 DEFAULT_SHAPE = "Angle"
 #: Samples per demonstration after preprocessing.
@@ -37,34 +39,16 @@ def reproduction_errors(
     return float(np.mean(pos)), float(np.mean(vel))
 
 
-def plot(
-    demos: ProcessedDemonstrations, fits: dict[str, PrimitiveSet], path: Path, title: str
-) -> None:
-    """Plot the demonstrations (x-y) and each fit's reproductions into ``path``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(fits), figsize=(5 * len(fits), 4.5), squeeze=False)
-    for ax, (label, primitives) in zip(axes[0], fits.items(), strict=True):
-        for d, (t, q) in enumerate(zip(demos.raw_times, demos.raw_positions, strict=True)):
-            r = primitives.reproduce(d, times=t).positions
-            ax.plot(
-                q[:, 0], q[:, 1], color="#f0a0c0", lw=2.5, label="demonstration" if d == 0 else None
-            )
-            ax.plot(
-                r[:, 0], r[:, 1], "--", color="k", lw=1.2, label="reproduction" if d == 0 else None
-            )
-        ax.set_title(label)
-        ax.set_xlabel("x (mm)")
-        ax.set_ylabel("y (mm)")
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.legend(loc="best", fontsize=8)
+def plot(demos: ProcessedDemonstrations, fits: dict[str, PrimitiveSet], title: str) -> Figure:
+    """The demonstrations (x-y) and each fit's reproductions, one panel per fit."""
+    fig = Figure(figsize=(5 * len(fits), 4.5))
+    axes = fig.subplots(1, len(fits), squeeze=False)[0]
+    for ax, (label, primitives) in zip(axes, fits.items(), strict=True):
+        plot_reproductions(primitives, demos.raw_times, demos.raw_positions, ax=ax)
+        ax.set(title=label, xlabel="x (mm)", ylabel="y (mm)")
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -108,6 +92,6 @@ def run(args: argparse.Namespace) -> int:
         pos, vel = reproduction_errors(primitives, demos)
         print(f"{label:<16}{pos:>20.4g}{vel:>26.4g}")
     path = args.png or Path(f"lasa_{args.shape}.png")
-    plot(demos, fits, path, f"LASA {args.shape}, N = {args.n_basis}")
+    plot(demos, fits, f"LASA {args.shape}, N = {args.n_basis}").savefig(path, dpi=120)
     print(f"wrote {path}")
     return 0
