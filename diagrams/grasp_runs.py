@@ -28,7 +28,7 @@ from drake_dmp.diagrams.grasping import (
 from drake_dmp.hand.grasps import GraspLibrary, load_grasps
 from drake_dmp.hand.names import CONTROLLED_DOF_NAMES, FINGERS, JOINT_PREFIX
 from drake_dmp.hand.primitives import learn_grasps
-from drake_dmp.hand.scene import CYLINDERS, set_camera
+from drake_dmp.hand.scene import CYLINDERS, frame_points, label_runs, set_camera
 from drake_dmp.model import checks
 from drake_dmp.model.primitives import PrimitiveSet
 
@@ -254,6 +254,38 @@ def _check_arguments(grasp, object, mode, realtime_rate, settings, primitives, m
         checks.instance("meshcat", meshcat, Meshcat)
 
 
+#: Replay camera: from the fingertips' side (-y) and high above, so that the thumb closing
+#: on the far side of the cylinder is seen from above rather than hidden behind it.
+CAMERA_AZIMUTH_DEG, CAMERA_ELEVATION_DEG = -110.0, 60.0
+
+
+def _hand_points(gd: GraspDiagram, configurations, X_WO) -> np.ndarray:
+    """World origins of the hand's bodies in each configuration (20,), and the cylinder."""
+    plant, hand = gd.plant, gd.hand
+    context = plant.CreateDefaultContext()
+    bodies = [plant.get_body(b) for b in plant.GetBodyIndices(hand.model_instance)]
+    bodies = [b for b in bodies if not b.name().endswith("hand mount")]
+    points = []
+    for q in configurations:
+        plant.SetPositions(context, hand.model_instance, hand.to_positions(np.asarray(q)))
+        points += [plant.EvalBodyPoseInWorld(context, b).translation() for b in bodies]
+    height = max(c.height for c in CYLINDERS.values())
+    center = X_WO.translation()
+    points += [center + np.array([0.0, 0.0, 0.5 * height * s]) for s in (-1.0, 1.0)]
+    return np.array(points)
+
+
+def frame_runs(meshcat: Meshcat, gd: GraspDiagram, configurations, X_WO) -> None:
+    """Point the camera so that the hand in every configuration and the object are in view.
+
+    Body origins only: the margin of :func:`drake_dmp.hand.scene.frame_points` (1.3 here)
+    leaves room for the fingertips beyond their distal joints.
+    """
+    view = dict(azimuth_deg=CAMERA_AZIMUTH_DEG, elevation_deg=CAMERA_ELEVATION_DEG)
+    target, distance = frame_points(_hand_points(gd, configurations, X_WO), margin=1.3, **view)
+    set_camera(meshcat, target=target, distance=distance, **view)
+
+
 def run_grasps(
     grasp: str,
     object: str,
@@ -329,7 +361,7 @@ def run_grasps(
     simulator = Simulator(gd.diagram, context)
     simulator.set_target_realtime_rate(realtime_rate)
     if meshcat is not None:
-        set_camera(meshcat)
+        frame_runs(meshcat, gd, [q for _, q in named] + [gd.goal], X_WO)
         gd.visualizer.StartRecording(True)
     period = settings.control_period
     motion = gd.references.duration * settings.motion_phase
@@ -390,6 +422,15 @@ def run_grasps(
         )
     if meshcat is not None:
         gd.visualizer.StopRecording()
+        # the whole logged motion of every run in view; which run plays: 1, 2, ... balls
+        every = np.concatenate([r.positions[:: max(1, len(r.positions) // 25)] for r in results])
+        frame_runs(meshcat, gd, every, X_WO)
+        label_runs(
+            meshcat,
+            gd.visualizer.get_mutable_recording(),
+            [(i * segment, (i + 1) * segment) for i in range(len(results))],
+            position=X_WO.translation() + np.array([0.05, -0.08, 0.5 * CYLINDERS[object].height]),
+        )
         gd.visualizer.PublishRecording()
         if html is not None:
             Path(html).write_text(meshcat.StaticHtml())

@@ -151,19 +151,8 @@ def test_every_grasp_from_every_start(library, learned, grasp, obj):
         _check(result, library)
 
 
-@pytest.mark.slow
-def test_html_replay_renders_the_hand(tmp_path, learned):
-    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
-    if chromium is None:
-        pytest.skip("chromium not installed (apt-get install -y chromium)")
-    from pydrake.geometry import StartMeshcat
-
-    html = tmp_path / "replay.html"
-    run_grasp(
-        "inferior_pincer", "large", "open", meshcat=StartMeshcat(), html=html,
-        primitives=learned["inferior_pincer"], settings=GraspSettings(settle_time=0.1),
-    )  # fmt: skip
-    png = tmp_path / "shot.png"
+def _screenshot(chromium, html, png, profile, budget_ms):
+    """Headless chromium after ``budget_ms`` of virtual time (= replay time, measured)."""
     subprocess.run(
         [
             chromium,
@@ -172,30 +161,69 @@ def test_html_replay_renders_the_hand(tmp_path, learned):
             "--use-angle=swiftshader",
             "--enable-unsafe-swiftshader",
             "--disable-background-networking",
-            f"--user-data-dir={tmp_path / 'profile'}",
+            f"--user-data-dir={profile}",
             "--window-size=1200,900",
-            "--virtual-time-budget=15000",
+            f"--virtual-time-budget={budget_ms}",
             f"--screenshot={png}",
             html.as_uri(),
         ],
         check=True,
-        timeout=120,
+        timeout=180,
         capture_output=True,
     )
     import matplotlib.image
 
-    image = matplotlib.image.imread(png)[..., :3]
-    # Pixels of the hand (white/grey, unsaturated) or the cylinder (saturated orange), not of
-    # the plain background set by set_camera and not of the table (pale, weakly saturated).
+    return matplotlib.image.imread(png)[..., :3]
+
+
+def _classify(image):
+    """Masks of the hand (bright, unsaturated), the cylinder (orange), the run markers."""
     differs = np.abs(image - np.array(BACKGROUND_COLOR)).sum(axis=-1) > 0.15
     top, bottom = image.max(axis=-1), image.min(axis=-1)
     saturation = (top - bottom) / np.maximum(top, 1e-6)
-    hand = differs & (saturation < 0.12)
+    hand = differs & (saturation < 0.12) & (top > 0.45)  # not the black "Open Controls"
     cylinder = differs & (saturation > 0.55) & (image[..., 0] >= top - 1e-6)
-    assert differs.mean() > 0.2  # something other than the background fills the view
-    # measured with the default camera: hand 12.6 %, hand + cylinder 21.9 %, 1200 x 900
-    assert hand.mean() > 0.08, f"hand covers {hand.mean():.1%} of the view"
-    assert (hand | cylinder).mean() > 0.18, f"hand + cylinder {(hand | cylinder).mean():.1%}"
+    r, g, b = image[..., 0], image[..., 1], image[..., 2]
+    marker = [  # RUN_COLORS[0] green, [1] blue (nothing else in the scene is either)
+        differs & (g > r + 0.25) & (g > b + 0.25),
+        differs & (b > r + 0.25) & (b > g + 0.1),
+    ]
+    return differs, hand, cylinder, marker
+
+
+@pytest.mark.slow
+def test_html_replay_frames_and_labels_every_run(tmp_path, learned):
+    """The replay shows the whole hand at the start and end of each run, and which run plays."""
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("chromium not installed (apt-get install -y chromium)")
+    from pydrake.geometry import StartMeshcat
+
+    html = tmp_path / "replay.html"
+    results = run_grasps(
+        "tripod", "large", ["open", "closed"], meshcat=StartMeshcat(), html=html,
+        primitives=learned["tripod"], settings=GraspSettings(settle_time=0.1),
+    )  # fmt: skip
+    segment = results[0].sim_seconds
+    moments = {  # run -> (start, end) replay times, s
+        0: (0.3, segment - 0.2),
+        1: (segment + 0.3, 2 * segment + 1.0),
+    }
+    for run, times in moments.items():
+        for when, t in zip(("start", "end"), times, strict=True):
+            shot = tmp_path / f"run{run}_{when}.png"
+            image = _screenshot(chromium, html, shot, tmp_path / "profile", int(1e3 * t))
+            _, hand, cylinder, marker = _classify(image)
+            what = f"run {run + 1} {when}"
+            assert hand.mean() > 0.05, f"{what}: hand covers {hand.mean():.1%} of the view"
+            assert cylinder.mean() > 0.01, f"{what}: cylinder {cylinder.mean():.1%}"
+            # fully inside the frame: no hand pixel within 3 px of any border
+            edge = np.zeros_like(hand)
+            edge[:3], edge[-3:], edge[:, :3], edge[:, -3:] = True, True, True, True
+            assert not (hand & edge).any(), f"{what}: the hand touches the frame's border"
+            # the marker of this run (1 green ball, 2 blue balls), not the other one's
+            assert marker[run].sum() > 20, f"{what}: run marker missing"
+            assert marker[1 - run].sum() < 5, f"{what}: the other run's marker shows"
 
 
 def test_runs_in_sequence_log_their_own_motion(library, learned):

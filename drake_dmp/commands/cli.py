@@ -31,6 +31,7 @@ _COMMANDS = {
         "drake_dmp.campaign.command",
         "campaigns of seeded randomised trials (process pool or Dask), Parquet + summary",
     ),
+    "tutorial": ("drake_dmp.commands.tutorial", "execute a tutorial notebook (tutorials/)"),
 }
 _BENCH = {
     "learning": ("drake_dmp.bench.learning", "fit quality and time on LASA vs peers (Table 2)"),

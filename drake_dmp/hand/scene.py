@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.geometry import Meshcat
+from pydrake.geometry import Meshcat, MeshcatAnimation, Rgba, Sphere
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
@@ -29,12 +29,23 @@ __all__ = [
     "BACKGROUND_COLOR",
     "CYLINDERS",
     "DEFAULT_OBJECT_POSITION",
+    "FIELD_OF_VIEW_DEG",
+    "RUN_COLORS",
     "TABLE_HEIGHT",
     "Cylinder",
     "add_scene",
+    "camera_direction",
+    "frame_points",
+    "label_runs",
     "object_pose",
     "set_camera",
 ]
+
+#: Vertical field of view of the Meshcat camera set by :func:`set_camera`, degrees (the
+#: horizontal one is at least as wide in a landscape window).
+FIELD_OF_VIEW_DEG = 60.0
+#: Colours of the run markers of :func:`label_runs` (run 1, 2, ...), RGB in [0, 1].
+RUN_COLORS = ((0.2, 0.85, 0.25), (0.2, 0.5, 1.0), (0.95, 0.75, 0.1), (0.9, 0.3, 0.9))
 
 #: Plain background of the Meshcat view set by :func:`set_camera` (RGB in [0, 1]).
 BACKGROUND_COLOR = (0.22, 0.26, 0.32)
@@ -139,6 +150,93 @@ def add_scene(
     return body
 
 
+def camera_direction(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
+    """Unit vector from the target to the camera (azimuth around +z from +x, elevation)."""
+    azimuth, elevation = np.deg2rad(azimuth_deg), np.deg2rad(elevation_deg)
+    return np.array(
+        [
+            np.cos(elevation) * np.cos(azimuth),
+            np.cos(elevation) * np.sin(azimuth),
+            np.sin(elevation),
+        ]
+    )
+
+
+def frame_points(
+    points: np.ndarray,
+    *,
+    azimuth_deg: float = -100.0,
+    elevation_deg: float = 35.0,
+    fov_deg: float = FIELD_OF_VIEW_DEG,
+    margin: float = 1.15,
+) -> tuple[np.ndarray, float]:
+    """``(target, distance)`` of a camera that sees every point, from the given direction.
+
+    The target is the centre of the points' bounding box; the distance is the smallest at
+    which every point lies inside the view cone of half-angle ``fov_deg / 2`` (vertically
+    and horizontally, so any landscape window shows them), with the lateral offsets
+    enlarged by ``margin``.
+
+    Args:
+        points: (K, 3) world points, m.
+        azimuth_deg: Camera direction from the target, around +z from +x, degrees.
+        elevation_deg: Camera height above the horizontal, degrees.
+        fov_deg: Field of view, degrees.
+        margin: Factor on the points' offsets from the view axis (> 1 leaves a border).
+
+    Raises:
+        ValueError: If ``points`` is not a non-empty finite (K, 3) array.
+    """
+    points = np.asarray(points, dtype=float)
+    if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:
+        raise ValueError(f"points must have shape (K, 3) with K >= 1; got {points.shape}")
+    if not np.all(np.isfinite(points)):
+        raise ValueError("points must be finite")
+    target = 0.5 * (points.min(axis=0) + points.max(axis=0))
+    back = camera_direction(azimuth_deg, elevation_deg)
+    right = np.cross(back, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, back)
+    r = points - target
+    tan = np.tan(0.5 * np.deg2rad(fov_deg))
+    lateral = np.maximum(np.abs(r @ right), np.abs(r @ up)) * margin
+    return target, float(np.max(r @ back + lateral / tan))
+
+
+def label_runs(
+    meshcat: Meshcat,
+    animation: MeshcatAnimation,
+    segments: list[tuple[float, float]],
+    *,
+    position: tuple[float, float, float] | np.ndarray,
+    spacing: float = 0.018,
+) -> None:
+    """Marks which run plays: run i shows i coloured balls in a row, only during its time.
+
+    Args:
+        meshcat: The Meshcat instance.
+        animation: The recording the runs play in (its ``visible`` keyframes are set).
+        segments: ``(t_start, t_end)`` of each run, s.
+        position: World position of the first ball, m.
+        spacing: Distance between the balls, m (along +x).
+    """
+    fps = animation.frames_per_second()
+    position = np.asarray(position, dtype=float)
+    for i, (t0, t1) in enumerate(segments):
+        path = f"/run_labels/run_{i + 1}"
+        color = RUN_COLORS[i % len(RUN_COLORS)]
+        for j in range(i + 1):
+            ball = f"{path}/ball_{j}"
+            meshcat.SetObject(ball, Sphere(0.006), Rgba(*color, 1.0))
+            meshcat.SetTransform(ball, RigidTransform(position + np.array([j * spacing, 0.0, 0.0])))
+        meshcat.SetProperty(path, "visible", i == 0)
+        for frame, visible in ((0, i == 0), (round(t0 * fps), True)):
+            animation.SetProperty(frame, path, "visible", visible)
+        animation.SetProperty(round(t1 * fps) - 1, path, "visible", True)
+        if i + 1 < len(segments):
+            animation.SetProperty(round(t1 * fps), path, "visible", False)
+
+
 def set_camera(
     meshcat: Meshcat,
     *,
@@ -146,6 +244,7 @@ def set_camera(
     distance: float = 0.19,
     azimuth_deg: float = -100.0,
     elevation_deg: float = 35.0,
+    fov_deg: float = FIELD_OF_VIEW_DEG,
     tidy: bool = True,
 ) -> None:
     """Points Meshcat's camera at the hand and the object.
@@ -163,6 +262,7 @@ def set_camera(
         distance: Camera distance from the target, m.
         azimuth_deg: Direction of the camera from the target, around +z from +x, degrees.
         elevation_deg: Camera height above the horizontal through the target, degrees.
+        fov_deg: Vertical field of view, degrees (:func:`frame_points` assumes it).
         tidy: Hide Meshcat's grid and axes and use a plain background (the hand is white,
             the default background light grey).
 
@@ -172,17 +272,11 @@ def set_camera(
     if not distance > 0:
         raise ValueError(f"distance must be > 0; got {distance}")
     target = np.asarray(target, dtype=float)
-    azimuth, elevation = np.deg2rad(azimuth_deg), np.deg2rad(elevation_deg)
-    direction = np.array(
-        [
-            np.cos(elevation) * np.cos(azimuth),
-            np.cos(elevation) * np.sin(azimuth),
-            np.sin(elevation),
-        ]
-    )
+    direction = camera_direction(azimuth_deg, elevation_deg)
     if tidy:
         meshcat.SetProperty("/Grid", "visible", False)
         meshcat.SetProperty("/Axes", "visible", False)
         for side in ("top_color", "bottom_color"):
             meshcat.SetProperty("/Background", side, list(BACKGROUND_COLOR))
+    meshcat.SetCamera(Meshcat.PerspectiveCamera(fov=fov_deg))
     meshcat.SetCameraPose(target + distance * direction, target)
