@@ -181,7 +181,8 @@ def _classify(image):
     differs = np.abs(image - np.array(BACKGROUND_COLOR)).sum(axis=-1) > 0.15
     top, bottom = image.max(axis=-1), image.min(axis=-1)
     saturation = (top - bottom) / np.maximum(top, 1e-6)
-    hand = differs & (saturation < 0.12) & (top > 0.45)  # not the black "Open Controls"
+    hand = differs & (saturation < 0.12) & (top > 0.45)
+    hand[:25, -300:] = False  # Meshcat's "Open Controls" bar (white text on black)
     cylinder = differs & (saturation > 0.55) & (image[..., 0] >= top - 1e-6)
     r, g, b = image[..., 0], image[..., 1], image[..., 2]
     marker = [  # RUN_COLORS[0] green, [1] blue (nothing else in the scene is either)
