@@ -19,6 +19,7 @@ from drake_dmp.model.config import DmpConfig
 
 __all__ = [
     "UsageError",
+    "add_png_options",
     "bounded_float",
     "int_range",
     "n_basis_argument",
@@ -124,3 +125,14 @@ def name_of(
         raise argparse.ArgumentTypeError(f"unknown {what} {text!r}; {hint}")
 
     return convert
+
+
+def add_png_options(parser: argparse.ArgumentParser, help_text: str) -> None:
+    """``--png FILE`` (its folder must exist) and ``--dpi`` (30-600, default 120)."""
+    parser.add_argument("--png", type=output_file(".png"), metavar="FILE", help=help_text)
+    parser.add_argument(
+        "--dpi",
+        type=int_range(30, 600),
+        default=120,
+        help="resolution of the PNG, dots per inch (default 120)",
+    )

@@ -50,6 +50,10 @@ BAD = [
     (["bench", "learning", "--n-basis", "5", "30"], "--n-basis: n_basis=30 basis functions"),
     (["bench", "learning", "--shapes", "angle"], "--shapes: unknown LASA shape 'angle'; did"),
     (["bench", "fast"], "invalid choice: 'fast'"),
+    (["tutorial", "99"], "unknown tutorial '99'; expected one of: 01_learning"),
+    (["tutorial"], "a tutorial NAME is required"),
+    (["tutorial", "01", "--output", "out.html"], "--output: expected a file name ending in .ipynb"),
+    (["obstacle", "--scenario", "fig8", "--dpi", "0"], "--dpi: expected an integer in [30, 600]"),
     (["teleport"], "invalid choice: 'teleport'"),
 ]
 
@@ -159,3 +163,15 @@ def test_obstacle_table_names_units_and_never_prints_minus_zero():
     assert "ms" in header.split()
     assert "1.50e-04" in text
     assert "2.50e-01" in text
+
+
+def test_tutorial_command_executes_a_notebook(tmp_path):
+    out = tmp_path / "01.ipynb"
+    assert main(["tutorial", "learning", "--fast", "--output", str(out)]) == 0
+    import nbformat
+
+    notebook = nbformat.read(out, as_version=4)
+    code = [c for c in notebook.cells if c.cell_type == "code"]
+    assert code
+    assert all(c.get("execution_count") for c in code)  # every cell ran
+    assert not any(o.get("output_type") == "error" for c in code for o in c.get("outputs", []))

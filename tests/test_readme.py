@@ -19,3 +19,14 @@ def test_readme_python_examples_run_without_drake_dmp_warnings(tmp_path, monkeyp
     assert (tmp_path / "sshape.npz").exists()
     ours = [w for w in caught if type(w.message).__module__.startswith("drake_dmp")]
     assert not ours, [str(w.message) for w in ours]
+
+
+def test_readme_figures_exist_and_are_small():
+    images = re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", README.read_text())
+    assert {Path(p).name for p in images} >= {
+        "lasa_angle.png", "fig8.png", "fig10.png", "fig11.png", "grasp_tripod.png",
+    }  # fmt: skip
+    for p in images:
+        path = README.parent / p
+        assert path.is_file(), p
+        assert path.stat().st_size < 150_000, f"{p}: {path.stat().st_size} bytes"

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from drake_dmp.argtypes import n_basis_argument, name_of, output_file
+from drake_dmp.argtypes import add_png_options, n_basis_argument, name_of
 from drake_dmp.demonstrations.lasa import lasa_names, load_lasa
 from drake_dmp.demonstrations.recordings import DemonstrationWarning, ProcessedDemonstrations
 from drake_dmp.learning.learn import learn
@@ -67,12 +67,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="basis functions per DoF, 1 to 20 (default: 5)",
     )
-    parser.add_argument(
-        "--png",
-        type=output_file(".png"),
-        metavar="FILE",
-        help="write the plot to FILE (default: lasa_SHAPE.png)",
-    )
+    add_png_options(parser, "write the plot to FILE (default: lasa_SHAPE.png)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -92,6 +87,6 @@ def run(args: argparse.Namespace) -> int:
         pos, vel = reproduction_errors(primitives, demos)
         print(f"{label:<16}{pos:>20.4g}{vel:>26.4g}")
     path = args.png or Path(f"lasa_{args.shape}.png")
-    plot(demos, fits, f"LASA {args.shape}, N = {args.n_basis}").savefig(path, dpi=120)
+    plot(demos, fits, f"LASA {args.shape}, N = {args.n_basis}").savefig(path, dpi=args.dpi)
     print(f"wrote {path}")
     return 0

@@ -6,7 +6,7 @@ import argparse
 import json
 import logging
 
-from drake_dmp.argtypes import output_file
+from drake_dmp.argtypes import add_png_options, output_file
 
 logger = logging.getLogger(__name__)
 
@@ -18,9 +18,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--scenario", required=True, choices=SCENARIOS, help="which of the paper's figures"
     )
-    parser.add_argument(
-        "--png", type=output_file(".png"), metavar="FILE", help="write the figure (PNG)"
-    )
+    add_png_options(parser, "write the figure (PNG)")
     parser.add_argument(
         "--json",
         type=output_file(".json"),
@@ -67,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     data = summary(result)
     print(format_table(data))
     if args.png:
-        plot_scenario(result, args.png)
+        plot_scenario(result, args.png, dpi=args.dpi)
         print(f"wrote {args.png}")
     if args.json:
         with open(args.json, "w") as f:
