@@ -28,6 +28,7 @@ def _check(result, library):
     assert result.max_joint_limit_violation_rad < 1e-3
     assert set(library.grasp(result.grasp).contact_fingers) <= set(result.fingers_in_contact)
     assert result.object_displacement_m < 0.02
+    assert result.success, result.failures()  # the CLI's criteria agree with these
 
 
 def _finish_times(result, fraction=0.05):
@@ -97,7 +98,7 @@ def test_banded_dmp_restarts_only_outside_the_band(learned):
     measured[1, 0] += 0.05  # inside the band
     dmp.GetInputPort("measured").FixValue(context, measured.ravel())
     expected = x.copy()
-    expected[0] = [measured[0, 0] - 0.1, -1.0]  # band edge, measured velocity
+    expected[0] = [measured[0, 0] - 0.1, 0.3]  # band edge, the DS's own velocity
     out = dmp.GetOutputPort("feedback_state").Eval(context).reshape(F, 2)
     np.testing.assert_allclose(out, expected, atol=1e-15)
     task = dmp.GetOutputPort("feedback_task_state").Eval(context).reshape(F, 2)
@@ -150,19 +151,8 @@ def test_every_grasp_from_every_start(library, learned, grasp, obj):
         _check(result, library)
 
 
-@pytest.mark.slow
-def test_html_replay_renders_the_hand(tmp_path, learned):
-    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
-    if chromium is None:
-        pytest.skip("chromium not installed (apt-get install -y chromium)")
-    from pydrake.geometry import StartMeshcat
-
-    html = tmp_path / "replay.html"
-    run_grasp(
-        "inferior_pincer", "large", "open", meshcat=StartMeshcat(), html=html,
-        primitives=learned["inferior_pincer"], settings=GraspSettings(settle_time=0.1),
-    )  # fmt: skip
-    png = tmp_path / "shot.png"
+def _screenshot(chromium, html, png, profile, budget_ms):
+    """Headless chromium after ``budget_ms`` of virtual time (= replay time, measured)."""
     subprocess.run(
         [
             chromium,
@@ -171,30 +161,70 @@ def test_html_replay_renders_the_hand(tmp_path, learned):
             "--use-angle=swiftshader",
             "--enable-unsafe-swiftshader",
             "--disable-background-networking",
-            f"--user-data-dir={tmp_path / 'profile'}",
+            f"--user-data-dir={profile}",
             "--window-size=1200,900",
-            "--virtual-time-budget=15000",
+            f"--virtual-time-budget={budget_ms}",
             f"--screenshot={png}",
             html.as_uri(),
         ],
         check=True,
-        timeout=120,
+        timeout=180,
         capture_output=True,
     )
     import matplotlib.image
 
-    image = matplotlib.image.imread(png)[..., :3]
-    # Pixels of the hand (white/grey, unsaturated) or the cylinder (saturated orange), not of
-    # the plain background set by set_camera and not of the table (pale, weakly saturated).
+    return matplotlib.image.imread(png)[..., :3]
+
+
+def _classify(image):
+    """Masks of the hand (bright, unsaturated), the cylinder (orange), the run markers."""
     differs = np.abs(image - np.array(BACKGROUND_COLOR)).sum(axis=-1) > 0.15
     top, bottom = image.max(axis=-1), image.min(axis=-1)
     saturation = (top - bottom) / np.maximum(top, 1e-6)
-    hand = differs & (saturation < 0.12)
+    hand = differs & (saturation < 0.12) & (top > 0.45)
+    hand[:25, -300:] = False  # Meshcat's "Open Controls" bar (white text on black)
     cylinder = differs & (saturation > 0.55) & (image[..., 0] >= top - 1e-6)
-    assert differs.mean() > 0.2  # something other than the background fills the view
-    # measured with the default camera: hand 12.6 %, hand + cylinder 21.9 %, 1200 x 900
-    assert hand.mean() > 0.08, f"hand covers {hand.mean():.1%} of the view"
-    assert (hand | cylinder).mean() > 0.18, f"hand + cylinder {(hand | cylinder).mean():.1%}"
+    r, g, b = image[..., 0], image[..., 1], image[..., 2]
+    marker = [  # RUN_COLORS[0] green, [1] blue (nothing else in the scene is either)
+        differs & (g > r + 0.25) & (g > b + 0.25),
+        differs & (b > r + 0.25) & (b > g + 0.1),
+    ]
+    return differs, hand, cylinder, marker
+
+
+@pytest.mark.slow
+def test_html_replay_frames_and_labels_every_run(tmp_path, learned):
+    """The replay shows the whole hand at the start and end of each run, and which run plays."""
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("chromium not installed (apt-get install -y chromium)")
+    from pydrake.geometry import StartMeshcat
+
+    html = tmp_path / "replay.html"
+    results = run_grasps(
+        "tripod", "large", ["open", "closed"], meshcat=StartMeshcat(), html=html,
+        primitives=learned["tripod"], settings=GraspSettings(settle_time=0.1),
+    )  # fmt: skip
+    segment = results[0].sim_seconds
+    moments = {  # run -> (start, end) replay times, s
+        0: (0.3, segment - 0.2),
+        1: (segment + 0.3, 2 * segment + 1.0),
+    }
+    for run, times in moments.items():
+        for when, t in zip(("start", "end"), times, strict=True):
+            shot = tmp_path / f"run{run}_{when}.png"
+            image = _screenshot(chromium, html, shot, tmp_path / "profile", int(1e3 * t))
+            _, hand, cylinder, marker = _classify(image)
+            what = f"run {run + 1} {when}"
+            assert hand.mean() > 0.05, f"{what}: hand covers {hand.mean():.1%} of the view"
+            assert cylinder.mean() > 0.01, f"{what}: cylinder {cylinder.mean():.1%}"
+            # fully inside the frame: no hand pixel within 3 px of any border
+            edge = np.zeros_like(hand)
+            edge[:3], edge[-3:], edge[:, :3], edge[:, -3:] = True, True, True, True
+            assert not (hand & edge).any(), f"{what}: the hand touches the frame's border"
+            # the marker of this run (1 green ball, 2 blue balls), not the other one's
+            assert marker[run].sum() > 20, f"{what}: run marker missing"
+            assert marker[1 - run].sum() < 5, f"{what}: the other run's marker shows"
 
 
 def test_runs_in_sequence_log_their_own_motion(library, learned):
@@ -242,3 +272,12 @@ def test_recovers_from_a_push(library, learned, mode):
     simulator.AdvanceTo(gd.references.duration * settings.motion_phase + settings.settle_time)
     q_end = gd.hand.to_controlled(gd.plant.GetPositions(plant_context, instance))
     assert np.abs(q_end - gd.goal).max() < 0.05
+    # The command right after the push: the DS restarts from the band's edge with its own
+    # velocity, so it does not integrate the servo's rebound. Measured per 10 ms sample of
+    # the commanded MFJ2: open loop 0.008 rad, closed loop 0.118 rad (0.185 rad when the
+    # restart took the measured velocity); commanded velocity 0.83 / 12.0 (28.9) rad/s.
+    log = gd.desired_log.FindLog(context)
+    t, q_cmd = log.sample_times(), log.data()[f]
+    after = (t >= 0.3 - 1e-9) & (t <= 0.4)
+    jump = np.abs(np.diff(q_cmd[after])).max()
+    assert jump < (0.02 if mode == "open-loop" else 0.15), f"commanded jump {jump:.3f} rad"
