@@ -119,9 +119,9 @@ def test_goal_aware_face():
 
 @pytest.mark.parametrize("seed", [16, 2])
 def test_swept_faces_clear_the_segments(seed):
-    """Before: every sample outside, segments clipping corners by 2.6 mm (16), 3.5 mm (2)."""
+    """Before: every sample outside, segments clipping corners by 2.6 mm (16), 4.3 mm (2)."""
     sc = random_scenario(seed)
-    paper = run_scenario(sc, swept=False)
+    paper = run_scenario(sc, swept=False, recheck=False)
     fig = run_scenario(sc)
     assert paper.penetration_at_samples <= TOL
     assert paper.penetration_between_samples > 1e-3

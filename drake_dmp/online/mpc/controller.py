@@ -161,6 +161,7 @@ class DmpMpc:
         swept: Impose each obstacle face also on the sample before it (the default), so
             the straight segment between samples is clear, not only the samples
             (:mod:`~drake_dmp.online.mpc.faces`); ``False`` is the paper's rule.
+        recheck: Re-check the plan's segments against the obstacles after the solve (default).
         blocked_time: A SOLVED step is reported BLOCKED when the distance to the goal has
             not decreased by ``blocked_progress`` for this long (s) while an imposed row
             is binding (within 1e-4) and the state is not within ``10 blocked_progress``
@@ -191,6 +192,7 @@ class DmpMpc:
         soft_penalty: float = 1e6,
         references: ReferenceTable | None = None,
         swept: bool = True,
+        recheck: bool = True,
         blocked_time: float = 0.3,
         blocked_progress: float = 1e-3,
     ) -> None:
@@ -236,7 +238,7 @@ class DmpMpc:
             np.array([c.t_start for c in self.constraints], dtype=float),
             np.array([c.t_end for c in self.constraints], dtype=float),
         )
-        self.swept = bool(swept)
+        self.swept, self.recheck = bool(swept), bool(recheck)
         for name, value in (("blocked_time", blocked_time), ("blocked_progress", blocked_progress)):
             checks.real_number(name, value)
             if not (np.isfinite(value) and value > 0):
@@ -291,7 +293,6 @@ class DmpMpc:
         """Solve the MPC at step k for the state x and return the first input.
 
         Uses and replaces :attr:`memory`; :meth:`step_from_memory` is the same without it.
-
         Args:
             k: Step index (time ``k dt``; phase ``k dt / τ``).
             x: State (F, 2) = [q, q̇] in absolute coordinates.
@@ -365,7 +366,7 @@ class DmpMpc:
             ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
             if not ok:
                 qp_status, raw = QpStatus.SOLVED_INACCURATE, why
-        for _ in range(2 if self.obstacles else 0):  # re-check the plan (faces.py)
+        for _ in range(2 if self.obstacles and self.recheck else 0):  # faces.py
             if not (ok and recheck_faces(self.obstacles, self.goal, self.dt, k, x, X, faces)):
                 break
             Hc, Ec, act = self._constraints(k, extra, faces)
