@@ -158,9 +158,8 @@ class DmpMpc:
         soft_penalty: Quadratic slack penalty of the softened fallback QP (used only when
             a position limit must be broken; otherwise the fallback is lexicographic).
         references: A prebuilt table of ``primitives`` (its dt and duration are used).
-        swept: Impose each obstacle face also on the sample before it (the default), so
-            the straight segment between samples is clear, not only the samples
-            (:mod:`~drake_dmp.online.mpc.faces`); ``False`` is the paper's rule.
+        swept: Impose each obstacle face also on the sample before it (default): the
+            segments between samples are clear, not only the samples (``False``: paper).
         recheck: Re-check the plan's segments against the obstacles after the solve (default).
         blocked_time: A SOLVED step is reported BLOCKED when the distance to the goal has
             not decreased by ``blocked_progress`` for this long (s) while an imposed row
@@ -293,6 +292,7 @@ class DmpMpc:
         """Solve the MPC at step k for the state x and return the first input.
 
         Uses and replaces :attr:`memory`; :meth:`step_from_memory` is the same without it.
+
         Args:
             k: Step index (time ``k dt``; phase ``k dt / τ``).
             x: State (F, 2) = [q, q̇] in absolute coordinates.
