@@ -1,0 +1,129 @@
+"""Mutation testing of the pure layers: one module's mutants against that module's tests.
+
+mutmut (3.x) mutates the modules of ``[tool.mutmut] source_paths`` and runs the tests of
+``pytest_add_cli_args_test_selection``. This script runs it once per module, each time
+in a scratch copy of the project (``build/mutation/<module>/``) whose ``pyproject.toml``
+restricts ``only_mutate`` to that module and the test selection to the test files listed
+for it in ``[tool.drake_dmp.mutation]`` of the real ``pyproject.toml``. Results are
+cached per copy, so a rerun only tests mutants of code that changed.
+
+Usage (not part of CI; a full run takes about an hour on 2 cores)::
+
+    nice -n 15 python tests/mutation.py                 # every module listed
+    nice -n 15 python tests/mutation.py model/basis.py  # one module
+    python tests/mutation.py --report                    # the scores of the last runs
+
+Equivalent mutants are excluded in the source with ``# pragma: no mutate`` and a reason.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BUILD = ROOT / "build" / "mutation"
+
+
+def _settings() -> tuple[dict, dict[str, list[str]]]:
+    data = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    return data, data["tool"]["drake_dmp"]["mutation"]
+
+
+def _work_dir(module: str) -> Path:
+    return BUILD / module.removesuffix(".py").replace("/", "_")
+
+
+def _pyproject(data: dict, module: str, tests: list[str]) -> str:
+    pytest_options = data["tool"]["pytest"]["ini_options"]
+    mutmut = dict(data["tool"]["mutmut"])
+    lines = ["[tool.pytest.ini_options]"]
+    lines += [f"{key} = {json.dumps(value)}" for key, value in pytest_options.items()]
+    lines.append("[tool.mutmut]")
+    mutmut["only_mutate"] = [f"drake_dmp/{module}"]
+    mutmut["pytest_add_cli_args_test_selection"] = tests
+    lines += [f"{key} = {json.dumps(value)}" for key, value in mutmut.items()]
+    return "\n".join(lines) + "\n"
+
+
+def run_module(module: str, tests: list[str], data: dict, max_children: int) -> int:
+    """Runs mutmut on one module in its scratch copy of the project."""
+    work = _work_dir(module)
+    work.mkdir(parents=True, exist_ok=True)
+    for name in ("drake_dmp", "tests"):
+        if (work / name).exists():
+            shutil.rmtree(work / name)
+        shutil.copytree(ROOT / name, work / name, ignore=shutil.ignore_patterns("__pycache__"))
+    (work / "pyproject.toml").write_text(_pyproject(data, module, tests))
+    command = ["mutmut", "run", "--max-children", str(max_children)]
+    print(f"== {module}: {' '.join(tests)}", flush=True)
+    return subprocess.call(command, cwd=work)
+
+
+def _results(module: str) -> dict[str, str]:
+    meta = _work_dir(module) / "mutants" / "drake_dmp" / f"{module}.meta"
+    if not meta.exists():
+        return {}
+    codes = json.loads(meta.read_text())["exit_code_by_key"]
+    return {
+        key: _STATUS.get(code, "suspicious" if code is not None else "not checked")
+        for key, code in codes.items()
+    }
+
+
+def report(modules: list[str]) -> None:
+    """Prints killed / tested per module and per package, and the survivors."""
+    packages: dict[str, list[int]] = {}
+    for module in modules:
+        results = _results(module)
+        if not results:
+            print(f"{module:32s} not run")
+            continue
+        killed = sum(status in ("killed", "timeout") for status in results.values())
+        tested = sum(status in ("killed", "timeout", "survived") for status in results.values())
+        untested = len(results) - tested
+        score = 100.0 * killed / tested if tested else float("nan")
+        print(
+            f"{module:32s} {killed:4d} / {tested:4d} killed  {score:5.1f} %"
+            f"  ({untested} without tests or not checked)"
+        )
+        total = packages.setdefault(module.split("/")[0], [0, 0])
+        total[0] += killed
+        total[1] += tested
+        for key, status in sorted(results.items()):
+            if status == "survived":
+                print(f"    survived: {key}")
+    for package, (killed, tested) in packages.items():
+        print(
+            f"package {package:24s} {killed:4d} / {tested:4d} killed  "
+            f"{100.0 * killed / max(tested, 1):5.1f} %"
+        )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("modules", nargs="*", help="e.g. model/basis.py (default: all listed)")
+    parser.add_argument("--report", action="store_true", help="only print the last results")
+    parser.add_argument("--max-children", type=int, default=2)
+    args = parser.parse_args(argv)
+    data, table = _settings()
+    modules = [re.sub(r"^drake_dmp/", "", m) for m in args.modules] or list(table)
+    unknown = [m for m in modules if m not in table]
+    if unknown:
+        parser.error(f"modules {unknown} have no test list in [tool.drake_dmp.mutation]")
+    if not args.report:
+        for module in modules:
+            run_module(module, table[module], data, args.max_children)
+    report(modules)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
