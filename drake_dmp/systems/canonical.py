@@ -66,5 +66,8 @@ class CanonicalSystem(LeafSystem):
         context.get_mutable_numeric_parameter(self._tau_index).SetAtIndex(0, duration)
 
     def set_phase(self, context, phase: float) -> None:
-        """Set the phase s in ``context``."""
-        context.get_mutable_continuous_state_vector().SetAtIndex(0, float(phase))
+        """Set the phase s (finite) in ``context``."""
+        phase = float(phase)
+        if not np.isfinite(phase):
+            raise ValueError(f"phase must be finite; got {phase}")
+        context.get_mutable_continuous_state_vector().SetAtIndex(0, phase)
