@@ -22,7 +22,7 @@ def gaussian_basis(s: np.ndarray, centers: np.ndarray, widths: np.ndarray) -> np
     Returns:
         Array of shape (S..., N).
     """
-    s = np.asarray(s, dtype=float)[..., None]
+    s = np.asarray(s, dtype=float)[..., None]  # pragma: no mutate (s - centers is float anyway)
     return np.exp(-0.5 * ((s - centers) / widths) ** 2)
 
 
@@ -95,7 +95,7 @@ def linear_constraints(
         np.ones(n),
         np.full(n, -config.width_floor(n_samples)),
     ]
-    if n > 1:
+    if n > 1:  # pragma: no mutate (n >= 1 adds an empty (0, 2) block: equivalent)
         order = np.zeros((n - 1, 2 * n))
         idx = np.arange(n - 1)
         order[idx, idx] = 1.0
