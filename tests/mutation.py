@@ -70,11 +70,10 @@ def _results(module: str) -> dict[str, str]:
     meta = _work_dir(module) / "mutants" / "drake_dmp" / f"{module}.meta"
     if not meta.exists():
         return {}
+    from mutmut.stats import status_by_exit_code  # mutmut's own reading of its exit codes
+
     codes = json.loads(meta.read_text())["exit_code_by_key"]
-    return {
-        key: _STATUS.get(code, "suspicious" if code is not None else "not checked")
-        for key, code in codes.items()
-    }
+    return {key: status_by_exit_code[code] for key, code in codes.items()}
 
 
 def report(modules: list[str]) -> None:
@@ -85,8 +84,10 @@ def report(modules: list[str]) -> None:
         if not results:
             print(f"{module:32s} not run")
             continue
+        # a mutant no test of the module runs counts as a survivor: the module's tests
+        # cannot tell it from the original
         killed = sum(status in ("killed", "timeout") for status in results.values())
-        tested = sum(status in ("killed", "timeout", "survived") for status in results.values())
+        tested = sum(status in ("killed", "timeout", "survived", "no tests") for status in results.values())
         untested = len(results) - tested
         score = 100.0 * killed / tested if tested else float("nan")
         print(
@@ -97,8 +98,8 @@ def report(modules: list[str]) -> None:
         total[0] += killed
         total[1] += tested
         for key, status in sorted(results.items()):
-            if status == "survived":
-                print(f"    survived: {key}")
+            if status in ("survived", "no tests"):
+                print(f"    {status}: {key}")
     for package, (killed, tested) in packages.items():
         print(
             f"package {package:24s} {killed:4d} / {tested:4d} killed  "
