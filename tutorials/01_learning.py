@@ -127,10 +127,9 @@ def position_mse(p, demos):
     return float(np.mean(errors))
 
 
-print(
-    f"position MSE fixed {position_mse(shared_fixed, many):.3g} mm², "
-    f"optimised {position_mse(shared, many):.3g} mm²"
-)
+mse_fixed, mse_optimised = position_mse(shared_fixed, many), position_mse(shared, many)
+print(f"position MSE fixed {mse_fixed:.3g} mm², optimised {mse_optimised:.3g} mm²")
+assert mse_optimised < mse_fixed  # the optimised basis reproduces the demonstrations better
 
 # %%
 fig, ax = plt.subplots(figsize=(5, 4.5))

@@ -152,6 +152,8 @@ print(
     f"max |dx| from the start inside the hull: {np.abs(between_exact.residuals).max():.1e} "
     f"with kappa = 0, {np.abs(between.residuals).max():.1e} with kappa = 1e-6"
 )
+assert np.abs(lhs - rhs).max() < 1e-12  # "exactly" (rounding only)
+assert np.abs(between_exact.residuals).max() < 1e-9  # zero inside the hull
 
 decay = np.array(
     [np.linalg.matrix_power(table.A_d, k) @ outside.residuals[0, 0] for k in range(K + 1)]
@@ -244,6 +246,9 @@ for name, r in runs.items():
         f"{name:>14}: final error {abs(r.trajectory.positions[-1, 0] - goal[0]):.1e} rad, "
         f"lambda[0] = {r.weights[0, 0].round(2)}"
     )
+    assert abs(r.trajectory.positions[-1, 0] - goal[0]) < 1e-4  # every start reaches the goal
+for d in range(primitives.n_demos):  # a start on a demonstration reproduces it
+    assert np.argmax(list(runs.values())[d].weights[0, 0]) == d
 
 # %% [markdown]
 # For a start inside the hull the state stays a convex combination of the references, but
@@ -351,6 +356,8 @@ q_drake = np.array(q_drake)
 dq = np.abs(q_drake - outside.trajectory.positions[:, 0]).max()
 dlam = np.abs(np.array(lam_drake) - outside.weights[:, 0]).max()
 print(f"Drake vs numpy core: max |q| difference {dq:.1e} rad, max |lambda| difference {dlam:.1e}")
+assert dq < 1e-12  # the Drake diagram is the numpy core
+assert dlam < 1e-12
 
 # %% [markdown]
 # `drake_dmp.diagrams.obstacle_2d` has this loop as `simulate_generalized`, with pushes
@@ -383,6 +390,7 @@ fig.suptitle(
 fig.tight_layout()
 same = max(np.abs(a.positions[:, 0] - b[1]).max() for a, b in zip(hit, pushed, strict=True))
 print(f"pushed runs, Drake vs numpy core: max |q| difference {same:.1e} rad")
+assert same < 1e-12
 print(
     "projector solve per step (ms): median",
     f"{np.median(np.concatenate([r.solve_ms[1:] for r in free])):.3f}",
