@@ -87,7 +87,9 @@ def report(modules: list[str]) -> None:
         # a mutant no test of the module runs counts as a survivor: the module's tests
         # cannot tell it from the original
         killed = sum(status in ("killed", "timeout") for status in results.values())
-        tested = sum(status in ("killed", "timeout", "survived", "no tests") for status in results.values())
+        tested = sum(
+            status in ("killed", "timeout", "survived", "no tests") for status in results.values()
+        )
         untested = len(results) - tested
         score = 100.0 * killed / tested if tested else float("nan")
         print(

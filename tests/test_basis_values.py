@@ -85,5 +85,5 @@ def test_constraint_violation_uses_the_given_sample_count():
 
 def test_fixed_basis_with_no_room_raises_value_error_even_without_delta_c():
     """M = 2 puts the floor (1) above σ̂: no admissible centre; an error, not a ZeroDivision."""
-    with pytest.raises(ValueError, match="n_basis=3 basis functions cannot be delta_c=0.0 apart"):
+    with pytest.raises(ValueError, match=r"n_basis=3 basis functions cannot be delta_c=0\.0 apart"):
         fixed_basis(3, DmpConfig(delta_c=0.0), 2)
