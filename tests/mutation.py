@@ -94,7 +94,7 @@ def report(modules: list[str]) -> None:
         score = 100.0 * killed / tested if tested else float("nan")
         print(
             f"{module:32s} {killed:4d} / {tested:4d} killed  {score:5.1f} %"
-            f"  ({untested} without tests or not checked)"
+            f"  ({untested} not checked)"
         )
         total = packages.setdefault(module.split("/")[0], [0, 0])
         total[0] += killed
