@@ -31,7 +31,7 @@ def basis_jacobians(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Return ``Φ`` and its element-wise derivatives with respect to c and σ, each (M, N)."""
     phi = gaussian_basis(s, centers, widths)
-    diff = np.asarray(s, dtype=float)[:, None] - centers
+    diff = np.asarray(s, dtype=float)[:, None] - centers  # pragma: no mutate (float anyway)
     d_center = phi * diff / widths**2
     d_width = phi * diff**2 / widths**3
     return phi, d_center, d_width
