@@ -5,7 +5,7 @@ mutmut (3.x) mutates the modules of ``[tool.mutmut] source_paths`` and runs the 
 in a scratch copy of the project (``build/mutation/<module>/``) whose ``pyproject.toml``
 restricts ``only_mutate`` to that module and the test selection to the test files listed
 for it in ``[tool.drake_dmp.mutation]`` of the real ``pyproject.toml``. Results are
-cached per copy, so a rerun only tests mutants of code that changed.
+written to the copy's ``mutants/`` (each run starts afresh).
 
 Usage (not part of CI; a full run takes about an hour on 2 cores)::
 
@@ -56,10 +56,13 @@ def run_module(module: str, tests: list[str], data: dict, max_children: int) -> 
     """Runs mutmut on one module in its scratch copy of the project."""
     work = _work_dir(module)
     work.mkdir(parents=True, exist_ok=True)
-    for name in ("drake_dmp", "tests"):
+    # a fresh mutants/ each run: mutmut keeps a mutated copy it believes unchanged, which
+    # can outlive the source it was made from
+    for name in ("drake_dmp", "tests", "mutants"):
         if (work / name).exists():
             shutil.rmtree(work / name)
-        shutil.copytree(ROOT / name, work / name, ignore=shutil.ignore_patterns("__pycache__"))
+        if name != "mutants":
+            shutil.copytree(ROOT / name, work / name, ignore=shutil.ignore_patterns("__pycache__"))
     (work / "pyproject.toml").write_text(_pyproject(data, module, tests))
     command = ["mutmut", "run", "--max-children", str(max_children)]
     print(f"== {module}: {' '.join(tests)}", flush=True)
