@@ -76,3 +76,10 @@ def test_reference_window_uses_its_duration(primitives):
 def test_duration_must_be_positive(primitives, duration):
     with pytest.raises(ValueError, match="duration must be a positive number of seconds"):
         ReferenceTable(primitives, dt=0.01, duration=duration)
+
+
+def test_discrete_dynamics_are_read_only(primitives):
+    table = ReferenceTable(primitives, dt=0.01)
+    for a in (table.A_d, table.B_d):
+        with pytest.raises(ValueError, match="read-only"):
+            a[0] = 0.0

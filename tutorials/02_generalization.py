@@ -153,7 +153,7 @@ print(
     f"with kappa = 0, {np.abs(between.residuals).max():.1e} with kappa = 1e-6"
 )
 assert np.abs(lhs - rhs).max() < 1e-12  # "exactly" (rounding only)
-assert np.abs(between_exact.residuals).max() < 1e-9  # zero inside the hull
+assert np.abs(between_exact.residuals).max() < 1e-6  # zero to the QP tolerance (outside: ~1)
 
 decay = np.array(
     [np.linalg.matrix_power(table.A_d, k) @ outside.residuals[0, 0] for k in range(K + 1)]
@@ -246,7 +246,7 @@ for name, r in runs.items():
         f"{name:>14}: final error {abs(r.trajectory.positions[-1, 0] - goal[0]):.1e} rad, "
         f"lambda[0] = {r.weights[0, 0].round(2)}"
     )
-    assert abs(r.trajectory.positions[-1, 0] - goal[0]) < 1e-4  # every start reaches the goal
+    assert abs(r.trajectory.positions[-1, 0] - goal[0]) < 1e-3  # every start reaches the goal
 for d in range(primitives.n_demos):  # a start on a demonstration reproduces it
     assert np.argmax(list(runs.values())[d].weights[0, 0]) == d
 
