@@ -122,8 +122,9 @@ def test_cases_exercise_their_option(primitives, references):
     assert q[5:].max() > 0.52
 
 
-SOFT = {  # q_y <= 0.5 from q_y = 0.512 at 0.5/s: infeasible for two steps, hard QP fails
-    "constraints": [StateConstraint(np.array([0.0, 1.0]), -0.5)],
+SOFT = {  # q_y <= 0.5 from q_y = 0.512 at 0.5/s: a position limit must be broken for two
+    # steps, so the fallback is the quadratic-penalty soft QP (rows only: lexicographic)
+    "position_limits": [[-np.inf, np.inf], [-np.inf, 0.5]],
     "velocity_limits": [3.0, 0.5],
 }
 
