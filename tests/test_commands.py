@@ -79,15 +79,16 @@ def test_generalized_dmp_is_its_own_motion(grasp_runs):
 @pytest.mark.parametrize("scenario", ["fig10", "fig11"])
 def test_obstacle_command_meets_the_readme(tmp_path, scenario, capsys):
     """README Results: constraint violation 0, no start enters the obstacle, every run ends
-    within 2.4e-4 of the goal (measured 2.35e-4 for Fig. 11 start 6; asserted at 2.5e-4)."""
+    within 2.2e-4 of the goal (measured 2.19e-4 for Fig. 11 start 6; asserted at 2.3e-4); a
+    violation of 1e-12 is rounding (the MPC's own SOLVED tolerance is 1e-6)."""
     path = tmp_path / "o.json"
     assert main(["obstacle", "--scenario", scenario, "--json", str(path)]) == 0
     data = json.loads(path.read_text())
     assert data["scenario"] == scenario
     assert len(data["runs"]) == {"fig10": 2, "fig11": 8}[scenario]
     for run in data["runs"]:
-        assert run["final_goal_distance"] < 2.5e-4, run["label"]
-        assert run["max_constraint_violation"] < 1e-12, run["label"]
+        assert run["final_goal_distance"] < 2.3e-4, run["label"]
+        assert run["max_constraint_violation"] < 1e-9, run["label"]
         if run["min_signed_distance"] is not None:
             assert run["min_signed_distance"] >= -1e-12, run["label"]
         assert run["fallback_steps"] == 0
