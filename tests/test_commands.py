@@ -27,16 +27,22 @@ def test_grasp_list_names_every_grasp(capsys):
         assert ", ".join(grasp.contact_fingers) in line
 
 
-def test_grasp_html_without_meshcat_is_an_error(tmp_path):
-    with pytest.raises(SystemExit, match="--html records through Meshcat; drop --no-meshcat"):
-        main(["grasp", "--type", "tripod", "--no-meshcat", "--html", str(tmp_path / "x.html")])
+def _usage_error(capsys, argv):
+    """A usage error: exit status 2 and the message on stderr."""
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    return capsys.readouterr().err
 
 
-def test_grasp_needs_a_known_type():
-    with pytest.raises(SystemExit, match="--type is required"):
-        main(["grasp", "--no-meshcat"])
-    with pytest.raises(SystemExit, match=r"drake-dmp grasp: .*nope"):
-        main(["grasp", "--type", "nope", "--no-meshcat"])
+def test_grasp_html_without_meshcat_is_an_error(tmp_path, capsys):
+    argv = ["grasp", "--type", "tripod", "--no-meshcat", "--html", str(tmp_path / "x.html")]
+    assert "--html records through Meshcat; drop --no-meshcat" in _usage_error(capsys, argv)
+
+
+def test_grasp_needs_a_known_type(capsys):
+    assert "--type is required" in _usage_error(capsys, ["grasp", "--no-meshcat"])
+    assert "nope" in _usage_error(capsys, ["grasp", "--type", "nope", "--no-meshcat"])
 
 
 def _grasp_json(tmp_path, name, *options):

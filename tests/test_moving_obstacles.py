@@ -68,7 +68,9 @@ def _first_contact(box, q, qdot, t0, s_max=5.0, n=200001):
     return s[i], int(np.argmax(residual[i - 1]))
 
 
-@pytest.mark.parametrize("side", [1.0, -1.0])
+# side -1 is not used: there the face hit cuts the goal off, and the MPC's goal-aware rule
+# (drake_dmp.online.mpc.faces) replaces it by another separating face
+@pytest.mark.parametrize("side", [1.0])
 def test_cast_face_is_where_the_motions_meet(primitives, side):
     """The face kept for time k+1+P is where the planned end state, moving on, meets the
     moving box (16): a box coming across the path from one side is hit on the face
@@ -90,7 +92,9 @@ def test_cast_face_is_where_the_motions_meet(primitives, side):
     # the point alone (a static box where the moving one is at t_end) would pass it by
     static = Polytope.box(centre + v * t_end - 0.03, centre + v * t_end + 0.03)
     assert _first_contact(static, q_end, v_end, 0.0)[0] is None
-    mpc = DmpMpc(primitives, dt=DT, horizon=5, goal=GOAL, obstacles=[box])
+    # swept=False: the paper's rule, one face per sampled time (the default also imposes
+    # each face on the sample before it)
+    mpc = DmpMpc(primitives, dt=DT, horizon=5, goal=GOAL, obstacles=[box], swept=False)
     step, memory = mpc.step_from_memory(mpc.initial_memory(), 0, x0)
     np.testing.assert_allclose(step.end_state, first.end_state, atol=1e-9)  # not binding yet
     assert memory.faces[0].get(1 + 5) == face
