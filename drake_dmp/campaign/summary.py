@@ -96,7 +96,7 @@ def _obstacle(table: pa.Table, ok: np.ndarray) -> dict:
         ),
         "depth_between_samples_max": float(np.nanmax(np.where(ok, between, np.nan), initial=0.0)),
         "step_statuses": steps,
-        "fallback_trials": int(((_num(table, "fallback_steps") > 0) & ok).sum()),
+        "fallback_trials": int((_fallback_steps(table) > 0).sum()),
         "fallback_steps_resolved": int(np.nansum(_num(table, "resolved_steps"))),
         "false_infeasible_steps": int(false_inf.sum()),
         "false_infeasible_trials": int(((false_inf > 0) & ok).sum()),
@@ -121,6 +121,12 @@ def _obstacle(table: pa.Table, ok: np.ndarray) -> dict:
             "false_infeasible_steps": _worst(table, false_inf, "steps"),
         },
     }
+
+
+def _fallback_steps(table: pa.Table) -> np.ndarray:
+    """Steps per trial whose status is a fallback (``steps_fallback_*``; BLOCKED is solved)."""
+    names = [n for n in table.column_names if n.startswith("steps_fallback")]
+    return np.nansum([_num(table, n) for n in names], axis=0)
 
 
 def _grasp(table: pa.Table, ok: np.ndarray) -> dict:
