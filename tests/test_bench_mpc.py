@@ -34,8 +34,9 @@ def test_json_schema(report):
         assert c["steps"] == 3
     assert set(report["ratios"]) == {"fig10", "hand", "projector"}
     assert set(report["checks"]) == {
-        "fig10_median_le_0.5ms",
-        "hand_median_le_2ms",
+        "fig10_median_le_0.1ms",
+        "hand_median_le_0.5ms",
+        "projector_median_le_0.02ms",
         "hand_ratio_ge_5",
     }
 
@@ -46,6 +47,10 @@ def test_numbers_are_finite(report):
             assert math.isfinite(c[key])
             assert c[key] > 0
         assert c["p95_ms"] >= c["median_ms"]
+        parts = c["breakdown"]
+        assert set(parts) == {"setup_ms", "solve_ms", "unpack_ms"}
+        assert all(math.isfinite(v) and v >= 0 for v in parts.values())
+        assert parts["solve_ms"] > 0
     for r in report["ratios"].values():
         assert math.isfinite(r)
         assert r > 0

@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from drake_dmp.online.projector import project, project_qp
+from drake_dmp.online.compiled import compiled, numba_enabled
+from drake_dmp.online.projector import (
+    project,
+    project_numpy,
+    project_qp,
+    project_timed,
+    support_kernel,
+)
 
 
 def _random_problem(rng, trial, F=3):
@@ -23,12 +30,13 @@ def _random_problem(rng, trial, F=3):
     return x, R, H, kappa
 
 
+@pytest.mark.parametrize("solver", [project, project_numpy])
 @pytest.mark.parametrize("seed", range(4))
-def test_matches_clarabel(seed):
+def test_matches_clarabel(seed, solver):
     rng = np.random.default_rng(seed)
     for trial in range(40):
         x, R, H, kappa = _random_problem(rng, trial)
-        ours = project(x, R, H=H, kappa=kappa)
+        ours = solver(x, R, H=H, kappa=kappa)
         ref = project_qp(x, R, H=H, kappa=kappa, backend="clarabel")
         np.testing.assert_allclose(ours.weights.sum(axis=1), 1.0, atol=1e-12)
         assert np.all(ours.weights >= 0)
@@ -97,3 +105,31 @@ def test_shape_errors():
         project(np.zeros((2, 2)), np.zeros((3, 4, 2)))
     with pytest.raises(ValueError, match="must be finite"):
         project(np.full((1, 2), np.nan), np.zeros((1, 4, 2)))
+
+
+@pytest.mark.skipif(not numba_enabled(), reason="numba not installed or DRAKE_DMP_NUMBA=0")
+def test_compiled_kernel_matches_numpy_path():
+    """The compiled kernel and the vectorised numpy path: same optimum, same weights."""
+    assert compiled(support_kernel) is not None
+    rng = np.random.default_rng(11)
+    for trial in range(300):
+        x, R, H, kappa = _random_problem(rng, trial, F=4)
+        fast, sections = project_timed(x, R, H=H, kappa=kappa)
+        ref = project_numpy(x, R, H=H, kappa=kappa)
+        assert len(sections) == 3
+        assert all(t >= 0 for t in sections)
+        np.testing.assert_allclose(fast.objective, ref.objective, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(fast.distances, ref.distances, rtol=1e-14, atol=1e-14)
+        if kappa > 0 and trial % 11 and trial % 5:
+            # unique weights (κ > 0, H regular, references not collinear)
+            np.testing.assert_allclose(fast.weights, ref.weights, atol=1e-8)
+            np.testing.assert_allclose(fast.residual, ref.residual, atol=1e-8)
+
+
+def test_numpy_path_errors_match():
+    with pytest.raises(ValueError, match="must be finite"):
+        project_numpy(np.full((1, 2), np.nan), np.zeros((1, 4, 2)))
+    with pytest.raises(ValueError, match=r"R must have shape \(F, D, 2\)"):
+        project(np.zeros((2, 2)), np.zeros((2, 4, 3)))
+    with pytest.raises(ValueError, match="must be finite"):
+        project(np.zeros((1, 2)), np.full((1, 4, 2), np.inf))

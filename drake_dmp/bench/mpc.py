@@ -17,6 +17,13 @@ A "step" is one ``DmpMpc.step`` (window, QP assembly, solve(s), fallbacks, bookk
 or one projection. The process limits OpenBLAS to one thread (environment variable set
 before numpy loads, and the loaded libraries are told again at run time): on a loaded
 2-core machine a multi-threaded BLAS thrashes on these small problems.
+
+Each case also reports the medians of the
+step's sections (``breakdown``): ``setup`` (checks, window, constraint slots, QP data),
+``solve`` (the QP solver calls) and ``unpack`` (plan, predicted states, next state,
+result), from ``perf_counter`` marks in the step itself (``MpcStep.setup_ms``,
+``solve_ms``, ``unpack_ms``); for the projector: argument checks and allocation, the
+kernel (or the QP solve), the result.
 """
 
 from __future__ import annotations
@@ -48,8 +55,8 @@ REFERENCE = "mathprog"
 #: table prints each one's solve rate beside its time.
 REFERENCES = (REFERENCE, "clarabel")
 PROJECTOR_FAST = "project"
-#: Targets of issue 3 (median per step, ms) and the required speed-up on "hand".
-TARGETS_MS = {"fig10": 0.5, "hand": 2.0}
+#: Targets of issue 11 (median per step, ms) and the required speed-up on "hand".
+TARGETS_MS = {"fig10": 0.1, "hand": 0.5, "projector": 0.02}
 HAND_MIN_RATIO = 5.0
 HAND_F, HAND_D, HORIZON, DT = 20, 4, 10, 0.01
 
@@ -113,9 +120,15 @@ def hand_problem(seed: int = 0):
 
 
 # -- timing ---------------------------------------------------------------------------------
-def _stats(ms: list[float]) -> dict[str, float]:
+def _stats(ms: list[float], sections: dict[str, list[float]] | None = None) -> dict[str, Any]:
     a = np.asarray(ms, dtype=float)
-    return {"median_ms": float(np.median(a)), "p95_ms": float(np.percentile(a, 95))}
+    out: dict[str, Any] = {"median_ms": float(np.median(a)), "p95_ms": float(np.percentile(a, 95))}
+    if sections is not None:
+        out["breakdown"] = {f"{k}_ms": float(np.median(v)) for k, v in sections.items()}
+    return out
+
+
+SECTIONS = ("setup", "solve", "unpack")
 
 
 class _CountingHandler(logging.Handler):
@@ -163,6 +176,7 @@ def _time_mpcs(mpcs: dict[str, Any], starts: np.ndarray, k_max: int, n_steps: in
     see the same machine load while none evicts the others' caches every step.
     """
     times = {name: [] for name in mpcs}
+    sections = {name: {s: [] for s in SECTIONS} for name in mpcs}
     statuses = {name: {} for name in mpcs}
     run = 0
     with _CapturedLogs() as logs:
@@ -179,21 +193,25 @@ def _time_mpcs(mpcs: dict[str, Any], starts: np.ndarray, k_max: int, n_steps: in
                     ms = (time.perf_counter() - t0) * 1e3
                     if run > 0 or k > 0:  # the very first step sets the solvers up
                         times[name].append(ms)
+                        for sec in SECTIONS:
+                            sections[name][sec].append(getattr(step, f"{sec}_ms"))
                     count = statuses[name]
                     count[step.status.value] = count.get(step.status.value, 0) + 1
                     x = step.next_state
             run += 1
     messages = {name: logs.counts.get(name, 0) for name in mpcs}
-    return times, {n: dict(sorted(s.items())) for n, s in statuses.items()}, messages
+    return times, sections, {n: dict(sorted(s.items())) for n, s in statuses.items()}, messages
 
 
-def _mpc_row(name: str, backend: str, times, statuses, messages, **extra) -> dict[str, Any]:
+def _mpc_row(
+    name: str, backend: str, times, sections, statuses, messages, **extra
+) -> dict[str, Any]:
     """One row of a case: timing, statuses, the solve rate and the captured log messages."""
     st = statuses[backend]
     return {
         "name": name,
         "backend": backend,
-        **_stats(times[backend]),
+        **_stats(times[backend], sections[backend]),
         "steps": len(times[backend]),
         "statuses": st,
         "solve_rate": st.get("solved", 0) / max(1, sum(st.values())),
@@ -230,7 +248,7 @@ def bench_hand(n_steps: int) -> list[dict[str, Any]]:
 
 def bench_projector(n_steps: int) -> list[dict[str, Any]]:
     """Case (c): the projector (10), F = 20, D = 4, exact enumeration vs MathematicalProgram."""
-    from drake_dmp.online.projector import DEFAULT_KAPPA, project, projection_qp
+    from drake_dmp.online.projector import DEFAULT_KAPPA, project_timed, projection_qp
     from drake_dmp.online.qp import make_qp_solver
     from drake_dmp.online.references import ReferenceTable
 
@@ -238,6 +256,7 @@ def bench_projector(n_steps: int) -> list[dict[str, Any]]:
     table = ReferenceTable(prims, dt=DT)
     rng = np.random.default_rng(1)
     times = {PROJECTOR_FAST: [], REFERENCE: []}
+    sections = {b: {s: [] for s in SECTIONS} for b in times}
     solver = make_qp_solver(REFERENCE)
     ready = False
     max_err = 0.0
@@ -247,7 +266,7 @@ def bench_projector(n_steps: int) -> list[dict[str, Any]]:
         R = table.window(k, 0)[0][0]  # (F, D, 2)
         x = R.mean(axis=1) + rng.normal(0.0, 0.05, (HAND_F, 2))  # around the hull
         t0 = time.perf_counter()
-        fast = project(x, R, kappa=DEFAULT_KAPPA)
+        fast, fast_sections = project_timed(x, R, kappa=DEFAULT_KAPPA)
         t1 = time.perf_counter()
         data = projection_qp(x, R, kappa=DEFAULT_KAPPA)
         try:
@@ -257,19 +276,25 @@ def bench_projector(n_steps: int) -> list[dict[str, Any]]:
         except ValueError:  # first call, or the sparsity pattern of P changed
             solver.setup(*data)
             ready = True
+        t_solve = time.perf_counter()
         res = solver.solve()
+        t_unpack = time.perf_counter()
+        lam = res.x.reshape(HAND_F, HAND_D) if res.ok else None
         t2 = time.perf_counter()
         if i > 0:
             times[PROJECTOR_FAST].append((t1 - t0) * 1e3)
             times[REFERENCE].append((t2 - t1) * 1e3)
+            ref_sections = (t_solve - t1, t_unpack - t_solve, t2 - t_unpack)
+            for sec, a, b in zip(SECTIONS, fast_sections, ref_sections, strict=True):
+                sections[PROJECTOR_FAST][sec].append(a)
+                sections[REFERENCE][sec].append(b * 1e3)
         solved += int(res.ok and i > 0)
-        if res.ok:  # λ may be non-unique inside the hull; the projection R λ is unique
-            lam = res.x.reshape(HAND_F, HAND_D)
+        if lam is not None:  # λ may be non-unique inside the hull; the projection R λ is unique
             diff = np.einsum("fd,fdi->fi", lam - fast.weights, R)
             max_err = max(max_err, float(np.abs(diff).max()))
     rates = {PROJECTOR_FAST: 1.0, REFERENCE: solved / n_steps}  # enumeration is exact
     return [
-        {"name": "projector", "backend": b, **_stats(times[b]), "steps": len(times[b]),
+        {"name": "projector", "backend": b, **_stats(times[b], sections[b]), "steps": len(times[b]),
          "solve_rate": rates[b], "F": HAND_F, "D": HAND_D, "max_projection_difference": max_err}
         for b in times
     ]  # fmt: skip
@@ -301,11 +326,12 @@ def table(cases: list[dict[str, Any]], ratio: dict[str, float]) -> str:
     """The printed table.
 
     ``solved``: share of the steps whose main QP was solved (no fallback); ``log``: solver
-    and fallback messages captured during the timed steps (counted, not printed).
+    and fallback messages captured during the timed steps (counted, not printed); the
+    last three columns are the medians of the step's sections in ms (see the module).
     """
     head = (
         f"{'case':<10} {'backend':<15} {'median ms':>10} {'p95 ms':>9} {'ratio':>7} "
-        f"{'solved':>7} {'log':>5}"
+        f"{'solved':>7} {'log':>5}   {'setup':>7} {'solve':>7} {'unpack':>7}"
     )
     lines = [head]
     for c in cases:
@@ -314,7 +340,8 @@ def table(cases: list[dict[str, Any]], ratio: dict[str, float]) -> str:
         log = str(c["log_messages"]) if "log_messages" in c else ""
         lines.append(
             f"{c['name']:<10} {c['backend']:<15} {c['median_ms']:10.3f} {c['p95_ms']:9.3f} "
-            f"{r:>7} {solved:>7} {log:>5}"
+            f"{r:>7} {solved:>7} {log:>5}   "
+            + " ".join(f"{c['breakdown'][f'{sec}_ms']:7.3f}" for sec in SECTIONS)
         )
     lines.append(
         f"ratio: {REFERENCE} median / fast median; solved: steps whose QP was solved "
@@ -332,10 +359,13 @@ def run(args: argparse.Namespace) -> int:
     print(table(cases, ratio))
     med = {(c["name"], c["backend"]): c["median_ms"] for c in cases}
     checks = {
-        "fig10_median_le_0.5ms": med[("fig10", FAST)] <= TARGETS_MS["fig10"],
-        "hand_median_le_2ms": med[("hand", FAST)] <= TARGETS_MS["hand"],
-        "hand_ratio_ge_5": ratio.get("hand", 0.0) >= HAND_MIN_RATIO,
+        f"{name}_median_le_{limit:g}ms": med[
+            (name, PROJECTOR_FAST if name == "projector" else FAST)
+        ]
+        <= limit
+        for name, limit in TARGETS_MS.items()
     }
+    checks["hand_ratio_ge_5"] = ratio.get("hand", 0.0) >= HAND_MIN_RATIO
     print("targets: " + ", ".join(f"{k} {'PASS' if v else 'FAIL'}" for k, v in checks.items()))
     report = {
         "benchmark": "mpc",

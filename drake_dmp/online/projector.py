@@ -23,12 +23,15 @@ Array conventions follow :mod:`drake_dmp.online.references`: ``x`` (F, 2), ``R``
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from functools import lru_cache
 from itertools import combinations
 
 import numpy as np
 import scipy.sparse as sp
+
+from drake_dmp.online.compiled import compiled
 
 _FEAS_TOL = 1e-10  # relative tolerance on negative candidate weights
 
@@ -70,6 +73,26 @@ def check_weight_matrix(H: np.ndarray | None, name: str = "H") -> np.ndarray:
     return 0.5 * (H + H.T)
 
 
+_IDENTITY = np.eye(2)
+_IDENTITY.setflags(write=False)
+_CHECKED: dict[bytes, np.ndarray] = {}  # validated weight matrices by value (a pure cache)
+
+
+def _checked_weight_matrix(H: np.ndarray) -> np.ndarray:
+    """:func:`check_weight_matrix`, remembered for the last few matrices (a pure cache)."""
+    H = np.asarray(H, dtype=float)
+    key = H.tobytes() if H.shape == (2, 2) else None
+    out = _CHECKED.get(key) if key is not None else None
+    if out is None:
+        out = check_weight_matrix(H)
+        out.setflags(write=False)
+        if key is not None:
+            if len(_CHECKED) >= 16:
+                _CHECKED.clear()
+            _CHECKED[key] = out
+    return out
+
+
 def _check_kappa(kappa: float) -> float:
     kappa = float(kappa)
     if not (np.isfinite(kappa) and kappa >= 0):
@@ -96,6 +119,16 @@ def _as_problem(x: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray, b
 
 
 @lru_cache(maxsize=64)
+def _support_table(n_demos: int) -> np.ndarray:
+    """Every support of :func:`_supports` in its order as rows ``(i, j, last)`` (-1: unused)."""
+    padded = {1: lambda s: [-1, -1, s[0]], 2: lambda s: [s[0], -1, s[1]], 3: list}
+    rows = [padded[S.shape[1]](sup) for S in _supports(n_demos) for sup in S.tolist()]
+    table = np.array(rows, dtype=np.int64).reshape(-1, 3)
+    table.setflags(write=False)
+    return table
+
+
+@lru_cache(maxsize=64)
 def _supports(n_demos: int) -> tuple[np.ndarray, ...]:
     return tuple(
         np.array(list(combinations(range(n_demos), m)), dtype=int).reshape(-1, m)
@@ -108,6 +141,9 @@ def project(
 ) -> ProjectionResult:
     """Solve (10) exactly for every DoF by support enumeration (see the module docstring).
 
+    Runs the compiled kernel (:func:`support_kernel`, numba) when numba is available and
+    :func:`project_numpy` otherwise; both give the same result to rounding.
+
     Args:
         x: States (F, 2), or (2,) for one DoF.
         R: Reference states (F, D, 2), or (D, 2) for one DoF.
@@ -117,6 +153,51 @@ def project(
     Returns:
         The solution; for one-DoF input the arrays keep a leading axis of length 1.
     """
+    return project_timed(x, R, H=H, kappa=kappa)[0]
+
+
+def project_timed(
+    x: np.ndarray, R: np.ndarray, *, H: np.ndarray | None = None, kappa: float = 0.0
+) -> tuple[ProjectionResult, tuple[float, float, float]]:
+    """:func:`project` and the wall time of its sections ``(setup, solve, unpack)`` in ms.
+
+    Setup: argument checks and output arrays; solve: the kernel (the whole computation on
+    the numpy path); unpack: the result.
+    """
+    t0 = time.perf_counter()
+    kernel = compiled(support_kernel)
+    if kernel is None:
+        out = project_numpy(x, R, H=H, kappa=kappa)
+        return out, (0.0, (time.perf_counter() - t0) * 1e3, 0.0)
+    H = _IDENTITY if H is None else _checked_weight_matrix(H)
+    kappa = _check_kappa(kappa)
+    x = np.asarray(x, dtype=float)
+    R = np.asarray(R, dtype=float)
+    if x.ndim == 1:
+        x, R = x[None], R[None]
+    if not (x.ndim == 2 and x.shape[1] == 2 and R.ndim == 3 and R.shape[0] == x.shape[0]):
+        _as_problem(x, R)  # raises the error naming the argument
+    F, D = R.shape[0], R.shape[1]
+    if R.shape[2] != 2 or D < 1:
+        _as_problem(x, R)
+    lam = np.empty((F, D))
+    obj = np.empty(F)
+    residual = np.empty((F, 2))
+    dist = np.empty((F, D))
+    t1 = time.perf_counter()
+    finite = kernel(x, R, H, kappa, _support_table(D), lam, obj, residual, dist)
+    t2 = time.perf_counter()
+    if not finite:
+        raise ValueError("x and R must be finite")
+    out = ProjectionResult(lam, residual, obj, dist)
+    t3 = time.perf_counter()
+    return out, ((t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3)
+
+
+def project_numpy(
+    x: np.ndarray, R: np.ndarray, *, H: np.ndarray | None = None, kappa: float = 0.0
+) -> ProjectionResult:
+    """:func:`project` vectorised with numpy over the DoF and the supports (no numba)."""
     H = check_weight_matrix(H)
     kappa = _check_kappa(kappa)
     x, R, _ = _as_problem(x, R)
@@ -177,6 +258,112 @@ def project(
             best_lam[fb[:, None], S[j[better]]] = lam[fb, j[better]]
     residual = x - np.einsum("fd,fdi->fi", best_lam, R)
     return ProjectionResult(best_lam, residual, best_obj, dist)
+
+
+def support_kernel(x, R, H, kappa, supports, lam, obj, residual, dist):
+    """Support enumeration of :func:`project` as loops (numba-compilable); False if not finite.
+
+    The same arithmetic as :func:`project_numpy`, DoF by DoF and support by support in the
+    order of :func:`_supports` (a strictly better candidate replaces the best one), writing
+    λ (F, D), the objective (F,), the residual (F, 2) and the distances (F, D) in place.
+    """
+    F, D = R.shape[0], R.shape[1]
+    big = 1.0
+    for f in range(F):
+        for i in range(2):
+            v = x[f, i]
+            if not np.isfinite(v):
+                return False
+            big = max(big, abs(v))
+            for d in range(D):
+                v = R[f, d, i]
+                if not np.isfinite(v):
+                    return False
+                big = max(big, abs(v))
+    hmax = max(1.0, abs(H[0, 0]), abs(H[0, 1]), abs(H[1, 0]), abs(H[1, 1]))
+    tiny = 1e-13 * big * big * hmax
+    h00, h01, h10, h11 = H[0, 0], H[0, 1], H[1, 0], H[1, 1]
+    kl = np.empty(D)
+    for f in range(F):
+        x0, x1 = x[f, 0], x[f, 1]
+        for d in range(D):
+            a, b = x0 - R[f, d, 0], x1 - R[f, d, 1]
+            dist[f, d] = np.sqrt(a * a + b * b)
+            kl[d] = kappa * dist[f, d]
+        best = np.inf
+        b0 = b1 = b2 = -1
+        w0 = w1 = w2 = 0.0
+        for n in range(supports.shape[0]):
+            i, j, last = supports[n, 0], supports[n, 1], supports[n, 2]
+            m = 1 if i < 0 else (2 if j < 0 else 3)
+            rl0, rl1 = R[f, last, 0], R[f, last, 1]
+            wa, wb = x0 - rl0, x1 - rl1
+            l0 = l1 = 0.0
+            ok = True
+            if m == 1:
+                l2 = 1.0
+            elif m == 2:
+                m0, m1 = R[f, i, 0] - rl0, R[f, i, 1] - rl1
+                p0, p1 = m0 * h00 + m1 * h10, m0 * h01 + m1 * h11
+                q = p0 * m0 + p1 * m1
+                bb = (p0 * wa + p1 * wb) - 0.5 * (kl[i] - kl[last])
+                ok = q > tiny
+                t0 = bb / q if ok else bb
+                l0, l2 = t0, 1.0 - t0
+            else:
+                m00, m01 = R[f, i, 0] - rl0, R[f, i, 1] - rl1
+                m10, m11 = R[f, j, 0] - rl0, R[f, j, 1] - rl1
+                p00, p01 = m00 * h00 + m01 * h10, m00 * h01 + m01 * h11
+                p10, p11 = m10 * h00 + m11 * h10, m10 * h01 + m11 * h11
+                q00, q01 = p00 * m00 + p01 * m01, p00 * m10 + p01 * m11
+                q10, q11 = p10 * m00 + p11 * m01, p10 * m10 + p11 * m11
+                c0 = (p00 * wa + p01 * wb) - 0.5 * (kl[i] - kl[last])
+                c1 = (p10 * wa + p11 * wb) - 0.5 * (kl[j] - kl[last])
+                det = q00 * q11 - q01 * q10
+                tr = q00 + q11
+                ok = det > tiny * max(tr, tiny)
+                dd = det if ok else 1.0
+                l0 = (q11 * c0 - q01 * c1) / dd
+                l1 = (q00 * c1 - q10 * c0) / dd
+                l2 = 1.0 - (l0 + l1)
+            if m > 1:
+                ok = ok and l0 >= -_FEAS_TOL and l2 >= -_FEAS_TOL
+                ok = ok and (m == 2 or l1 >= -_FEAS_TOL)
+                if not ok:
+                    continue
+                l0, l1, l2 = max(l0, 0.0), max(l1, 0.0), max(l2, 0.0)
+                s = max((l0 + l1) + l2 if m == 3 else l0 + l2, 1e-300)
+                l0, l1, l2 = l0 / s, l1 / s, l2 / s
+            # exact objective of the (clipped, renormalised) candidate
+            r0, r1 = x0 - l2 * rl0, x1 - l2 * rl1
+            o = l2 * kl[last]
+            if m > 1:
+                r0 -= l0 * R[f, i, 0]
+                r1 -= l0 * R[f, i, 1]
+                o += l0 * kl[i]
+            if m > 2:
+                r0 -= l1 * R[f, j, 0]
+                r1 -= l1 * R[f, j, 1]
+                o += l1 * kl[j]
+            o += r0 * (h00 * r0 + h01 * r1) + r1 * (h10 * r0 + h11 * r1)
+            if o < best:
+                best = o
+                b0, b1, b2 = i, j, last
+                w0, w1, w2 = l0, l1, l2
+        for d in range(D):
+            lam[f, d] = 0.0
+        if b0 >= 0:
+            lam[f, b0] = w0
+        if b1 >= 0:
+            lam[f, b1] = w1
+        lam[f, b2] = w2
+        obj[f] = best
+        r0, r1 = x0, x1
+        for d in range(D):
+            r0 -= lam[f, d] * R[f, d, 0]
+            r1 -= lam[f, d] * R[f, d, 1]
+        residual[f, 0], residual[f, 1] = r0, r1
+    return True
 
 
 def projection_qp(

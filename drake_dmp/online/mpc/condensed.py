@@ -132,6 +132,7 @@ class CondensedFormulation:
         self.W = W
         self.W2 = W.reshape(2 * P, P1)
         self.H_identity = bool(np.array_equal(spec.H, np.eye(2)))
+        self.unpack_ms = 0.0  # wall time of the last _assemble (MpcStep.unpack_ms)
         self.problems: dict[tuple[int, ...], DaqpProblem] = {}
         self.free_problems: dict[tuple[int, ...], DaqpProblem] = {}  # no state rows
         self._last_HA: dict[str, tuple | None] = {}  # (S, H, A) of the last batch per kind
@@ -245,9 +246,11 @@ class CondensedFormulation:
         return self._split_val
 
     def _assemble(self, Y, Uy, xfree):
+        t0 = time.perf_counter()
         F, P1 = self.spec.F, self.P1
         G = (Y @ self.T.T + self.t0).reshape(F, P1, self.D1)
         X = xfree + np.matmul(Uy, Y[..., None]).reshape(F, self.spec.P, 2)
+        self.unpack_ms = (time.perf_counter() - t0) * 1e3
         return G, X
 
     def solve(self, xs, R, u, Hc, Ec, act, ws):

@@ -349,18 +349,20 @@ class DmpMpc:
         extra = self._check_extra(extra_constraints)
         faces = [dict(f) for f in memory.faces] or [{} for _ in self.obstacles]
         ws = dict(memory.working_sets)
-        solve_ms = 0.0
+        solve_ms = unpack_ms = 0.0
         if memory.first and self.obstacles:
             # first plan without obstacle faces, then cast from every predicted state
             Hc, Ec, act = self._constraints(k, extra, faces)
             ok, _, _, _, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
             solve_ms += ms
+            unpack_ms += self._formulation.unpack_ms
             if ok:
                 for p in range(1, self.P + 1):
                     self._cast(k + p, X[:, p - 1], faces)
         Hc, Ec, act = self._constraints(k, extra, faces)
         ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
         solve_ms += ms
+        unpack_ms += self._formulation.unpack_ms
         breaches = ()
         if ok:
             ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
@@ -372,6 +374,7 @@ class DmpMpc:
             Hc, Ec, act = self._constraints(k, extra, faces)
             ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
             solve_ms += ms
+            unpack_ms += self._formulation.unpack_ms
             if ok:
                 ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
                 if not ok:
@@ -384,6 +387,7 @@ class DmpMpc:
                 memory.plan, k, xs, R, u, Hc, Ec, act, raw
             )
             solve_ms += ms
+        t_unpack = time.perf_counter()
         # applied input and exact next state
         lam0, aux0 = G[:, 0, : self.D], G[:, 0, self.D]
         drive = np.sum(u[0] * lam0, axis=1) + aux0
@@ -413,6 +417,9 @@ class DmpMpc:
         new_memory = MpcMemory(
             plan=plan, faces=tuple(faces), first=False, working_sets=ws, progress=progress
         )
+        t_end = time.perf_counter()
+        step_ms = (t_end - t0) * 1e3
+        unpack_ms += (t_end - t_unpack) * 1e3
         result = MpcStep(
             weights=lam0.copy(),
             aux=aux0.copy(),
@@ -423,7 +430,9 @@ class DmpMpc:
             status=status,
             qp_status=qp_status,
             solve_ms=solve_ms,
-            step_ms=(time.perf_counter() - t0) * 1e3,
+            step_ms=step_ms,
+            setup_ms=step_ms - solve_ms - unpack_ms,
+            unpack_ms=unpack_ms,
             constraint_normals=Hn,
             constraint_offsets=np.where(act, En, 0.0),
             constraint_active=act.copy(),

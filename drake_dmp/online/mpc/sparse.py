@@ -8,6 +8,8 @@ in :mod:`drake_dmp.online.mpc.condensed`.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -200,10 +202,12 @@ class SparseFormulation:
         self._soft_qp: _SparseQp | None = None
         self._soft_solver = None
         self._soft_setup = False
+        self.unpack_ms = 0.0  # wall time of the last solve's _unpack (MpcStep.unpack_ms)
 
     def solve(self, xs, R, u, Hc, Ec, act, ws):
         """Solve the hard QP: ``(ok, status, raw_status, Γ, X, ms)`` (``ws`` unused)."""
         qp = self._qp
+        self.unpack_ms = 0.0
         if not self.decoupled:
             res = self._run_solver(
                 self._solvers[0], self._values(qp, xs, R, u, Hc, Ec, act), self._setup_done[0]
@@ -291,6 +295,8 @@ class SparseFormulation:
             solver.update(q=q, l=lo, u=hi, P=P, A=A)
         return solver.solve()
 
-    @staticmethod
-    def _unpack(qp, z):
-        return z[qp.i_gam], z[qp.i_x]  # (F, P+1, D+1), (F, P, 2)
+    def _unpack(self, qp, z):
+        t0 = time.perf_counter()
+        G, X = z[qp.i_gam], z[qp.i_x]  # (F, P+1, D+1), (F, P, 2)
+        self.unpack_ms += (time.perf_counter() - t0) * 1e3
+        return G, X

@@ -147,8 +147,14 @@ class MpcStep:
         plan: Planned γ[k..k+P] (P+1, F, D+1).
         status: Which path produced the input.
         qp_status: Status of the main QP solve.
-        solve_ms: Wall time of the QP solve(s) in ms.
-        step_ms: Wall time of the whole step in ms.
+        solve_ms: Wall time of the QP solve(s) in ms: the calls of the QP solver (DAQP:
+            with its update and factorisation of the new data; sparse backends: the solve
+            call), and the fallback solves.
+        step_ms: Wall time of the whole step in ms (``setup_ms + solve_ms + unpack_ms``).
+        setup_ms: Wall time before and around the solver calls: checks, window,
+            constraint slots, ray casts, QP data.
+        unpack_ms: Wall time after the solves: Γ and the predicted states from the
+            solution, the applied input, the next state and this result.
         constraint_normals: (P, C, F) normals h of the coupling slots at k+1..k+P.
         constraint_offsets: (P, C) offsets e (``hᵀq + e ≤ 0``).
         constraint_active: (P, C) which slots were imposed.
@@ -170,6 +176,8 @@ class MpcStep:
     constraint_offsets: np.ndarray
     constraint_active: np.ndarray
     breaches: tuple = ()
+    setup_ms: float = 0.0
+    unpack_ms: float = 0.0
 
 
 @dataclass(frozen=True)

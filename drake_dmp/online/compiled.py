@@ -1,0 +1,45 @@
+"""Optional numba compilation of the numeric kernels; every kernel also has a pure-numpy path.
+
+A kernel is written once as plain Python loops over numpy arrays
+(``nopython``-compatible); :func:`compiled` returns it compiled by ``numba.njit``
+(``cache=True``: compiled once per machine, kept in ``__pycache__``), or ``None`` when
+numba is not installed or is switched off with the environment variable
+``DRAKE_DMP_NUMBA=0``. Callers then use their vectorised numpy implementation, which the
+tests run as well and compare with the compiled one. numba is imported on the first call,
+so importing the library stays cheap.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Callable
+from functools import cache
+
+logger = logging.getLogger(__name__)
+
+#: Environment variable: ``0`` switches the compiled kernels off (numpy paths only).
+ENVIRONMENT_VARIABLE = "DRAKE_DMP_NUMBA"
+
+
+@cache
+def numba_enabled() -> bool:
+    """Whether numba is installed and not switched off by ``DRAKE_DMP_NUMBA=0``."""
+    if os.environ.get(ENVIRONMENT_VARIABLE, "1").strip() == "0":
+        return False
+    try:
+        import numba  # noqa: F401
+    except ImportError:  # pragma: no cover - numba is a dependency
+        logger.info("numba not installed: using the numpy kernels")
+        return False
+    return True
+
+
+@cache
+def compiled(kernel: Callable) -> Callable | None:
+    """``kernel`` compiled by ``numba.njit(cache=True)``, or None without numba (see module)."""
+    if not numba_enabled():
+        return None
+    import numba
+
+    return numba.njit(cache=True, nogil=True)(kernel)
