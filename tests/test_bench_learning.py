@@ -44,6 +44,11 @@ def test_json_schema(report):
     }
     for method in bench_learning.METHODS:
         assert set(report["summary"][method]) == {"5"}
+    assert set(report["preprocessing_seconds"]) == set(SHAPES)
+    assert all(math.isfinite(t) and t > 0 for t in report["preprocessing_seconds"].values())
+    times = report["times_ms"]
+    assert times["preprocessing_ms"] > 0
+    assert times["fit_ms_per_dof"] is None  # N = 7 was not run
 
 
 def test_numbers_are_finite_and_consistent(report):

@@ -124,6 +124,7 @@ class BenchmarkResult:
     method_seconds: dict[str, float]
     blas_threads_before: dict[str, int] = field(default_factory=dict)
     load_average: list[float] = field(default_factory=list)
+    preprocessing_seconds: dict[str, float] = field(default_factory=dict)
 
 
 def run_benchmark(
@@ -168,13 +169,17 @@ def run_benchmark(
     config = DmpConfig()
     cases: list[Case] = []
     prep_warnings: dict[str, list[str]] = {}
+    prep_seconds: dict[str, float] = {}
     method_seconds = dict.fromkeys(methods, 0.0)
     from tqdm import tqdm
 
     for shape in tqdm(shapes, desc="LASA shapes", disable=not progress):
+        raw = load_lasa(shape)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            demos = load_lasa(shape).preprocess(n_samples=N_SAMPLES)
+            t0 = time.perf_counter()
+            demos = raw.preprocess(n_samples=N_SAMPLES)
+            prep_seconds[shape] = time.perf_counter() - t0
         if caught:
             prep_warnings[shape] = [str(w.message) for w in caught]
         for n in n_basis:
@@ -199,6 +204,7 @@ def run_benchmark(
         method_seconds=method_seconds,
         blas_threads_before=blas_threads,
         load_average=list(os.getloadavg()) if hasattr(os, "getloadavg") else [],
+        preprocessing_seconds=prep_seconds,
     )
 
 
@@ -368,6 +374,33 @@ def format_diagnostics(diag: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def times_summary(result: BenchmarkResult) -> dict[str, float | None]:
+    """Medians in ms: preprocessing per shape and the fit per DoF problem at the issue's size.
+
+    ``preprocessing_ms``: :meth:`~drake_dmp.demonstrations.io.DemonstrationSet.preprocess`
+    of one LASA shape (7 demonstrations x 1000 samples to M = 100), without reading the
+    file; ``fit_ms_per_dof``: one DoF problem of ``optimized`` at N = 7 (D = 7, M = 100),
+    None when that case was not run.
+    """
+    prep = list(result.preprocessing_seconds.values())
+    fits = [t for c in _select(result.cases, 7, "optimized") for t in c.fit_seconds]
+    return {
+        "preprocessing_ms": 1e3 * float(np.median(prep)) if prep else None,
+        "fit_ms_per_dof": 1e3 * float(np.median(fits)) if fits else None,
+    }
+
+
+def format_times(times: dict[str, float | None]) -> str:
+    """One line: the medians of :func:`times_summary`."""
+    prep, fit = times["preprocessing_ms"], times["fit_ms_per_dof"]
+    fit_text = f"{fit:.2f} ms" if fit is not None else "- (N = 7 not run)"
+    prep_text = f"{prep:.2f} ms" if prep is not None else "-"
+    return (
+        f"median preprocessing per LASA shape (7 x 1000 samples -> M={N_SAMPLES}): {prep_text}; "
+        f"median optimized fit per DoF (D=7, M={N_SAMPLES}, N=7): {fit_text}"
+    )
+
+
 def _pm(mean: float, std: float) -> str:
     return f"{mean:.3g} ± {std:.3g}"
 
@@ -455,6 +488,8 @@ def to_json(result: BenchmarkResult, checks: dict[str, Any], argv: list[str]) ->
         "preprocessing_warnings": result.preprocessing_warnings,
         "wall_seconds": result.wall_seconds,
         "method_seconds": result.method_seconds,
+        "preprocessing_seconds": result.preprocessing_seconds,
+        "times_ms": times_summary(result),
         "summary": summarize(result),
         "checks": checks,
         "diagnostics": diagnostics(result),
@@ -526,6 +561,7 @@ def run(args: argparse.Namespace) -> int:
     print(format_table(result))
     print(format_checks(checks))
     print(format_diagnostics(diagnostics(result)))
+    print(format_times(times_summary(result)))
     seconds = ", ".join(f"{m} {s:.1f} s" for m, s in result.method_seconds.items())
     print(f"time per method (fit + reproduction): {seconds}")
     if result.preprocessing_warnings:
