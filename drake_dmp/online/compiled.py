@@ -15,6 +15,7 @@ import logging
 import os
 from collections.abc import Callable
 from functools import cache
+from types import FunctionType
 
 logger = logging.getLogger(__name__)
 
@@ -36,10 +37,25 @@ def numba_enabled() -> bool:
 
 
 @cache
-def compiled(kernel: Callable) -> Callable | None:
-    """``kernel`` compiled by ``numba.njit(cache=True)``, or None without numba (see module)."""
+def compiled(kernel: Callable, helpers: tuple[str, ...] = ()) -> Callable | None:
+    """``kernel`` compiled by ``numba.njit(cache=True)``, or None without numba (see module).
+
+    ``helpers``: names of the module-level functions the kernel (or another helper) calls;
+    they are compiled along and the kernel sees the compiled ones.
+    """
     if not numba_enabled():
         return None
     import numba
 
-    return numba.njit(cache=True, nogil=True)(kernel)
+    def jit(fn: Callable, namespace: dict) -> Callable:
+        fresh = FunctionType(fn.__code__, namespace, fn.__name__, fn.__defaults__)
+        fresh.__qualname__ = fn.__qualname__
+        fresh.__module__ = fn.__module__
+        return numba.njit(cache=True, nogil=True)(fresh)
+
+    if not helpers:
+        return numba.njit(cache=True, nogil=True)(kernel)
+    namespace = dict(kernel.__globals__)  # the helpers resolve each other here when compiled
+    for name in helpers:
+        namespace[name] = jit(kernel.__globals__[name], namespace)
+    return jit(kernel, namespace)

@@ -13,12 +13,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_dmp.online.compiled import compiled
 from drake_dmp.online.mpc.daqp_kernel import (
     DaqpProblem,
-    dof_components,
     normalise_rows,
+    row_classes,
     soften_rows,
 )
+from drake_dmp.online.mpc.kernel import KERNEL_HELPERS, CondensedKernel, kernel_solve
 from drake_dmp.online.mpc.prediction import state_powers
 from drake_dmp.online.mpc.types import MpcSpec
 from drake_dmp.online.qp import INF_BOUND, QpStatus
@@ -67,6 +69,11 @@ class CondensedFormulation:
     to rounding). A failed solve is retried cold, one-shot, with ``retry_tikhonov``
     (default 1e-10: DAQP's proximal mode, more robust on the badly scaled problems that
     need a large λ̃).
+
+    With ``fast_kernel`` (default, when numba is available) the one-DoF problems go first
+    to :class:`~drake_dmp.online.mpc.kernel.CondensedKernel`: their data built without
+    matrix products and the last working set verified optimal by a KKT solve; DAQP (with
+    all of the above) solves only the DoF whose working set changed, and the groups.
     """
 
     def __init__(
@@ -75,6 +82,7 @@ class CondensedFormulation:
         *,
         tikhonov: float = 1e-7,
         retry_tikhonov: float = 1e-10,
+        fast_kernel: bool = True,
         **settings,
     ) -> None:
         self.spec = spec
@@ -149,6 +157,9 @@ class CondensedFormulation:
             self.qlim = np.clip(spec.position_limits - spec.goal[:, None], -INF_BOUND, INF_BOUND)
         if self.has_vel:
             self.vlim = spec.velocity_limits
+        self.kernel = None  # CondensedKernel when compiled kernels are on (numba)
+        if fast_kernel and compiled(kernel_solve, KERNEL_HELPERS) is not None:
+            self.kernel = CondensedKernel(spec, self.Hreg_y, self.freg_y)
 
     def _condense(self, xs, R, u) -> CondensedData:
         """The condensed data of every DoF for this step (see the class)."""
@@ -209,7 +220,7 @@ class CondensedFormulation:
         return Hy, Uy, Uy[:, 0::2], Uy[:, 1::2], HZ, Ut0, Zt0
 
     def _row_classes(self, Hc, Ec, act):
-        """:meth:`_compute_row_classes`, reused while the rows are unchanged (a pure cache)."""
+        """:func:`row_classes`, reused while the rows are unchanged (a pure cache)."""
         key = self._class_key
         if (
             key is not None
@@ -219,7 +230,7 @@ class CondensedFormulation:
             )
         ):
             return self._class_val
-        val = self._compute_row_classes(Hc, Ec, act)
+        val = row_classes(Hc, Ec, act, self.qlim if self.has_pos else None)
         ro = not (Hc.flags.writeable or Ec.flags.writeable or act.flags.writeable)
         self._class_key = (
             Hc.copy(),
@@ -255,13 +266,14 @@ class CondensedFormulation:
 
     def solve(self, xs, R, u, Hc, Ec, act, ws):
         """Return ``(ok, status, raw, Γ (F, P+1, D+1), X (F, P, 2), ms)``; updates ``ws``."""
-        d = self._condense(xs, R, u)
         # bounds on the predicted positions (shifted), tightened by single-DoF rows, and
         # the groups of DoF coupled by multi-DoF rows
         qlo, qhi, groups, multi = self._row_classes(Hc, Ec, act)
         S_free, S_bounded = self._split(qlo, qhi, groups)
         Y = self.y_init.copy()
         status, raw, total = QpStatus.SOLVED, "", 0.0
+        d = None  # the numpy data (_condense): only for DAQP's problems
+        X_fast = np.empty((self.spec.F, self.spec.P, 2)) if self.kernel is not None else None
 
         def fail(flag, what):
             nonlocal status, raw
@@ -270,10 +282,22 @@ class CondensedFormulation:
                 raw = f"{what}: DAQP exitflag {flag}"
 
         # ---- one-DoF problems, assembled per kind for all of them at once: DoF without
-        # any finite state bound get a model without the position rows
+        # any finite state bound get a model without the position rows. The kernel
+        # solves those whose last working set is still optimal; DAQP the others.
         for kind, Sk in (("free", S_free), ("bounded", S_bounded)):
             if Sk.size == 0:
                 continue
+            if self.kernel is not None:
+                pos, vel = kind == "bounded" and self.pos_rows, kind == "bounded" and self.has_vel
+                Sk, ms = self.kernel.solve_batch(
+                    kind, Sk, xs, R, u, qlo, qhi, self.vlim if vel else None, ws, Y, X_fast,
+                    with_pos=pos, with_vel=vel,
+                )  # fmt: skip
+                total += ms
+                if Sk.size == 0:
+                    continue
+            if d is None:
+                d = self._condense(xs, R, u)
             args = (Sk, kind == "bounded", d, qlo, qhi, ws)
             for f, x, flag, ms in self._solve_batch(kind, *args):
                 total += ms
@@ -281,6 +305,8 @@ class CondensedFormulation:
                     fail(flag, f"DoF {f}")
                 else:
                     Y[f] = x
+        if groups and d is None:
+            d = self._condense(xs, R, u)
         # ---- joint problems of coupled DoF
         for grp in groups:
             H, f, A, lo, hi, _soft = self._group_problem(grp, d, qlo, qhi, Hc, Ec, act & multi)
@@ -299,6 +325,11 @@ class CondensedFormulation:
                 fail(flag, f"DoF {list(grp)}")
             else:
                 Y[list(grp)] = x[self._idx(len(grp))]
+        if d is None:  # every DoF by the kernel: Γ from y, X from the kernel
+            t0 = time.perf_counter()
+            G = (Y @ self.T.T + self.t0).reshape(self.spec.F, self.P1, self.D1)
+            self.unpack_ms = (time.perf_counter() - t0) * 1e3
+            return status is QpStatus.SOLVED, status, raw, G, X_fast, total
         G, X = self._assemble(Y, d.Uy, d.xfree)
         return status is QpStatus.SOLVED, status, raw, G, X, total
 
@@ -306,7 +337,7 @@ class CondensedFormulation:
         """The softened fallback QP (2) on the same per-DoF / per-group split.
 
         Every finite side of every position row (joint limits and single-DoF rows, as the
-        position bounds of :meth:`_compute_row_classes`, and each multi-DoF row) gets a free slack t
+        position bounds of :func:`row_classes`, and each multi-DoF row) gets a free slack t
         with the cost ``penalty/2 t²`` (t in the row's units: position units for the
         bounds, ``hᵀq`` for a multi-DoF row); the simplex rows and the velocity limits stay
         hard (velocity limits alone are always feasible, λ̃ being free). Each problem is
@@ -341,33 +372,6 @@ class CondensedFormulation:
             Y[dofs] = x[: len(dofs) * self.ny][idx] if len(dofs) > 1 else x[: self.ny]
         G, X = self._assemble(Y, d.Uy, d.xfree)
         return True, G, X, (time.perf_counter() - t0) * 1e3
-
-    def _compute_row_classes(self, Hc, Ec, act):
-        """Position bounds (F, P) from limits and single-DoF rows; coupled groups."""
-        F, P = self.spec.F, self.spec.P
-        qlo = np.full((F, P), -INF_BOUND)
-        qhi = np.full((F, P), INF_BOUND)
-        if self.has_pos:
-            qlo[:] = self.qlim[:, :1]
-            qhi[:] = self.qlim[:, 1:]
-        groups: list[tuple[int, ...]] = []
-        multi = np.zeros(act.shape, dtype=bool)
-        if act.any():
-            nz = (Hc != 0) & act[..., None]  # (P, C, F)
-            cnt = nz.sum(axis=-1)
-            single = cnt == 1
-            if single.any():
-                p, c = np.nonzero(single)
-                f = np.argmax(nz[p, c], axis=-1)
-                h = Hc[p, c, f]
-                b = -Ec[p, c] / h  # h q + e ≤ 0
-                up = h > 0
-                np.minimum.at(qhi, (f[up], p[up]), b[up])
-                np.maximum.at(qlo, (f[~up], p[~up]), b[~up])
-            multi = cnt > 1
-            if multi.any():
-                groups = dof_components(F, nz[multi])
-        return qlo, qhi, groups, multi
 
     def _batch_problem(self, S, bounded, d: CondensedData, qlo, qhi):
         """One-DoF QP data of the DoF S (same layout), unscaled.

@@ -212,3 +212,43 @@ def dof_components(F: int, rows: np.ndarray) -> list[tuple[int, ...]]:
     for i in range(F):
         comp.setdefault(root(i), []).append(i)
     return sorted(tuple(c) for c in comp.values() if len(c) > 1)
+
+
+def row_classes(Hc, Ec, act, qlim):
+    """Position bounds (F, P) from the limits and the single-DoF rows; the coupled groups.
+
+    Args:
+        Hc: Coupling rows (P, C, F) in shifted coordinates, ``h q + e ≤ 0``.
+        Ec: Their offsets (P, C).
+        act: Active slots (P, C).
+        qlim: Shifted position limits (F, 2), or None.
+
+    Returns:
+        ``(qlo, qhi, groups, multi)``: bounds (F, P) (±INF_BOUND: none), the groups of DoF
+        joined by active rows with several non-zero components (:func:`dof_components`),
+        and the mask (P, C) of those rows.
+    """
+    P, _C, F = Hc.shape
+    qlo = np.full((F, P), -INF_BOUND)
+    qhi = np.full((F, P), INF_BOUND)
+    if qlim is not None:
+        qlo[:] = qlim[:, :1]
+        qhi[:] = qlim[:, 1:]
+    groups: list[tuple[int, ...]] = []
+    multi = np.zeros(act.shape, dtype=bool)
+    if act.any():
+        nz = (Hc != 0) & act[..., None]  # (P, C, F)
+        cnt = nz.sum(axis=-1)
+        single = cnt == 1
+        if single.any():
+            p, c = np.nonzero(single)
+            f = np.argmax(nz[p, c], axis=-1)
+            h = Hc[p, c, f]
+            b = -Ec[p, c] / h  # h q + e ≤ 0
+            up = h > 0
+            np.minimum.at(qhi, (f[up], p[up]), b[up])
+            np.maximum.at(qlo, (f[~up], p[~up]), b[~up])
+        multi = cnt > 1
+        if multi.any():
+            groups = dof_components(F, nz[multi])
+    return qlo, qhi, groups, multi

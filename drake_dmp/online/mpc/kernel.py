@@ -1,0 +1,552 @@
+"""A fast kernel for the one-DoF condensed QPs of :mod:`~drake_dmp.online.mpc.condensed`.
+
+Per DoF the condensed QP in the reduced variables ``y`` (``ny = (P+1)(D-1) + (P+1)``:
+``λ_1..λ_{D-1}`` per step, then ``λ̃`` per step) is
+
+    minimise ½ yᵀ H y + fᵀ y   s.t.  y_λ ≥ 0,  S y ≤ 1,  lo ≤ U y ≤ hi
+
+(simple bounds first, then the ``P+1`` rows ``Σ_{d<D} λ_d ≤ 1``, then the P position rows
+and the P velocity rows, as :meth:`CondensedFormulation._solve_batch` lays them out).
+This module solves many of them in one call, in two steps per DoF:
+
+1. **Data without matrix products.** The predicted states depend on Γ only through the
+   scalar drives ``s_j = μ_jᵀ γ_j``, so ``Z`` and ``Υ`` have the blocks
+   ``w_{p,j} μ̂_c`` (``w_{p,j} = Ā^{p-1-j} B̄``, ``μ̂`` the column's forcing value, 1 for
+   λ̃) and ``-R_p`` on the diagonal. With the constants ``K[j, j'] = Σ_p w_{p,j}ᵀ H
+   w_{p,j'}`` and ``Hw_{p,j} = H w_{p,j}`` computed at construction, every entry of
+   ``H = 2 ZᵀHZ + H_reg`` is a handful of flops: ``O(ny²)`` per DoF instead of the
+   ``O(P ny²)`` product.
+2. **The working set of the last step, verified.** The working set (``sense``, as DAQP
+   reports it: 1 upper active, 3 lower active, 0 inactive) fixes which bounds and rows
+   hold with equality; the equality-constrained QP is solved by a Cholesky factor of the
+   free block of H and the Schur complement of the active rows, and the result is
+   accepted only if it satisfies the KKT conditions of the whole problem: every bound
+   and row within ``primal_tol`` (rows at unit norm, as DAQP sees them) and every
+   multiplier of the right sign (up to rounding). The QP being strictly convex, such a
+   point *is* its unique solution, the one DAQP returns (to rounding). DoF whose guess
+   fails verification are reported (``ok`` False) for the caller to solve with DAQP.
+
+:func:`kernel_solve` holds both steps as loops (numba-compiled by
+:func:`~drake_dmp.online.compiled.compiled`); :func:`working_set_solve` is step 2 for one
+problem in numpy (the pure-numpy path, used without numba and by the tests).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from drake_dmp.online.compiled import compiled
+from drake_dmp.online.mpc.types import MpcSpec
+from drake_dmp.online.qp import INF_BOUND
+
+#: Primal tolerance of the verification (rows at unit norm), DAQP's ``primal_tol`` here.
+PRIMAL_TOL = 1e-9
+#: Relative tolerance on a multiplier of the wrong sign (rounding of the KKT solve).
+DUAL_TOL = 1e-10
+
+# verification outcome per DoF
+VERIFIED, NOT_VERIFIED, SINGULAR = 1, 0, -1
+#: The module-level functions :func:`kernel_solve` calls (compiled along).
+KERNEL_HELPERS = ("_working_set", "_grad_scale")
+
+
+class CondensedKernel:
+    """The constants of :func:`kernel_solve` for one :class:`MpcSpec` and its workspaces.
+
+    Args:
+        spec: The controller's spec.
+        Hreg_y: The constant part of H in the reduced variables (ny, ny) (ν, Tikhonov, ρ).
+        freg_y: Its linear term (ny,).
+    """
+
+    def __init__(self, spec: MpcSpec, Hreg_y: np.ndarray, freg_y: np.ndarray) -> None:
+        F, D, P = spec.F, spec.D, spec.P
+        P1 = P + 1
+        self.spec = spec
+        self.Dm = D - 1
+        self.nly = P1 * self.Dm
+        self.ny = self.nly + P1
+        self.n_sum = P1 if self.Dm > 0 else 0
+        A_d = np.asarray(spec.A_d, dtype=float)
+        H = np.asarray(spec.H, dtype=float)
+        # w[p, j] = Ā^{p-1-j} B̄ for j < p (zero otherwise), p, j = 0..P
+        w = np.zeros((P1, P1, 2))
+        v = np.asarray(spec.B_d, dtype=float).copy()
+        for i in range(P):
+            for p in range(i + 1, P1):
+                w[p, p - 1 - i] = v
+            v = A_d @ v
+        self.w = w
+        self.Hw = np.einsum("ij,pkj->pki", H, w)
+        self.K = np.einsum("pji,pki->jk", w, self.Hw)
+        self.A_d = A_d
+        self.H = H
+        self.Hreg_y = np.ascontiguousarray(Hreg_y, dtype=float)
+        self.freg_y = np.ascontiguousarray(freg_y, dtype=float)
+        m_max = self.n_sum + 2 * P
+        nb = self.nly + m_max
+        # workspaces (rows of the batch; written by every call, never reallocated)
+        self.Hy = np.zeros((F, self.ny, self.ny))
+        self.fy = np.zeros((F, self.ny))
+        self.A = np.zeros((F, m_max, self.ny))
+        self.lo = np.zeros((F, nb))
+        self.hi = np.zeros((F, nb))
+        self.Y = np.zeros((F, self.ny))
+        self.X = np.zeros((F, P, 2))
+        self.sense_out = np.zeros((F, nb), dtype=np.intc)
+        self.sense_in = np.zeros((F, nb), dtype=np.intc)  # the caller's staging area
+        self.status = np.zeros(F, dtype=np.int64)
+        self.scratch = np.zeros((F, self.ny, self.ny + m_max + 4))
+        self._empty_vlim = np.zeros((F, 2))
+
+    def n_rows(self, with_pos: bool, with_vel: bool) -> int:
+        """General rows of a problem: the sums, then P position and P velocity rows."""
+        return self.n_sum + self.spec.P * (int(with_pos) + int(with_vel))
+
+    def solve(
+        self,
+        xs: np.ndarray,
+        R: np.ndarray,
+        u: np.ndarray,
+        dofs: np.ndarray,
+        qlo: np.ndarray,
+        qhi: np.ndarray,
+        vlim: np.ndarray | None,
+        sense: np.ndarray,
+        *,
+        with_pos: bool,
+        with_vel: bool,
+    ) -> bool:
+        """Build and solve the one-DoF QPs of ``dofs``; False without numba (nothing done).
+
+        Args:
+            xs: Shifted states (F, 2).
+            R: Reference window (P+1, F, D, 2), shifted.
+            u: Forcing window (P+1, F, D).
+            dofs: The DoF to solve (n,), int64.
+            qlo: Lower position bounds (F, P), shifted (≤ -INF_BOUND: none).
+            qhi: Upper position bounds (F, P).
+            vlim: Velocity limits (F, 2), or None.
+            sense: Incoming working sets (n, ny_bounds + m) (row i for ``dofs[i]``).
+            with_pos: Whether the problems have the position rows.
+            with_vel: Whether they have the velocity rows.
+
+        Row i of :attr:`Y`, :attr:`X` (predicted states (P, 2)), :attr:`status`,
+        :attr:`sense_out` (and of the data :attr:`Hy`, :attr:`fy`, :attr:`A`, :attr:`lo`,
+        :attr:`hi`) is ``dofs[i]``'s.
+        """
+        kernel = compiled(kernel_solve, KERNEL_HELPERS)
+        if kernel is None:
+            return False
+        kernel(
+            xs, R, u, dofs, qlo, qhi, self._empty_vlim if vlim is None else vlim,
+            with_pos, with_vel, self.A_d, self.H, self.w, self.Hw, self.K,
+            self.Hreg_y, self.freg_y, self.spec.kappa, self.n_sum, PRIMAL_TOL, DUAL_TOL,
+            INF_BOUND, sense, self.Hy, self.fy, self.A, self.lo, self.hi, self.scratch,
+            self.Y, self.X, self.sense_out, self.status,
+        )  # fmt: skip
+        return True
+
+    def solve_batch(
+        self, kind, S, xs, R, u, qlo, qhi, vlim, ws, Y, X, *, with_pos, with_vel
+    ) -> tuple[np.ndarray, float]:
+        """:meth:`solve` for the condensed formulation: ``(DoF left for DAQP, ms)``.
+
+        The incoming working sets are ``ws[(kind, f)]`` (cold when absent); a DoF whose
+        working set is verified optimal gets its ``Y[f]``, ``X[f]`` and new ``ws`` entry;
+        the others are returned, untouched, for DAQP.
+        """
+        t0 = time.perf_counter()
+        nb = self.nly + self.n_rows(with_pos, with_vel)
+        n = S.size
+        sense = self.sense_in[:n, :nb]
+        sense[:] = 0
+        for i, f in enumerate(S.tolist()):
+            w = ws.get((kind, f))
+            if w is not None and len(w) == nb:
+                sense[i] = w
+        self.solve(xs, R, u, S, qlo, qhi, vlim, sense, with_pos=with_pos, with_vel=with_vel)
+        ok = self.status[:n] == VERIFIED
+        done = S[ok]
+        Y[done] = self.Y[:n][ok]
+        X[done] = self.X[:n][ok]
+        for i in np.flatnonzero(ok).tolist():
+            ws[(kind, int(S[i]))] = self.sense_out[i, :nb].copy()
+        return S[~ok], (time.perf_counter() - t0) * 1e3
+
+
+def kernel_solve(
+    xs, R, u, dofs, qlo, qhi, vlim, with_pos, with_vel, A_d, H, w, Hw, K, Hreg, freg,
+    kappa, n_sum, primal_tol, dual_tol, inf_bound, sense, Hy, fy, A, lo, hi, scratch,
+    Y, X, sense_out, status,
+):  # fmt: skip
+    """Data and working-set solve of the one-DoF condensed QPs (loops; see the module)."""
+    P1 = R.shape[0]
+    P = P1 - 1
+    D = R.shape[2]
+    Dm = D - 1
+    nly = P1 * Dm
+    ny = nly + P1
+    m = n_sum + P * (int(with_pos) + int(with_vel))
+    h00, h01, h10, h11 = H[0, 0], H[0, 1], H[1, 0], H[1, 1]
+    mu = np.empty(ny)  # μ̂ of each column
+    step = np.empty(ny, dtype=np.int64)
+    for j in range(P1):
+        for d in range(Dm):
+            step[j * Dm + d] = j
+        step[nly + j] = j
+    Mx = np.empty((P1, max(Dm, 1), 2))  # R_p[d] - R_p[D-1]
+    free = np.empty((P1, 2))  # residual with y = 0
+    xfree = np.empty((P1, 2))  # predicted state with y = 0
+    for i in range(dofs.shape[0]):
+        f = dofs[i]
+        # ---- step 1: data
+        z0, z1 = xs[f, 0], xs[f, 1]
+        for p in range(P1):
+            if p > 0:
+                z0, z1 = A_d[0, 0] * z0 + A_d[0, 1] * z1, A_d[1, 0] * z0 + A_d[1, 1] * z1
+            a0, a1 = z0, z1
+            for j in range(p):
+                a0 += w[p, j, 0] * u[j, f, Dm]
+                a1 += w[p, j, 1] * u[j, f, Dm]
+            xfree[p, 0], xfree[p, 1] = a0, a1
+            free[p, 0], free[p, 1] = a0 - R[p, f, Dm, 0], a1 - R[p, f, Dm, 1]
+            for d in range(Dm):
+                Mx[p, d, 0] = R[p, f, d, 0] - R[p, f, Dm, 0]
+                Mx[p, d, 1] = R[p, f, d, 1] - R[p, f, Dm, 1]
+        for j in range(P1):
+            for d in range(Dm):
+                mu[j * Dm + d] = u[j, f, d] - u[j, f, Dm]
+            mu[nly + j] = 1.0
+        Hf = Hy[i]
+        for c in range(ny):
+            j = step[c]
+            lam_c = c < nly
+            d = c - j * Dm
+            for c2 in range(c, ny):
+                j2 = step[c2]
+                v = K[j, j2] * mu[c] * mu[c2]
+                if lam_c and j > j2:
+                    v -= (Mx[j, d, 0] * Hw[j, j2, 0] + Mx[j, d, 1] * Hw[j, j2, 1]) * mu[c2]
+                if c2 < nly:
+                    d2 = c2 - j2 * Dm
+                    if j2 > j:
+                        v -= (Mx[j2, d2, 0] * Hw[j2, j, 0] + Mx[j2, d2, 1] * Hw[j2, j, 1]) * mu[c]
+                    elif lam_c and j2 == j:
+                        m0, m1 = Mx[j, d2, 0], Mx[j, d2, 1]
+                        v += Mx[j, d, 0] * (h00 * m0 + h01 * m1) + Mx[j, d, 1] * (
+                            h10 * m0 + h11 * m1
+                        )
+                v = 2.0 * v + Hreg[c, c2]
+                Hf[c, c2] = v
+                Hf[c2, c] = v
+        # linear term: 2 Σ_p freeᵀ H Z[p, c] + freg (+ κ on λ[k])
+        for c in range(ny):
+            j = step[c]
+            g = 0.0
+            for p in range(j + 1, P1):
+                g += free[p, 0] * Hw[p, j, 0] + free[p, 1] * Hw[p, j, 1]
+            v = g * mu[c]
+            if c < nly:
+                d = c - j * Dm
+                m0, m1 = Mx[j, d, 0], Mx[j, d, 1]
+                v -= free[j, 0] * (h00 * m0 + h01 * m1) + free[j, 1] * (h10 * m0 + h11 * m1)
+            fy[i, c] = 2.0 * v + freg[c]
+        if kappa != 0.0 and Dm > 0:
+            a, b = xs[f, 0] - R[0, f, Dm, 0], xs[f, 1] - R[0, f, Dm, 1]
+            dl = np.sqrt(a * a + b * b)
+            for d in range(Dm):
+                a, b = xs[f, 0] - R[0, f, d, 0], xs[f, 1] - R[0, f, d, 1]
+                fy[i, d] += kappa * (np.sqrt(a * a + b * b) - dl)
+        # rows: sums, positions, velocities; bounds (simple bounds first)
+        Af = A[i]
+        for r in range(m):
+            for c in range(ny):
+                Af[r, c] = 0.0
+        for c in range(nly):
+            lo[i, c] = 0.0
+            hi[i, c] = inf_bound
+        for r in range(n_sum):
+            for d in range(Dm):
+                Af[r, r * Dm + d] = 1.0
+            lo[i, nly + r] = -inf_bound
+            hi[i, nly + r] = 1.0
+        r0 = n_sum
+        for kind in range(2):
+            if (kind == 0 and not with_pos) or (kind == 1 and not with_vel):
+                continue
+            for p in range(1, P1):
+                r = r0 + p - 1
+                for c in range(ny):
+                    j = step[c]
+                    if j < p:
+                        Af[r, c] = w[p, j, kind] * mu[c]
+                if kind == 0:
+                    bl, bh = qlo[f, p - 1], qhi[f, p - 1]
+                else:
+                    bl, bh = vlim[f, 0], vlim[f, 1]
+                lo[i, nly + r] = bl - xfree[p, kind]
+                hi[i, nly + r] = bh - xfree[p, kind]
+            r0 += P
+        # ---- step 2: the working set of the last step, verified
+        status[i] = _working_set(
+            Hf, fy[i], Af, lo[i], hi[i], nly, m, sense[i], primal_tol, dual_tol, inf_bound,
+            scratch[i], Y[i], sense_out[i],
+        )  # fmt: skip
+        # predicted states x[k+1..k+P] = free response + Υ y
+        for p in range(1, P1):
+            a0, a1 = xfree[p, 0], xfree[p, 1]
+            for c in range(ny):
+                j = step[c]
+                if j < p:
+                    a0 += w[p, j, 0] * mu[c] * Y[i, c]
+                    a1 += w[p, j, 1] * mu[c] * Y[i, c]
+            X[i, p - 1, 0], X[i, p - 1, 1] = a0, a1
+
+
+def _working_set(
+    Hf, fv, Af, lo, hi, nly, m, sense, primal_tol, dual_tol, inf_bound, scratch, y, sense_out
+):
+    """Equality-constrained solve on ``sense`` and its KKT check (see the module)."""
+    ny = Hf.shape[0]
+    nb = nly + m
+    # free variables and active rows
+    idx = np.empty(ny, dtype=np.int64)
+    nf = 0
+    for c in range(ny):
+        if c >= nly or sense[c] == 0:
+            idx[nf] = c
+            nf += 1
+    act = np.empty(m, dtype=np.int64)
+    bval = np.empty(m)
+    g = 0
+    for r in range(m):
+        s = sense[nly + r]
+        if s == 1 and hi[nly + r] < inf_bound:
+            act[g] = r
+            bval[g] = hi[nly + r]
+            g += 1
+        elif s == 3 and lo[nly + r] > -inf_bound:
+            act[g] = r
+            bval[g] = lo[nly + r]
+            g += 1
+    L = scratch[:, :ny]
+    # Cholesky of the free block
+    for a in range(nf):
+        for b in range(a + 1):
+            v = Hf[idx[a], idx[b]]
+            for k in range(b):
+                v -= L[a, k] * L[b, k]
+            if a == b:
+                if v <= 0.0:
+                    return -1
+                L[a, a] = np.sqrt(v)
+            else:
+                L[a, b] = v / L[b, b]
+    # Z = L⁻¹ A_Gᵀ (nf, g) and r = L⁻¹ (-f)
+    Z = scratch[:, ny : ny + m]
+    rv = scratch[:, ny + m]
+    for a in range(nf):
+        v = -fv[idx[a]]
+        for k in range(a):
+            v -= L[a, k] * rv[k]
+        rv[a] = v / L[a, a]
+        for q in range(g):
+            v = Af[act[q], idx[a]]
+            for k in range(a):
+                v -= L[a, k] * Z[k, q]
+            Z[a, q] = v / L[a, a]
+    mu = np.zeros(max(g, 1))
+    if g > 0:
+        Sg = np.empty((g, g))
+        rhs = np.empty(g)
+        for q in range(g):
+            v = -bval[q]
+            for k in range(nf):
+                v += Z[k, q] * rv[k]
+            rhs[q] = v
+            for q2 in range(q + 1):
+                v = 0.0
+                for k in range(nf):
+                    v += Z[k, q] * Z[k, q2]
+                Sg[q, q2] = v
+        # Cholesky of the Schur complement, then μ
+        for a in range(g):
+            for b in range(a + 1):
+                v = Sg[a, b]
+                for k in range(b):
+                    v -= Sg[a, k] * Sg[b, k]
+                if a == b:
+                    if v <= 1e-14 * (1.0 + abs(Sg[a, a])):
+                        return -1
+                    Sg[a, a] = np.sqrt(v)
+                else:
+                    Sg[a, b] = v / Sg[b, b]
+        for a in range(g):
+            v = rhs[a]
+            for k in range(a):
+                v -= Sg[a, k] * mu[k]
+            mu[a] = v / Sg[a, a]
+        for a in range(g - 1, -1, -1):
+            v = mu[a]
+            for k in range(a + 1, g):
+                v -= Sg[k, a] * mu[k]
+            mu[a] = v / Sg[a, a]
+    # y_F = L⁻ᵀ (r - Z μ)
+    t = scratch[:, ny + m + 1]
+    for a in range(nf):
+        v = rv[a]
+        for q in range(g):
+            v -= Z[a, q] * mu[q]
+        t[a] = v
+    for a in range(nf - 1, -1, -1):
+        v = t[a]
+        for k in range(a + 1, nf):
+            v -= L[k, a] * t[k]
+        t[a] = v / L[a, a]
+    for c in range(ny):
+        y[c] = 0.0
+    for a in range(nf):
+        y[idx[a]] = t[a]
+    # ---- KKT check; the new working set
+    for c in range(nb):
+        sense_out[c] = 0
+    for c in range(nly):
+        if sense[c] == 0 and y[c] < -primal_tol:
+            return 0
+    is_act = np.zeros(m, dtype=np.bool_)
+    for q in range(g):
+        r = act[q]
+        is_act[r] = True
+        s = sense[nly + r]
+        if (s == 1 and mu[q] < 0.0) or (s == 3 and mu[q] > 0.0):
+            # a multiplier of the wrong sign: only rounding may excuse it
+            mag = 0.0
+            for c in range(ny):
+                mag += abs(Af[r, c])
+            if abs(mu[q]) * mag > dual_tol * (1.0 + _grad_scale(Hf, fv, y)):
+                return 0
+        elif mu[q] != 0.0:
+            sense_out[nly + r] = s
+    for r in range(m):
+        if is_act[r]:
+            continue
+        v = 0.0
+        nrm = 0.0
+        for c in range(ny):
+            v += Af[r, c] * y[c]
+            nrm += Af[r, c] * Af[r, c]
+        nrm = np.sqrt(nrm) if nrm > 0.0 else 1.0
+        if hi[nly + r] < inf_bound and (v - hi[nly + r]) / nrm > primal_tol:
+            return 0
+        if lo[nly + r] > -inf_bound and (lo[nly + r] - v) / nrm > primal_tol:
+            return 0
+    # multipliers of the fixed bounds: the gradient there, ≥ 0
+    scale = -1.0
+    for c in range(nly):
+        if sense[c] == 0:
+            continue
+        v = fv[c]
+        mag = abs(fv[c])
+        for k in range(ny):
+            v += Hf[c, k] * y[k]
+            mag += abs(Hf[c, k] * y[k])
+        for q in range(g):
+            v += Af[act[q], c] * mu[q]
+            mag += abs(Af[act[q], c] * mu[q])
+        if v < 0.0:
+            if scale < 0.0:
+                scale = _grad_scale(Hf, fv, y)
+            if -v > dual_tol * (mag + scale):
+                return 0
+        elif v > 0.0:
+            sense_out[c] = 3
+    return 1
+
+
+def _grad_scale(Hf, fv, y):
+    """Largest magnitude of the terms of the gradient ``H y + f`` (the rounding's scale)."""
+    out = 0.0
+    for c in range(Hf.shape[0]):
+        v = abs(fv[c])
+        for k in range(Hf.shape[0]):
+            v += abs(Hf[c, k] * y[k])
+        out = max(out, v)
+    return out
+
+
+def working_set_solve(
+    H: np.ndarray,
+    f: np.ndarray,
+    A: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    sense: np.ndarray,
+    *,
+    primal_tol: float = PRIMAL_TOL,
+    dual_tol: float = DUAL_TOL,
+) -> tuple[int, np.ndarray, np.ndarray]:
+    """Step 2 of the module for one problem in numpy: ``(status, y, new sense)``.
+
+    ``lo``/``hi`` hold the ``n_b = len(lo) - len(A)`` simple bounds (lower 0 only) first;
+    ``status`` is :data:`VERIFIED`, :data:`NOT_VERIFIED` or :data:`SINGULAR`.
+    """
+    m, ny = A.shape
+    nly = len(lo) - m
+    sense = np.asarray(sense)
+    fixed = np.zeros(ny, dtype=bool)
+    fixed[:nly] = sense[:nly] != 0
+    gs = sense[nly:]
+    up = (gs == 1) & (hi[nly:] < INF_BOUND)
+    dn = (gs == 3) & (lo[nly:] > -INF_BOUND)
+    act = np.flatnonzero(up | dn)
+    b = np.where(up, hi[nly:], lo[nly:])[act]
+    F_ = np.flatnonzero(~fixed)
+    try:
+        L = np.linalg.cholesky(H[np.ix_(F_, F_)])
+    except np.linalg.LinAlgError:
+        return SINGULAR, np.zeros(ny), np.zeros_like(sense)
+    AF = A[np.ix_(act, F_)]
+    Z = np.linalg.solve(L, AF.T)
+    r = np.linalg.solve(L, -f[F_])
+    mu = np.zeros(len(act))
+    if len(act):
+        Sg = Z.T @ Z
+        try:
+            Ls = np.linalg.cholesky(Sg)
+        except np.linalg.LinAlgError:
+            return SINGULAR, np.zeros(ny), np.zeros_like(sense)
+        if np.any(np.diag(Ls) ** 2 <= 1e-14 * (1.0 + np.abs(np.diag(Sg)))):
+            return SINGULAR, np.zeros(ny), np.zeros_like(sense)
+        mu = np.linalg.solve(Ls.T, np.linalg.solve(Ls, Z.T @ r - b))
+    y = np.zeros(ny)
+    y[F_] = np.linalg.solve(L.T, r - Z @ mu)
+    new = np.zeros_like(sense)
+    grad_terms = np.abs(H * y).sum(axis=1) + np.abs(f)
+    scale = grad_terms.max(initial=0.0)
+    if np.any(y[:nly][~fixed[:nly]] < -primal_tol):
+        return NOT_VERIFIED, y, new
+    side = gs[act]
+    wrong = ((side == 1) & (mu < 0)) | ((side == 3) & (mu > 0))
+    mag = np.abs(A[act]).sum(axis=1)
+    if np.any(wrong & (np.abs(mu) * mag > dual_tol * (1.0 + scale))):
+        return NOT_VERIFIED, y, new
+    new[nly + act] = np.where(~wrong & (mu != 0), side, 0)
+    inactive = np.setdiff1d(np.arange(m), act)
+    v = A[inactive] @ y
+    nrm = np.linalg.norm(A[inactive], axis=1)
+    nrm = np.where(nrm > 0, nrm, 1.0)
+    hi_g, lo_g = hi[nly:][inactive], lo[nly:][inactive]
+    if np.any((hi_g < INF_BOUND) & ((v - hi_g) / nrm > primal_tol)) or np.any(
+        (lo_g > -INF_BOUND) & ((lo_g - v) / nrm > primal_tol)
+    ):
+        return NOT_VERIFIED, y, new
+    c = np.flatnonzero(fixed[:nly])
+    grad = f[c] + H[c] @ y + A[act][:, c].T @ mu
+    mag_c = np.abs(f[c]) + np.abs(H[c] * y).sum(axis=1) + np.abs(A[act][:, c].T * mu).sum(axis=1)
+    if np.any((grad < 0) & (-grad > dual_tol * (mag_c + scale))):
+        return NOT_VERIFIED, y, new
+    new[c[grad > 0]] = 3
+    return VERIFIED, y, new
