@@ -17,6 +17,8 @@ from collections.abc import Callable
 from functools import cache
 from types import FunctionType
 
+import numpy as np
+
 logger = logging.getLogger(__name__)
 
 #: Environment variable: ``0`` switches the compiled kernels off (numpy paths only).
@@ -59,3 +61,14 @@ def compiled(kernel: Callable, helpers: tuple[str, ...] = ()) -> Callable | None
     for name in helpers:
         namespace[name] = jit(kernel.__globals__[name], namespace)
     return jit(kernel, namespace)
+
+
+def writable(a: np.ndarray) -> np.ndarray:
+    """``a`` as a writable C-contiguous float array (a copy only if it is not one).
+
+    The compiled kernels are specialised on these flags: one type per argument keeps them
+    at one compilation (read-only reference windows would add a second).
+    """
+    if a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=float, order="C")

@@ -31,7 +31,7 @@ from itertools import combinations
 import numpy as np
 import scipy.sparse as sp
 
-from drake_dmp.online.compiled import compiled
+from drake_dmp.online.compiled import compiled, writable
 
 _FEAS_TOL = 1e-10  # relative tolerance on negative candidate weights
 
@@ -171,8 +171,8 @@ def project_timed(
         return out, (0.0, (time.perf_counter() - t0) * 1e3, 0.0)
     H = _IDENTITY if H is None else _checked_weight_matrix(H)
     kappa = _check_kappa(kappa)
-    x = np.asarray(x, dtype=float)
-    R = np.asarray(R, dtype=float)
+    x = writable(np.asarray(x, dtype=float))
+    R = writable(np.asarray(R, dtype=float))
     if x.ndim == 1:
         x, R = x[None], R[None]
     if not (x.ndim == 2 and x.shape[1] == 2 and R.ndim == 3 and R.shape[0] == x.shape[0]):
@@ -192,6 +192,11 @@ def project_timed(
     out = ProjectionResult(lam, residual, obj, dist)
     t3 = time.perf_counter()
     return out, ((t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3)
+
+
+def warm_up() -> None:
+    """Compile (or load) the projector's kernel now rather than in a first simulation step."""
+    project(np.zeros((1, 2)), np.zeros((1, 2, 2)))
 
 
 def project_numpy(

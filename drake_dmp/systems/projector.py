@@ -8,7 +8,13 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from drake_dmp.online.projector import DEFAULT_KAPPA, ProjectionResult, check_weight_matrix, project
+from drake_dmp.online.projector import (
+    DEFAULT_KAPPA,
+    ProjectionResult,
+    check_weight_matrix,
+    project,
+    warm_up,
+)
 
 
 class ConvexCombinationProjector(LeafSystem):
@@ -48,6 +54,7 @@ class ConvexCombinationProjector(LeafSystem):
             raise ValueError(f"n_dofs and n_demos must be >= 1; got {n_dofs} and {n_demos}")
         self.n_dofs, self.n_demos = int(n_dofs), int(n_demos)
         self.H = check_weight_matrix(H)
+        warm_up()  # the compiled kernel loads here, not in the first step
         if not (np.isfinite(kappa) and kappa >= 0):
             raise ValueError(f"kappa must be a finite number >= 0; got {kappa}")
         self.kappa = float(kappa)

@@ -37,7 +37,7 @@ import time
 
 import numpy as np
 
-from drake_dmp.online.compiled import compiled
+from drake_dmp.online.compiled import compiled, writable
 from drake_dmp.online.mpc.types import MpcSpec
 from drake_dmp.online.qp import INF_BOUND
 
@@ -100,6 +100,12 @@ class CondensedKernel:
         self.status = np.zeros(F, dtype=np.int64)
         self.scratch = np.zeros((F, self.ny, self.ny + m_max + 4))
         self._empty_vlim = np.zeros((F, 2))
+        # compile (or load) the kernel now, not in the first step of a simulation
+        self.solve(
+            np.zeros((F, 2)), np.zeros((P1, F, D, 2)), np.zeros((P1, F, D)),
+            np.zeros(0, dtype=np.int64), np.zeros((F, P)), np.zeros((F, P)), None,
+            self.sense_in[:0], with_pos=True, with_vel=False,
+        )  # fmt: skip
 
     def n_rows(self, with_pos: bool, with_vel: bool) -> int:
         """General rows of a problem: the sums, then P position and P velocity rows."""
@@ -140,8 +146,9 @@ class CondensedKernel:
         kernel = compiled(kernel_solve, KERNEL_HELPERS)
         if kernel is None:
             return False
+        xs, R, u, qlo, qhi = (writable(a) for a in (xs, R, u, qlo, qhi))
         kernel(
-            xs, R, u, dofs, qlo, qhi, self._empty_vlim if vlim is None else vlim,
+            xs, R, u, dofs, qlo, qhi, self._empty_vlim if vlim is None else writable(vlim),
             with_pos, with_vel, self.A_d, self.H, self.w, self.Hw, self.K,
             self.Hreg_y, self.freg_y, self.spec.kappa, self.n_sum, PRIMAL_TOL, DUAL_TOL,
             INF_BOUND, sense, self.Hy, self.fy, self.A, self.lo, self.hi, self.scratch,
@@ -198,6 +205,8 @@ def kernel_solve(
             step[j * Dm + d] = j
         step[nly + j] = j
     Mx = np.empty((P1, max(Dm, 1), 2))  # R_p[d] - R_p[D-1]
+    e = np.zeros((P1, P1, max(Dm, 1)))
+    MHM = np.zeros((P1, max(Dm, 1), max(Dm, 1)))
     free = np.empty((P1, 2))  # residual with y = 0
     xfree = np.empty((P1, 2))  # predicted state with y = 0
     for i in range(dofs.shape[0]):
@@ -220,28 +229,47 @@ def kernel_solve(
             for d in range(Dm):
                 mu[j * Dm + d] = u[j, f, d] - u[j, f, Dm]
             mu[nly + j] = 1.0
+        # e[p, j, d] = (R_p[d] - R_p[D-1])ᵀ H w_{p,j} (j < p), MHM[p] = MᵀHM of step p
+        for p in range(P1):
+            for j in range(p):
+                for d in range(Dm):
+                    e[p, j, d] = Mx[p, d, 0] * Hw[p, j, 0] + Mx[p, d, 1] * Hw[p, j, 1]
+            for d in range(Dm):
+                m0, m1 = Mx[p, d, 0], Mx[p, d, 1]
+                for d2 in range(d, Dm):
+                    n0, n1 = Mx[p, d2, 0], Mx[p, d2, 1]
+                    MHM[p, d, d2] = m0 * (h00 * n0 + h01 * n1) + m1 * (h10 * n0 + h11 * n1)
         Hf = Hy[i]
-        for c in range(ny):
-            j = step[c]
-            lam_c = c < nly
-            d = c - j * Dm
-            for c2 in range(c, ny):
-                j2 = step[c2]
-                v = K[j, j2] * mu[c] * mu[c2]
-                if lam_c and j > j2:
-                    v -= (Mx[j, d, 0] * Hw[j, j2, 0] + Mx[j, d, 1] * Hw[j, j2, 1]) * mu[c2]
-                if c2 < nly:
-                    d2 = c2 - j2 * Dm
-                    if j2 > j:
-                        v -= (Mx[j2, d2, 0] * Hw[j2, j, 0] + Mx[j2, d2, 1] * Hw[j2, j, 1]) * mu[c]
-                    elif lam_c and j2 == j:
-                        m0, m1 = Mx[j, d2, 0], Mx[j, d2, 1]
-                        v += Mx[j, d, 0] * (h00 * m0 + h01 * m1) + Mx[j, d, 1] * (
-                            h10 * m0 + h11 * m1
-                        )
-                v = 2.0 * v + Hreg[c, c2]
-                Hf[c, c2] = v
-                Hf[c2, c] = v
+        for j in range(P1):
+            for j2 in range(j, P1):
+                kj = K[j, j2]
+                for d in range(Dm):  # λ_{j,d} × λ_{j2,d2}
+                    c = j * Dm + d
+                    kc = kj * mu[c]
+                    for d2 in range(d if j2 == j else 0, Dm):
+                        c2 = j2 * Dm + d2
+                        v = kc * mu[c2]
+                        if j2 > j:
+                            v -= e[j2, j, d2] * mu[c]
+                        else:
+                            v += MHM[j, d, d2]
+                        v = 2.0 * v + Hreg[c, c2]
+                        Hf[c, c2] = v
+                        Hf[c2, c] = v
+                c2 = nly + j2  # λ̃_j × λ̃_{j2}
+                v = 2.0 * kj + Hreg[nly + j, c2]
+                Hf[nly + j, c2] = v
+                Hf[c2, nly + j] = v
+            for j2 in range(P1):  # λ_{j,d} × λ̃_{j2}
+                c2 = nly + j2
+                for d in range(Dm):
+                    c = j * Dm + d
+                    v = K[j, j2] * mu[c]
+                    if j > j2:
+                        v -= e[j, j2, d]
+                    v = 2.0 * v + Hreg[c, c2]
+                    Hf[c, c2] = v
+                    Hf[c2, c] = v
         # linear term: 2 Σ_p freeᵀ H Z[p, c] + freg (+ κ on λ[k])
         for c in range(ny):
             j = step[c]
