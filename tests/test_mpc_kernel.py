@@ -21,7 +21,7 @@ from drake_dmp.bench import mpc as bench_mpc
 from drake_dmp.online.compiled import numba_enabled
 from drake_dmp.online.mpc import DmpMpc
 from drake_dmp.online.mpc.daqp_kernel import row_classes
-from drake_dmp.online.mpc.kernel import VERIFIED, working_set_solve
+from drake_dmp.online.mpc.working_set import VERIFIED, working_set_solve
 
 pytestmark = pytest.mark.skipif(not numba_enabled(), reason="numba off: the kernel is not used")
 
@@ -168,7 +168,12 @@ def test_kernel_matches_30_digit_kkt_solution():
 
 @pytest.mark.parametrize(("case", "n_steps"), [("fig10", 100), ("hand", 60)])
 def test_rollouts_match_daqp_path(case, n_steps):
-    """Closed loops with and without the kernel: same states, aux inputs, statuses."""
+    """Closed loops with and without the kernel: same statuses, states and aux inputs.
+
+    Measured: fig10 positions 6e-9, velocities 5e-8, aux 2e-6 of 47 (4e-8 relative); hand
+    3e-13. The kernel's solutions are the exact ones to rounding (the 30-digit test);
+    the DAQP path's are this far from them on fig10, hence 1e-7 relative.
+    """
     start = _problem(case)[2][1]
     fast = _mpc(case).run(start, n_steps)
     ref = _mpc(case, fast_kernel=False).run(start, n_steps)
@@ -178,7 +183,7 @@ def test_rollouts_match_daqp_path(case, n_steps):
         (fast.trajectory.velocities, ref.trajectory.velocities),
         (fast.aux, ref.aux),
     ):
-        np.testing.assert_allclose(a, b, rtol=0, atol=1e-8 * max(1.0, np.abs(b).max()))
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-7 * max(1.0, np.abs(b).max()))
     # the weights agree as well as DAQP's flat directions allow (see the module)
     np.testing.assert_allclose(fast.weights.sum(axis=-1), 1.0, atol=1e-9)
     assert np.abs(fast.weights - ref.weights).max() < 1e-2

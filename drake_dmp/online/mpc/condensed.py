@@ -9,7 +9,6 @@ Ec (P, C) / act (P, C) the coupling rows in shifted coordinates.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -22,29 +21,8 @@ from drake_dmp.online.mpc.daqp_kernel import (
 )
 from drake_dmp.online.mpc.kernel import KERNEL_HELPERS, CondensedKernel, kernel_solve
 from drake_dmp.online.mpc.prediction import state_powers
-from drake_dmp.online.mpc.types import MpcSpec
+from drake_dmp.online.mpc.types import CondensedData, MpcSpec
 from drake_dmp.online.qp import INF_BOUND, QpStatus
-
-
-@dataclass(frozen=True)
-class CondensedData:
-    """One step's condensed QP data of every DoF, in the reduced variables y (``ny`` per DoF).
-
-    Attributes:
-        Hy: Hessians (F, ny, ny).
-        fy: Linear terms (F, ny).
-        Uy: Predicted states' map Υ T (F, 2P, ny).
-        Uq: Its position rows (F, P, ny).
-        Uv: Its velocity rows (F, P, ny).
-        xfree: Predicted states with y = 0, (F, P, 2).
-    """
-
-    Hy: np.ndarray
-    fy: np.ndarray
-    Uy: np.ndarray
-    Uq: np.ndarray
-    Uv: np.ndarray
-    xfree: np.ndarray
 
 
 class CondensedFormulation:
@@ -288,18 +266,12 @@ class CondensedFormulation:
             if Sk.size == 0:
                 continue
             if self.kernel is not None:
-                pos, vel = kind == "bounded" and self.pos_rows, kind == "bounded" and self.has_vel
-                Sk, ms = self.kernel.solve_batch(
-                    kind, Sk, xs, R, u, qlo, qhi, self.vlim if vel else None, ws, Y, X_fast,
-                    with_pos=pos, with_vel=vel,
-                )  # fmt: skip
+                results, ms = self._kernel_batch(kind, Sk, xs, R, u, qlo, qhi, ws, Y, X_fast)
                 total += ms
-                if Sk.size == 0:
-                    continue
-            if d is None:
-                d = self._condense(xs, R, u)
-            args = (Sk, kind == "bounded", d, qlo, qhi, ws)
-            for f, x, flag, ms in self._solve_batch(kind, *args):
+            else:
+                d = self._condense(xs, R, u) if d is None else d
+                results = self._solve_batch(kind, Sk, kind == "bounded", d, qlo, qhi, ws)
+            for f, x, flag, ms in results:
                 total += ms
                 if x is None:
                     fail(flag, f"DoF {f}")
@@ -332,6 +304,38 @@ class CondensedFormulation:
             return status is QpStatus.SOLVED, status, raw, G, X_fast, total
         G, X = self._assemble(Y, d.Uy, d.xfree)
         return status is QpStatus.SOLVED, status, raw, G, X, total
+
+    def _kernel_batch(self, kind, S, xs, R, u, qlo, qhi, ws, Y, X):
+        """The kernel on S (fills Y, X, ws), then ``(DAQP results of the rest, kernel ms)``.
+
+        DAQP (with its retries) gets the kernel's data of each DoF left; its solutions'
+        predicted states go into X as they are yielded (as by :meth:`_solve_batch`).
+        """
+        pos, vel = kind == "bounded" and self.pos_rows, kind == "bounded" and self.has_vel
+        kern = self.kernel
+        left, ms = kern.solve_batch(
+            kind, S, xs, R, u, qlo, qhi, self.vlim if vel else None, ws, Y, X,
+            with_pos=pos, with_vel=vel,
+        )  # fmt: skip
+        problems = self.problems if kind == "bounded" else self.free_problems
+
+        def daqp():
+            for i in left.tolist():
+                f = int(S[i])
+                H, fv, A, lo, hi = kern.daqp_rows(i, kern.n_rows(pos, vel))
+                if np.any(lo[self.nly :] > hi[self.nly :]):
+                    yield f, None, -1, 0.0  # contradictory bounds: infeasible, not solved
+                    continue
+                A, sc = normalise_rows(A, lo, hi, self.nly)
+                prob = problems.setdefault((f,), DaqpProblem((f,), self.settings))
+                x, flag, t = prob.solve(
+                    (kind, f), ws, H, fv, A, hi, lo, scale=sc, dHf=(self.dH_y, self.df_y)
+                )
+                if x is not None:
+                    X[f] = kern.predicted(i, x)
+                yield f, x, flag, t
+
+        return daqp(), ms
 
     def solve_soft(self, xs, R, u, Hc, Ec, act):
         """The softened fallback QP (2) on the same per-DoF / per-group split.

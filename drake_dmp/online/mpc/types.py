@@ -132,6 +132,14 @@ class MpcMemory:
     working_sets: dict[tuple, np.ndarray] = field(default_factory=dict)
     progress: tuple[float, int] | None = None
 
+    def __deepcopy__(self, memo: dict) -> MpcMemory:
+        """The memory itself: nothing in it is ever modified (each step makes a new one).
+
+        Drake copies abstract state (``copy.deepcopy``) whenever it stores it; copying the
+        plan and twenty working sets cost ~1 ms per step of the Shadow hand simulation.
+        """
+        return self
+
 
 @dataclass(frozen=True)
 class MpcStep:
@@ -216,3 +224,24 @@ def as_limits(value, F: int, name: str, *, symmetric: bool) -> np.ndarray | None
         shape = f"({F},) or ({F}, 2)" if symmetric else f"({F}, 2)"
         raise ValueError(f"{name} must have shape {shape} with lower < upper; got {a.tolist()}")
     return a
+
+
+@dataclass(frozen=True)
+class CondensedData:
+    """One step's condensed QP data of every DoF, in the reduced variables y (``ny`` per DoF).
+
+    Attributes:
+        Hy: Hessians (F, ny, ny).
+        fy: Linear terms (F, ny).
+        Uy: Predicted states' map Υ T (F, 2P, ny).
+        Uq: Its position rows (F, P, ny).
+        Uv: Its velocity rows (F, P, ny).
+        xfree: Predicted states with y = 0, (F, P, 2).
+    """
+
+    Hy: np.ndarray
+    fy: np.ndarray
+    Uy: np.ndarray
+    Uq: np.ndarray
+    Uv: np.ndarray
+    xfree: np.ndarray
