@@ -43,7 +43,12 @@ def compiled(kernel: Callable, helpers: tuple[str, ...] = ()) -> Callable | None
     """``kernel`` compiled by ``numba.njit(cache=True)``, or None without numba (see module).
 
     ``helpers``: names of the module-level functions the kernel (or another helper) calls;
-    they are compiled along and the kernel sees the compiled ones.
+    they are compiled along and the kernel sees the compiled ones. They must live in the
+    kernel's own module: numba's on-disk cache is keyed on that file, so a change of a
+    helper elsewhere would leave a stale compiled kernel.
+
+    Raises:
+        ValueError: If a helper is defined in another file than the kernel.
     """
     if not numba_enabled():
         return None
@@ -59,6 +64,12 @@ def compiled(kernel: Callable, helpers: tuple[str, ...] = ()) -> Callable | None
         return numba.njit(cache=True, nogil=True)(kernel)
     namespace = dict(kernel.__globals__)  # the helpers resolve each other here when compiled
     for name in helpers:
+        where = kernel.__globals__[name].__code__.co_filename
+        if where != kernel.__code__.co_filename:
+            raise ValueError(
+                f"helpers must be defined in the kernel's file {kernel.__code__.co_filename}; "
+                f"{name!r} is in {where}"
+            )
         namespace[name] = jit(kernel.__globals__[name], namespace)
     return jit(kernel, namespace)
 

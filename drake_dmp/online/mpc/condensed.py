@@ -19,7 +19,8 @@ from drake_dmp.online.mpc.daqp_kernel import (
     row_classes,
     soften_rows,
 )
-from drake_dmp.online.mpc.kernel import KERNEL_HELPERS, CondensedKernel, kernel_solve
+from drake_dmp.online.mpc.kernel import CondensedKernel
+from drake_dmp.online.mpc.kernel_loops import KERNEL_HELPERS, kernel_solve
 from drake_dmp.online.mpc.prediction import state_powers
 from drake_dmp.online.mpc.types import CondensedData, MpcSpec
 from drake_dmp.online.qp import INF_BOUND, QpStatus

@@ -26,11 +26,10 @@ This module solves many of them in one call, in two steps per DoF:
    point *is* its unique solution, the one DAQP returns (to rounding). DoF whose guess
    fails verification are reported (``ok`` False) for the caller to solve with DAQP.
 
-:func:`kernel_solve` holds both steps as loops (numba-compiled by
-:func:`~drake_dmp.online.compiled.compiled`); step 2 is in
-:mod:`~drake_dmp.online.mpc.working_set`, as loops and in numpy
-(:func:`~drake_dmp.online.mpc.working_set.working_set_solve`, the pure-numpy path the
-tests compare with).
+:func:`~drake_dmp.online.mpc.kernel_loops.kernel_solve` holds both steps as loops
+(numba-compiled by :func:`~drake_dmp.online.compiled.compiled`); step 2 is also in numpy,
+:func:`~drake_dmp.online.mpc.working_set.working_set_solve` (the pure-numpy path the tests
+compare with).
 """
 
 from __future__ import annotations
@@ -40,18 +39,10 @@ import time
 import numpy as np
 
 from drake_dmp.online.compiled import compiled, writable
+from drake_dmp.online.mpc.kernel_loops import KERNEL_HELPERS, kernel_solve
 from drake_dmp.online.mpc.types import MpcSpec
-from drake_dmp.online.mpc.working_set import (  # noqa: F401 (helpers of the compiled kernel)
-    DUAL_TOL,
-    PRIMAL_TOL,
-    VERIFIED,
-    gradient_scale,
-    working_set_kkt,
-)
+from drake_dmp.online.mpc.working_set import DUAL_TOL, PRIMAL_TOL, VERIFIED
 from drake_dmp.online.qp import INF_BOUND
-
-#: The module-level functions :func:`kernel_solve` calls (compiled along).
-KERNEL_HELPERS = ("working_set_kkt", "gradient_scale")
 
 
 class CondensedKernel:
@@ -204,157 +195,3 @@ class CondensedKernel:
         for i in np.flatnonzero(ok).tolist():
             ws[(kind, int(S[i]))] = self.sense_out[i, :nb].copy()
         return np.flatnonzero(~ok), (time.perf_counter() - t0) * 1e3
-
-
-def kernel_solve(
-    xs, R, u, dofs, qlo, qhi, vlim, with_pos, with_vel, A_d, H, w, Hw, K, Hreg, freg,
-    kappa, n_sum, primal_tol, dual_tol, inf_bound, sense, Hy, fy, A, lo, hi, scratch,
-    Y, X, xfree_out, mu_out, sense_out, status,
-):  # fmt: skip
-    """Data and working-set solve of the one-DoF condensed QPs (loops; see the module)."""
-    P1 = R.shape[0]
-    P = P1 - 1
-    D = R.shape[2]
-    Dm = D - 1
-    nly = P1 * Dm
-    ny = nly + P1
-    m = n_sum + P * (int(with_pos) + int(with_vel))
-    h00, h01, h10, h11 = H[0, 0], H[0, 1], H[1, 0], H[1, 1]
-    mu = np.empty(ny)  # μ̂ of each column
-    step = np.empty(ny, dtype=np.int64)
-    for j in range(P1):
-        for d in range(Dm):
-            step[j * Dm + d] = j
-        step[nly + j] = j
-    Mx = np.empty((P1, max(Dm, 1), 2))  # R_p[d] - R_p[D-1]
-    e = np.zeros((P1, P1, max(Dm, 1)))
-    MHM = np.zeros((P1, max(Dm, 1), max(Dm, 1)))
-    free = np.empty((P1, 2))  # residual with y = 0
-    xfree = np.empty((P1, 2))  # predicted state with y = 0
-    for i in range(dofs.shape[0]):
-        f = dofs[i]
-        # ---- step 1: data
-        z0, z1 = xs[f, 0], xs[f, 1]
-        for p in range(P1):
-            if p > 0:
-                z0, z1 = A_d[0, 0] * z0 + A_d[0, 1] * z1, A_d[1, 0] * z0 + A_d[1, 1] * z1
-            a0, a1 = z0, z1
-            for j in range(p):
-                a0 += w[p, j, 0] * u[j, f, Dm]
-                a1 += w[p, j, 1] * u[j, f, Dm]
-            xfree[p, 0], xfree[p, 1] = a0, a1
-            free[p, 0], free[p, 1] = a0 - R[p, f, Dm, 0], a1 - R[p, f, Dm, 1]
-            for d in range(Dm):
-                Mx[p, d, 0] = R[p, f, d, 0] - R[p, f, Dm, 0]
-                Mx[p, d, 1] = R[p, f, d, 1] - R[p, f, Dm, 1]
-        for j in range(P1):
-            for d in range(Dm):
-                mu[j * Dm + d] = u[j, f, d] - u[j, f, Dm]
-            mu[nly + j] = 1.0
-        # e[p, j, d] = (R_p[d] - R_p[D-1])ᵀ H w_{p,j} (j < p), MHM[p] = MᵀHM of step p
-        for p in range(P1):
-            for j in range(p):
-                for d in range(Dm):
-                    e[p, j, d] = Mx[p, d, 0] * Hw[p, j, 0] + Mx[p, d, 1] * Hw[p, j, 1]
-            for d in range(Dm):
-                m0, m1 = Mx[p, d, 0], Mx[p, d, 1]
-                for d2 in range(d, Dm):
-                    n0, n1 = Mx[p, d2, 0], Mx[p, d2, 1]
-                    MHM[p, d, d2] = m0 * (h00 * n0 + h01 * n1) + m1 * (h10 * n0 + h11 * n1)
-        Hf = Hy[i]
-        for j in range(P1):
-            for j2 in range(j, P1):
-                kj = K[j, j2]
-                for d in range(Dm):  # λ_{j,d} × λ_{j2,d2}
-                    c = j * Dm + d
-                    kc = kj * mu[c]
-                    for d2 in range(d if j2 == j else 0, Dm):
-                        c2 = j2 * Dm + d2
-                        v = kc * mu[c2]
-                        if j2 > j:
-                            v -= e[j2, j, d2] * mu[c]
-                        else:
-                            v += MHM[j, d, d2]
-                        v = 2.0 * v + Hreg[c, c2]
-                        Hf[c, c2] = v
-                        Hf[c2, c] = v
-                c2 = nly + j2  # λ̃_j × λ̃_{j2}
-                v = 2.0 * kj + Hreg[nly + j, c2]
-                Hf[nly + j, c2] = v
-                Hf[c2, nly + j] = v
-            for j2 in range(P1):  # λ_{j,d} × λ̃_{j2}
-                c2 = nly + j2
-                for d in range(Dm):
-                    c = j * Dm + d
-                    v = K[j, j2] * mu[c]
-                    if j > j2:
-                        v -= e[j, j2, d]
-                    v = 2.0 * v + Hreg[c, c2]
-                    Hf[c, c2] = v
-                    Hf[c2, c] = v
-        # linear term: 2 Σ_p freeᵀ H Z[p, c] + freg (+ κ on λ[k])
-        for c in range(ny):
-            j = step[c]
-            g = 0.0
-            for p in range(j + 1, P1):
-                g += free[p, 0] * Hw[p, j, 0] + free[p, 1] * Hw[p, j, 1]
-            v = g * mu[c]
-            if c < nly:
-                d = c - j * Dm
-                m0, m1 = Mx[j, d, 0], Mx[j, d, 1]
-                v -= free[j, 0] * (h00 * m0 + h01 * m1) + free[j, 1] * (h10 * m0 + h11 * m1)
-            fy[i, c] = 2.0 * v + freg[c]
-        if kappa != 0.0 and Dm > 0:
-            a, b = xs[f, 0] - R[0, f, Dm, 0], xs[f, 1] - R[0, f, Dm, 1]
-            dl = np.sqrt(a * a + b * b)
-            for d in range(Dm):
-                a, b = xs[f, 0] - R[0, f, d, 0], xs[f, 1] - R[0, f, d, 1]
-                fy[i, d] += kappa * (np.sqrt(a * a + b * b) - dl)
-        # rows: sums, positions, velocities; bounds (simple bounds first)
-        Af = A[i]
-        for r in range(m):
-            for c in range(ny):
-                Af[r, c] = 0.0
-        for c in range(nly):
-            lo[i, c] = 0.0
-            hi[i, c] = inf_bound
-        for r in range(n_sum):
-            for d in range(Dm):
-                Af[r, r * Dm + d] = 1.0
-            lo[i, nly + r] = -inf_bound
-            hi[i, nly + r] = 1.0
-        r0 = n_sum
-        for kind in range(2):
-            if (kind == 0 and not with_pos) or (kind == 1 and not with_vel):
-                continue
-            for p in range(1, P1):
-                r = r0 + p - 1
-                for c in range(ny):
-                    j = step[c]
-                    if j < p:
-                        Af[r, c] = w[p, j, kind] * mu[c]
-                if kind == 0:
-                    bl, bh = qlo[f, p - 1], qhi[f, p - 1]
-                else:
-                    bl, bh = vlim[f, 0], vlim[f, 1]
-                lo[i, nly + r] = bl - xfree[p, kind]
-                hi[i, nly + r] = bh - xfree[p, kind]
-            r0 += P
-        # ---- step 2: the working set of the last step, verified
-        status[i] = working_set_kkt(
-            Hf, fy[i], Af, lo[i], hi[i], nly, m, sense[i], primal_tol, dual_tol, inf_bound,
-            scratch[i], Y[i], sense_out[i],
-        )  # fmt: skip
-        for p in range(P1):
-            xfree_out[i, p, 0], xfree_out[i, p, 1] = xfree[p, 0], xfree[p, 1]
-        for c in range(ny):
-            mu_out[i, c] = mu[c]
-        # predicted states x[k+1..k+P] = free response + Υ y
-        for p in range(1, P1):
-            a0, a1 = xfree[p, 0], xfree[p, 1]
-            for c in range(ny):
-                j = step[c]
-                if j < p:
-                    a0 += w[p, j, 0] * mu[c] * Y[i, c]
-                    a1 += w[p, j, 1] * mu[c] * Y[i, c]
-            X[i, p - 1, 0], X[i, p - 1, 1] = a0, a1

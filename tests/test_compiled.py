@@ -1,0 +1,29 @@
+"""Tests for drake_dmp.online.compiled: the optional numba compilation helper."""
+
+import numpy as np
+import pytest
+
+from drake_dmp.online.compiled import compiled, numba_enabled, writable
+from drake_dmp.online.mpc.kernel_loops import KERNEL_HELPERS, kernel_solve
+
+
+def _uses_outside_helper(x):
+    return np.sum(x)  # stands for a kernel; its "helper" below lives in another file
+
+
+def test_writable_copies_only_when_needed():
+    a = np.zeros((2, 3))
+    assert writable(a) is a
+    ro = np.zeros((2, 3))
+    ro.setflags(write=False)
+    out = writable(ro)
+    assert out is not ro and out.flags.writeable
+    assert writable(np.zeros((3, 2)).T).flags.c_contiguous
+
+
+@pytest.mark.skipif(not numba_enabled(), reason="numba not installed or DRAKE_DMP_NUMBA=0")
+def test_helpers_must_share_the_kernel_file():
+    assert compiled(kernel_solve, KERNEL_HELPERS) is not None
+    globals()["outside"] = writable  # defined in drake_dmp/online/compiled.py
+    with pytest.raises(ValueError, match="helpers must be defined in the kernel's file"):
+        compiled(_uses_outside_helper, ("outside",))
