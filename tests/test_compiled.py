@@ -17,7 +17,8 @@ def test_writable_copies_only_when_needed():
     ro = np.zeros((2, 3))
     ro.setflags(write=False)
     out = writable(ro)
-    assert out is not ro and out.flags.writeable
+    assert out is not ro
+    assert out.flags.writeable
     assert writable(np.zeros((3, 2)).T).flags.c_contiguous
 
 
