@@ -23,8 +23,10 @@ This module solves many of them in one call, in two steps per DoF:
    accepted only if it satisfies the KKT conditions of the whole problem: every bound
    and row within ``primal_tol`` (rows at unit norm, as DAQP sees them) and every
    multiplier of the right sign (up to rounding). The QP being strictly convex, such a
-   point *is* its unique solution, the one DAQP returns (to rounding). DoF whose guess
-   fails verification are reported (``ok`` False) for the caller to solve with DAQP.
+   point *is* its unique solution, the one DAQP returns (to rounding). When the check
+   fails, the worst multiplier of the wrong sign is dropped (else the worst violated
+   constraint added) and the check repeated, up to ``MAX_CHANGES`` times; DoF still not
+   verified are reported for the caller to solve with DAQP.
 
 :func:`~drake_dmp.online.mpc.kernel_loops.kernel_solve` holds both steps as loops
 (numba-compiled by :func:`~drake_dmp.online.compiled.compiled`); step 2 is also in numpy,
@@ -41,7 +43,7 @@ import numpy as np
 from drake_dmp.online.compiled import compiled, writable
 from drake_dmp.online.mpc.kernel_loops import KERNEL_HELPERS, kernel_solve
 from drake_dmp.online.mpc.types import MpcSpec
-from drake_dmp.online.mpc.working_set import DUAL_TOL, PRIMAL_TOL, VERIFIED
+from drake_dmp.online.mpc.working_set import DUAL_TOL, MAX_CHANGES, PRIMAL_TOL, VERIFIED
 from drake_dmp.online.qp import INF_BOUND
 
 
@@ -148,7 +150,7 @@ class CondensedKernel:
             xs, R, u, dofs, qlo, qhi, self._empty_vlim if vlim is None else writable(vlim),
             with_pos, with_vel, self.A_d, self.H, self.w, self.Hw, self.K,
             self.Hreg_y, self.freg_y, self.spec.kappa, self.n_sum, PRIMAL_TOL, DUAL_TOL,
-            INF_BOUND, sense, self.Hy, self.fy, self.A, self.lo, self.hi, self.scratch,
+            INF_BOUND, MAX_CHANGES, sense, self.Hy, self.fy, self.A, self.lo, self.hi, self.scratch,
             self.Y, self.X, self.xfree, self.mu, self.sense_out, self.status,
         )  # fmt: skip
         return True

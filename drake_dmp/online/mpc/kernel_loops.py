@@ -17,7 +17,7 @@ KERNEL_HELPERS = ("working_set_kkt", "gradient_scale")
 
 def kernel_solve(
     xs, R, u, dofs, qlo, qhi, vlim, with_pos, with_vel, A_d, H, w, Hw, K, Hreg, freg,
-    kappa, n_sum, primal_tol, dual_tol, inf_bound, sense, Hy, fy, A, lo, hi, scratch,
+    kappa, n_sum, primal_tol, dual_tol, inf_bound, max_changes, sense, Hy, fy, A, lo, hi, scratch,
     Y, X, xfree_out, mu_out, sense_out, status,
 ):  # fmt: skip
     """Data and working-set solve of the one-DoF condensed QPs (loops; see the module)."""
@@ -35,6 +35,8 @@ def kernel_solve(
         for d in range(Dm):
             step[j * Dm + d] = j
         step[nly + j] = j
+    trial = np.empty(sense.shape[1], dtype=sense.dtype)  # the working set being tried
+    fix = np.zeros(2, dtype=np.int64)
     Mx = np.empty((P1, max(Dm, 1), 2))  # R_p[d] - R_p[D-1]
     e = np.zeros((P1, P1, max(Dm, 1)))
     MHM = np.zeros((P1, max(Dm, 1), max(Dm, 1)))
@@ -150,10 +152,16 @@ def kernel_solve(
                 hi[i, nly + r] = bh - xfree[p, kind]
             r0 += P
         # ---- step 2: the working set of the last step, verified
-        status[i] = working_set_kkt(
-            Hf, fy[i], Af, lo[i], hi[i], nly, m, sense[i], primal_tol, dual_tol, inf_bound,
-            scratch[i], Y[i], sense_out[i],
-        )  # fmt: skip
+        for c in range(nly + m):
+            trial[c] = sense[i, c]
+        for _ in range(max_changes + 1):
+            status[i] = working_set_kkt(
+                Hf, fy[i], Af, lo[i], hi[i], nly, m, trial, primal_tol, dual_tol, inf_bound,
+                scratch[i], Y[i], sense_out[i], fix,
+            )  # fmt: skip
+            if status[i] != 0:
+                break
+            trial[fix[0]] = fix[1]
         for p in range(P1):
             xfree_out[i, p, 0], xfree_out[i, p, 1] = xfree[p, 0], xfree[p, 1]
         for c in range(ny):
@@ -170,9 +178,16 @@ def kernel_solve(
 
 
 def working_set_kkt(
-    Hf, fv, Af, lo, hi, nly, m, sense, primal_tol, dual_tol, inf_bound, scratch, y, sense_out
-):
-    """Equality-constrained solve on ``sense`` and its KKT check (see the module)."""
+    Hf, fv, Af, lo, hi, nly, m, sense, primal_tol, dual_tol, inf_bound, scratch, y, sense_out,
+    fix,
+):  # fmt: skip
+    """Equality-constrained solve on ``sense`` and its KKT check.
+
+    Returns 1 (verified; ``y``, ``sense_out`` set), -1 (singular) or 0 with the change of
+    the working set to try in ``fix`` = (index into ``sense``, new value): the worst
+    multiplier of the wrong sign dropped, else the worst violated bound or row added.
+    See :mod:`~drake_dmp.online.mpc.working_set`.
+    """
     ny = Hf.shape[0]
     nb = nly + m
     # free variables and active rows
@@ -273,12 +288,12 @@ def working_set_kkt(
         y[c] = 0.0
     for a in range(nf):
         y[idx[a]] = t[a]
-    # ---- KKT check; the new working set
+    # ---- KKT check; the new working set, or the change to try (fix) when it fails:
+    # drop the worst multiplier of the wrong sign, else add the worst violated constraint
     for c in range(nb):
         sense_out[c] = 0
-    for c in range(nly):
-        if sense[c] == 0 and y[c] < -primal_tol:
-            return 0
+    scale = gradient_scale(Hf, fv, y)
+    drop, drop_val = -1, 0.0
     is_act = np.zeros(m, dtype=np.bool_)
     for q in range(g):
         r = act[q]
@@ -289,25 +304,12 @@ def working_set_kkt(
             mag = 0.0
             for c in range(ny):
                 mag += abs(Af[r, c])
-            if abs(mu[q]) * mag > dual_tol * (1.0 + gradient_scale(Hf, fv, y)):
-                return 0
+            bad = abs(mu[q]) * mag / (dual_tol * (1.0 + scale))
+            if bad > 1.0 and bad > drop_val:
+                drop, drop_val = nly + r, bad
         elif mu[q] != 0.0:
             sense_out[nly + r] = s
-    for r in range(m):
-        if is_act[r]:
-            continue
-        v = 0.0
-        nrm = 0.0
-        for c in range(ny):
-            v += Af[r, c] * y[c]
-            nrm += Af[r, c] * Af[r, c]
-        nrm = np.sqrt(nrm) if nrm > 0.0 else 1.0
-        if hi[nly + r] < inf_bound and (v - hi[nly + r]) / nrm > primal_tol:
-            return 0
-        if lo[nly + r] > -inf_bound and (lo[nly + r] - v) / nrm > primal_tol:
-            return 0
     # multipliers of the fixed bounds: the gradient there, ≥ 0
-    scale = -1.0
     for c in range(nly):
         if sense[c] == 0:
             continue
@@ -320,12 +322,34 @@ def working_set_kkt(
             v += Af[act[q], c] * mu[q]
             mag += abs(Af[act[q], c] * mu[q])
         if v < 0.0:
-            if scale < 0.0:
-                scale = gradient_scale(Hf, fv, y)
-            if -v > dual_tol * (mag + scale):
-                return 0
+            bad = -v / (dual_tol * (mag + scale))
+            if bad > 1.0 and bad > drop_val:
+                drop, drop_val = c, bad
         elif v > 0.0:
             sense_out[c] = 3
+    if drop >= 0:
+        fix[0], fix[1] = drop, 0
+        return 0
+    add, add_side, add_val = -1, 0, primal_tol
+    for c in range(nly):
+        if sense[c] == 0 and -y[c] > add_val:
+            add, add_side, add_val = c, 3, -y[c]
+    for r in range(m):
+        if is_act[r]:
+            continue
+        v = 0.0
+        nrm = 0.0
+        for c in range(ny):
+            v += Af[r, c] * y[c]
+            nrm += Af[r, c] * Af[r, c]
+        nrm = np.sqrt(nrm) if nrm > 0.0 else 1.0
+        if hi[nly + r] < inf_bound and (v - hi[nly + r]) / nrm > add_val:
+            add, add_side, add_val = nly + r, 1, (v - hi[nly + r]) / nrm
+        if lo[nly + r] > -inf_bound and (lo[nly + r] - v) / nrm > add_val:
+            add, add_side, add_val = nly + r, 3, (lo[nly + r] - v) / nrm
+    if add >= 0:
+        fix[0], fix[1] = add, add_side
+        return 0
     return 1
 
 

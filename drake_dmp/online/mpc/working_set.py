@@ -10,7 +10,8 @@ multiplier has its sign up to rounding (``dual_tol`` relative to the gradient's 
 For a strictly convex QP that point is the unique solution.
 
 :func:`~drake_dmp.online.mpc.kernel_loops.working_set_kkt` is the loop version (compiled
-with the kernel), :func:`working_set_solve` the same in numpy.
+with the kernel), :func:`working_set_solve` the same in numpy and :func:`working_set_iterate`
+the kernel's loop of changes.
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ DUAL_TOL = 1e-10
 
 # verification outcome per problem
 VERIFIED, NOT_VERIFIED, SINGULAR = 1, 0, -1
+#: Changes of the working set tried (one constraint dropped or added each) before the
+#: caller falls back to DAQP.
+MAX_CHANGES = 4
 
 
 def working_set_solve(
@@ -38,11 +42,14 @@ def working_set_solve(
     *,
     primal_tol: float = PRIMAL_TOL,
     dual_tol: float = DUAL_TOL,
-) -> tuple[int, np.ndarray, np.ndarray]:
-    """Step 2 of the module for one problem in numpy: ``(status, y, new sense)``.
+) -> tuple[int, np.ndarray, np.ndarray, tuple[int, int] | None]:
+    """One working-set solve in numpy: ``(status, y, new sense, change to try)``.
 
     ``lo``/``hi`` hold the ``n_b = len(lo) - len(A)`` simple bounds (lower 0 only) first;
-    ``status`` is :data:`VERIFIED`, :data:`NOT_VERIFIED` or :data:`SINGULAR`.
+    ``status`` is :data:`VERIFIED`, :data:`NOT_VERIFIED` or :data:`SINGULAR`. When not
+    verified, the change is ``(index into sense, new value)``: the worst multiplier of the
+    wrong sign dropped, else the worst violated bound or row added (as
+    :func:`~drake_dmp.online.mpc.kernel_loops.working_set_kkt`).
     """
     m, ny = A.shape
     nly = len(lo) - m
@@ -55,10 +62,11 @@ def working_set_solve(
     act = np.flatnonzero(up | dn)
     b = np.where(up, hi[nly:], lo[nly:])[act]
     F_ = np.flatnonzero(~fixed)
+    singular = SINGULAR, np.zeros(ny), np.zeros_like(sense), None
     try:
         L = np.linalg.cholesky(H[np.ix_(F_, F_)])
     except np.linalg.LinAlgError:
-        return SINGULAR, np.zeros(ny), np.zeros_like(sense)
+        return singular
     AF = A[np.ix_(act, F_)]
     Z = np.linalg.solve(L, AF.T)
     r = np.linalg.solve(L, -f[F_])
@@ -68,36 +76,65 @@ def working_set_solve(
         try:
             Ls = np.linalg.cholesky(Sg)
         except np.linalg.LinAlgError:
-            return SINGULAR, np.zeros(ny), np.zeros_like(sense)
+            return singular
         if np.any(np.diag(Ls) ** 2 <= 1e-14 * (1.0 + np.abs(np.diag(Sg)))):
-            return SINGULAR, np.zeros(ny), np.zeros_like(sense)
+            return singular
         mu = np.linalg.solve(Ls.T, np.linalg.solve(Ls, Z.T @ r - b))
     y = np.zeros(ny)
     y[F_] = np.linalg.solve(L.T, r - Z @ mu)
     new = np.zeros_like(sense)
-    grad_terms = np.abs(H * y).sum(axis=1) + np.abs(f)
-    scale = grad_terms.max(initial=0.0)
-    if np.any(y[:nly][~fixed[:nly]] < -primal_tol):
-        return NOT_VERIFIED, y, new
+    scale = (np.abs(H * y).sum(axis=1) + np.abs(f)).max(initial=0.0)
+    # dual: multipliers of the wrong sign (rows, then fixed bounds), worst one dropped
     side = gs[act]
     wrong = ((side == 1) & (mu < 0)) | ((side == 3) & (mu > 0))
-    mag = np.abs(A[act]).sum(axis=1)
-    if np.any(wrong & (np.abs(mu) * mag > dual_tol * (1.0 + scale))):
-        return NOT_VERIFIED, y, new
+    bad_rows = np.where(wrong, np.abs(mu) * np.abs(A[act]).sum(axis=1), 0.0) / (
+        dual_tol * (1.0 + scale)
+    )
     new[nly + act] = np.where(~wrong & (mu != 0), side, 0)
+    c = np.flatnonzero(fixed[:nly])
+    grad = f[c] + H[c] @ y + A[act][:, c].T @ mu
+    mag_c = np.abs(f[c]) + np.abs(H[c] * y).sum(axis=1) + np.abs(A[act][:, c].T * mu).sum(axis=1)
+    bad_bounds = np.where(grad < 0, -grad, 0.0) / (dual_tol * (mag_c + scale))
+    new[c[grad > 0]] = 3
+    bad = np.r_[bad_rows, bad_bounds]
+    if np.any(bad > 1.0):
+        return NOT_VERIFIED, y, np.zeros_like(sense), (int(np.r_[nly + act, c][np.argmax(bad)]), 0)
+    # primal: violated bounds, then rows (upper, lower), worst one added
+    free_b = np.flatnonzero(~fixed[:nly])
     inactive = np.setdiff1d(np.arange(m), act)
     v = A[inactive] @ y
     nrm = np.linalg.norm(A[inactive], axis=1)
     nrm = np.where(nrm > 0, nrm, 1.0)
     hi_g, lo_g = hi[nly:][inactive], lo[nly:][inactive]
-    if np.any((hi_g < INF_BOUND) & ((v - hi_g) / nrm > primal_tol)) or np.any(
-        (lo_g > -INF_BOUND) & ((lo_g - v) / nrm > primal_tol)
-    ):
-        return NOT_VERIFIED, y, new
-    c = np.flatnonzero(fixed[:nly])
-    grad = f[c] + H[c] @ y + A[act][:, c].T @ mu
-    mag_c = np.abs(f[c]) + np.abs(H[c] * y).sum(axis=1) + np.abs(A[act][:, c].T * mu).sum(axis=1)
-    if np.any((grad < 0) & (-grad > dual_tol * (mag_c + scale))):
-        return NOT_VERIFIED, y, new
-    new[c[grad > 0]] = 3
-    return VERIFIED, y, new
+    over = np.where(hi_g < INF_BOUND, (v - hi_g) / nrm, -np.inf)
+    under = np.where(lo_g > -INF_BOUND, (lo_g - v) / nrm, -np.inf)
+    viol = np.r_[-y[free_b], np.column_stack([over, under]).ravel()]
+    where = np.r_[free_b, np.repeat(nly + inactive, 2)]
+    sides = np.r_[np.full(free_b.size, 3), np.tile([1, 3], inactive.size)]
+    if viol.size and viol.max() > primal_tol:
+        i = int(np.argmax(viol))
+        return NOT_VERIFIED, y, np.zeros_like(sense), (int(where[i]), int(sides[i]))
+    return VERIFIED, y, new, None
+
+
+def working_set_iterate(
+    H: np.ndarray,
+    f: np.ndarray,
+    A: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    sense: np.ndarray,
+    *,
+    max_changes: int = MAX_CHANGES,
+) -> tuple[int, np.ndarray, np.ndarray]:
+    """:func:`working_set_solve` from ``sense`` with up to ``max_changes`` changes applied.
+
+    Returns ``(status, y, new sense)`` of the last solve (the kernel's loop, in numpy).
+    """
+    trial = np.array(sense, copy=True)
+    for _ in range(max_changes + 1):
+        status, y, new, change = working_set_solve(H, f, A, lo, hi, trial)
+        if status != NOT_VERIFIED:
+            break
+        trial[change[0]] = change[1]
+    return status, y, new
