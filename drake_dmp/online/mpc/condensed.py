@@ -263,12 +263,14 @@ class CondensedFormulation:
         # ---- one-DoF problems, assembled per kind for all of them at once: DoF without
         # any finite state bound get a model without the position rows. The kernel
         # solves those whose last working set is still optimal; DAQP the others.
-        for kind, Sk in (("free", S_free), ("bounded", S_bounded)):
-            if Sk.size == 0:
-                continue
-            if self.kernel is not None:
-                results, ms = self._kernel_batch(kind, Sk, xs, R, u, qlo, qhi, ws, Y, X_fast)
-                total += ms
+        kinds = [(k, S) for k, S in (("free", S_free), ("bounded", S_bounded)) if S.size]
+        if self.kernel is not None and kinds:
+            results, ms = self._kernel_batch(kinds, xs, R, u, qlo, qhi, ws, Y, X_fast)
+            total += ms
+            kinds = [(None, results)]
+        for kind, Sk in kinds:
+            if kind is None:
+                results = Sk
             else:
                 d = self._condense(xs, R, u) if d is None else d
                 results = self._solve_batch(kind, Sk, kind == "bounded", d, qlo, qhi, ws)
@@ -306,30 +308,32 @@ class CondensedFormulation:
         G, X = self._assemble(Y, d.Uy, d.xfree)
         return status is QpStatus.SOLVED, status, raw, G, X, total
 
-    def _kernel_batch(self, kind, S, xs, R, u, qlo, qhi, ws, Y, X):
-        """The kernel on S (fills Y, X, ws), then ``(DAQP results of the rest, kernel ms)``.
+    def _kernel_batch(self, kinds, xs, R, u, qlo, qhi, ws, Y, X):
+        """The kernel on every ``(kind, S)`` (fills Y, X, ws): ``(DAQP results, kernel ms)``.
 
         DAQP (with its retries) gets the kernel's data of each DoF left; its solutions'
         predicted states go into X as they are yielded (as by :meth:`_solve_batch`).
         """
-        pos, vel = kind == "bounded" and self.pos_rows, kind == "bounded" and self.has_vel
         kern = self.kernel
+        batches = [
+            (k, S, k == "bounded" and self.pos_rows, k == "bounded" and self.has_vel)
+            for k, S in kinds
+        ]
         left, ms = kern.solve_batch(
-            kind, S, xs, R, u, qlo, qhi, self.vlim if vel else None, ws, Y, X,
-            with_pos=pos, with_vel=vel,
-        )  # fmt: skip
-        problems = self.problems if kind == "bounded" else self.free_problems
+            batches, xs, R, u, qlo, qhi, self.vlim if self.has_vel else None, ws, Y, X
+        )
 
         def daqp():
-            for i in left.tolist():
-                f = int(S[i])
-                H, fv, A, lo, hi = kern.daqp_rows(i, kern.n_rows(pos, vel))
+            for kind, f, i, m in left:
+                H, fv, A, lo, hi = kern.daqp_rows(i, m)
                 if np.any(lo[self.nly :] > hi[self.nly :]):
                     yield f, None, -1, 0.0  # contradictory bounds: infeasible, not solved
                     continue
                 A, sc = normalise_rows(A, lo, hi, self.nly)
-                prob = problems.setdefault((f,), DaqpProblem((f,), self.settings))
-                x, flag, t = prob.solve(
+                problems = self.problems if kind == "bounded" else self.free_problems
+                if (f,) not in problems:
+                    problems[(f,)] = DaqpProblem((f,), self.settings)
+                x, flag, t = problems[(f,)].solve(
                     (kind, f), ws, H, fv, A, hi, lo, scale=sc, dHf=(self.dH_y, self.df_y)
                 )
                 if x is not None:

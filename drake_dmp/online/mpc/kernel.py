@@ -121,8 +121,8 @@ class CondensedKernel:
         vlim: np.ndarray | None,
         sense: np.ndarray,
         *,
-        with_pos: bool,
-        with_vel: bool,
+        with_pos: bool | np.ndarray,
+        with_vel: bool | np.ndarray,
     ) -> bool:
         """Build and solve the one-DoF QPs of ``dofs``; False without numba (nothing done).
 
@@ -135,8 +135,9 @@ class CondensedKernel:
             qhi: Upper position bounds (F, P).
             vlim: Velocity limits (F, 2), or None.
             sense: Incoming working sets (n, ny_bounds + m) (row i for ``dofs[i]``).
-            with_pos: Whether the problems have the position rows.
-            with_vel: Whether they have the velocity rows.
+            with_pos: Whether the problems have the position rows (per DoF (n,), or one
+                for all).
+            with_vel: Whether they have the velocity rows (likewise).
 
         Row i of :attr:`Y`, :attr:`X` (predicted states (P, 2)), :attr:`status`,
         :attr:`sense_out` (and of the data :attr:`Hy`, :attr:`fy`, :attr:`A`, :attr:`lo`,
@@ -146,9 +147,14 @@ class CondensedKernel:
         if kernel is None:
             return False
         xs, R, u, qlo, qhi = (writable(a) for a in (xs, R, u, qlo, qhi))
+        n = dofs.shape[0]
+        pos = np.broadcast_to(np.asarray(with_pos, dtype=np.int64), (n,))
+        vel = np.broadcast_to(np.asarray(with_vel, dtype=np.int64), (n,))
+        if pos.strides != (8,) or vel.strides != (8,):  # scalars: one specialisation
+            pos, vel = np.ascontiguousarray(pos), np.ascontiguousarray(vel)
         kernel(
             xs, R, u, dofs, qlo, qhi, self._empty_vlim if vlim is None else writable(vlim),
-            with_pos, with_vel, self.A_d, self.H, self.w, self.Hw, self.K,
+            pos, vel, self.A_d, self.H, self.w, self.Hw, self.K,
             self.Hreg_y, self.freg_y, self.spec.kappa, self.n_sum, PRIMAL_TOL, DUAL_TOL,
             INF_BOUND, MAX_CHANGES, sense, self.Hy, self.fy, self.A, self.lo, self.hi, self.scratch,
             self.Y, self.X, self.xfree, self.mu, self.sense_out, self.status,
@@ -170,30 +176,43 @@ class CondensedKernel:
             self.hi[i, :nb].copy(),
         )
 
-    def solve_batch(
-        self, kind, S, xs, R, u, qlo, qhi, vlim, ws, Y, X, *, with_pos, with_vel
-    ) -> tuple[np.ndarray, float]:
-        """:meth:`solve` for the condensed formulation: ``(rows left for DAQP, ms)``.
+    def solve_batch(self, batches, xs, R, u, qlo, qhi, vlim, ws, Y, X) -> tuple[list, float]:
+        """:meth:`solve` for the condensed formulation, several kinds of DoF in one call.
 
-        The incoming working sets are ``ws[(kind, f)]`` (cold when absent); a DoF whose
-        working set is verified optimal gets its ``Y[f]``, ``X[f]`` and new ``ws`` entry;
-        the batch rows of the others are returned, untouched, for DAQP
-        (:meth:`daqp_rows`, :meth:`predicted`).
+        ``batches``: ``(kind, S, with_pos, with_vel)`` per kind of problem. The incoming
+        working sets are ``ws[(kind, f)]`` (cold when absent); a DoF whose working set is
+        verified optimal gets its ``Y[f]``, ``X[f]`` and new ``ws`` entry. Returns
+        ``([(kind, f, batch row, n_rows), ...] of the DoF left for DAQP, ms)``
+        (:meth:`daqp_rows`, :meth:`predicted` read the kernel's data of those rows).
         """
         t0 = time.perf_counter()
-        nb = self.nly + self.n_rows(with_pos, with_vel)
-        n = S.size
-        sense = self.sense_in[:n, :nb]
+        n = sum(S.size for _k, S, _p, _v in batches)
+        dofs = np.concatenate([S for _k, S, _p, _v in batches]) if len(batches) > 1 else None
+        pos = np.empty(n, dtype=np.int64)
+        vel = np.empty(n, dtype=np.int64)
+        sense = self.sense_in[:n]
         sense[:] = 0
-        for i, f in enumerate(S.tolist()):
-            w = ws.get((kind, f))
-            if w is not None and len(w) == nb:
-                sense[i] = w
-        self.solve(xs, R, u, S, qlo, qhi, vlim, sense, with_pos=with_pos, with_vel=with_vel)
+        i = 0
+        keys = []
+        for kind, S, with_pos, with_vel in batches:
+            m = self.n_rows(with_pos, with_vel)
+            pos[i : i + S.size], vel[i : i + S.size] = with_pos, with_vel
+            for f in S.tolist():
+                w = ws.get((kind, f))
+                if w is not None and len(w) == self.nly + m:
+                    sense[i, : self.nly + m] = w
+                keys.append((kind, f, m))
+                i += 1
+        S_all = batches[0][1] if dofs is None else dofs
+        self.solve(xs, R, u, S_all, qlo, qhi, vlim, sense, with_pos=pos, with_vel=vel)
         ok = self.status[:n] == VERIFIED
-        done = S[ok]
+        done = S_all[ok]
         Y[done] = self.Y[:n][ok]
         X[done] = self.X[:n][ok]
-        for i in np.flatnonzero(ok).tolist():
-            ws[(kind, int(S[i]))] = self.sense_out[i, :nb].copy()
-        return np.flatnonzero(~ok), (time.perf_counter() - t0) * 1e3
+        left = []
+        for i, (kind, f, m) in enumerate(keys):
+            if ok[i]:
+                ws[(kind, f)] = self.sense_out[i, : self.nly + m].copy()
+            else:
+                left.append((kind, f, i, m))
+        return left, (time.perf_counter() - t0) * 1e3

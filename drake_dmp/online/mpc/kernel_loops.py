@@ -16,7 +16,7 @@ KERNEL_HELPERS = ("working_set_kkt", "gradient_scale")
 
 
 def kernel_solve(
-    xs, R, u, dofs, qlo, qhi, vlim, with_pos, with_vel, A_d, H, w, Hw, K, Hreg, freg,
+    xs, R, u, dofs, qlo, qhi, vlim, pos_rows, vel_rows, A_d, H, w, Hw, K, Hreg, freg,
     kappa, n_sum, primal_tol, dual_tol, inf_bound, max_changes, sense, Hy, fy, A, lo, hi, scratch,
     Y, X, xfree_out, mu_out, sense_out, status,
 ):  # fmt: skip
@@ -27,7 +27,6 @@ def kernel_solve(
     Dm = D - 1
     nly = P1 * Dm
     ny = nly + P1
-    m = n_sum + P * (int(with_pos) + int(with_vel))
     h00, h01, h10, h11 = H[0, 0], H[0, 1], H[1, 0], H[1, 1]
     mu = np.empty(ny)  # μ̂ of each column
     step = np.empty(ny, dtype=np.int64)
@@ -44,6 +43,8 @@ def kernel_solve(
     xfree = np.empty((P1, 2))  # predicted state with y = 0
     for i in range(dofs.shape[0]):
         f = dofs[i]
+        with_pos, with_vel = pos_rows[i] != 0, vel_rows[i] != 0
+        m = n_sum + P * (pos_rows[i] + vel_rows[i])
         # ---- step 1: data
         z0, z1 = xs[f, 0], xs[f, 1]
         for p in range(P1):
