@@ -32,7 +32,10 @@ of the same QP:
   components are solved as one joint QP. A Tikhonov term 1e-7 ‖λ‖² makes the Hessian
   positive definite; a DAQP point counts only if it meets its rows within 1e-8, and a
   failed one is retried cold, first with the objective scaled and DAQP's proximal
-  iterations (:mod:`~drake_dmp.online.mpc.daqp_kernel`).
+  iterations (:mod:`~drake_dmp.online.mpc.daqp_kernel`). With numba, the one-DoF QPs go
+  first through :mod:`~drake_dmp.online.mpc.kernel` (data without matrix products, the
+  last working set verified optimal by a KKT solve, a few changes of it tried); DAQP
+  solves the rest.
 - ``formulation="sparse"`` (:mod:`~drake_dmp.online.mpc.sparse`) on any
   :mod:`drake_dmp.online.qp` backend (``"daqp"``, ``"osqp"``, ``"mathprog"``, ``"clarabel"``):
   the *sparse* form, with the predicted states as extra variables tied by the dynamics
