@@ -37,11 +37,14 @@ are public so that a caller can inspect or replace a step.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Literal
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, CubicSpline, make_smoothing_spline
-from scipy.signal import savgol_coeffs, savgol_filter
+from scipy.signal import savgol_coeffs
+
+from drake_dmp.demonstrations.savgol import savgol_interp, savgol_smooth_many
 
 Smoothing = Literal["auto", "savgol", "spline", "none"]
 SMOOTHING_METHODS: tuple[str, ...] = ("auto", "savgol", "spline", "none")
@@ -100,11 +103,11 @@ def _savgol(
     """
     if _is_uniform(times):
         delta = (times[-1] - times[0]) / (len(times) - 1)
-        return savgol_filter(values, window_length, polyorder, deriv=deriv, delta=delta, axis=0)
+        return savgol_interp(values, window_length, polyorder, deriv=deriv, delta=delta)
     grid = np.linspace(times[0], times[-1], len(times))
     on_grid = CubicSpline(times, values, axis=0)(grid)
     delta = grid[1] - grid[0]
-    filtered = savgol_filter(on_grid, window_length, polyorder, deriv=deriv, delta=delta, axis=0)
+    filtered = savgol_interp(on_grid, window_length, polyorder, deriv=deriv, delta=delta)
     return CubicSpline(grid, filtered, axis=0)(times)
 
 
@@ -119,6 +122,7 @@ def _on_uniform_grid(times: np.ndarray, values: np.ndarray) -> np.ndarray:
     return CubicSpline(times, values, axis=0)(np.linspace(times[0], times[-1], len(times)))
 
 
+@lru_cache(maxsize=512)
 def _savgol_leverages(n_samples: int, window_length: int, polyorder: int) -> np.ndarray:
     """Diagonal of the Savitzky-Golay smoothing matrix (``mode="interp"``), shape (T,).
 
@@ -132,6 +136,7 @@ def _savgol_leverages(n_samples: int, window_length: int, polyorder: int) -> np.
     leverages = np.full(n_samples, hat[half])
     leverages[:half] = hat[:half]
     leverages[n_samples - half :] = hat[window_length - half :]
+    leverages.setflags(write=False)  # cached
     return leverages
 
 
@@ -173,11 +178,9 @@ def select_window_length(
     q = _on_uniform_grid(times, np.asarray(positions, float))
     sl = slice(i0, i1 + 1)
     best, best_score = floor, np.inf
-    for w in candidates:
-        w = int(w)
-        if w <= polyorder:
-            continue
-        r = savgol_filter(q, w, polyorder, axis=0)[sl] - q[sl]
+    usable = [int(w) for w in candidates if w > polyorder]
+    for w, smoothed in savgol_smooth_many(q.reshape(n, -1), usable, polyorder):
+        r = smoothed[sl] - q.reshape(n, -1)[sl]
         dof_fraction = np.sum(_savgol_leverages(n, w, polyorder)[sl]) / m
         if dof_fraction >= 1.0:
             continue

@@ -1,0 +1,119 @@
+"""Savitzky-Golay filtering as ``scipy.signal.savgol_filter(..., mode="interp")``, with cached maps.
+
+The filter is linear: the interior is a convolution with the filter's coefficients and
+each edge (the first and last ``window // 2`` samples) the polynomial fitted to the first
+or last window, evaluated there, i.e. a fixed matrix (``window // 2``, ``window``) applied
+to that window. SciPy recomputes the coefficients and refits both edges (``polyfit``) on
+every call; the window selection of :mod:`~drake_dmp.demonstrations.preprocessing` calls
+the filter ~40 times per demonstration with recurring windows, so here the coefficients
+and the edge matrices are computed once per ``(window, polyorder, deriv, delta)`` and
+kept. The interior is the same ``convolve1d`` SciPy uses; the edges agree with SciPy's to
+rounding (checked in the tests).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from scipy.ndimage import convolve1d
+from scipy.signal import savgol_coeffs
+
+
+@lru_cache(maxsize=512)
+def _maps(window: int, polyorder: int, deriv: int, delta: float) -> tuple[np.ndarray, ...]:
+    """Convolution coefficients (window,) and the left/right edge matrices (half, window)."""
+    coeffs = savgol_coeffs(window, polyorder, deriv=deriv, delta=delta)
+    half = window // 2
+    x = np.arange(window, dtype=float)
+    fit = np.linalg.pinv(np.vander(x, polyorder + 1))  # polynomial coefficients, high first
+    powers = np.arange(polyorder, -1, -1)  # exponents of np.vander's columns
+    keep = powers >= deriv
+    factor = np.ones(polyorder + 1)
+    for j in range(deriv):
+        factor *= np.where(keep, powers - j, 0.0)
+
+    def evaluate(at: np.ndarray) -> np.ndarray:
+        basis = np.where(keep, at[:, None] ** np.maximum(powers - deriv, 0), 0.0) * factor
+        return basis @ fit / delta**deriv
+
+    left = evaluate(np.arange(half, dtype=float))
+    right = evaluate(np.arange(window - half, window, dtype=float))
+    for a in (coeffs, left, right):
+        a.setflags(write=False)
+    return coeffs, left, right
+
+
+@lru_cache(maxsize=512)
+def _spectrum(window: int, polyorder: int, size: int) -> np.ndarray:
+    """``rfft`` of the smoothing coefficients, zero-padded to ``size``."""
+    out = np.fft.rfft(_maps(window, polyorder, 0, 1.0)[0], size)
+    out.setflags(write=False)
+    return out
+
+
+def savgol_interp(
+    values: np.ndarray,
+    window: int,
+    polyorder: int,
+    *,
+    deriv: int = 0,
+    delta: float = 1.0,
+) -> np.ndarray:
+    """``savgol_filter(values, window, polyorder, deriv=deriv, delta=delta, axis=0)``.
+
+    Args:
+        values: Samples (T, ...) along axis 0, uniformly spaced by ``delta``.
+        window: Odd window length, ``polyorder < window <= T``.
+        polyorder: Polynomial order.
+        deriv: Derivative order.
+        delta: Sample spacing.
+
+    Returns:
+        The filtered values, the shape of ``values``.
+
+    Raises:
+        ValueError: For an even window, ``window <= polyorder`` or ``window > T``.
+    """
+    values = np.asarray(values, dtype=float)
+    n = values.shape[0]
+    if window % 2 == 0 or not polyorder < window <= n:
+        raise ValueError(
+            f"window must be odd with polyorder ({polyorder}) < window <= {n} samples; got {window}"
+        )
+    coeffs, left, right = _maps(int(window), int(polyorder), int(deriv), float(delta))
+    out = convolve1d(values, coeffs, axis=0, mode="constant")
+    half = window // 2
+    if half:
+        flat = values.reshape(n, -1)
+        res = out.reshape(n, -1)
+        res[:half] = left @ flat[:window]
+        res[n - half :] = right @ flat[n - window :]
+    return out
+
+
+def savgol_smooth_many(values: np.ndarray, windows, polyorder: int):
+    """Smoothed ``values`` (T, F) for each window, as :func:`savgol_interp` (``deriv=0``).
+
+    One FFT of ``values`` serves every window (the interior convolution by FFT,
+    ``O(T log T)`` per window instead of ``O(T window)``; equal to rounding of the
+    largest values); the edges are the same matrices. Yields ``(window, smoothed)``.
+    """
+    values = np.asarray(values, dtype=float)
+    n = values.shape[0]
+    windows = [int(w) for w in windows]
+    size = 1 << int(np.ceil(np.log2(n + max(windows, default=1))))
+    spectrum = np.fft.rfft(values, size, axis=0)
+    for w in windows:
+        if w % 2 == 0 or not polyorder < w <= n:
+            raise ValueError(
+                f"window must be odd with polyorder ({polyorder}) < window <= {n} samples; got {w}"
+            )
+        _coeffs, left, right = _maps(w, int(polyorder), 0, 1.0)
+        full = np.fft.irfft(spectrum * _spectrum(w, int(polyorder), size)[:, None], size, axis=0)
+        half = w // 2
+        out = full[half : half + n]
+        if half:
+            out[:half] = left @ values[:w]
+            out[n - half :] = right @ values[n - w :]
+        yield w, out
