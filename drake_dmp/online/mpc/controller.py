@@ -32,10 +32,8 @@ of the same QP:
   components are solved as one joint QP. A Tikhonov term 1e-7 ‖λ‖² makes the Hessian
   positive definite; a DAQP point counts only if it meets its rows within 1e-8, and a
   failed one is retried cold, first with the objective scaled and DAQP's proximal
-  iterations (:mod:`~drake_dmp.online.mpc.daqp_kernel`). With numba, the one-DoF QPs go
-  first through :mod:`~drake_dmp.online.mpc.kernel` (data without matrix products, the
-  last working set verified optimal by a KKT solve, a few changes of it tried); DAQP
-  solves the rest.
+  iterations (:mod:`~drake_dmp.online.mpc.daqp_kernel`); with numba the one-DoF QPs go
+  first through :mod:`~drake_dmp.online.mpc.kernel`.
 - ``formulation="sparse"`` (:mod:`~drake_dmp.online.mpc.sparse`) on any
   :mod:`drake_dmp.online.qp` backend (``"daqp"``, ``"osqp"``, ``"mathprog"``, ``"clarabel"``):
   the *sparse* form, with the predicted states as extra variables tied by the dynamics
@@ -124,6 +122,7 @@ from drake_dmp.online.mpc.types import (
     MpcStatus,
     MpcStep,
     StateConstraint,
+    StepClock,
     as_limits,
 )
 from drake_dmp.online.obstacles import Polytope
@@ -333,7 +332,7 @@ class DmpMpc:
         ...) that solver's own warm start stays in the object; it changes solutions
         within the solver's tolerance only.
         """
-        t0 = time.perf_counter()
+        clock = StepClock()
         k = int(k)
         if k < 0:
             raise ValueError(f"k must be a non-negative step index; got {k}")
@@ -352,20 +351,17 @@ class DmpMpc:
         extra = self._check_extra(extra_constraints)
         faces = [dict(f) for f in memory.faces] or [{} for _ in self.obstacles]
         ws = dict(memory.working_sets)
-        solve_ms = unpack_ms = 0.0
         if memory.first and self.obstacles:
             # first plan without obstacle faces, then cast from every predicted state
             Hc, Ec, act = self._constraints(k, extra, faces)
             ok, _, _, _, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
-            solve_ms += ms
-            unpack_ms += self._formulation.unpack_ms
+            clock.solved(ms, self._formulation.unpack_ms)
             if ok:
                 for p in range(1, self.P + 1):
                     self._cast(k + p, X[:, p - 1], faces)
         Hc, Ec, act = self._constraints(k, extra, faces)
         ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
-        solve_ms += ms
-        unpack_ms += self._formulation.unpack_ms
+        clock.solved(ms, self._formulation.unpack_ms)
         breaches = ()
         if ok:
             ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
@@ -376,8 +372,7 @@ class DmpMpc:
                 break
             Hc, Ec, act = self._constraints(k, extra, faces)
             ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
-            solve_ms += ms
-            unpack_ms += self._formulation.unpack_ms
+            clock.solved(ms, self._formulation.unpack_ms)
             if ok:
                 ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
                 if not ok:
@@ -389,8 +384,8 @@ class DmpMpc:
             G, X, status, plan, ms, breaches = self._fallback(
                 memory.plan, k, xs, R, u, Hc, Ec, act, raw
             )
-            solve_ms += ms
-        t_unpack = time.perf_counter()
+            clock.solved(ms)
+        clock.unpacking()
         # applied input and exact next state
         lam0, aux0 = G[:, 0, : self.D], G[:, 0, self.D]
         drive = np.sum(u[0] * lam0, axis=1) + aux0
@@ -420,9 +415,6 @@ class DmpMpc:
         new_memory = MpcMemory(
             plan=plan, faces=tuple(faces), first=False, working_sets=ws, progress=progress
         )
-        t_end = time.perf_counter()
-        step_ms = (t_end - t0) * 1e3
-        unpack_ms += (t_end - t_unpack) * 1e3
         result = MpcStep(
             weights=lam0.copy(),
             aux=aux0.copy(),
@@ -432,10 +424,7 @@ class DmpMpc:
             plan=G.transpose(1, 0, 2).copy(),
             status=status,
             qp_status=qp_status,
-            solve_ms=solve_ms,
-            step_ms=step_ms,
-            setup_ms=step_ms - solve_ms - unpack_ms,
-            unpack_ms=unpack_ms,
+            **clock.times(),
             constraint_normals=Hn,
             constraint_offsets=np.where(act, En, 0.0),
             constraint_active=act.copy(),

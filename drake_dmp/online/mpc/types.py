@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import enum
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -245,3 +246,37 @@ class CondensedData:
     Uq: np.ndarray
     Uv: np.ndarray
     xfree: np.ndarray
+
+
+class StepClock:
+    """Wall-time sections of one :meth:`DmpMpc.step` (``perf_counter`` marks, in ms).
+
+    ``solve``: the QP solver calls; ``unpack``: what the formulations report for turning a
+    solution into Γ and X, plus everything after :meth:`unpacking`; ``setup``: the rest.
+    """
+
+    def __init__(self) -> None:
+        self.t0 = time.perf_counter()
+        self.solve_ms = self.unpack_ms = 0.0
+        self.t_unpack: float | None = None
+
+    def solved(self, ms: float, unpack_ms: float = 0.0) -> None:
+        """Count a solve of ``ms`` and its formulation's unpacking."""
+        self.solve_ms += ms
+        self.unpack_ms += unpack_ms
+
+    def unpacking(self) -> None:
+        """Mark the start of the step's own unpacking (after the last solve)."""
+        self.t_unpack = time.perf_counter()
+
+    def times(self) -> dict[str, float]:
+        """The :class:`MpcStep` fields ``solve_ms``, ``step_ms``, ``setup_ms``, ``unpack_ms``."""
+        now = time.perf_counter()
+        step = (now - self.t0) * 1e3
+        unpack = self.unpack_ms + (0.0 if self.t_unpack is None else (now - self.t_unpack) * 1e3)
+        return {
+            "solve_ms": self.solve_ms,
+            "step_ms": step,
+            "setup_ms": step - self.solve_ms - unpack,
+            "unpack_ms": unpack,
+        }
