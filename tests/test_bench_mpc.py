@@ -77,8 +77,8 @@ def test_table_shows_solve_rates_and_no_log_lines(capsys):
     assert "solved" in header
     body = [r for r in rows if r[:1] in (["fig10"], ["hand"])]
     assert len(body) == 2 * (1 + len(bench_mpc.REFERENCES))
-    for r in body:
-        assert r[-2].endswith("%")  # the solve rate beside the times
+    for r in body:  # the solve rate beside the times (then the log count and the sections)
+        assert r[-5].endswith("%")
 
 
 def test_projector_paths_agree(report):

@@ -384,17 +384,14 @@ def times_summary(result: BenchmarkResult) -> dict[str, float | None]:
     """
     prep = list(result.preprocessing_seconds.values())
     fits = [t for c in _select(result.cases, 7, "optimized") for t in c.fit_seconds]
-    return {
-        "preprocessing_ms": 1e3 * float(np.median(prep)) if prep else None,
-        "fit_ms_per_dof": 1e3 * float(np.median(fits)) if fits else None,
-    }
+    med = {"preprocessing_ms": prep, "fit_ms_per_dof": fits}
+    return {k: 1e3 * float(np.median(v)) if v else None for k, v in med.items()}
 
 
 def format_times(times: dict[str, float | None]) -> str:
     """One line: the medians of :func:`times_summary`."""
     prep, fit = times["preprocessing_ms"], times["fit_ms_per_dof"]
-    fit_text = f"{fit:.2f} ms" if fit is not None else "- (N = 7 not run)"
-    prep_text = f"{prep:.2f} ms" if prep is not None else "-"
+    fit_text, prep_text = (f"{t:.2f} ms" if t is not None else "-" for t in (fit, prep))
     return (
         f"median preprocessing per LASA shape (7 x 1000 samples -> M={N_SAMPLES}): {prep_text}; "
         f"median optimized fit per DoF (D=7, M={N_SAMPLES}, N=7): {fit_text}"
