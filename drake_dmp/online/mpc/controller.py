@@ -32,8 +32,7 @@ of the same QP:
   components are solved as one joint QP. A Tikhonov term 1e-7 ‖λ‖² makes the Hessian
   positive definite; a DAQP point counts only if it meets its rows within 1e-8, and a
   failed one is retried cold, first with the objective scaled and DAQP's proximal
-  iterations (:mod:`~drake_dmp.online.mpc.daqp_kernel`); with numba the one-DoF QPs go
-  first through :mod:`~drake_dmp.online.mpc.kernel`.
+  iterations (:mod:`~drake_dmp.online.mpc.daqp_kernel`; with numba, first the kernel).
 - ``formulation="sparse"`` (:mod:`~drake_dmp.online.mpc.sparse`) on any
   :mod:`drake_dmp.online.qp` backend (``"daqp"``, ``"osqp"``, ``"mathprog"``, ``"clarabel"``):
   the *sparse* form, with the predicted states as extra variables tied by the dynamics
