@@ -9,40 +9,21 @@ Ec (P, C) / act (P, C) the coupling rows in shifted coordinates.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
+from drake_dmp.online.compiled import compiled
 from drake_dmp.online.mpc.daqp_kernel import (
     DaqpProblem,
-    dof_components,
     normalise_rows,
+    row_classes,
     soften_rows,
 )
+from drake_dmp.online.mpc.kernel import CondensedKernel
+from drake_dmp.online.mpc.kernel_loops import KERNEL_HELPERS, kernel_solve
 from drake_dmp.online.mpc.prediction import state_powers
-from drake_dmp.online.mpc.types import MpcSpec
+from drake_dmp.online.mpc.types import CondensedData, MpcSpec
 from drake_dmp.online.qp import INF_BOUND, QpStatus
-
-
-@dataclass(frozen=True)
-class CondensedData:
-    """One step's condensed QP data of every DoF, in the reduced variables y (``ny`` per DoF).
-
-    Attributes:
-        Hy: Hessians (F, ny, ny).
-        fy: Linear terms (F, ny).
-        Uy: Predicted states' map Υ T (F, 2P, ny).
-        Uq: Its position rows (F, P, ny).
-        Uv: Its velocity rows (F, P, ny).
-        xfree: Predicted states with y = 0, (F, P, 2).
-    """
-
-    Hy: np.ndarray
-    fy: np.ndarray
-    Uy: np.ndarray
-    Uq: np.ndarray
-    Uv: np.ndarray
-    xfree: np.ndarray
 
 
 class CondensedFormulation:
@@ -67,6 +48,11 @@ class CondensedFormulation:
     to rounding). A failed solve is retried cold, one-shot, with ``retry_tikhonov``
     (default 1e-10: DAQP's proximal mode, more robust on the badly scaled problems that
     need a large λ̃).
+
+    With ``fast_kernel`` (default, when numba is available) the one-DoF problems go first
+    to :class:`~drake_dmp.online.mpc.kernel.CondensedKernel`: their data built without
+    matrix products and the last working set verified optimal by a KKT solve; DAQP (with
+    all of the above) solves only the DoF whose working set changed, and the groups.
     """
 
     def __init__(
@@ -75,6 +61,7 @@ class CondensedFormulation:
         *,
         tikhonov: float = 1e-7,
         retry_tikhonov: float = 1e-10,
+        fast_kernel: bool = True,
         **settings,
     ) -> None:
         self.spec = spec
@@ -132,6 +119,7 @@ class CondensedFormulation:
         self.W = W
         self.W2 = W.reshape(2 * P, P1)
         self.H_identity = bool(np.array_equal(spec.H, np.eye(2)))
+        self.unpack_ms = 0.0  # wall time of the last _assemble (MpcStep.unpack_ms)
         self.problems: dict[tuple[int, ...], DaqpProblem] = {}
         self.free_problems: dict[tuple[int, ...], DaqpProblem] = {}  # no state rows
         self._last_HA: dict[str, tuple | None] = {}  # (S, H, A) of the last batch per kind
@@ -148,6 +136,9 @@ class CondensedFormulation:
             self.qlim = np.clip(spec.position_limits - spec.goal[:, None], -INF_BOUND, INF_BOUND)
         if self.has_vel:
             self.vlim = spec.velocity_limits
+        self.kernel = None  # CondensedKernel when compiled kernels are on (numba)
+        if fast_kernel and compiled(kernel_solve, KERNEL_HELPERS) is not None:
+            self.kernel = CondensedKernel(spec, self.Hreg_y, self.freg_y)
 
     def _condense(self, xs, R, u) -> CondensedData:
         """The condensed data of every DoF for this step (see the class)."""
@@ -208,7 +199,7 @@ class CondensedFormulation:
         return Hy, Uy, Uy[:, 0::2], Uy[:, 1::2], HZ, Ut0, Zt0
 
     def _row_classes(self, Hc, Ec, act):
-        """:meth:`_compute_row_classes`, reused while the rows are unchanged (a pure cache)."""
+        """:func:`row_classes`, reused while the rows are unchanged (a pure cache)."""
         key = self._class_key
         if (
             key is not None
@@ -218,7 +209,7 @@ class CondensedFormulation:
             )
         ):
             return self._class_val
-        val = self._compute_row_classes(Hc, Ec, act)
+        val = row_classes(Hc, Ec, act, self.qlim if self.has_pos else None)
         ro = not (Hc.flags.writeable or Ec.flags.writeable or act.flags.writeable)
         self._class_key = (
             Hc.copy(),
@@ -245,20 +236,23 @@ class CondensedFormulation:
         return self._split_val
 
     def _assemble(self, Y, Uy, xfree):
+        t0 = time.perf_counter()
         F, P1 = self.spec.F, self.P1
         G = (Y @ self.T.T + self.t0).reshape(F, P1, self.D1)
         X = xfree + np.matmul(Uy, Y[..., None]).reshape(F, self.spec.P, 2)
+        self.unpack_ms = (time.perf_counter() - t0) * 1e3
         return G, X
 
     def solve(self, xs, R, u, Hc, Ec, act, ws):
         """Return ``(ok, status, raw, Γ (F, P+1, D+1), X (F, P, 2), ms)``; updates ``ws``."""
-        d = self._condense(xs, R, u)
         # bounds on the predicted positions (shifted), tightened by single-DoF rows, and
         # the groups of DoF coupled by multi-DoF rows
         qlo, qhi, groups, multi = self._row_classes(Hc, Ec, act)
         S_free, S_bounded = self._split(qlo, qhi, groups)
         Y = self.y_init.copy()
         status, raw, total = QpStatus.SOLVED, "", 0.0
+        d = None  # the numpy data (_condense): only for DAQP's problems
+        X_fast = np.empty((self.spec.F, self.spec.P, 2)) if self.kernel is not None else None
 
         def fail(flag, what):
             nonlocal status, raw
@@ -267,17 +261,27 @@ class CondensedFormulation:
                 raw = f"{what}: DAQP exitflag {flag}"
 
         # ---- one-DoF problems, assembled per kind for all of them at once: DoF without
-        # any finite state bound get a model without the position rows
-        for kind, Sk in (("free", S_free), ("bounded", S_bounded)):
-            if Sk.size == 0:
-                continue
-            args = (Sk, kind == "bounded", d, qlo, qhi, ws)
-            for f, x, flag, ms in self._solve_batch(kind, *args):
+        # any finite state bound get a model without the position rows. The kernel
+        # solves those whose last working set is still optimal; DAQP the others.
+        kinds = [(k, S) for k, S in (("free", S_free), ("bounded", S_bounded)) if S.size]
+        if self.kernel is not None and kinds:
+            results, ms = self._kernel_batch(kinds, xs, R, u, qlo, qhi, ws, Y, X_fast)
+            total += ms
+            kinds = [(None, results)]
+        for kind, Sk in kinds:
+            if kind is None:
+                results = Sk
+            else:
+                d = self._condense(xs, R, u) if d is None else d
+                results = self._solve_batch(kind, Sk, kind == "bounded", d, qlo, qhi, ws)
+            for f, x, flag, ms in results:
                 total += ms
                 if x is None:
                     fail(flag, f"DoF {f}")
                 else:
                     Y[f] = x
+        if groups and d is None:
+            d = self._condense(xs, R, u)
         # ---- joint problems of coupled DoF
         for grp in groups:
             H, f, A, lo, hi, _soft = self._group_problem(grp, d, qlo, qhi, Hc, Ec, act & multi)
@@ -296,14 +300,53 @@ class CondensedFormulation:
                 fail(flag, f"DoF {list(grp)}")
             else:
                 Y[list(grp)] = x[self._idx(len(grp))]
+        if d is None:  # every DoF by the kernel: Γ from y, X from the kernel
+            t0 = time.perf_counter()
+            G = (Y @ self.T.T + self.t0).reshape(self.spec.F, self.P1, self.D1)
+            self.unpack_ms = (time.perf_counter() - t0) * 1e3
+            return status is QpStatus.SOLVED, status, raw, G, X_fast, total
         G, X = self._assemble(Y, d.Uy, d.xfree)
         return status is QpStatus.SOLVED, status, raw, G, X, total
+
+    def _kernel_batch(self, kinds, xs, R, u, qlo, qhi, ws, Y, X):
+        """The kernel on every ``(kind, S)`` (fills Y, X, ws): ``(DAQP results, kernel ms)``.
+
+        DAQP (with its retries) gets the kernel's data of each DoF left; its solutions'
+        predicted states go into X as they are yielded (as by :meth:`_solve_batch`).
+        """
+        kern = self.kernel
+        batches = [
+            (k, S, k == "bounded" and self.pos_rows, k == "bounded" and self.has_vel)
+            for k, S in kinds
+        ]
+        left, ms = kern.solve_batch(
+            batches, xs, R, u, qlo, qhi, self.vlim if self.has_vel else None, ws, Y, X
+        )
+
+        def daqp():
+            for kind, f, i, m in left:
+                H, fv, A, lo, hi = kern.daqp_rows(i, m)
+                if np.any(lo[self.nly :] > hi[self.nly :]):
+                    yield f, None, -1, 0.0  # contradictory bounds: infeasible, not solved
+                    continue
+                A, sc = normalise_rows(A, lo, hi, self.nly)
+                problems = self.problems if kind == "bounded" else self.free_problems
+                if (f,) not in problems:
+                    problems[(f,)] = DaqpProblem((f,), self.settings)
+                x, flag, t = problems[(f,)].solve(
+                    (kind, f), ws, H, fv, A, hi, lo, scale=sc, dHf=(self.dH_y, self.df_y)
+                )
+                if x is not None:
+                    X[f] = kern.predicted(i, x)
+                yield f, x, flag, t
+
+        return daqp(), ms
 
     def solve_soft(self, xs, R, u, Hc, Ec, act):
         """The softened fallback QP (2) on the same per-DoF / per-group split.
 
         Every finite side of every position row (joint limits and single-DoF rows, as the
-        position bounds of :meth:`_compute_row_classes`, and each multi-DoF row) gets a free slack t
+        position bounds of :func:`row_classes`, and each multi-DoF row) gets a free slack t
         with the cost ``penalty/2 t²`` (t in the row's units: position units for the
         bounds, ``hᵀq`` for a multi-DoF row); the simplex rows and the velocity limits stay
         hard (velocity limits alone are always feasible, λ̃ being free). Each problem is
@@ -338,33 +381,6 @@ class CondensedFormulation:
             Y[dofs] = x[: len(dofs) * self.ny][idx] if len(dofs) > 1 else x[: self.ny]
         G, X = self._assemble(Y, d.Uy, d.xfree)
         return True, G, X, (time.perf_counter() - t0) * 1e3
-
-    def _compute_row_classes(self, Hc, Ec, act):
-        """Position bounds (F, P) from limits and single-DoF rows; coupled groups."""
-        F, P = self.spec.F, self.spec.P
-        qlo = np.full((F, P), -INF_BOUND)
-        qhi = np.full((F, P), INF_BOUND)
-        if self.has_pos:
-            qlo[:] = self.qlim[:, :1]
-            qhi[:] = self.qlim[:, 1:]
-        groups: list[tuple[int, ...]] = []
-        multi = np.zeros(act.shape, dtype=bool)
-        if act.any():
-            nz = (Hc != 0) & act[..., None]  # (P, C, F)
-            cnt = nz.sum(axis=-1)
-            single = cnt == 1
-            if single.any():
-                p, c = np.nonzero(single)
-                f = np.argmax(nz[p, c], axis=-1)
-                h = Hc[p, c, f]
-                b = -Ec[p, c] / h  # h q + e ≤ 0
-                up = h > 0
-                np.minimum.at(qhi, (f[up], p[up]), b[up])
-                np.maximum.at(qlo, (f[~up], p[~up]), b[~up])
-            multi = cnt > 1
-            if multi.any():
-                groups = dof_components(F, nz[multi])
-        return qlo, qhi, groups, multi
 
     def _batch_problem(self, S, bounded, d: CondensedData, qlo, qhi):
         """One-DoF QP data of the DoF S (same layout), unscaled.

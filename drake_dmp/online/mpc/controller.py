@@ -32,7 +32,7 @@ of the same QP:
   components are solved as one joint QP. A Tikhonov term 1e-7 ‖λ‖² makes the Hessian
   positive definite; a DAQP point counts only if it meets its rows within 1e-8, and a
   failed one is retried cold, first with the objective scaled and DAQP's proximal
-  iterations (:mod:`~drake_dmp.online.mpc.daqp_kernel`).
+  iterations (:mod:`~drake_dmp.online.mpc.daqp_kernel`; with numba, first the kernel).
 - ``formulation="sparse"`` (:mod:`~drake_dmp.online.mpc.sparse`) on any
   :mod:`drake_dmp.online.qp` backend (``"daqp"``, ``"osqp"``, ``"mathprog"``, ``"clarabel"``):
   the *sparse* form, with the predicted states as extra variables tied by the dynamics
@@ -121,6 +121,7 @@ from drake_dmp.online.mpc.types import (
     MpcStatus,
     MpcStep,
     StateConstraint,
+    StepClock,
     as_limits,
 )
 from drake_dmp.online.obstacles import Polytope
@@ -330,7 +331,7 @@ class DmpMpc:
         ...) that solver's own warm start stays in the object; it changes solutions
         within the solver's tolerance only.
         """
-        t0 = time.perf_counter()
+        clock = StepClock()
         k = int(k)
         if k < 0:
             raise ValueError(f"k must be a non-negative step index; got {k}")
@@ -349,18 +350,17 @@ class DmpMpc:
         extra = self._check_extra(extra_constraints)
         faces = [dict(f) for f in memory.faces] or [{} for _ in self.obstacles]
         ws = dict(memory.working_sets)
-        solve_ms = 0.0
         if memory.first and self.obstacles:
             # first plan without obstacle faces, then cast from every predicted state
             Hc, Ec, act = self._constraints(k, extra, faces)
             ok, _, _, _, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
-            solve_ms += ms
+            clock.solved(ms, self._formulation.unpack_ms)
             if ok:
                 for p in range(1, self.P + 1):
                     self._cast(k + p, X[:, p - 1], faces)
         Hc, Ec, act = self._constraints(k, extra, faces)
         ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
-        solve_ms += ms
+        clock.solved(ms, self._formulation.unpack_ms)
         breaches = ()
         if ok:
             ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
@@ -371,7 +371,7 @@ class DmpMpc:
                 break
             Hc, Ec, act = self._constraints(k, extra, faces)
             ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
-            solve_ms += ms
+            clock.solved(ms, self._formulation.unpack_ms)
             if ok:
                 ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
                 if not ok:
@@ -383,7 +383,8 @@ class DmpMpc:
             G, X, status, plan, ms, breaches = self._fallback(
                 memory.plan, k, xs, R, u, Hc, Ec, act, raw
             )
-            solve_ms += ms
+            clock.solved(ms)
+        clock.unpacking()
         # applied input and exact next state
         lam0, aux0 = G[:, 0, : self.D], G[:, 0, self.D]
         drive = np.sum(u[0] * lam0, axis=1) + aux0
@@ -422,8 +423,7 @@ class DmpMpc:
             plan=G.transpose(1, 0, 2).copy(),
             status=status,
             qp_status=qp_status,
-            solve_ms=solve_ms,
-            step_ms=(time.perf_counter() - t0) * 1e3,
+            **clock.times(),
             constraint_normals=Hn,
             constraint_offsets=np.where(act, En, 0.0),
             constraint_active=act.copy(),

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import enum
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -132,6 +133,14 @@ class MpcMemory:
     working_sets: dict[tuple, np.ndarray] = field(default_factory=dict)
     progress: tuple[float, int] | None = None
 
+    def __deepcopy__(self, memo: dict) -> MpcMemory:
+        """The memory itself: nothing in it is ever modified (each step makes a new one).
+
+        Drake copies abstract state (``copy.deepcopy``) whenever it stores it; copying the
+        plan and twenty working sets cost ~1 ms per step of the Shadow hand simulation.
+        """
+        return self
+
 
 @dataclass(frozen=True)
 class MpcStep:
@@ -147,8 +156,14 @@ class MpcStep:
         plan: Planned γ[k..k+P] (P+1, F, D+1).
         status: Which path produced the input.
         qp_status: Status of the main QP solve.
-        solve_ms: Wall time of the QP solve(s) in ms.
-        step_ms: Wall time of the whole step in ms.
+        solve_ms: Wall time of the QP solve(s) in ms: the calls of the QP solver (DAQP:
+            with its update and factorisation of the new data; sparse backends: the solve
+            call), and the fallback solves.
+        step_ms: Wall time of the whole step in ms (``setup_ms + solve_ms + unpack_ms``).
+        setup_ms: Wall time before and around the solver calls: checks, window,
+            constraint slots, ray casts, QP data.
+        unpack_ms: Wall time after the solves: Γ and the predicted states from the
+            solution, the applied input, the next state and this result.
         constraint_normals: (P, C, F) normals h of the coupling slots at k+1..k+P.
         constraint_offsets: (P, C) offsets e (``hᵀq + e ≤ 0``).
         constraint_active: (P, C) which slots were imposed.
@@ -170,6 +185,8 @@ class MpcStep:
     constraint_offsets: np.ndarray
     constraint_active: np.ndarray
     breaches: tuple = ()
+    setup_ms: float = 0.0
+    unpack_ms: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -208,3 +225,58 @@ def as_limits(value, F: int, name: str, *, symmetric: bool) -> np.ndarray | None
         shape = f"({F},) or ({F}, 2)" if symmetric else f"({F}, 2)"
         raise ValueError(f"{name} must have shape {shape} with lower < upper; got {a.tolist()}")
     return a
+
+
+@dataclass(frozen=True)
+class CondensedData:
+    """One step's condensed QP data of every DoF, in the reduced variables y (``ny`` per DoF).
+
+    Attributes:
+        Hy: Hessians (F, ny, ny).
+        fy: Linear terms (F, ny).
+        Uy: Predicted states' map Υ T (F, 2P, ny).
+        Uq: Its position rows (F, P, ny).
+        Uv: Its velocity rows (F, P, ny).
+        xfree: Predicted states with y = 0, (F, P, 2).
+    """
+
+    Hy: np.ndarray
+    fy: np.ndarray
+    Uy: np.ndarray
+    Uq: np.ndarray
+    Uv: np.ndarray
+    xfree: np.ndarray
+
+
+class StepClock:
+    """Wall-time sections of one :meth:`DmpMpc.step` (``perf_counter`` marks, in ms).
+
+    ``solve``: the QP solver calls; ``unpack``: what the formulations report for turning a
+    solution into Γ and X, plus everything after :meth:`unpacking`; ``setup``: the rest.
+    """
+
+    def __init__(self) -> None:
+        self.t0 = time.perf_counter()
+        self.solve_ms = self.unpack_ms = 0.0
+        self.t_unpack: float | None = None
+
+    def solved(self, ms: float, unpack_ms: float = 0.0) -> None:
+        """Count a solve of ``ms`` and its formulation's unpacking."""
+        self.solve_ms += ms
+        self.unpack_ms += unpack_ms
+
+    def unpacking(self) -> None:
+        """Mark the start of the step's own unpacking (after the last solve)."""
+        self.t_unpack = time.perf_counter()
+
+    def times(self) -> dict[str, float]:
+        """The :class:`MpcStep` fields ``solve_ms``, ``step_ms``, ``setup_ms``, ``unpack_ms``."""
+        now = time.perf_counter()
+        step = (now - self.t0) * 1e3
+        unpack = self.unpack_ms + (0.0 if self.t_unpack is None else (now - self.t_unpack) * 1e3)
+        return {
+            "solve_ms": self.solve_ms,
+            "step_ms": step,
+            "setup_ms": step - self.solve_ms - unpack,
+            "unpack_ms": unpack,
+        }

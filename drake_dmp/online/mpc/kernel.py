@@ -1,0 +1,218 @@
+"""A fast kernel for the one-DoF condensed QPs of :mod:`~drake_dmp.online.mpc.condensed`.
+
+Per DoF the condensed QP in the reduced variables ``y`` (``ny = (P+1)(D-1) + (P+1)``:
+``λ_1..λ_{D-1}`` per step, then ``λ̃`` per step) is
+
+    minimise ½ yᵀ H y + fᵀ y   s.t.  y_λ ≥ 0,  S y ≤ 1,  lo ≤ U y ≤ hi
+
+(simple bounds first, then the ``P+1`` rows ``Σ_{d<D} λ_d ≤ 1``, then the P position rows
+and the P velocity rows, as :meth:`CondensedFormulation._solve_batch` lays them out).
+This module solves many of them in one call, in two steps per DoF:
+
+1. **Data without matrix products.** The predicted states depend on Γ only through the
+   scalar drives ``s_j = μ_jᵀ γ_j``, so ``Z`` and ``Υ`` have the blocks
+   ``w_{p,j} μ̂_c`` (``w_{p,j} = Ā^{p-1-j} B̄``, ``μ̂`` the column's forcing value, 1 for
+   λ̃) and ``-R_p`` on the diagonal. With the constants ``K[j, j'] = Σ_p w_{p,j}ᵀ H
+   w_{p,j'}`` and ``Hw_{p,j} = H w_{p,j}`` computed at construction, every entry of
+   ``H = 2 ZᵀHZ + H_reg`` is a handful of flops: ``O(ny²)`` per DoF instead of the
+   ``O(P ny²)`` product.
+2. **The working set of the last step, verified.** The working set (``sense``, as DAQP
+   reports it: 1 upper active, 3 lower active, 0 inactive) fixes which bounds and rows
+   hold with equality; the equality-constrained QP is solved by a Cholesky factor of the
+   free block of H and the Schur complement of the active rows, and the result is
+   accepted only if it satisfies the KKT conditions of the whole problem: every bound
+   and row within ``primal_tol`` (rows at unit norm, as DAQP sees them) and every
+   multiplier of the right sign (up to rounding). The QP being strictly convex, such a
+   point *is* its unique solution, the one DAQP returns (to rounding). When the check
+   fails, the worst multiplier of the wrong sign is dropped (else the worst violated
+   constraint added) and the check repeated, up to ``MAX_CHANGES`` times; DoF still not
+   verified are reported for the caller to solve with DAQP.
+
+:func:`~drake_dmp.online.mpc.kernel_loops.kernel_solve` holds both steps as loops
+(numba-compiled by :func:`~drake_dmp.online.compiled.compiled`); step 2 is also in numpy,
+:func:`~drake_dmp.online.mpc.working_set.working_set_solve` (the pure-numpy path the tests
+compare with).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from drake_dmp.online.compiled import compiled, writable
+from drake_dmp.online.mpc.kernel_loops import KERNEL_HELPERS, kernel_solve
+from drake_dmp.online.mpc.types import MpcSpec
+from drake_dmp.online.mpc.working_set import DUAL_TOL, MAX_CHANGES, PRIMAL_TOL, VERIFIED
+from drake_dmp.online.qp import INF_BOUND
+
+
+class CondensedKernel:
+    """The constants of :func:`kernel_solve` for one :class:`MpcSpec` and its workspaces.
+
+    Args:
+        spec: The controller's spec.
+        Hreg_y: The constant part of H in the reduced variables (ny, ny) (ν, Tikhonov, ρ).
+        freg_y: Its linear term (ny,).
+    """
+
+    def __init__(self, spec: MpcSpec, Hreg_y: np.ndarray, freg_y: np.ndarray) -> None:
+        F, D, P = spec.F, spec.D, spec.P
+        P1 = P + 1
+        self.spec = spec
+        self.Dm = D - 1
+        self.nly = P1 * self.Dm
+        self.ny = self.nly + P1
+        self.n_sum = P1 if self.Dm > 0 else 0
+        A_d = np.asarray(spec.A_d, dtype=float)
+        H = np.asarray(spec.H, dtype=float)
+        # w[p, j] = Ā^{p-1-j} B̄ for j < p (zero otherwise), p, j = 0..P
+        w = np.zeros((P1, P1, 2))
+        v = np.asarray(spec.B_d, dtype=float).copy()
+        for i in range(P):
+            for p in range(i + 1, P1):
+                w[p, p - 1 - i] = v
+            v = A_d @ v
+        self.w = w
+        self.Hw = np.einsum("ij,pkj->pki", H, w)
+        self.K = np.einsum("pji,pki->jk", w, self.Hw)
+        self.A_d = A_d
+        self.H = H
+        self.Hreg_y = np.ascontiguousarray(Hreg_y, dtype=float)
+        self.freg_y = np.ascontiguousarray(freg_y, dtype=float)
+        m_max = self.n_sum + 2 * P
+        nb = self.nly + m_max
+        # workspaces (rows of the batch; written by every call, never reallocated)
+        self.Hy = np.zeros((F, self.ny, self.ny))
+        self.fy = np.zeros((F, self.ny))
+        self.A = np.zeros((F, m_max, self.ny))
+        self.lo = np.zeros((F, nb))
+        self.hi = np.zeros((F, nb))
+        self.Y = np.zeros((F, self.ny))
+        self.X = np.zeros((F, P, 2))
+        self.xfree = np.zeros((F, P1, 2))  # free response x[k..k+P] (y = 0)
+        self.mu = np.zeros((F, self.ny))  # μ̂ of each column
+        step = np.r_[np.repeat(np.arange(P1), self.Dm), np.arange(P1)]
+        self._w_col = w[1:, step, :]  # (P, ny, 2): w_{p, step(c)} (zero unless step(c) < p)
+        self.sense_out = np.zeros((F, nb), dtype=np.intc)
+        self.sense_in = np.zeros((F, nb), dtype=np.intc)  # the caller's staging area
+        self.status = np.zeros(F, dtype=np.int64)
+        self.scratch = np.zeros((F, self.ny, self.ny + m_max + 4))
+        self._empty_vlim = np.zeros((F, 2))
+        # compile (or load) the kernel now, not in the first step of a simulation
+        self.solve(
+            np.zeros((F, 2)), np.zeros((P1, F, D, 2)), np.zeros((P1, F, D)),
+            np.zeros(0, dtype=np.int64), np.zeros((F, P)), np.zeros((F, P)), None,
+            self.sense_in[:0], with_pos=True, with_vel=False,
+        )  # fmt: skip
+
+    def n_rows(self, with_pos: bool, with_vel: bool) -> int:
+        """General rows of a problem: the sums, then P position and P velocity rows."""
+        return self.n_sum + self.spec.P * (int(with_pos) + int(with_vel))
+
+    def solve(
+        self,
+        xs: np.ndarray,
+        R: np.ndarray,
+        u: np.ndarray,
+        dofs: np.ndarray,
+        qlo: np.ndarray,
+        qhi: np.ndarray,
+        vlim: np.ndarray | None,
+        sense: np.ndarray,
+        *,
+        with_pos: bool | np.ndarray,
+        with_vel: bool | np.ndarray,
+    ) -> bool:
+        """Build and solve the one-DoF QPs of ``dofs``; False without numba (nothing done).
+
+        Args:
+            xs: Shifted states (F, 2).
+            R: Reference window (P+1, F, D, 2), shifted.
+            u: Forcing window (P+1, F, D).
+            dofs: The DoF to solve (n,), int64.
+            qlo: Lower position bounds (F, P), shifted (≤ -INF_BOUND: none).
+            qhi: Upper position bounds (F, P).
+            vlim: Velocity limits (F, 2), or None.
+            sense: Incoming working sets (n, ny_bounds + m) (row i for ``dofs[i]``).
+            with_pos: Whether the problems have the position rows (per DoF (n,), or one
+                for all).
+            with_vel: Whether they have the velocity rows (likewise).
+
+        Row i of :attr:`Y`, :attr:`X` (predicted states (P, 2)), :attr:`status`,
+        :attr:`sense_out` (and of the data :attr:`Hy`, :attr:`fy`, :attr:`A`, :attr:`lo`,
+        :attr:`hi`) is ``dofs[i]``'s.
+        """
+        kernel = compiled(kernel_solve, KERNEL_HELPERS)
+        if kernel is None:
+            return False
+        xs, R, u, qlo, qhi = (writable(a) for a in (xs, R, u, qlo, qhi))
+        n = dofs.shape[0]
+        pos = np.broadcast_to(np.asarray(with_pos, dtype=np.int64), (n,))
+        vel = np.broadcast_to(np.asarray(with_vel, dtype=np.int64), (n,))
+        if pos.strides != (8,) or vel.strides != (8,):  # scalars: one specialisation
+            pos, vel = np.ascontiguousarray(pos), np.ascontiguousarray(vel)
+        kernel(
+            xs, R, u, dofs, qlo, qhi, self._empty_vlim if vlim is None else writable(vlim),
+            pos, vel, self.A_d, self.H, self.w, self.Hw, self.K,
+            self.Hreg_y, self.freg_y, self.spec.kappa, self.n_sum, PRIMAL_TOL, DUAL_TOL,
+            INF_BOUND, MAX_CHANGES, sense, self.Hy, self.fy, self.A, self.lo, self.hi, self.scratch,
+            self.Y, self.X, self.xfree, self.mu, self.sense_out, self.status,
+        )  # fmt: skip
+        return True
+
+    def predicted(self, i: int, y: np.ndarray) -> np.ndarray:
+        """Predicted states x[k+1..k+P] (P, 2) of batch row i for another solution y."""
+        return self.xfree[i, 1:] + np.einsum("pci,c->pi", self._w_col, self.mu[i] * y)
+
+    def daqp_rows(self, i: int, m: int) -> tuple[np.ndarray, ...]:
+        """Copies of batch row i's data ``(H, f, A, lo, hi)`` (m rows) for DAQP."""
+        nb = self.nly + m
+        return (
+            self.Hy[i].copy(),
+            self.fy[i].copy(),
+            self.A[i, :m].copy(),
+            self.lo[i, :nb].copy(),
+            self.hi[i, :nb].copy(),
+        )
+
+    def solve_batch(self, batches, xs, R, u, qlo, qhi, vlim, ws, Y, X) -> tuple[list, float]:
+        """:meth:`solve` for the condensed formulation, several kinds of DoF in one call.
+
+        ``batches``: ``(kind, S, with_pos, with_vel)`` per kind of problem. The incoming
+        working sets are ``ws[(kind, f)]`` (cold when absent); a DoF whose working set is
+        verified optimal gets its ``Y[f]``, ``X[f]`` and new ``ws`` entry. Returns
+        ``([(kind, f, batch row, n_rows), ...] of the DoF left for DAQP, ms)``
+        (:meth:`daqp_rows`, :meth:`predicted` read the kernel's data of those rows).
+        """
+        t0 = time.perf_counter()
+        n = sum(S.size for _k, S, _p, _v in batches)
+        dofs = np.concatenate([S for _k, S, _p, _v in batches]) if len(batches) > 1 else None
+        pos = np.empty(n, dtype=np.int64)
+        vel = np.empty(n, dtype=np.int64)
+        sense = self.sense_in[:n]
+        sense[:] = 0
+        i = 0
+        keys = []
+        for kind, S, with_pos, with_vel in batches:
+            m = self.n_rows(with_pos, with_vel)
+            pos[i : i + S.size], vel[i : i + S.size] = with_pos, with_vel
+            for f in S.tolist():
+                w = ws.get((kind, f))
+                if w is not None and len(w) == self.nly + m:
+                    sense[i, : self.nly + m] = w
+                keys.append((kind, f, m))
+                i += 1
+        S_all = batches[0][1] if dofs is None else dofs
+        self.solve(xs, R, u, S_all, qlo, qhi, vlim, sense, with_pos=pos, with_vel=vel)
+        ok = self.status[:n] == VERIFIED
+        done = S_all[ok]
+        Y[done] = self.Y[:n][ok]
+        X[done] = self.X[:n][ok]
+        left = []
+        for i, (kind, f, m) in enumerate(keys):
+            if ok[i]:
+                ws[(kind, f)] = self.sense_out[i, : self.nly + m].copy()
+            else:
+                left.append((kind, f, i, m))
+        return left, (time.perf_counter() - t0) * 1e3
