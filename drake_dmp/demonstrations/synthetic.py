@@ -22,7 +22,9 @@ from math import factorial
 
 import numpy as np
 
+from drake_dmp.demonstrations.poses import PoseDemonstration, PoseDemonstrationSet
 from drake_dmp.demonstrations.recordings import Demonstration, DemonstrationSet
+from drake_dmp.model.orientation import check_quaternions, slerp
 
 
 def _as_point(name: str, value, n_dofs: int | None = None) -> np.ndarray:
@@ -331,3 +333,78 @@ def with_rest(demos: DemonstrationSet, before: float, after: float) -> Demonstra
         )
         padded.append(Demonstration(t - t[0], q))
     return DemonstrationSet(padded, dof_names=demos.dof_names, ends_at_rest=True)
+
+
+def minimum_jerk_slerp(times: np.ndarray, start, goal, *, duration: float) -> np.ndarray:
+    """Orientations along the shortest arc from ``start`` to ``goal`` with minimum-jerk timing.
+
+    ``q(t) = slerp(q0, g, 10 τ³ - 15 τ⁴ + 6 τ⁵)``, τ = t / duration clipped to [0, 1]: the
+    rotation angle follows the quintic, at rest at both ends.
+
+    Args:
+        times: Query times (T,) in seconds.
+        start: Start orientation (4,) ``[w, x, y, z]``.
+        goal: Goal orientation (4,).
+        duration: Motion duration in seconds (> 0).
+
+    Returns:
+        Unit quaternions (T, 4).
+    """
+    if not np.isfinite(duration) or duration <= 0:
+        raise ValueError(f"duration must be a positive number of seconds; got {duration}")
+    q0 = check_quaternions(start, name="start").reshape(4)
+    g = check_quaternions(goal, name="goal").reshape(4)
+    tau = np.clip(np.asarray(times, dtype=float) / duration, 0.0, 1.0)
+    return slerp(q0, g, 10 * tau**3 - 15 * tau**4 + 6 * tau**5)
+
+
+def minimum_jerk_pose_set(
+    start_positions,
+    goal_position,
+    start_orientations,
+    goal_orientation,
+    *,
+    duration: float | Sequence[float],
+    n_samples: int = 101,
+    rest_before: float = 0.0,
+    rest_after: float = 0.0,
+) -> PoseDemonstrationSet:
+    """D pose demonstrations: minimum-jerk positions and minimum-jerk slerp orientations.
+
+    Args:
+        start_positions: (D, 3).
+        goal_position: (3,) shared or (D, 3).
+        start_orientations: (D, 4) ``[w, x, y, z]``.
+        goal_orientation: (4,) shared or (D, 4).
+        duration: One duration or D durations (seconds).
+        n_samples: Samples over each motion.
+        rest_before: Seconds at rest before each motion.
+        rest_after: Seconds at rest after each motion.
+
+    Returns:
+        The pose demonstrations.
+    """
+    positions = minimum_jerk_set(
+        start_positions,
+        goal_position,
+        duration=duration,
+        n_samples=n_samples,
+        rest_before=rest_before,
+        rest_after=rest_after,
+    )
+    D = positions.n_demos
+    q0 = check_quaternions(start_orientations, name="start_orientations")
+    if q0.shape != (D, 4):
+        raise ValueError(f"start_orientations must have shape ({D}, 4); got {q0.shape}")
+    g = check_quaternions(goal_orientation, name="goal_orientation")
+    goals = np.broadcast_to(g, (D, 4)) if g.shape == (4,) else g
+    if goals.shape != (D, 4):
+        raise ValueError(f"goal_orientation must have shape (4,) or ({D}, 4); got {g.shape}")
+    durations = np.broadcast_to(np.asarray(duration, dtype=float), (D,))
+    demos = []
+    for d, demo in enumerate(positions):
+        dt = float(durations[d]) / (n_samples - 1)
+        t_motion = demo.times - round(rest_before / dt) * dt
+        quats = minimum_jerk_slerp(t_motion, q0[d], goals[d], duration=float(durations[d]))
+        demos.append(PoseDemonstration(demo.times, demo.positions, quats))
+    return PoseDemonstrationSet(demos)

@@ -253,8 +253,8 @@ class PrimitiveSet:
             dof_names=self.dof_names,
         )
 
-    def save(self, path: str | Path) -> None:
-        """Write the primitives to an ``.npz`` file (see the module docstring)."""
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The file contents of :meth:`save` as named arrays (``meta`` and the arrays)."""
         meta = {
             "format": FORMAT_NAME,
             "version": FORMAT_VERSION,
@@ -262,9 +262,12 @@ class PrimitiveSet:
             "config": self.config.to_dict(),
             "fit": [_jsonable(x) for x in self.fit_info],
         }
-        arrays = {name: getattr(self, name) for name in _ARRAYS}
+        return {"meta": np.array(json.dumps(meta)), **{k: getattr(self, k) for k in _ARRAYS}}
+
+    def save(self, path: str | Path) -> None:
+        """Write the primitives to an ``.npz`` file (see the module docstring)."""
         with open(path, "wb") as f:
-            np.savez(f, meta=np.array(json.dumps(meta)), **arrays)
+            np.savez(f, **self.to_arrays())
 
     @classmethod
     def load(cls, path: str | Path) -> PrimitiveSet:
@@ -280,35 +283,37 @@ class PrimitiveSet:
                 a drake-dmp primitives file, has another version, holds unknown arrays, or
                 its contents are inconsistent.
         """
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                contents = {key: data[key] for key in data.files}
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError) as exc:
-            raise ValueError(
-                f"{path}: not a readable drake-dmp primitives file ({type(exc).__name__}: {exc})"
-            ) from None
+        return cls.from_arrays(read_npz(path), source=str(path))
+
+    @classmethod
+    def from_arrays(
+        cls,
+        contents: dict[str, np.ndarray],
+        *,
+        source: str,
+        extra: Sequence[str] = (),
+    ) -> PrimitiveSet:
+        """Primitives from the named arrays of :meth:`to_arrays` (what :meth:`load` reads).
+
+        Args:
+            contents: The arrays by name.
+            source: Prefix of the error messages (the file name).
+            extra: Names of further arrays a containing format may add (e.g. the pose
+                primitives' ``goal_orientations``); any other unknown array is an error.
+
+        Raises:
+            ValueError: See :meth:`load`.
+        """
+        path = source
         missing = [k for k in ("meta", *_ARRAYS) if k not in contents]
         if missing:
             raise ValueError(f"{path}: missing entries {missing}; not a drake-dmp primitives file")
-        unknown = sorted(set(contents) - {"meta", *_ARRAYS})
+        unknown = sorted(set(contents) - {"meta", *_ARRAYS, *extra})
         if unknown:
             raise ValueError(
                 f"{path}: unknown arrays {unknown}; expected only meta and {list(_ARRAYS)}"
             )
-        try:
-            meta = json.loads(str(contents["meta"]))
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{path}: corrupt metadata ({exc})") from None
-        if not isinstance(meta, dict):
-            raise ValueError(f"{path}: meta must be a JSON object; got a JSON {_json_kind(meta)}")
-        if meta.get("format") != FORMAT_NAME:
-            raise ValueError(f"{path}: format is {meta.get('format')!r}; expected {FORMAT_NAME!r}")
-        version = meta.get("version")
-        if isinstance(version, bool) or version != FORMAT_VERSION:
-            raise ValueError(
-                f"{path}: file format version {version!r} is not supported; "
-                f"expected {FORMAT_VERSION}"
-            )
+        meta = read_meta(contents, "meta", FORMAT_NAME, FORMAT_VERSION, source=path)
         for key, kind in (("dof_names", list), ("config", dict), ("fit", list)):
             if key in meta and not isinstance(meta[key], kind):
                 raise ValueError(
@@ -324,6 +329,47 @@ class PrimitiveSet:
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"{path}: inconsistent primitives file ({exc})") from None
+
+
+def read_npz(path: str | Path) -> dict[str, np.ndarray]:
+    """All arrays of an ``.npz`` file, read with ``allow_pickle=False``.
+
+    Raises:
+        ValueError: If the file is missing, empty, truncated or not an ``.npz``.
+    """
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {key: data[key] for key in data.files}
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError) as exc:
+        raise ValueError(
+            f"{path}: not a readable drake-dmp primitives file ({type(exc).__name__}: {exc})"
+        ) from None
+
+
+def read_meta(
+    contents: dict[str, np.ndarray], key: str, format_name: str, version: int, *, source: str
+) -> dict[str, Any]:
+    """The JSON object ``contents[key]``, checked to be of ``format_name`` and ``version``.
+
+    Raises:
+        ValueError: If it is missing, not a JSON object, or of another format or version.
+    """
+    if key not in contents:
+        raise ValueError(f"{source}: no {key!r} entry; not a {format_name} file")
+    try:
+        meta = json.loads(str(contents[key]))
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{source}: corrupt metadata ({exc})") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{source}: {key} must be a JSON object; got a JSON {_json_kind(meta)}")
+    if meta.get("format") != format_name:
+        raise ValueError(f"{source}: format is {meta.get('format')!r}; expected {format_name!r}")
+    found = meta.get("version")
+    if isinstance(found, bool) or found != version:
+        raise ValueError(
+            f"{source}: file format version {found!r} is not supported; expected {version}"
+        )
+    return meta
 
 
 def _json_kind(value: Any) -> str:

@@ -1,0 +1,278 @@
+"""Pose demonstrations: end-effector positions (3) and unit quaternions, and their tangent form.
+
+A pose demonstration has T samples: ``times`` (T,) in seconds, ``positions`` (T, 3) and
+``quaternions`` (T, 4) ``[w, x, y, z]``. On construction the quaternions are normalised and
+made sign-continuous (:func:`~drake_dmp.model.orientation.make_continuous`); a zero or
+non-finite quaternion is an error naming the sample.
+
+Tangent form (see :mod:`drake_dmp.model.orientation`). The orientation of demonstration d is
+written in the chart centred on its goal orientation g_d, ``r = log(g_d⁻¹ ⊗ q)`` (3
+coordinates in rad), so that a pose becomes six ordinary DoF ``x, y, z, rx, ry, rz``
+(:data:`POSE_DOF_NAMES`) that :func:`drake_dmp.learn` fits like joints. The goal g_d is where
+the *segmented* motion ends, which preprocessing finds; :func:`preprocess_poses` therefore
+starts from the chart at the last sample and re-centres it on the goal it finds until the
+tangent goal is zero (to 1e-12 rad; the error shrinks quadratically, 2-3 rounds).
+
+CSV layout: one file per demonstration, header ``t,x,y,z,qw,qx,qy,qz`` (any column order,
+these names), one row per sample.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from drake_dmp.demonstrations.recordings import (
+    Demonstration,
+    DemonstrationSet,
+    ProcessedDemonstrations,
+)
+from drake_dmp.model.orientation import (
+    check_quaternions,
+    exp_map,
+    from_tangent,
+    make_continuous,
+    multiply,
+    to_tangent,
+)
+
+#: Names of the six DoF of a pose in tangent form.
+POSE_DOF_NAMES = ("x", "y", "z", "rx", "ry", "rz")
+#: CSV columns of a pose demonstration.
+CSV_COLUMNS = ("t", "x", "y", "z", "qw", "qx", "qy", "qz")
+
+_CHART_TOL = 1e-12  # rad: tangent goal accepted as zero
+_CHART_ROUNDS = 8
+
+
+@dataclass(frozen=True)
+class PoseDemonstration:
+    """One recorded end-effector motion.
+
+    Attributes:
+        times: Sample times (T,) in seconds, strictly increasing.
+        positions: Positions (T, 3).
+        quaternions: Unit quaternions (T, 4) ``[w, x, y, z]``, normalised and sign-continuous
+            (given ones may have any non-zero length and switch between q and -q).
+    """
+
+    times: np.ndarray
+    positions: np.ndarray
+    quaternions: np.ndarray
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.positions, dtype=float)
+        if p.ndim != 2 or p.shape[1] != 3:
+            raise ValueError(f"positions must have shape (T, 3); got {p.shape}")
+        q = np.asarray(self.quaternions, dtype=float)
+        if q.ndim != 2 or q.shape != (len(p), 4):
+            raise ValueError(
+                f"quaternions must have shape (T, 4) = ({len(p)}, 4) to match positions; "
+                f"got {q.shape}"
+            )
+        demo = Demonstration(self.times, p)  # validates times and positions
+        q = make_continuous(check_quaternions(q, name="quaternions"))
+        q.setflags(write=False)
+        object.__setattr__(self, "times", demo.times)
+        object.__setattr__(self, "positions", demo.positions)
+        object.__setattr__(self, "quaternions", q)
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples T."""
+        return len(self.times)
+
+    def tangent(self, center: np.ndarray) -> Demonstration:
+        """The six DoF ``[x, y, z, log(center⁻¹ ⊗ q)]`` as a :class:`Demonstration`."""
+        r = to_tangent(self.quaternions, np.asarray(center, dtype=float))
+        return Demonstration(self.times, np.column_stack([self.positions, r]))
+
+
+class PoseDemonstrationSet:
+    """D pose demonstrations, each with its own time vector."""
+
+    def __init__(self, demonstrations: Sequence[PoseDemonstration]) -> None:
+        demos = tuple(demonstrations)
+        if not demos:
+            raise ValueError("demonstrations is empty; expected at least one PoseDemonstration")
+        for d, demo in enumerate(demos):
+            if not isinstance(demo, PoseDemonstration):
+                raise TypeError(
+                    f"demonstration {d} must be a PoseDemonstration; got {type(demo).__name__}"
+                )
+        self._demos = demos
+
+    @classmethod
+    def from_arrays(
+        cls,
+        times_list: Sequence[np.ndarray],
+        positions_list: Sequence[np.ndarray],
+        quaternions_list: Sequence[np.ndarray],
+    ) -> PoseDemonstrationSet:
+        """Build a set from D arrays each of times (T_d,), positions (T_d, 3), quaternions (T_d, 4).
+
+        Raises:
+            ValueError: On mismatched list lengths or an invalid demonstration (named).
+        """
+        lists = (list(times_list), list(positions_list), list(quaternions_list))
+        if len({len(x) for x in lists}) != 1:
+            raise ValueError(
+                f"times_list, positions_list and quaternions_list have {[len(x) for x in lists]} "
+                "entries; expected one of each per demonstration"
+            )
+        demos = []
+        for d, (t, p, q) in enumerate(zip(*lists, strict=True)):
+            try:
+                demos.append(PoseDemonstration(t, p, q))
+            except ValueError as err:
+                raise ValueError(f"demonstration {d}: {err}") from err
+        return cls(demos)
+
+    @property
+    def n_demos(self) -> int:
+        """Number of demonstrations D."""
+        return len(self._demos)
+
+    def __len__(self) -> int:
+        return len(self._demos)
+
+    def __iter__(self) -> Iterator[PoseDemonstration]:
+        return iter(self._demos)
+
+    def __getitem__(self, index: int) -> PoseDemonstration:
+        return self._demos[index]
+
+    def tangent_set(self, centers: np.ndarray) -> DemonstrationSet:
+        """The demonstrations in tangent form, demonstration d in the chart at ``centers[d]``."""
+        centers = check_quaternions(centers, name="centers").reshape(-1, 4)
+        if len(centers) != self.n_demos:
+            raise ValueError(f"centers must have shape ({self.n_demos}, 4); got {centers.shape}")
+        return DemonstrationSet(
+            [demo.tangent(c) for demo, c in zip(self._demos, centers, strict=True)],
+            dof_names=POSE_DOF_NAMES,
+        )
+
+
+@dataclass(frozen=True)
+class ProcessedPoses:
+    """Preprocessed pose demonstrations in tangent form.
+
+    Attributes:
+        demonstrations: Six DoF ``x, y, z, rx, ry, rz`` (tangent goals zero to 1e-12 rad).
+        goal_orientations: (D, 4) goal orientation g_d of each demonstration (the chart).
+    """
+
+    demonstrations: ProcessedDemonstrations
+    goal_orientations: np.ndarray
+
+
+def preprocess_poses(demos: PoseDemonstrationSet, **options) -> ProcessedPoses:
+    """Preprocess pose demonstrations in goal-centred tangent charts (see the module docstring).
+
+    Args:
+        demos: The pose demonstrations.
+        **options: Keyword options of :meth:`DemonstrationSet.preprocess` (``n_samples``,
+            ``segment``, ``smoothing``, ...).
+
+    Returns:
+        The processed six-DoF demonstrations and their goal orientations.
+    """
+    if not isinstance(demos, PoseDemonstrationSet):
+        raise TypeError(f"demos must be a PoseDemonstrationSet; got {type(demos).__name__}")
+    centers = np.array([demo.quaternions[-1] for demo in demos])
+    for _ in range(_CHART_ROUNDS):
+        processed = demos.tangent_set(centers).preprocess(**options)
+        rho = processed.goals[:, 3:]
+        if np.max(np.abs(rho)) <= _CHART_TOL:
+            break
+        centers = multiply(centers, exp_map(rho))
+        centers /= np.linalg.norm(centers, axis=1, keepdims=True)
+    centers.setflags(write=False)
+    return ProcessedPoses(processed, centers)
+
+
+def pose_from_tangent(values: np.ndarray, goal_orientation: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Split six-DoF tangent values (..., 6) into positions (..., 3) and quaternions (..., 4)."""
+    values = np.asarray(values, dtype=float)
+    return values[..., :3], from_tangent(values[..., 3:], goal_orientation)
+
+
+def load_pose_csv(path_or_paths: str | os.PathLike | Sequence[str | os.PathLike]):
+    """Load pose demonstrations from CSV files (header ``t,x,y,z,qw,qx,qy,qz``), one per file.
+
+    Args:
+        path_or_paths: A file, a sequence of files, or a directory (its ``*.csv``, sorted).
+
+    Returns:
+        A :class:`PoseDemonstrationSet`.
+
+    Raises:
+        ValueError: On a missing file or column, a non-numeric value, or an invalid
+            demonstration; the message names the file.
+    """
+    if isinstance(path_or_paths, str | os.PathLike):
+        root = Path(path_or_paths)
+        paths = sorted(root.glob("*.csv")) if root.is_dir() else [root]
+        if not paths:
+            raise ValueError(f"{root}: directory holds no *.csv files")
+    else:
+        paths = [Path(p) for p in path_or_paths]
+        if not paths:
+            raise ValueError("path_or_paths is empty; expected at least one CSV file")
+    demos = []
+    for path in paths:
+        if not path.is_file():
+            raise ValueError(f"{path}: no such file")
+        with path.open(newline="") as handle:
+            rows = [row for row in csv.reader(handle) if row and any(c.strip() for c in row)]
+        if not rows:
+            raise ValueError(f"{path}: file is empty; expected the header {','.join(CSV_COLUMNS)}")
+        header = [name.strip() for name in rows[0]]
+        missing = [c for c in CSV_COLUMNS if c not in header]
+        if missing:
+            raise ValueError(
+                f"{path}: header {header} lacks columns {missing}; expected {','.join(CSV_COLUMNS)}"
+            )
+        try:
+            data = np.array([[float(c) for c in row] for row in rows[1:]], dtype=float)
+        except ValueError:
+            raise ValueError(f"{path}: non-numeric value in the data rows") from None
+        if data.ndim != 2 or data.shape[1] != len(header):
+            raise ValueError(f"{path}: every row must have {len(header)} values (the header)")
+        col = {c: header.index(c) for c in CSV_COLUMNS}
+        try:
+            demos.append(
+                PoseDemonstration(
+                    data[:, col["t"]],
+                    data[:, [col["x"], col["y"], col["z"]]],
+                    data[:, [col["qw"], col["qx"], col["qy"], col["qz"]]],
+                )
+            )
+        except ValueError as err:
+            raise ValueError(f"{path}: {err}") from err
+    return PoseDemonstrationSet(demos)
+
+
+def save_pose_csv(demos: PoseDemonstrationSet, directory: str | os.PathLike) -> list[Path]:
+    """Write demonstration d to ``<directory>/pose_<d>.csv`` (17 significant digits).
+
+    Returns:
+        The written paths, in demonstration order.
+    """
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    width = len(str(demos.n_demos - 1))
+    paths = []
+    for d, demo in enumerate(demos):
+        path = out / f"pose_{d:0{width}d}.csv"
+        data = np.column_stack([demo.times, demo.positions, demo.quaternions])
+        np.savetxt(
+            path, data, delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.17g"
+        )
+        paths.append(path)
+    return paths
