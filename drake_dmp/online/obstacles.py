@@ -1,4 +1,4 @@
-"""Convex polytope obstacles (H-representation) for the point-robot case, and the ray cast (16).
+"""Convex polytope obstacles (H-representation) in any dimension, and the ray cast (16).
 
 Notation (F = dimension, H = number of faces):
 
@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.optimize as so
-from scipy.spatial import ConvexHull
+from scipy.spatial import ConvexHull, HalfspaceIntersection
 
 logger = logging.getLogger(__name__)
 
@@ -96,6 +96,74 @@ class Polytope:
         return cls(normals, offsets, velocity)
 
     @classmethod
+    def from_points(cls, points: np.ndarray, *, velocity: np.ndarray | None = None) -> Polytope:
+        """Convex hull of points in any dimension F ≥ 2 (Qhull); coplanar facets are merged.
+
+        Qhull triangulates the hull's facets (a cube's 6 faces come out as 12 triangles);
+        facets with the same plane (normals within 1e-9, offsets within 1e-9 of the point
+        cloud's size) become one face, so every face of the result is a distinct plane.
+
+        Args:
+            points: (K, F) points spanning F dimensions (K ≥ F + 1); interior points are
+                dropped.
+            velocity: Optional (F,) constant velocity.
+
+        Raises:
+            ValueError: For a wrong shape, non-finite points, or points in a lower-dimensional
+                subspace.
+        """
+        V = np.asarray(points, dtype=float)
+        if V.ndim != 2 or V.shape[1] < 2 or V.shape[0] < V.shape[1] + 1:
+            raise ValueError(f"points must have shape (K >= F + 1, F >= 2); got {V.shape}")
+        if not np.all(np.isfinite(V)):
+            raise ValueError("points must be finite")
+        try:
+            hull = ConvexHull(V)
+        except Exception as exc:  # QhullError: flat or degenerate point set
+            raise ValueError(
+                f"points must span {V.shape[1]} dimensions; got a degenerate set of {len(V)}"
+            ) from exc
+        scale = 1.0 + float(np.max(np.abs(V)))
+        faces: list[np.ndarray] = []
+        for eq in hull.equations:  # [n, c] with n·x + c ≤ 0 inside, |n| = 1
+            if not any(
+                np.abs(f[:-1] - eq[:-1]).max() < 1e-9 and abs(f[-1] - eq[-1]) < 1e-9 * scale
+                for f in faces
+            ):
+                faces.append(eq)
+        E = np.array(faces)
+        return cls(E[:, :-1], -E[:, -1], velocity)
+
+    @classmethod
+    def oriented_box(
+        cls,
+        center: np.ndarray,
+        half_extents: np.ndarray,
+        rotation: np.ndarray | None = None,
+        *,
+        velocity: np.ndarray | None = None,
+    ) -> Polytope:
+        """Box ``{c + R y : |y_i| ≤ a_i}`` in any dimension; faces ``[+R e_i..., -R e_i...]``.
+
+        Args:
+            center: (F,) centre c.
+            half_extents: (F,) positive half side lengths a.
+            rotation: (F, F) rotation R whose columns are the box axes (default identity).
+            velocity: Optional (F,) constant velocity.
+        """
+        c = np.asarray(center, dtype=float).reshape(-1)
+        a = np.asarray(half_extents, dtype=float).reshape(-1)
+        if a.shape != c.shape or not np.all(a > 0):
+            raise ValueError(
+                f"half_extents must be {c.shape[0]} positive numbers; got {a.tolist()}"
+            )
+        R = np.eye(c.size) if rotation is None else np.asarray(rotation, dtype=float)
+        if R.shape != (c.size, c.size) or not np.allclose(R.T @ R, np.eye(c.size), atol=1e-9):
+            raise ValueError(f"rotation must be an orthonormal ({c.size}, {c.size}) matrix")
+        N = np.vstack([R.T, -R.T])
+        return cls(N, N @ c + np.r_[a, a], velocity)
+
+    @classmethod
     def box(
         cls, lower: np.ndarray, upper: np.ndarray, *, velocity: np.ndarray | None = None
     ) -> Polytope:
@@ -144,6 +212,23 @@ class Polytope:
         return Polytope(
             self.normals, self.offsets + self.normals @ self.velocity * t, self.velocity
         )
+
+    def vertices(self) -> np.ndarray:
+        """The vertices (V, F) of a bounded polytope (scipy's half-space intersection).
+
+        Raises:
+            ValueError: If the polytope is unbounded or has no interior.
+        """
+        x0 = _chebyshev_center(self.normals, self.offsets)
+        if x0 is None:
+            raise ValueError("vertices need a bounded polytope with an interior")
+        hs = HalfspaceIntersection(np.column_stack([self.normals, -self.offsets]), x0)
+        V = hs.intersections
+        keep = np.ones(len(V), dtype=bool)
+        for i in range(len(V)):  # a vertex where more than F faces meet appears repeatedly
+            if keep[i]:
+                keep[i + 1 :] &= np.linalg.norm(V[i + 1 :] - V[i], axis=1) > 1e-9
+        return V[keep]
 
     def paper_form(self) -> tuple[np.ndarray, np.ndarray]:
         """The paper's ``(h, e)`` = ``(-normals, offsets)``: obstacle ``{q : h_hᵀq + e_h ≥ 0}``."""
@@ -204,6 +289,21 @@ def _least_distance(N: np.ndarray, b: np.ndarray, q: np.ndarray) -> np.ndarray |
     if np.linalg.norm(r) < 1e-12:
         return None
     return -r[:-1] / r[-1]
+
+
+def _chebyshev_center(N: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    """Centre of the largest ball in ``{N q ≤ b}`` (an LP), or None if unbounded or flat."""
+    F = N.shape[1]
+    res = so.linprog(
+        np.r_[np.zeros(F), -1.0],
+        A_ub=np.column_stack([N, np.linalg.norm(N, axis=1)]),
+        b_ub=b,
+        bounds=[(None, None)] * F + [(0.0, None)],
+        method="highs",
+    )
+    if res.status != 0 or res.x[-1] <= 1e-12:
+        return None
+    return res.x[:F]
 
 
 @dataclass(frozen=True)
