@@ -7,9 +7,9 @@ from scipy.spatial import Delaunay
 from scipy.spatial.transform import Rotation
 
 from drake_dmp import learn
-from drake_dmp.mpc import DmpMpc, MpcStatus
-from drake_dmp.obstacles import Polytope, ray_cast
-from drake_dmp.synthetic import minimum_jerk_set
+from drake_dmp.demonstrations.synthetic import minimum_jerk_set
+from drake_dmp.online.mpc import DmpMpc, MpcStatus
+from drake_dmp.online.obstacles import Polytope, ray_cast
 
 
 def test_from_points_cube_merges_coplanar_facets():

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import os
+import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +31,7 @@ import numpy as np
 from drake_dmp.demonstrations.recordings import (
     Demonstration,
     DemonstrationSet,
+    DemonstrationWarning,
     ProcessedDemonstrations,
 )
 from drake_dmp.model.orientation import (
@@ -185,8 +187,11 @@ def preprocess_poses(demos: PoseDemonstrationSet, **options) -> ProcessedPoses:
     if not isinstance(demos, PoseDemonstrationSet):
         raise TypeError(f"demos must be a PoseDemonstrationSet; got {type(demos).__name__}")
     centers = np.array([demo.quaternions[-1] for demo in demos])
-    for _ in range(_CHART_ROUNDS):
-        processed = demos.tangent_set(centers).preprocess(**options)
+    for round_ in range(_CHART_ROUNDS):
+        with warnings.catch_warnings():
+            if round_ > 0:  # the first round has warned already
+                warnings.simplefilter("ignore", DemonstrationWarning)
+            processed = demos.tangent_set(centers).preprocess(**options)
         rho = processed.goals[:, 3:]
         if np.max(np.abs(rho)) <= _CHART_TOL:
             break

@@ -1,0 +1,90 @@
+"""Small systems between the Cartesian DMP and the Panda: pose command and feed-forward torques."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from drake_dmp.arm.plant import PandaArm
+from drake_dmp.model.orientation import check_quaternions, from_tangent
+
+
+class PoseCommand(LeafSystem):
+    """Maps the six tangent DoF ``[x, y, z, r]`` to an end-effector pose ``[p, G ⊗ exp(r)]``.
+
+    .. pydrake_system::
+
+        name: PoseCommand
+        input_ports:
+        - task_state
+        output_ports:
+        - pose
+
+    ``task_state`` (12,) is ``[x, ẋ, y, ẏ, z, ż, r1, ṙ1, r2, ṙ2, r3, ṙ3]`` (the
+    :class:`~drake_dmp.systems.GeneralizedDmp` ``task_state`` output); ``pose`` (7,) is
+    ``[p, quaternion wxyz]``. The goal orientation G is a numeric parameter of the Context
+    (:meth:`set_goal_orientation`), so one diagram serves many goals.
+
+    Args:
+        goal_orientation: Default G (4,) ``[w, x, y, z]``.
+    """
+
+    def __init__(self, goal_orientation: np.ndarray) -> None:
+        super().__init__()
+        G = check_quaternions(goal_orientation, name="goal_orientation").reshape(4)
+        self._goal_index = self.DeclareNumericParameter(BasicVector(G))
+        self._state_input = self.DeclareVectorInputPort("task_state", 12)
+        self._pose_output = self.DeclareVectorOutputPort("pose", 7, self._calc_pose)
+
+    def set_goal_orientation(self, context, goal_orientation: np.ndarray) -> None:
+        """Set G (4,) in a Context."""
+        G = check_quaternions(goal_orientation, name="goal_orientation").reshape(4)
+        context.get_mutable_numeric_parameter(self._goal_index).SetFromVector(G)
+
+    def goal_orientation(self, context) -> np.ndarray:
+        """G (4,) of a Context."""
+        return context.get_numeric_parameter(self._goal_index).get_value().copy()
+
+    def _calc_pose(self, context, output) -> None:
+        x = self._state_input.Eval(context).reshape(6, 2)[:, 0]
+        G = self.goal_orientation(context)
+        output.SetFromVector(np.r_[x[:3], from_tangent(x[3:], G)])
+
+
+class JointFeedforward(LeafSystem):
+    """Generalized forces that cancel gravity and the joint damping at the commanded velocity.
+
+    ``τ = -τ_g(q) + b ⊙ v_d``: with it, the plant's PD on ``[q_d; v_d]`` tracks without the
+    steady sag under gravity and without the lag ``b v / kp`` that the MJCF's joint damping b
+    would leave (0.11 rad per rad/s on joints 1-4).
+
+    .. pydrake_system::
+
+        name: JointFeedforward
+        input_ports:
+        - state
+        - desired_state
+        output_ports:
+        - generalized_force
+
+    ``state`` (14,) the plant's ``[q; v]``; ``desired_state`` (14,) ``[q_d; v_d]``;
+    ``generalized_force`` (7,) for the plant's ``applied_generalized_force`` input.
+
+    Args:
+        arm: The Panda (its plant computes τ_g in a private Context).
+    """
+
+    def __init__(self, arm: PandaArm) -> None:
+        super().__init__()
+        self.arm = arm
+        self._plant_context = arm.plant.CreateDefaultContext()
+        self._state_input = self.DeclareVectorInputPort("state", 14)
+        self._desired_input = self.DeclareVectorInputPort("desired_state", 14)
+        self.DeclareVectorOutputPort("generalized_force", 7, self._calc_force)
+
+    def _calc_force(self, context, output) -> None:
+        q = self._state_input.Eval(context)[:7]
+        v_d = self._desired_input.Eval(context)[7:]
+        self.arm.plant.SetPositions(self._plant_context, self.arm.model_instance, q)
+        tau_g = self.arm.plant.CalcGravityGeneralizedForces(self._plant_context)
+        output.SetFromVector(-tau_g + self.arm.damping * v_d)
