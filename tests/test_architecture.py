@@ -72,7 +72,13 @@ def _pure_modules() -> list[str]:
             if parts[-1] == "__init__":
                 parts.pop()
             names.append(".".join(parts))
-    return [*names, "drake_dmp.hand.names", "drake_dmp.hand.grasps", "drake_dmp"]
+    return [
+        *names,
+        "drake_dmp.hand.names",
+        "drake_dmp.hand.grasps",
+        "drake_dmp.arm.demonstrations",
+        "drake_dmp",
+    ]
 
 
 BLOCK_PYDRAKE = """
