@@ -142,3 +142,23 @@ def test_extractor_picks_the_3d_face_hit_by_the_ray():
     np.testing.assert_allclose(H[2, 0], hit.h)
     assert E[2, 0] == pytest.approx(hit.e)
     np.testing.assert_allclose(hit.h, R[:, 0])  # h = -n of the box's -x face (rotated)
+
+
+def test_embed_lifts_a_3d_box_onto_six_dof():
+    box = Polytope.oriented_box([0.5, 0.1, 0.4], [0.05, 0.1, 0.1], velocity=[0.0, 0.1, 0.0])
+    lifted = box.embed(6, [0, 1, 2])
+    rng = np.random.default_rng(4)
+    Q = np.column_stack([rng.uniform(0.3, 0.7, (50, 3)), rng.normal(0, 1.0, (50, 3))])
+    np.testing.assert_array_equal(lifted.contains(Q), box.contains(Q[:, :3]))
+    np.testing.assert_allclose(lifted.signed_distance(Q), box.signed_distance(Q[:, :3]), atol=1e-9)
+    d = np.r_[1.0, 0.0, 0.0, 0.3, -0.2, 0.5]
+    hit6, hit3 = (
+        ray_cast(lifted, [0.2, 0.1, 0.4, 1, 2, 3], d),
+        ray_cast(box, [0.2, 0.1, 0.4], d[:3]),
+    )
+    assert hit6.xi == pytest.approx(hit3.xi)
+    np.testing.assert_allclose(hit6.h[:3], hit3.h)
+    np.testing.assert_array_equal(hit6.h[3:], 0.0)
+    np.testing.assert_allclose(lifted.velocity, [0, 0.1, 0, 0, 0, 0])
+    with pytest.raises(ValueError, match=r"indices must be 3 distinct coordinates in \[0, 6\)"):
+        box.embed(6, [0, 0, 1])

@@ -12,8 +12,10 @@ What the conversion changes:
 - the two finger slide joints and their actuators are removed, so the fingers are welded to
   the hand (closed): the arm has the seven revolute joints ``panda0_joint1..7`` (the
   ``robot:`` prefix dropped) and seven position actuators;
-- MuJoCo-only data (``user``, ``size``, ``option``, contact filter and solver attributes,
-  torsional/rolling friction, ``ctrlrange``) are dropped;
+- MuJoCo-only data (``user``, ``size``, ``option``, contact solver attributes, torsional and
+  rolling friction, ``ctrlrange``) are dropped; the fingers' ``conaffinity="0"`` becomes 1
+  (Drake has no collision filter groups; visual geoms keep ``contype=conaffinity=0``, which
+  Drake reads as visual only);
 - the ``end_effector`` site (0.21 m along link 7, rotated -π/4 about z) is removed (Drake's
   parser ignores sites); :func:`drake_dmp.arm.plant.add_panda` adds it as a frame.
 """
@@ -35,13 +37,12 @@ from drake_dmp.meshes import read_stl, write_obj
 
 _log = logging.getLogger(__name__)
 
-_CONVERTER_VERSION = "3"  # bump when the generated files change
+_CONVERTER_VERSION = "4"  # bump when the generated files change
 # Attributes Drake ignores (with a warning) or misreads: contact filtering and solver
 # settings, and ctrlrange (the parser turns it into effort limits; add_panda sets those from
 # forcerange).
 _MUJOCO_ONLY = (
-    "user", "contype", "conaffinity", "condim", "solref", "solimp", "margin", "ctrlrange",
-    "ctrllimited", "forcelimited",
+    "user", "condim", "solref", "solimp", "margin", "ctrlrange", "ctrllimited", "forcelimited",
 )  # fmt: skip
 MODEL_NAME = "panda"
 PACKAGE_NAME = "drake_dmp_panda"
@@ -164,6 +165,8 @@ def build_mjcf(assets: PandaAssets) -> ET.ElementTree:
     for element in root.iter():
         for key in _MUJOCO_ONLY:
             element.attrib.pop(key, None)
+        if element.get("contype") == "1" and element.get("conaffinity") == "0":
+            element.set("conaffinity", "1")  # Drake has no filter groups (it warns); collide
         if element.get("friction"):
             element.set("friction", element.get("friction").split()[0])  # sliding only
     ET.indent(root)

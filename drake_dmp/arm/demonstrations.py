@@ -5,7 +5,7 @@ so that the 7 demonstrations together span :data:`SHAPE_SIZE` (0.3 m) and placed
 vertical plane ``x = PLANE_X`` in front of the robot: LASA ``x`` becomes the world ``y``
 (to the robot's left), LASA ``y`` the world ``z`` (up), the joint bounding box centred at
 :data:`SHAPE_CENTER`. The *orientations are constructed* (LASA has none): the tool points at
-the plane, pitched down (end-effector z axis ``(cos 0.9, 0, -sin 0.9)``,
+the plane, pitched down (end-effector z axis ``(cos 0.6, 0, -sin 0.6)``,
 :data:`TOOL_ORIENTATION`) at the goal, and
 each demonstration starts tilted by 0.5-1 x ``max_tilt`` about a random axis and turns to
 the goal orientation along the shortest arc with minimum-jerk timing over its duration.
@@ -30,14 +30,14 @@ SHAPE_CENTER = (0.0, 0.55)
 SHAPE_SIZE = 0.3
 #: Downward tilt (rad) of the tool from the horizontal. With the tool horizontal (pointing
 #: straight at the plane) the lower part of the shape needs joint 6 beyond its limit
-#: (2.1127 rad); tilted 0.9 rad down, every point of the 0.3 m square around the shape and
-#: ±0.4 rad tilts about it are reachable with margins (checked by IK).
-TOOL_PITCH = 0.9
-#: Tool orientation at the goal ``[w, x, y, z]``: the end-effector frame with z along world +x
-#: and x along ``(0, -1, 1)/√2`` (the home posture's), then pitched down by TOOL_PITCH about
-#: world y: z_E = (cos 0.9, 0, -sin 0.9).
+#: (2.1127 rad); tilted 0.6 rad down, the corners and centre of a 0.4 m square around the
+#: shape centre are reachable by IK with joint 6 at most 1.79 rad.
+TOOL_PITCH = 0.6
+#: Tool orientation at the goal ``[w, x, y, z]``: the end-effector frame with z along world +x,
+#: y along world -y (the fingers close along y_E, so the 0.2 m wide hand stays parallel to the
+#: plane) and x up, then pitched down by TOOL_PITCH about world y: z_E = (cos 0.6, 0, -sin 0.6).
 TOOL_ORIENTATION = multiply(
-    exp_map(np.array([0.0, TOOL_PITCH, 0.0])), [0.27059805, -0.65328148, 0.27059805, -0.65328148]
+    exp_map(np.array([0.0, TOOL_PITCH, 0.0])), [0.0, np.sqrt(0.5), 0.0, np.sqrt(0.5)]
 )
 
 

@@ -6,8 +6,10 @@ fixes what Drake's MJCF parser drops or misreads:
 - effort limits from the actuators' ``forcerange`` (±87 N·m joints 1-4, ±12 N·m joints 5-7;
   the parser takes ``ctrlrange``, radians);
 - PD gains ``kp`` from the actuators (870 / 120) and a damping gain ``kd`` (the parser sets 0);
-- the ``end_effector`` site (ignored by the parser) as the frame ``end_effector`` on
-  ``panda0_link7`` (:data:`END_EFFECTOR_OFFSET`);
+- the controlled point: the frame ``tool_tip`` on ``panda0_link7`` at the tips of the closed
+  fingers (:data:`TOOL_TIP_OFFSET`, 0.26 m along link 7, rotated like the MJCF's
+  ``end_effector`` site, which is the grasp centre 5 cm further back; the fingers reach
+  0.1654 + 0.0945 m). Drawing with the tool tip on a surface keeps the fingers off it;
 - collisions within the arm are filtered (the parser ignores contype/conaffinity).
 
 Velocity limits are not in the MJCF (only as comments in ``actuator.xml``); they are the
@@ -35,8 +37,9 @@ JOINT_NAMES = tuple(f"panda0_joint{i}" for i in range(1, 8))
 VELOCITY_LIMITS = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.9671])
 #: Effort limits (N·m) from the actuators' ``forcerange``.
 EFFORT_LIMITS = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
-#: The ``end_effector`` site of ``chain.xml``: 0.21 m along link 7, rotated -π/4 about z.
-END_EFFECTOR_OFFSET = RigidTransform(RotationMatrix.MakeZRotation(-0.785398), [0.0, 0.0, 0.21])
+#: The tool tip: the ``end_effector`` site of ``chain.xml`` (0.21 m along link 7, rotated
+#: -π/4 about z) moved forward to the tips of the closed fingers, 0.26 m along link 7.
+TOOL_TIP_OFFSET = RigidTransform(RotationMatrix.MakeZRotation(-0.785398), [0.0, 0.0, 0.26])
 #: A comfortable posture (rad), inside all limits: the hand ~0.5 m in front of the base.
 HOME_POSITIONS = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785398])
 
@@ -48,7 +51,7 @@ class PandaArm:
     Attributes:
         plant: The plant.
         model_instance: The arm's model instance.
-        end_effector: The ``end_effector`` frame.
+        end_effector: The controlled frame, ``tool_tip``.
         position_limits: (7, 2) lower/upper joint limits (rad) from the MJCF ranges.
         velocity_limits: (7,) joint speed limits (rad/s).
         damping: (7,) joint damping (N·m·s) from the MJCF.
@@ -74,8 +77,9 @@ def add_panda(
     *,
     kd: np.ndarray | None = None,
     model: PandaModel | None = None,
+    finalize: bool = True,
 ) -> PandaArm:
-    """Add the Panda to an unfinalized plant and finalize it.
+    """Add the Panda to an unfinalized plant and (by default) finalize it.
 
     Args:
         plant: A discrete ``MultibodyPlant`` (for the PD actuators) or a continuous one
@@ -83,6 +87,7 @@ def add_panda(
         scene_graph: Its SceneGraph, for the collision filter (None: no filter).
         kd: (7,) PD damping gains (default ``2 sqrt(kp)`` N·m·s per rad/s).
         model: The converted model (default :func:`panda_model`).
+        finalize: Finalize the plant (``False``: the caller adds more and finalizes).
 
     Returns:
         The arm's handles.
@@ -94,7 +99,7 @@ def add_panda(
     (instance,) = parser.AddModels(url=model.url)
     link7 = plant.GetBodyByName("panda0_link7", instance)
     frame = plant.AddFrame(
-        FixedOffsetFrame("end_effector", link7.body_frame(), END_EFFECTOR_OFFSET, instance)
+        FixedOffsetFrame("tool_tip", link7.body_frame(), TOOL_TIP_OFFSET, instance)
     )
     kp = []
     for name in JOINT_NAMES:
@@ -114,7 +119,8 @@ def add_panda(
         scene_graph.collision_filter_manager().Apply(
             CollisionFilterDeclaration().ExcludeWithin(plant.CollectRegisteredGeometries(bodies))
         )
-    plant.Finalize()
+    if finalize:
+        plant.Finalize()
     joints = [plant.GetJointByName(name, instance) for name in JOINT_NAMES]
     return PandaArm(
         plant=plant,

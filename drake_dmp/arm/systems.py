@@ -88,3 +88,46 @@ class JointFeedforward(LeafSystem):
         self.arm.plant.SetPositions(self._plant_context, self.arm.model_instance, q)
         tau_g = self.arm.plant.CalcGravityGeneralizedForces(self._plant_context)
         output.SetFromVector(-tau_g + self.arm.damping * v_d)
+
+
+class StatusCounter(LeafSystem):
+    """Counts the status codes seen on an input, every ``dt`` (for run summaries).
+
+    .. pydrake_system::
+
+        name: StatusCounter
+        input_ports:
+        - status
+        output_ports:
+        - counts
+
+    ``status`` is a status vector whose element 0 is an integer code in ``[0, n_codes)``;
+    ``counts`` (n_codes + 1,) holds how often each code was seen at the periodic updates
+    (the last entry counts anything else). The update reads the input at the same event
+    time as the controllers' own updates, so it shares their cached solve (a logger
+    publishing after the update would evaluate the controller a second time).
+
+    Args:
+        n_codes: Number of known codes.
+        size: Size of the status vector.
+        dt: Update period (s).
+    """
+
+    def __init__(self, n_codes: int, size: int, *, dt: float) -> None:
+        super().__init__()
+        self.n_codes = int(n_codes)
+        self._status_input = self.DeclareVectorInputPort("status", int(size))
+        self._counts_index = self.DeclareDiscreteState(np.zeros(self.n_codes + 1))
+        self.DeclarePeriodicDiscreteUpdateEvent(float(dt), 0.0, self._update)
+        self.DeclareStateOutputPort("counts", self._counts_index)
+
+    def counts(self, context) -> np.ndarray:
+        """The counts (n_codes + 1,) in a Context."""
+        return context.get_discrete_state(self._counts_index).get_value().copy()
+
+    def _update(self, context, discrete_state) -> None:
+        code = self._status_input.Eval(context)[0]
+        counts = context.get_discrete_state(self._counts_index).get_value().copy()
+        k = int(code) if np.isfinite(code) and 0 <= code < self.n_codes else self.n_codes
+        counts[k] += 1
+        discrete_state.get_mutable_vector(self._counts_index).SetFromVector(counts)

@@ -230,6 +230,35 @@ class Polytope:
                 keep[i + 1 :] &= np.linalg.norm(V[i + 1 :] - V[i], axis=1) > 1e-9
         return V[keep]
 
+    def embed(self, dim: int, indices) -> Polytope:
+        """This obstacle on the coordinates ``indices`` of a ``dim``-dimensional space.
+
+        The lifted set is ``{q ∈ R^dim : q[indices] ∈ self}`` (unbounded along the other
+        coordinates): e.g. a 3-D box on the position DoF x, y, z of a six-DoF pose
+        ``[x, y, z, r1, r2, r3]``. Distances, ray casts (16) and constraints are those of the
+        original obstacle; the constraint normals are zero on the other coordinates.
+
+        Args:
+            dim: Dimension of the new space (≥ F).
+            indices: F distinct coordinates in ``range(dim)``, in the obstacle's order.
+        """
+        idx = np.asarray(indices, dtype=int).reshape(-1)
+        if (
+            idx.shape != (self.dim,)
+            or len(set(idx.tolist())) != self.dim
+            or np.any(idx < 0)
+            or np.any(idx >= dim)
+        ):
+            raise ValueError(
+                f"indices must be {self.dim} distinct coordinates in [0, {dim}); "
+                f"got {np.asarray(indices).tolist()}"
+            )
+        N = np.zeros((self.n_faces, dim))
+        N[:, idx] = self.normals
+        v = np.zeros(dim)
+        v[idx] = self.velocity
+        return Polytope(N, self.offsets, v)
+
     def paper_form(self) -> tuple[np.ndarray, np.ndarray]:
         """The paper's ``(h, e)`` = ``(-normals, offsets)``: obstacle ``{q : h_hᵀq + e_h ≥ 0}``."""
         return -self.normals, self.offsets.copy()

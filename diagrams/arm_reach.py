@@ -1,0 +1,227 @@
+"""The Panda draws a learned LASA shape in task space, around a box, as one Drake diagram.
+
+::
+
+    CanonicalSystem -> DmpBank (6 DoF: x, y, z, r1, r2, r3) -> DmpMpcController <-> GeneralizedDmp
+                                        ObstacleConstraintExtractor <->^   | task_state
+    PoseCommand (p, G ⊗ exp(r)) -> DifferentialIk (joint limits) -> [q_d; v_d]
+    -> MultibodyPlant (PD position actuators + JointFeedforward) -> MeshcatVisualizer (optional)
+
+The MPC (14)/(15) runs on the six tangent DoF of :mod:`drake_dmp.learning.poses`
+unchanged; the box obstacles are 3-D polytopes lifted onto the position DoF
+(:meth:`Polytope.embed`) with a clearance ``margin``, and the workspace box is a position
+limit of the x, y, z DoF. The end-effector command is the MPC's one-step-ahead state (open
+loop with respect to the arm, as in the paper's hardware runs); the differential IK turns
+it into joint commands within the joint position and velocity limits and reports when it
+cannot follow (:mod:`drake_dmp.arm.diff_ik` status codes). Only the end-effector point is
+constrained; the links are not (their clearance to the box is measured, see
+:func:`link_clearances`).
+
+Units: m, rad, s; dt = 0.01 s (100 Hz MPC and IK), plant step :attr:`ArmSettings.time_step`.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.geometry import Box, Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
+
+from drake_dmp.arm.demonstrations import TOOL_ORIENTATION, arm_demonstrations
+from drake_dmp.arm.diff_ik import DifferentialIk
+from drake_dmp.arm.plant import PandaArm, add_panda
+from drake_dmp.arm.systems import JointFeedforward, PoseCommand, StatusCounter
+from drake_dmp.learning.poses import PosePrimitives, learn_poses
+from drake_dmp.online.mpc import DmpMpc
+from drake_dmp.online.obstacles import Polytope
+from drake_dmp.online.references import ReferenceTable
+from drake_dmp.systems import (
+    CanonicalSystem,
+    DmpBank,
+    DmpMpcController,
+    GeneralizedDmp,
+    ObstacleConstraintExtractor,
+)
+
+DT = 0.01  #: MPC and IK period (s).
+OBSTACLES = ("none", "box")
+#: Workspace box of the end effector (m): in front of the robot, above the base.
+WORKSPACE = (np.array([0.3, -0.35, 0.25]), np.array([0.7, 0.35, 0.85]))
+
+
+@dataclass(frozen=True)
+class ArmSettings:
+    """Parameters of the arm diagram.
+
+    Attributes:
+        horizon: MPC preview window P.
+        time_step: Plant time step (s).
+        margin: Clearance (m) added to every obstacle face constraint of the end effector.
+        workspace: ``(lower (3,), upper (3,))`` position limits of the end effector (m).
+        settle: Seconds simulated after the duration τ.
+        n_basis: Basis functions per DoF.
+    """
+
+    horizon: int = 10
+    time_step: float = 2e-3
+    margin: float = 0.03
+    workspace: tuple[np.ndarray, np.ndarray] = field(default=WORKSPACE)
+    settle: float = 1.5
+    n_basis: int = 7
+
+
+@functools.cache
+def arm_primitives(shape: str = "Sshape", n_basis: int = 7, seed: int = 0) -> PosePrimitives:
+    """Pose primitives learned from :func:`~drake_dmp.arm.demonstrations.arm_demonstrations`."""
+    import warnings
+
+    from drake_dmp.demonstrations.recordings import DemonstrationWarning
+
+    with warnings.catch_warnings():  # LASA demonstrations end moving (6-26 % of peak speed)
+        warnings.simplefilter("ignore", DemonstrationWarning)
+        return learn_poses(arm_demonstrations(shape, seed=seed), n_basis)
+
+
+def box_across_path(
+    primitives: PosePrimitives, *, fraction: float = 0.55, size: float = 0.06
+) -> Polytope:
+    """A box (``size`` x ``size`` on the plane) across the mean demonstrated path.
+
+    Its (y, z) centre is the mean of the demonstrations' reproduced positions at
+    ``fraction`` of their duration, so the demonstrated path runs through it. It stands on
+    the drawing plane like an object on a wall: from 3 mm in front of the plane to 9.7 cm
+    behind it, so the end effector (on the plane) must go around it while the hand, which
+    is behind the end effector along the tool axis, stays in front of it.
+    """
+    points = []
+    for d in range(primitives.n_demos):
+        T = float(primitives.primitives.durations[d])
+        points.append(primitives.reproduce(d, times=np.array([fraction * T])).positions[0])
+    center = np.mean(points, axis=0) + [0.047, 0.0, 0.0]
+    return Polytope.oriented_box(center, [0.05, 0.5 * size, 0.5 * size])
+
+
+@dataclass
+class ArmDiagram:
+    """A built diagram and handles of its parts."""
+
+    diagram: object
+    arm: PandaArm
+    primitives: PosePrimitives
+    goal_position: np.ndarray
+    goal_orientation: np.ndarray
+    obstacles: tuple[Polytope, ...]
+    canonical: CanonicalSystem
+    dmp: GeneralizedDmp
+    controller: DmpMpcController
+    pose_command: PoseCommand
+    diff_ik: DifferentialIk
+    loggers: dict
+    mpc_counter: StatusCounter
+    visualizer: MeshcatVisualizer | None
+    meshcat: Meshcat | None
+    settings: ArmSettings
+
+
+def build_arm_diagram(
+    primitives: PosePrimitives,
+    *,
+    obstacles: tuple[Polytope, ...] = (),
+    goal_position: np.ndarray | None = None,
+    goal_orientation: np.ndarray | None = None,
+    settings: ArmSettings | None = None,
+    meshcat: Meshcat | None = None,
+) -> ArmDiagram:
+    """Build the diagram of the module docstring for one goal pose.
+
+    Args:
+        primitives: Learned pose primitives.
+        obstacles: 3-D box obstacles (static or moving) for the end effector.
+        goal_position: Goal position (3,) (default: the demonstrations' mean).
+        goal_orientation: Goal orientation (4,) (default: the demonstrations' average).
+        settings: Parameters (default :class:`ArmSettings`).
+        meshcat: Add a MeshcatVisualizer on it.
+    """
+    settings = settings or ArmSettings()
+    gp = primitives.goal_position if goal_position is None else np.asarray(goal_position, float)
+    G = primitives.goal_orientation if goal_orientation is None else np.asarray(goal_orientation)
+    prims = primitives.primitives
+    goal = np.r_[gp, 0.0, 0.0, 0.0]
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, settings.time_step)
+    for i, ob in enumerate(obstacles):
+        corners = ob.vertices()
+        lo, hi = corners.min(axis=0), corners.max(axis=0)
+        plant.RegisterVisualGeometry(
+            plant.world_body(), RigidTransform(0.5 * (lo + hi)), Box(*(hi - lo)),
+            f"obstacle_{i}", np.array([0.9, 0.3, 0.2, 0.5]),
+        )  # fmt: skip
+    arm = add_panda(plant, scene_graph)
+    table = ReferenceTable(prims, dt=DT)
+    canonical = builder.AddSystem(CanonicalSystem(duration=table.duration))
+    bank = builder.AddSystem(DmpBank(prims, horizon=settings.horizon, references=table))
+    builder.Connect(canonical.get_phase_output_port(), bank.get_phase_input_port())
+    dmp = builder.AddSystem(GeneralizedDmp(table, goal=goal))
+    lower, upper = settings.workspace
+    limits = np.column_stack([np.r_[lower, [-np.inf] * 3], np.r_[upper, [np.inf] * 3]])
+    mpc = DmpMpc(
+        prims, dt=DT, horizon=settings.horizon, goal=goal, references=table,
+        position_limits=limits, n_extra_constraints=len(obstacles),
+    )  # fmt: skip
+    extractor = None
+    if obstacles:
+        lifted = tuple(ob.embed(6, [0, 1, 2]) for ob in obstacles)
+        extractor = builder.AddSystem(
+            ObstacleConstraintExtractor(
+                lifted, dt=DT, horizon=settings.horizon, margin=settings.margin
+            )
+        )
+    controller = DmpMpcController.AddToBuilder(builder, mpc, bank, dmp, extractor=extractor)
+    pose_command = builder.AddSystem(PoseCommand(G))
+    builder.Connect(dmp.GetOutputPort("task_state"), pose_command.GetInputPort("task_state"))
+    diff_ik = builder.AddSystem(DifferentialIk(arm, dt=DT))
+    builder.Connect(pose_command.GetOutputPort("pose"), diff_ik.GetInputPort("pose"))
+    desired = diff_ik.GetOutputPort("desired_state")
+    builder.Connect(desired, plant.get_desired_state_input_port(arm.model_instance))
+    feedforward = builder.AddSystem(JointFeedforward(arm))
+    builder.Connect(plant.get_state_output_port(arm.model_instance), feedforward.GetInputPort("state"))
+    builder.Connect(desired, feedforward.GetInputPort("desired_state"))
+    builder.Connect(
+        feedforward.GetOutputPort("generalized_force"),
+        plant.get_applied_generalized_force_input_port(),
+    )
+    loggers = {
+        "state": LogVectorOutput(plant.get_state_output_port(arm.model_instance), builder, DT),
+        "command": LogVectorOutput(pose_command.GetOutputPort("pose"), builder, DT),
+        "ik_status": LogVectorOutput(diff_ik.GetOutputPort("status"), builder, DT),
+    }
+    mpc_counter = builder.AddSystem(StatusCounter(4, 2, dt=DT))
+    builder.Connect(controller.GetOutputPort("status"), mpc_counter.GetInputPort("status"))
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration)
+        )
+    return ArmDiagram(
+        diagram=builder.Build(),
+        arm=arm,
+        primitives=primitives,
+        goal_position=gp,
+        goal_orientation=G,
+        obstacles=tuple(obstacles),
+        canonical=canonical,
+        dmp=dmp,
+        controller=controller,
+        pose_command=pose_command,
+        diff_ik=diff_ik,
+        loggers=loggers,
+        mpc_counter=mpc_counter,
+        visualizer=visualizer,
+        meshcat=meshcat,
+        settings=settings,
+    )
