@@ -26,16 +26,16 @@ import functools
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.geometry import Box, Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
-from pydrake.math import RigidTransform
+from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
-from drake_dmp.arm.demonstrations import TOOL_ORIENTATION, arm_demonstrations
+from drake_dmp.arm.demonstrations import arm_demonstrations
 from drake_dmp.arm.diff_ik import DifferentialIk
 from drake_dmp.arm.plant import PandaArm, add_panda
-from drake_dmp.arm.systems import JointFeedforward, PoseCommand, StatusCounter
+from drake_dmp.arm.systems import JointFeedforward, ObstacleGeometry, PoseCommand, StatusCounter
+from drake_dmp.hand.scene import set_camera
 from drake_dmp.learning.poses import PosePrimitives, learn_poses
 from drake_dmp.online.mpc import DmpMpc
 from drake_dmp.online.obstacles import Polytope
@@ -49,7 +49,7 @@ from drake_dmp.systems import (
 )
 
 DT = 0.01  #: MPC and IK period (s).
-OBSTACLES = ("none", "box")
+OBSTACLES = ("none", "box", "moving")
 #: Workspace box of the end effector (m): in front of the robot, above the base.
 WORKSPACE = (np.array([0.3, -0.35, 0.25]), np.array([0.7, 0.35, 0.85]))
 
@@ -102,8 +102,26 @@ def box_across_path(
     for d in range(primitives.n_demos):
         T = float(primitives.primitives.durations[d])
         points.append(primitives.reproduce(d, times=np.array([fraction * T])).positions[0])
-    center = np.mean(points, axis=0) + [0.047, 0.0, 0.0]
+    center = np.mean(points, axis=0) + np.array([0.047, 0.0, 0.0])
     return Polytope.oriented_box(center, [0.05, 0.5 * size, 0.5 * size])
+
+
+def moving_box(primitives: PosePrimitives, *, speed: float = 0.03) -> Polytope:
+    """The box of :func:`box_across_path`, starting 8 cm lower and rising at ``speed`` m/s."""
+    box = box_across_path(primitives)
+    start = Polytope(box.normals, box.offsets + box.normals @ np.array([0.0, 0.0, -0.08]))
+    return Polytope(start.normals, start.offsets, [0.0, 0.0, speed])
+
+
+def scenario_obstacles(primitives: PosePrimitives, obstacle: str) -> tuple[Polytope, ...]:
+    """The obstacles of a named scenario: ``none``, ``box`` or ``moving``."""
+    if obstacle not in OBSTACLES:
+        raise ValueError(f"obstacle must be one of {list(OBSTACLES)}; got {obstacle!r}")
+    if obstacle == "box":
+        return (box_across_path(primitives),)
+    if obstacle == "moving":
+        return (moving_box(primitives),)
+    return ()
 
 
 @dataclass
@@ -154,14 +172,14 @@ def build_arm_diagram(
     goal = np.r_[gp, 0.0, 0.0, 0.0]
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, settings.time_step)
-    for i, ob in enumerate(obstacles):
-        corners = ob.vertices()
-        lo, hi = corners.min(axis=0), corners.max(axis=0)
-        plant.RegisterVisualGeometry(
-            plant.world_body(), RigidTransform(0.5 * (lo + hi)), Box(*(hi - lo)),
-            f"obstacle_{i}", np.array([0.9, 0.3, 0.2, 0.5]),
-        )  # fmt: skip
     arm = add_panda(plant, scene_graph)
+    if obstacles:
+        boxes = []
+        for ob in obstacles:  # drawn as their bounding boxes
+            corners = ob.vertices()
+            lo, hi = corners.min(axis=0), corners.max(axis=0)
+            boxes.append((0.5 * (lo + hi), hi - lo, ob.velocity))
+        ObstacleGeometry.AddToBuilder(builder, scene_graph, boxes)
     table = ReferenceTable(prims, dt=DT)
     canonical = builder.AddSystem(CanonicalSystem(duration=table.duration))
     bank = builder.AddSystem(DmpBank(prims, horizon=settings.horizon, references=table))
@@ -189,7 +207,9 @@ def build_arm_diagram(
     desired = diff_ik.GetOutputPort("desired_state")
     builder.Connect(desired, plant.get_desired_state_input_port(arm.model_instance))
     feedforward = builder.AddSystem(JointFeedforward(arm))
-    builder.Connect(plant.get_state_output_port(arm.model_instance), feedforward.GetInputPort("state"))
+    builder.Connect(
+        plant.get_state_output_port(arm.model_instance), feedforward.GetInputPort("state")
+    )
     builder.Connect(desired, feedforward.GetInputPort("desired_state"))
     builder.Connect(
         feedforward.GetOutputPort("generalized_force"),
@@ -207,6 +227,9 @@ def build_arm_diagram(
         visualizer = MeshcatVisualizer.AddToBuilder(
             builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration)
         )
+        # the whole arm and the drawing plane, seen from the front left and above
+        set_camera(meshcat, target=(0.3, 0.0, 0.45), distance=1.9, azimuth_deg=35.0,
+                   elevation_deg=20.0)  # fmt: skip
     return ArmDiagram(
         diagram=builder.Build(),
         arm=arm,

@@ -5,7 +5,9 @@ final end-effector position error (m) and orientation error (deg) to the goal po
 largest joint-limit violation of the measured joint positions (rad, ≤ 0 when inside),
 the smallest signed distance of the end-effector point (from the measured joints' FK)
 to every box over the run (m), the same for the arm's links (:class:`LinkClearance`, not
-constrained by the MPC), MPC and IK status counts, NaN checks and the realtime factor.
+constrained by the MPC), MPC and IK status counts, NaN checks and the realtime factor
+(simulated over wall seconds of ``AdvanceTo``; ``cpu_seconds`` is the process CPU time of
+the same call, which a loaded machine does not inflate).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from drake_dmp.arm.diff_ik import STATUS_NAMES
 from drake_dmp.arm.ik import solve_pose_ik
 from drake_dmp.arm.plant import add_panda
 from drake_dmp.diagrams.arm_reach import ArmDiagram
+from drake_dmp.learning.poses import PosePrimitives
 from drake_dmp.model.orientation import angle_between, exp_map, from_tangent, multiply
 from drake_dmp.online.obstacles import Polytope
 from drake_dmp.online.poses import tangent_start
@@ -50,9 +53,9 @@ class StartPose:
     inside: bool
 
 
-def start_poses(ad: ArmDiagram) -> list[StartPose]:
+def start_poses(primitives: PosePrimitives) -> list[StartPose]:
     """Eight starts: four demonstrations' own starts, four 5-8 cm / 0.2-0.3 rad outside them."""
-    prims, G_d = ad.primitives.primitives, ad.primitives.goal_orientations
+    prims, G_d = primitives.primitives, primitives.goal_orientations
     demo_starts = []
     for d in range(prims.n_demos):
         x0 = prims.initial_states[:, d, 0]
@@ -90,9 +93,12 @@ class LinkClearance:
             lo, hi = V.min(axis=0), V.max(axis=0)
             self._boxes.append(
                 plant.RegisterCollisionGeometry(
-                    plant.world_body(), RigidTransform(0.5 * (lo + hi)), Box(*(hi - lo)),
-                    f"obstacle_{i}", CoulombFriction(1.0, 1.0),
-                )  # fmt: skip
+                    plant.world_body(),
+                    RigidTransform(0.5 * (lo + hi)),
+                    Box(*(hi - lo)),
+                    f"obstacle_{i}",
+                    CoulombFriction(1.0, 1.0),
+                )
             )
         self.arm = add_panda(plant, None, finalize=False)
         inspector = scene_graph.model_inspector()
@@ -152,6 +158,7 @@ class ArmResult:
     sim_seconds: float
     wall_seconds: float
     realtime_factor: float
+    cpu_seconds: float
     times: np.ndarray = field(repr=False)
     joint_positions: np.ndarray = field(repr=False)
     ee_positions: np.ndarray = field(repr=False)
@@ -163,7 +170,7 @@ class ArmResult:
             "start", "final_position_error", "final_orientation_error_deg",
             "max_joint_limit_violation", "min_obstacle_distance", "min_command_distance",
             "link_clearance", "mpc_status_counts", "ik_status_counts", "has_nan",
-            "sim_seconds", "wall_seconds", "realtime_factor",
+            "sim_seconds", "wall_seconds", "realtime_factor", "cpu_seconds",
         )  # fmt: skip
         return {k: getattr(self, k) for k in keys}
 
@@ -188,7 +195,9 @@ def run_arm(
     arm, plant = ad.arm, ad.arm.plant
     simulator = Simulator(ad.diagram)
     context = simulator.get_mutable_context()
-    q_joint = solve_pose_ik(arm, start.position, start.quaternion, seed=ad.diff_ik.initial_positions)
+    q_joint = solve_pose_ik(
+        arm, start.position, start.quaternion, seed=ad.diff_ik.initial_positions
+    )
     plant.SetPositions(plant.GetMyMutableContextFromRoot(context), arm.model_instance, q_joint)
     ad.diff_ik.set_positions(ad.diff_ik.GetMyMutableContextFromRoot(context), q_joint)
     x0, _ = tangent_start(start.position, start.quaternion, ad.goal_position, ad.goal_orientation)
@@ -198,9 +207,9 @@ def run_arm(
     if record and ad.visualizer is not None:
         ad.visualizer.StartRecording(True)
     simulator.Initialize()
-    wall = time.perf_counter()
+    wall, cpu = time.perf_counter(), time.process_time()
     simulator.AdvanceTo(T)
-    wall = time.perf_counter() - wall
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     if record and ad.visualizer is not None:
         ad.visualizer.StopRecording()
         ad.visualizer.PublishRecording()
@@ -231,6 +240,7 @@ def run_arm(
         sim_seconds=float(T),
         wall_seconds=float(wall),
         realtime_factor=float(T / wall) if wall > 0 else float("inf"),
+        cpu_seconds=float(cpu),
         times=times,
         joint_positions=q,
         ee_positions=ee,

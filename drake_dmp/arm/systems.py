@@ -1,8 +1,17 @@
-"""Small systems between the Cartesian DMP and the Panda: pose command and feed-forward torques."""
+"""Small systems of the arm diagram: pose command, feed-forward, status counts, obstacles."""
 
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import (
+    Box,
+    FramePoseVector,
+    GeometryFrame,
+    GeometryInstance,
+    MakePhongIllustrationProperties,
+)
+from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_dmp.arm.plant import PandaArm
@@ -131,3 +140,56 @@ class StatusCounter(LeafSystem):
         k = int(code) if np.isfinite(code) and 0 <= code < self.n_codes else self.n_codes
         counts[k] += 1
         discrete_state.get_mutable_vector(self._counts_index).SetFromVector(counts)
+
+
+class ObstacleGeometry(LeafSystem):
+    """Shows box obstacles (static or moving with constant velocity) in the SceneGraph.
+
+    Registers its own geometry source with one frame per box (illustration role only: the
+    boxes are constraints of the controller, not contact geometry) and moves the frames to
+    ``center + velocity t``, so a Meshcat recording shows moving obstacles moving.
+
+    .. pydrake_system::
+
+        name: ObstacleGeometry
+        output_ports:
+        - geometry_pose
+
+    Args:
+        scene_graph: The SceneGraph to register with (connect ``geometry_pose`` to its
+            ``get_source_pose_port(source_id)``; :meth:`AddToBuilder` does it).
+        boxes: ``(center (3,), size (3,), velocity (3,))`` per box.
+        rgba: Colour of the boxes.
+    """
+
+    def __init__(self, scene_graph, boxes, *, rgba=(0.9, 0.3, 0.2, 0.6)) -> None:
+        super().__init__()
+        self.source_id = scene_graph.RegisterSource("obstacles")
+        self._boxes = [tuple(np.asarray(a, dtype=float) for a in box) for box in boxes]
+        self._frames = []
+        for i, (_, size, _) in enumerate(self._boxes):
+            frame = scene_graph.RegisterFrame(self.source_id, GeometryFrame(f"obstacle_{i}"))
+            instance = GeometryInstance(RigidTransform(), Box(*size), f"obstacle_{i}")
+            instance.set_illustration_properties(MakePhongIllustrationProperties(list(rgba)))
+            scene_graph.RegisterGeometry(self.source_id, frame, instance)
+            self._frames.append(frame)
+        self.DeclareAbstractOutputPort(
+            "geometry_pose", lambda: AbstractValue.Make(FramePoseVector()), self._calc_poses,
+            {self.time_ticket()},
+        )  # fmt: skip
+
+    @staticmethod
+    def AddToBuilder(builder, scene_graph, boxes, **kwargs) -> ObstacleGeometry:
+        """Add the system and connect it to the SceneGraph."""
+        system = builder.AddSystem(ObstacleGeometry(scene_graph, boxes, **kwargs))
+        builder.Connect(
+            system.GetOutputPort("geometry_pose"),
+            scene_graph.get_source_pose_port(system.source_id),
+        )
+        return system
+
+    def _calc_poses(self, context, output) -> None:
+        poses = output.get_mutable_value()
+        t = context.get_time()
+        for frame, (center, _, velocity) in zip(self._frames, self._boxes, strict=True):
+            poses.set_value(frame, RigidTransform(center + velocity * t))

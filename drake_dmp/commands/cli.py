@@ -32,6 +32,10 @@ _COMMANDS = {
         "campaigns of seeded randomised trials (process pool or Dask), Parquet + summary",
     ),
     "tutorial": ("drake_dmp.commands.tutorial", "execute a tutorial notebook (tutorials/)"),
+    "arm": (
+        "drake_dmp.commands.arm",
+        "the Panda draws a learned LASA shape in task space around a box",
+    ),
 }
 _BENCH = {
     "learning": ("drake_dmp.bench.learning", "fit quality and time on LASA vs peers (Table 2)"),
