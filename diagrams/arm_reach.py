@@ -8,8 +8,9 @@
     -> MultibodyPlant (PD position actuators + JointFeedforward) -> MeshcatVisualizer (optional)
 
 The MPC (14)/(15) runs on the six tangent DoF of :mod:`drake_dmp.learning.poses`
-unchanged; the box obstacles are 3-D polytopes lifted onto the position DoF
-(:meth:`Polytope.embed`) with a clearance ``margin``, and the workspace box is a position
+unchanged; the box obstacles are 3-D polytopes grown by a clearance
+(:meth:`Polytope.inflated`) and lifted onto the position DoF (:meth:`Polytope.embed`), and
+the workspace box is a position
 limit of the x, y, z DoF. The end-effector command is the MPC's one-step-ahead state (open
 loop with respect to the arm, as in the paper's hardware runs); the differential IK turns
 it into joint commands within the joint position and velocity limits and reports when it
@@ -61,7 +62,10 @@ class ArmSettings:
     Attributes:
         horizon: MPC preview window P.
         time_step: Plant time step (s).
-        margin: Clearance (m) added to every obstacle face constraint of the end effector.
+        clearance: The tool tip keeps out of every box grown by this (m)
+            (:meth:`Polytope.inflated`), which keeps the closed fingers (≈2.6 cm to the side
+            of the tip) off the box.
+        margin: Extra clearance (m) added to every extracted face constraint (the paper: 0).
         workspace: ``(lower (3,), upper (3,))`` position limits of the end effector (m).
         settle: Seconds simulated after the duration τ.
         n_basis: Basis functions per DoF.
@@ -69,7 +73,8 @@ class ArmSettings:
 
     horizon: int = 10
     time_step: float = 2e-3
-    margin: float = 0.03
+    clearance: float = 0.03
+    margin: float = 0.0
     workspace: tuple[np.ndarray, np.ndarray] = field(default=WORKSPACE)
     settle: float = 1.5
     n_basis: int = 7
@@ -193,7 +198,7 @@ def build_arm_diagram(
     )  # fmt: skip
     extractor = None
     if obstacles:
-        lifted = tuple(ob.embed(6, [0, 1, 2]) for ob in obstacles)
+        lifted = tuple(ob.inflated(settings.clearance).embed(6, [0, 1, 2]) for ob in obstacles)
         extractor = builder.AddSystem(
             ObstacleConstraintExtractor(
                 lifted, dt=DT, horizon=settings.horizon, margin=settings.margin
@@ -206,7 +211,7 @@ def build_arm_diagram(
     builder.Connect(pose_command.GetOutputPort("pose"), diff_ik.GetInputPort("pose"))
     desired = diff_ik.GetOutputPort("desired_state")
     builder.Connect(desired, plant.get_desired_state_input_port(arm.model_instance))
-    feedforward = builder.AddSystem(JointFeedforward(arm))
+    feedforward = builder.AddSystem(JointFeedforward(arm, dt=DT))
     builder.Connect(
         plant.get_state_output_port(arm.model_instance), feedforward.GetInputPort("state")
     )

@@ -177,7 +177,7 @@ def test_feedforward_removes_the_gravity_sag():
             desired.get_output_port(), plant.get_desired_state_input_port(arm.model_instance)
         )
         if with_feedforward:
-            ff = builder.AddSystem(JointFeedforward(arm))
+            ff = builder.AddSystem(JointFeedforward(arm, dt=0.01))
             builder.Connect(plant.get_state_output_port(), ff.GetInputPort("state"))
             builder.Connect(desired.get_output_port(), ff.GetInputPort("desired_state"))
             builder.Connect(

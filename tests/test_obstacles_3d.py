@@ -162,3 +162,15 @@ def test_embed_lifts_a_3d_box_onto_six_dof():
     np.testing.assert_allclose(lifted.velocity, [0, 0.1, 0, 0, 0, 0])
     with pytest.raises(ValueError, match=r"indices must be 3 distinct coordinates in \[0, 6\)"):
         box.embed(6, [0, 0, 1])
+
+
+def test_inflated_keeps_points_at_the_clearance():
+    box = Polytope.oriented_box([0.0, 0.0, 0.0], [0.1, 0.2, 0.3])
+    grown = box.inflated(0.05)
+    q = np.random.default_rng(5).uniform(-0.6, 0.6, (2000, 3))
+    outside = ~grown.contains(q)
+    assert np.all(box.signed_distance(q[outside]) >= 0.05 - 1e-12)
+    # and it is the box grown by 0.05 on every side
+    np.testing.assert_array_equal(grown.contains(q), np.all(np.abs(q) <= [0.15, 0.25, 0.35], 1))
+    with pytest.raises(ValueError, match="distance must be a finite number >= 0"):
+        box.inflated(-0.1)

@@ -161,9 +161,10 @@ print({k: v for k, v in run.summary().items() if k != "link_clearance"})
 # %% [markdown]
 # ## 4 · A box across the demonstrated path
 #
-# The box stands on the drawing plane where the demonstrations pass. Its faces, lifted
-# onto the position DoF, are picked by the ray cast (16) and imposed with a 3 cm clearance;
-# only the tool tip is constrained (the links' clearance is measured, not controlled).
+# The box stands on the drawing plane where the demonstrations pass. Grown by a 3 cm
+# clearance (room for the closed fingers beside the tool tip) and lifted onto the position
+# DoF, its faces are picked by the ray cast (16) and imposed on the tool tip; the links are
+# not constrained (their clearance is measured: `run_arm(..., clearance=LinkClearance(...))`).
 
 # %%
 box = scenario_obstacles(primitives, "box")[0]

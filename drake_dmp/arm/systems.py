@@ -65,7 +65,8 @@ class JointFeedforward(LeafSystem):
 
     ``τ = -τ_g(q) + b ⊙ v_d``: with it, the plant's PD on ``[q_d; v_d]`` tracks without the
     steady sag under gravity and without the lag ``b v / kp`` that the MJCF's joint damping b
-    would leave (0.11 rad per rad/s on joints 1-4).
+    would leave (0.11 rad per rad/s on joints 1-4). Sampled every ``dt`` (a zero-order
+    hold, so the plant's faster steps do not call Python) and held in the discrete state.
 
     .. pydrake_system::
 
@@ -77,26 +78,35 @@ class JointFeedforward(LeafSystem):
         - generalized_force
 
     ``state`` (14,) the plant's ``[q; v]``; ``desired_state`` (14,) ``[q_d; v_d]``;
-    ``generalized_force`` (7,) for the plant's ``applied_generalized_force`` input.
+    ``generalized_force`` (7,) for the plant's ``applied_generalized_force`` input (a state
+    output: no direct feedthrough).
 
     Args:
         arm: The Panda (its plant computes τ_g in a private Context).
+        dt: Sample period (s).
     """
 
-    def __init__(self, arm: PandaArm) -> None:
+    def __init__(self, arm: PandaArm, *, dt: float) -> None:
         super().__init__()
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive number of seconds; got {dt}")
         self.arm = arm
         self._plant_context = arm.plant.CreateDefaultContext()
         self._state_input = self.DeclareVectorInputPort("state", 14)
         self._desired_input = self.DeclareVectorInputPort("desired_state", 14)
-        self.DeclareVectorOutputPort("generalized_force", 7, self._calc_force)
+        self._force_index = self.DeclareDiscreteState(7)
+        self.DeclarePeriodicDiscreteUpdateEvent(float(dt), 0.0, self._update)
+        self.DeclareInitializationDiscreteUpdateEvent(self._update)
+        self.DeclareStateOutputPort("generalized_force", self._force_index)
 
-    def _calc_force(self, context, output) -> None:
+    def _update(self, context, discrete_state) -> None:
         q = self._state_input.Eval(context)[:7]
         v_d = self._desired_input.Eval(context)[7:]
         self.arm.plant.SetPositions(self._plant_context, self.arm.model_instance, q)
         tau_g = self.arm.plant.CalcGravityGeneralizedForces(self._plant_context)
-        output.SetFromVector(-tau_g + self.arm.damping * v_d)
+        discrete_state.get_mutable_vector(self._force_index).SetFromVector(
+            -tau_g + self.arm.damping * v_d
+        )
 
 
 class StatusCounter(LeafSystem):

@@ -208,10 +208,20 @@ class Polytope:
         return self.normals.shape[0]
 
     def at_time(self, t: float) -> Polytope:
-        """The obstacle translated to time ``t`` (offsets ``b + N v t``), same velocity."""
-        return Polytope(
-            self.normals, self.offsets + self.normals @ self.velocity * t, self.velocity
-        )
+        """The obstacle translated to time ``t`` (offsets ``b + N v t``), same velocity.
+
+        A static obstacle returns itself. A translate of a valid polytope is valid, so the
+        copy skips the construction checks (the extractor calls this every step and face).
+        """
+        if not np.any(self.velocity):
+            return self
+        moved = object.__new__(Polytope)
+        offsets = self.offsets + self.normals @ self.velocity * t
+        offsets.setflags(write=False)
+        for name, value in (("normals", self.normals), ("offsets", offsets)):
+            object.__setattr__(moved, name, value)
+        object.__setattr__(moved, "velocity", self.velocity)
+        return moved
 
     def vertices(self) -> np.ndarray:
         """The vertices (V, F) of a bounded polytope (scipy's half-space intersection).
@@ -229,6 +239,18 @@ class Polytope:
             if keep[i]:
                 keep[i + 1 :] &= np.linalg.norm(V[i + 1 :] - V[i], axis=1) > 1e-9
         return V[keep]
+
+    def inflated(self, distance: float) -> Polytope:
+        """Every face moved out by ``distance`` ≥ 0 (offsets ``b + distance``).
+
+        The result contains every point within ``distance`` of the obstacle (the Minkowski
+        sum with a ball, whose rounded edges it replaces by sharp ones), so keeping a point
+        outside it keeps the point at least ``distance`` from the obstacle: a clearance for
+        a robot body around the controlled point, for every face the ray cast (16) picks.
+        """
+        if not (np.isfinite(distance) and distance >= 0):
+            raise ValueError(f"distance must be a finite number >= 0; got {distance}")
+        return Polytope(self.normals, self.offsets + float(distance), self.velocity)
 
     def embed(self, dim: int, indices) -> Polytope:
         """This obstacle on the coordinates ``indices`` of a ``dim``-dimensional space.
