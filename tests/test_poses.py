@@ -71,23 +71,17 @@ def test_reproduction_error_below_one_degree_rms(demos, learned):
 @pytest.mark.parametrize("d", range(D))
 def test_proposition_1_from_a_demonstrations_own_start(learned, d):
     P = learned.primitives
-    x0, T, g = P.initial_states[:, d], P.durations[d], learned.goal_orientations[d]
-    table = ReferenceTable(P, dt=0.01, duration=T)
-    traj, result = generalize_pose(
-        learned,
-        x0[:3, 0] + P.goals[d, :3],
-        from_tangent(x0[3:, 0], g),
-        goal_position=P.goals[d, :3],
-        goal_orientation=g,
-        velocity=x0[:3, 1] / T,
-        tangent_velocity=x0[3:, 1] / T,
-        references=table,
-    )
+    table = ReferenceTable(P, dt=0.01, duration=P.durations[d])
+    start = learned.demonstration_start(d)
+    traj, result = generalize_pose(learned, **start, references=table)
     K = len(traj.times) - 1
     ref = table.reference_trajectory(d, K, goal=np.r_[P.goals[d, :3], 0, 0, 0])
+    g = learned.goal_orientations[d]
     assert angle_between(traj.quaternions, from_tangent(ref.positions[:, 3:], g)).max() < 1e-6
     np.testing.assert_allclose(traj.positions, ref.positions[:, :3], atol=1e-9)
     np.testing.assert_allclose(result.weights[:, :, d], 1.0, atol=1e-6)
+    with pytest.raises(ValueError, match=r"demonstration index d=9 out of range \[0, 6\)"):
+        learned.demonstration_start(9)
 
 
 def _messy(demos, *, flip: bool, rescale: bool) -> PoseDemonstrationSet:
@@ -147,7 +141,7 @@ def test_save_load_roundtrip(tmp_path, learned):
     # the tangent primitives load as ordinary primitives
     assert PrimitiveSet.load(path).dof_names == ("x", "y", "z", "rx", "ry", "rz")
     learned.primitives.save(tmp_path / "plain.npz")
-    with pytest.raises(ValueError, match="no valid pose_meta entry"):
+    with pytest.raises(ValueError, match="no 'pose_meta' entry; not a drake-dmp-pose-primitives"):
         PosePrimitives.load(tmp_path / "plain.npz")
 
 

@@ -108,18 +108,10 @@ plt.show()
 # %%
 P = primitives.primitives
 d = 2
-x0, T, g = P.initial_states[:, d], P.durations[d], primitives.goal_orientations[d]
-table = ReferenceTable(P, dt=0.01, duration=T)
-traj, result = generalize_pose(
-    primitives,
-    x0[:3, 0] + P.goals[d, :3],
-    from_tangent(x0[3:, 0], g),
-    goal_position=P.goals[d, :3],
-    goal_orientation=g,
-    velocity=x0[:3, 1] / T,
-    tangent_velocity=x0[3:, 1] / T,
-    references=table,
-)
+g = primitives.goal_orientations[d]
+table = ReferenceTable(P, dt=0.01, duration=P.durations[d])
+start = primitives.demonstration_start(d)  # its position, quaternion, velocities and goal
+traj, result = generalize_pose(primitives, **start, references=table)
 ref = table.reference_trajectory(d, len(traj.times) - 1, goal=np.r_[P.goals[d, :3], 0, 0, 0])
 print(
     "max angle to the reference (rad):",
@@ -157,6 +149,23 @@ print([s.name for s in starts])
 free = build_arm_diagram(primitives)
 run = run_arm(free, starts[0], t_end=t_end)
 print({k: v for k, v in run.summary().items() if k != "link_clearance"})
+
+# %% [markdown]
+# When the arm cannot follow (here a pose command 1.5 m away), the differential IK scales
+# its step down within the joint limits, reports `lagging` (or `stuck` / `no_solution`)
+# and its remaining error on the `status` port, and never outputs NaN; a non-finite command
+# is held (`invalid_input`).
+
+# %%
+from drake_dmp.arm.diff_ik import STATUS_NAMES, DifferentialIk
+
+ik = DifferentialIk(free.arm, dt=0.01)
+ik_context = ik.CreateDefaultContext()
+ik.GetInputPort("pose").FixValue(ik_context, np.r_[[1.5, 0.0, 0.5], TOOL_ORIENTATION])
+for _ in range(50):
+    ik_context.SetDiscreteState(ik.EvalUniquePeriodicDiscreteUpdate(ik_context))
+code, position_error, angle_error = ik.GetOutputPort("status").Eval(ik_context)
+print(STATUS_NAMES[int(code)], f"position error {position_error:.2f} m")
 
 # %% [markdown]
 # ## 4 · A box across the demonstrated path

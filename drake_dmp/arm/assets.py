@@ -22,18 +22,21 @@ What the conversion changes:
 
 from __future__ import annotations
 
-import hashlib
-import importlib.metadata
-import importlib.util
 import logging
 import os
 import shutil
-import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
-from drake_dmp.meshes import read_stl, write_obj
+from drake_dmp.meshes import (
+    ConvertedModel,
+    cached_model,
+    gymnasium_assets,
+    read_stl,
+    write_obj,
+    write_package_xml,
+)
 
 _log = logging.getLogger(__name__)
 
@@ -82,15 +85,10 @@ class PandaAssets:
         Raises:
             FileNotFoundError: If the package or one of the Panda files is missing.
         """
-        spec = importlib.util.find_spec("gymnasium_robotics")  # finds, does not import
-        if spec is None or not spec.submodule_search_locations:
-            raise FileNotFoundError(
-                "package 'gymnasium_robotics' not found; install gymnasium-robotics>=1.2"
-            )
-        assets = Path(next(iter(spec.submodule_search_locations))) / "envs" / "assets"
+        version, assets = gymnasium_assets()
         directory = assets / "kitchen_franka" / "franka_assets"
         result = PandaAssets(
-            version=importlib.metadata.version("gymnasium-robotics"),
+            version=version,
             directory=directory,
             mesh_dir=directory / "meshes",
             license_file=assets / "LICENSE.md",
@@ -104,29 +102,8 @@ class PandaAssets:
         return result
 
 
-@dataclass(frozen=True)
-class PandaModel:
-    """The converted model in the cache.
-
-    Attributes:
-        directory: Cache directory with ``package.xml``, the MJCF, ``meshes/``, licence.
-        mjcf: The MJCF file (root ``<mujoco model="panda">``).
-        package_xml: ``package.xml`` of the cached package (``drake_dmp_panda``).
-    """
-
-    directory: Path
-    mjcf: Path
-    package_xml: Path
-
-    @property
-    def url(self) -> str:
-        """``package://`` URL of the MJCF (after registering ``package_xml``)."""
-        return f"package://{PACKAGE_NAME}/{self.mjcf.name}"
-
-
-def _cache_root() -> Path:
-    env = os.environ.get("DRAKE_DMP_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "drake_dmp"
+#: The converted model (a :class:`~drake_dmp.meshes.ConvertedModel`).
+PandaModel = ConvertedModel
 
 
 def _strip_prefix(name: str | None) -> str | None:
@@ -184,37 +161,22 @@ def panda_model(*, cache_dir: str | os.PathLike | None = None) -> PandaModel:
         cache_dir: Overrides the cache root.
     """
     assets = PandaAssets.locate()
-    key = hashlib.sha256(f"{assets.version}|{_CONVERTER_VERSION}".encode()).hexdigest()[:16]
-    root = Path(cache_dir) if cache_dir is not None else _cache_root()
-    directory = root / "panda" / key
-    model = PandaModel(directory, directory / f"{MODEL_NAME}.xml", directory / "package.xml")
-    if model.mjcf.exists():
-        return model
-    _log.info("converting the Panda from %s into %s", assets.directory, directory)
-    directory.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=directory.parent))
-    try:
+
+    def build(tmp: Path) -> None:
+        _log.info("converting the Panda from %s into the cache", assets.directory)
         for kind in ("collision", "visual"):
             (tmp / "meshes" / kind).mkdir(parents=True)
             for stl in sorted((assets.mesh_dir / kind).glob("*.stl")):
                 write_obj(tmp / "meshes" / kind / f"{stl.stem}.obj", *read_stl(stl))
-        build_mjcf(assets).write(tmp / model.mjcf.name, encoding="utf-8", xml_declaration=True)
+        mjcf = tmp / f"{MODEL_NAME}.xml"
+        build_mjcf(assets).write(mjcf, encoding="utf-8", xml_declaration=True)
         shutil.copyfile(assets.license_file, tmp / "LICENSE.md")
         (tmp / "NOTICE.txt").write_text(_NOTICE.format(version=assets.version))
-        (tmp / "package.xml").write_text(
-            '<?xml version="1.0"?>\n<package format="2">\n'
-            f"  <name>{PACKAGE_NAME}</name>\n  <version>{assets.version}</version>\n"
-            "  <description>Franka Panda converted from gymnasium-robotics by drake_dmp; "
-            "see NOTICE.txt and LICENSE.md.</description>\n"
-            '  <maintainer email="none@example.com">drake_dmp</maintainer>\n'
-            "  <license>Apache-2.0 (see LICENSE.md)</license>\n</package>\n"
-        )
-        tmp.chmod(0o755)
-        try:
-            tmp.rename(directory)
-        except OSError:  # another process won the race
-            if not model.mjcf.exists():
-                raise
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return model
+        write_package_xml(
+            tmp / "package.xml", PACKAGE_NAME, assets.version,
+            "Franka Panda converted from gymnasium-robotics by drake_dmp; see NOTICE.txt "
+            "and LICENSE.md.",
+        )  # fmt: skip
+
+    key_text = f"{assets.version}|{_CONVERTER_VERSION}"
+    return cached_model("panda", key_text, MODEL_NAME, PACKAGE_NAME, build, cache_dir=cache_dir)

@@ -70,6 +70,24 @@ def _parse_csv(path: Path, time_column: str, delimiter: str) -> tuple[list[str],
     return header, np.array(rows, dtype=float).reshape(-1, len(header))
 
 
+def csv_paths(path_or_paths: PathLike | Sequence[PathLike]) -> list[Path]:
+    """The CSV files meant by a file, a sequence of files, or a directory (its ``*.csv``, sorted).
+
+    Raises:
+        ValueError: For an empty directory or sequence.
+    """
+    if isinstance(path_or_paths, str | os.PathLike):
+        root = Path(path_or_paths)
+        paths = sorted(root.glob("*.csv")) if root.is_dir() else [root]
+        if not paths:
+            raise ValueError(f"{root}: directory holds no *.csv files")
+        return paths
+    paths = [Path(p) for p in path_or_paths]
+    if not paths:
+        raise ValueError("path_or_paths is empty; expected at least one CSV file")
+    return paths
+
+
 def load_csv(
     path_or_paths: PathLike | Sequence[PathLike],
     *,
@@ -95,15 +113,7 @@ def load_csv(
         raise TypeError(f"time_column must be a non-empty string; got {time_column!r}")
     if not isinstance(delimiter, str) or len(delimiter) != 1:
         raise TypeError(f"delimiter must be a one-character string; got {delimiter!r}")
-    if isinstance(path_or_paths, str | os.PathLike):
-        root = Path(path_or_paths)
-        paths = sorted(root.glob("*.csv")) if root.is_dir() else [root]
-        if not paths:
-            raise ValueError(f"{root}: directory holds no *.csv files")
-    else:
-        paths = [Path(p) for p in path_or_paths]
-        if not paths:
-            raise ValueError("path_or_paths is empty; expected at least one CSV file")
+    paths = csv_paths(path_or_paths)
     demos, names, first = [], None, None
     for d, path in enumerate(paths):
         if not path.is_file():

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_dmp.demonstrations.io import csv_paths
 from drake_dmp.demonstrations.recordings import (
     Demonstration,
     DemonstrationSet,
@@ -220,15 +221,7 @@ def load_pose_csv(path_or_paths: str | os.PathLike | Sequence[str | os.PathLike]
         ValueError: On a missing file or column, a non-numeric value, or an invalid
             demonstration; the message names the file.
     """
-    if isinstance(path_or_paths, str | os.PathLike):
-        root = Path(path_or_paths)
-        paths = sorted(root.glob("*.csv")) if root.is_dir() else [root]
-        if not paths:
-            raise ValueError(f"{root}: directory holds no *.csv files")
-    else:
-        paths = [Path(p) for p in path_or_paths]
-        if not paths:
-            raise ValueError("path_or_paths is empty; expected at least one CSV file")
+    paths = csv_paths(path_or_paths)
     demos = []
     for path in paths:
         if not path.is_file():

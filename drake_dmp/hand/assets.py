@@ -16,13 +16,9 @@ and a standing cylinder is grasped around its vertical axis with the fingers sta
 
 from __future__ import annotations
 
-import hashlib
-import importlib.metadata
-import importlib.util
 import logging
 import os
 import shutil
-import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +26,14 @@ from pathlib import Path
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
-from drake_dmp.meshes import read_stl, write_obj
+from drake_dmp.meshes import (
+    ConvertedModel,
+    cached_model,
+    gymnasium_assets,
+    read_stl,
+    write_obj,
+    write_package_xml,
+)
 
 _log = logging.getLogger(__name__)
 
@@ -70,14 +73,9 @@ class ShadowHandAssets:
         Raises:
             FileNotFoundError: If the package or one of its hand files is missing.
         """
-        spec = importlib.util.find_spec("gymnasium_robotics")  # finds, does not import
-        if spec is None or not spec.submodule_search_locations:
-            raise FileNotFoundError(
-                "package 'gymnasium_robotics' not found; install gymnasium-robotics>=1.2"
-            )
-        assets = Path(next(iter(spec.submodule_search_locations))) / "envs" / "assets"
+        version, assets = gymnasium_assets()
         result = ShadowHandAssets(
-            version=importlib.metadata.version("gymnasium-robotics"),
+            version=version,
             hand_dir=assets / "hand",
             mesh_dir=assets / "stls" / "hand",
             license_file=assets / "LICENSE.md",
@@ -88,29 +86,8 @@ class ShadowHandAssets:
         return result
 
 
-@dataclass(frozen=True)
-class ShadowHandModel:
-    """The converted, Drake-loadable model in the cache.
-
-    Attributes:
-        directory: Cache directory holding ``package.xml``, the MJCF, ``meshes/``, licence.
-        mjcf: The MJCF file (root ``<mujoco model="shadow_hand">``).
-        package_xml: ``package.xml`` of the cached package (``drake_dmp_shadow_hand``).
-    """
-
-    directory: Path
-    mjcf: Path
-    package_xml: Path
-
-    @property
-    def url(self) -> str:
-        """``package://`` URL of the MJCF, after :func:`configure_parser`."""
-        return f"package://{PACKAGE_NAME}/{self.mjcf.name}"
-
-
-def _cache_root() -> Path:
-    env = os.environ.get("DRAKE_DMP_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "drake_dmp"
+#: The converted model (a :class:`~drake_dmp.meshes.ConvertedModel`).
+ShadowHandModel = ConvertedModel
 
 
 def _build_mjcf(assets: ShadowHandAssets) -> ET.ElementTree:
@@ -160,36 +137,21 @@ def shadow_hand_model(*, cache_dir: str | os.PathLike | None = None) -> ShadowHa
         cache_dir: Overrides the cache root.
     """
     assets = ShadowHandAssets.locate()
-    key_text = f"{assets.version}|{_CONVERTER_VERSION}|{MOUNT_POSE.GetAsMatrix34().round(9)}"
-    key = hashlib.sha256(key_text.encode()).hexdigest()[:16]
-    root = Path(cache_dir) if cache_dir is not None else _cache_root()
-    directory = root / "shadow_hand" / key
-    model = ShadowHandModel(directory, directory / f"{MODEL_NAME}.xml", directory / "package.xml")
-    if model.mjcf.exists():
-        return model
-    _log.info("converting the Shadow hand from %s into %s", assets.hand_dir, directory)
-    directory.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=directory.parent))
-    try:
+
+    def build(tmp: Path) -> None:
+        _log.info("converting the Shadow hand from %s into the cache", assets.hand_dir)
         (tmp / "meshes").mkdir()
         for stl in sorted(assets.mesh_dir.glob("*.stl")):
             write_obj(tmp / "meshes" / f"{stl.stem}.obj", *read_stl(stl))
-        _build_mjcf(assets).write(tmp / model.mjcf.name, encoding="utf-8", xml_declaration=True)
+        mjcf = tmp / f"{MODEL_NAME}.xml"
+        _build_mjcf(assets).write(mjcf, encoding="utf-8", xml_declaration=True)
         shutil.copyfile(assets.license_file, tmp / "LICENSE.md")
-        (tmp / "package.xml").write_text(
-            '<?xml version="1.0"?>\n<package format="2">\n'
-            f"  <name>{PACKAGE_NAME}</name>\n  <version>{assets.version}</version>\n"
-            "  <description>Shadow hand converted from gymnasium-robotics by drake_dmp; "
-            "see LICENSE.md.</description>\n"
-            '  <maintainer email="none@example.com">drake_dmp</maintainer>\n'
-            "  <license>Apache-2.0 (see LICENSE.md)</license>\n</package>\n"
-        )
-        tmp.chmod(0o755)
-        try:
-            tmp.rename(directory)
-        except OSError:  # another process won the race
-            if not model.mjcf.exists():
-                raise
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return model
+        write_package_xml(
+            tmp / "package.xml", PACKAGE_NAME, assets.version,
+            "Shadow hand converted from gymnasium-robotics by drake_dmp; see LICENSE.md.",
+        )  # fmt: skip
+
+    key_text = f"{assets.version}|{_CONVERTER_VERSION}|{MOUNT_POSE.GetAsMatrix34().round(9)}"
+    return cached_model(
+        "shadow_hand", key_text, MODEL_NAME, PACKAGE_NAME, build, cache_dir=cache_dir
+    )

@@ -25,8 +25,8 @@ from drake_dmp.demonstrations.poses import (
     preprocess_poses,
 )
 from drake_dmp.learning.learn import learn
-from drake_dmp.model.orientation import check_quaternions, mean_quaternion
-from drake_dmp.model.primitives import PrimitiveSet, read_npz
+from drake_dmp.model.orientation import check_quaternions, from_tangent, mean_quaternion
+from drake_dmp.model.primitives import PrimitiveSet, read_meta, read_npz
 
 POSE_FORMAT_NAME = "drake-dmp-pose-primitives"
 POSE_FORMAT_VERSION = 1
@@ -96,6 +96,26 @@ class PosePrimitives:
         """Default goal orientation: the average of the demonstrations' (4,)."""
         return mean_quaternion(self.goal_orientations)
 
+    def demonstration_start(self, d: int) -> dict[str, np.ndarray]:
+        """Demonstration d's own start and goal as keyword arguments of ``generalize_pose``.
+
+        ``position``, ``quaternion``, ``velocity``, ``tangent_velocity`` (its preprocessed
+        initial state) and ``goal_position``, ``goal_orientation``: from them the blend (8)
+        reproduces demonstration d's learned motion (Proposition 1).
+        """
+        if not 0 <= d < self.n_demos:
+            raise ValueError(f"demonstration index d={d} out of range [0, {self.n_demos})")
+        P, g = self.primitives, self.goal_orientations[d]
+        x0, T = P.initial_states[:, d], float(P.durations[d])
+        return {
+            "position": x0[:3, 0] + P.goals[d, :3],
+            "quaternion": from_tangent(x0[3:, 0], g),
+            "velocity": x0[:3, 1] / T,
+            "tangent_velocity": x0[3:, 1] / T,
+            "goal_position": P.goals[d, :3].copy(),
+            "goal_orientation": g.copy(),
+        }
+
     def reproduce(
         self, d: int, *, times: np.ndarray | None = None, n_samples: int = 200
     ) -> PoseTrajectory:
@@ -122,19 +142,7 @@ class PosePrimitives:
             ValueError: If the file is not a pose primitives file of a known version.
         """
         contents = read_npz(path)
-        try:
-            meta = json.loads(str(contents["pose_meta"]))
-        except (KeyError, json.JSONDecodeError):
-            raise ValueError(
-                f"{path}: no valid pose_meta entry; not a {POSE_FORMAT_NAME} file"
-            ) from None
-        if not isinstance(meta, dict) or meta.get("format") != POSE_FORMAT_NAME:
-            raise ValueError(f"{path}: format is {meta!r}; expected {POSE_FORMAT_NAME!r}")
-        if meta.get("version") != POSE_FORMAT_VERSION:
-            raise ValueError(
-                f"{path}: pose format version {meta.get('version')!r} is not supported; "
-                f"expected {POSE_FORMAT_VERSION}"
-            )
+        read_meta(contents, "pose_meta", POSE_FORMAT_NAME, POSE_FORMAT_VERSION, source=str(path))
         primitives = PrimitiveSet.from_arrays(contents, source=str(path))
         if "goal_orientations" not in contents:
             raise ValueError(f"{path}: missing entry 'goal_orientations'")
