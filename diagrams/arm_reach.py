@@ -233,7 +233,7 @@ def build_arm_diagram(
             builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration)
         )
         # the whole arm and the drawing plane, seen from the front left and above
-        set_camera(meshcat, target=(0.3, 0.0, 0.45), distance=1.9, azimuth_deg=35.0,
+        set_camera(meshcat, target=(0.25, 0.0, 0.42), distance=1.0, azimuth_deg=35.0,
                    elevation_deg=20.0)  # fmt: skip
     return ArmDiagram(
         diagram=builder.Build(),

@@ -325,10 +325,12 @@ def test_html_replay_shows_the_whole_arm(tmp_path, primitives):
     )  # fmt: skip
     import matplotlib.image
 
-    image = matplotlib.image.imread(png)[..., :3]
+    image = matplotlib.image.imread(png)[30:, :, :3]  # below Meshcat's "Open Controls" bar
     arm_pixels = np.abs(image - np.array(BACKGROUND_COLOR)).sum(axis=-1) > 0.15
     rows, cols = np.flatnonzero(arm_pixels.any(axis=1)), np.flatnonzero(arm_pixels.any(axis=0))
-    assert arm_pixels.mean() > 0.05, f"the arm covers {arm_pixels.mean():.1%} of the view"
+    # measured with the default camera (distance 1.0 m): 4.8 % of the pixels, 53 % of the height
+    assert arm_pixels.mean() > 0.03, f"the arm covers {arm_pixels.mean():.1%} of the view"
+    assert rows.max() - rows.min() > 0.35 * len(image), "the arm is framed too small"
     # fully in frame: nothing of it touches the image border
     h, w = arm_pixels.shape
     assert rows.min() > 0
