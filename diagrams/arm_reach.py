@@ -112,10 +112,14 @@ def box_across_path(
 
 
 def moving_box(primitives: PosePrimitives, *, speed: float = 0.03) -> Polytope:
-    """The box of :func:`box_across_path`, starting 8 cm lower and rising at ``speed`` m/s."""
+    """The box of :func:`box_across_path`, starting 8 cm to the left (+y) and moving right.
+
+    At ``speed`` m/s along -y it passes its static place at 0.08 / speed s (2.7 s of the
+    ~4.7 s motion), sweeping across the demonstrated path.
+    """
     box = box_across_path(primitives)
-    start = Polytope(box.normals, box.offsets + box.normals @ np.array([0.0, 0.0, -0.08]))
-    return Polytope(start.normals, start.offsets, [0.0, 0.0, speed])
+    start = Polytope(box.normals, box.offsets + box.normals @ np.array([0.0, 0.08, 0.0]))
+    return Polytope(start.normals, start.offsets, [0.0, -speed, 0.0])
 
 
 def scenario_obstacles(primitives: PosePrimitives, obstacle: str) -> tuple[Polytope, ...]:

@@ -201,7 +201,8 @@ plt.show()
 # %% [markdown]
 # ## 5 · A moving obstacle
 #
-# The same box, starting 8 cm lower and rising at 3 cm/s; the extractor casts the rays
+# The same box, starting 8 cm to the left and moving right at 3 cm/s across the path; the
+# extractor casts the rays
 # against the box at each step's time, exactly as in 2-D.
 
 # %%

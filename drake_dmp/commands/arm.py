@@ -21,7 +21,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--obstacle",
         default="box",
         choices=("none", "box", "moving"),
-        help="no obstacle, a box across the demonstrated path, or that box rising (default box)",
+        help="no obstacle, a box across the demonstrated path, or that box moving across it "
+        "(default box)",
     )
     parser.add_argument(
         "--start",
