@@ -83,13 +83,7 @@ class ArmSettings:
 @functools.cache
 def arm_primitives(shape: str = "Sshape", n_basis: int = 7, seed: int = 0) -> PosePrimitives:
     """Pose primitives learned from :func:`~drake_dmp.arm.demonstrations.arm_demonstrations`."""
-    import warnings
-
-    from drake_dmp.demonstrations.recordings import DemonstrationWarning
-
-    with warnings.catch_warnings():  # LASA demonstrations end moving (6-26 % of peak speed)
-        warnings.simplefilter("ignore", DemonstrationWarning)
-        return learn_poses(arm_demonstrations(shape, seed=seed), n_basis)
+    return learn_poses(arm_demonstrations(shape, seed=seed), n_basis)
 
 
 def box_across_path(

@@ -214,6 +214,7 @@ def test_status_counter_and_obstacle_geometry():
 # -- demonstrations ------------------------------------------------------------------------------
 def test_arm_demonstrations_on_the_plane():
     demos = arm_demonstrations("Sshape", max_tilt=0.4, seed=3)
+    assert not demos.ends_at_rest  # LASA ends in motion: preprocessing logs, does not warn
     P = np.vstack([d.positions for d in demos])
     np.testing.assert_array_equal(P[:, 0], PLANE_X)
     assert np.max(P.max(axis=0) - P.min(axis=0)) == pytest.approx(SHAPE_SIZE)

@@ -138,8 +138,9 @@ def test_save_load_roundtrip(tmp_path, learned):
     back = PosePrimitives.load(path)
     np.testing.assert_array_equal(back.goal_orientations, learned.goal_orientations)
     np.testing.assert_array_equal(back.primitives.weights, learned.primitives.weights)
-    # the tangent primitives load as ordinary primitives
-    assert PrimitiveSet.load(path).dof_names == ("x", "y", "z", "rx", "ry", "rz")
+    # a primitives file holds nothing else: the pose file is not one
+    with pytest.raises(ValueError, match=r"unknown arrays \['goal_orientations', 'pose_meta'\]"):
+        PrimitiveSet.load(path)
     learned.primitives.save(tmp_path / "plain.npz")
     with pytest.raises(ValueError, match="no 'pose_meta' entry; not a drake-dmp-pose-primitives"):
         PosePrimitives.load(tmp_path / "plain.npz")
@@ -198,3 +199,13 @@ def test_generalize_pose_argument_errors(learned):
         generalize_pose(learned, GOAL_P, GOAL_Q, tangent_velocity=np.zeros(2))
     with pytest.raises(TypeError, match="primitives must be PosePrimitives"):
         generalize_pose(learned.primitives, GOAL_P, GOAL_Q)
+
+
+def test_ends_at_rest_flag(demos):
+    with pytest.raises(TypeError, match="ends_at_rest must be a bool; got str"):
+        PoseDemonstrationSet(list(demos), ends_at_rest="no")
+    assert (
+        not PoseDemonstrationSet(list(demos), ends_at_rest=False)
+        .tangent_set([d.quaternions[-1] for d in demos])
+        .ends_at_rest
+    )

@@ -26,14 +26,12 @@
 
 # %%
 import os
-import warnings
 
 import matplotlib.pyplot as plt
 import numpy as np
 
 from drake_dmp.arm.demonstrations import TOOL_ORIENTATION, arm_demonstrations
 from drake_dmp.demonstrations.poses import PoseDemonstration, PoseDemonstrationSet
-from drake_dmp.demonstrations.recordings import DemonstrationWarning
 from drake_dmp.diagrams.arm_reach import arm_primitives, build_arm_diagram, scenario_obstacles
 from drake_dmp.diagrams.arm_runs import run_arm, start_poses
 from drake_dmp.learning.poses import learn_poses
@@ -123,14 +121,14 @@ print(
 
 # %%
 flipped = PoseDemonstrationSet(
-    [PoseDemonstration(x.times, x.positions, -x.quaternions) for x in demos][:3]
+    [PoseDemonstration(x.times, x.positions, -x.quaternions) for x in demos][:3],
+    ends_at_rest=False,  # LASA ends in motion
 )
 same = PoseDemonstrationSet(
-    [PoseDemonstration(x.times, x.positions, x.quaternions) for x in demos][:3]
+    [PoseDemonstration(x.times, x.positions, x.quaternions) for x in demos][:3],
+    ends_at_rest=False,
 )
-with warnings.catch_warnings():  # LASA demonstrations end moving: preprocess warns
-    warnings.simplefilter("ignore", DemonstrationWarning)
-    a, b = learn_poses(flipped, 5), learn_poses(same, 5)
+a, b = learn_poses(flipped, 5), learn_poses(same, 5)
 print("weights identical:", np.array_equal(a.primitives.weights, b.primitives.weights))
 
 # %% [markdown]

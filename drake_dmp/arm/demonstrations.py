@@ -72,7 +72,7 @@ def arm_demonstrations(shape: str, *, max_tilt: float = 0.4, seed: int = 0) -> P
         start = multiply(TOOL_ORIENTATION, exp_map(tilt * axis))
         q = minimum_jerk_slerp(demo.times, start, TOOL_ORIENTATION, duration=demo.duration)
         out.append(PoseDemonstration(demo.times, lasa_to_plane(demo.positions, scale, center), q))
-    return PoseDemonstrationSet(out)
+    return PoseDemonstrationSet(out, ends_at_rest=False)  # LASA ends in motion
 
 
 def shape_placement(shape: str) -> tuple[float, np.ndarray]:

@@ -97,9 +97,20 @@ class PoseDemonstration:
 
 
 class PoseDemonstrationSet:
-    """D pose demonstrations, each with its own time vector."""
+    """D pose demonstrations, each with its own time vector.
 
-    def __init__(self, demonstrations: Sequence[PoseDemonstration]) -> None:
+    Args:
+        demonstrations: The D demonstrations.
+        ends_at_rest: Whether the recordings end at rest (see :class:`DemonstrationSet`;
+            False for data ending in motion by design, such as LASA shapes).
+    """
+
+    def __init__(
+        self, demonstrations: Sequence[PoseDemonstration], *, ends_at_rest: bool = True
+    ) -> None:
+        if not isinstance(ends_at_rest, bool | np.bool_):
+            raise TypeError(f"ends_at_rest must be a bool; got {type(ends_at_rest).__name__}")
+        self.ends_at_rest = bool(ends_at_rest)
         demos = tuple(demonstrations)
         if not demos:
             raise ValueError("demonstrations is empty; expected at least one PoseDemonstration")
@@ -116,6 +127,8 @@ class PoseDemonstrationSet:
         times_list: Sequence[np.ndarray],
         positions_list: Sequence[np.ndarray],
         quaternions_list: Sequence[np.ndarray],
+        *,
+        ends_at_rest: bool = True,
     ) -> PoseDemonstrationSet:
         """Build a set from D arrays each of times (T_d,), positions (T_d, 3), quaternions (T_d, 4).
 
@@ -134,7 +147,7 @@ class PoseDemonstrationSet:
                 demos.append(PoseDemonstration(t, p, q))
             except ValueError as err:
                 raise ValueError(f"demonstration {d}: {err}") from err
-        return cls(demos)
+        return cls(demos, ends_at_rest=ends_at_rest)
 
     @property
     def n_demos(self) -> int:
@@ -158,6 +171,7 @@ class PoseDemonstrationSet:
         return DemonstrationSet(
             [demo.tangent(c) for demo, c in zip(self._demos, centers, strict=True)],
             dof_names=POSE_DOF_NAMES,
+            ends_at_rest=self.ends_at_rest,
         )
 
 

@@ -4,8 +4,7 @@ A :class:`PosePrimitives` holds the six-DoF primitives (``x, y, z, rx, ry, rz``;
 :mod:`drake_dmp.demonstrations.poses`) and the goal orientation g_d (D, 4) that is the chart of each
 demonstration. Positions are in the demonstrations' units, tangent coordinates in rad.
 
-File format: the arrays and ``meta`` of :meth:`PrimitiveSet.save` (so
-:meth:`PrimitiveSet.load` reads the tangent primitives of a pose file), plus
+File format: the arrays and ``meta`` of :meth:`PrimitiveSet.save` plus
 ``goal_orientations`` (D, 4) and ``pose_meta``, the JSON string
 ``{"format": "drake-dmp-pose-primitives", "version": 1}``.
 """
@@ -143,7 +142,9 @@ class PosePrimitives:
         """
         contents = read_npz(path)
         read_meta(contents, "pose_meta", POSE_FORMAT_NAME, POSE_FORMAT_VERSION, source=str(path))
-        primitives = PrimitiveSet.from_arrays(contents, source=str(path))
+        primitives = PrimitiveSet.from_arrays(
+            contents, source=str(path), extra=("pose_meta", "goal_orientations")
+        )
         if "goal_orientations" not in contents:
             raise ValueError(f"{path}: missing entry 'goal_orientations'")
         try:
