@@ -48,8 +48,13 @@ from drake_dmp.systems import (
     GeneralizedDmp,
     ObstacleConstraintExtractor,
 )
+from drake_dmp.systems.status import INVALID_INPUT, STATUS_CODES
 
 DT = 0.01  #: MPC and IK period (s).
+_BY_CODE = {code: status.value for status, code in STATUS_CODES.items()}
+_BY_CODE[INVALID_INPUT] = "invalid_input"
+#: Names of the MPC controller's status codes 0, 1, ... (``drake_dmp.systems.status``).
+MPC_STATUS_NAMES = tuple(_BY_CODE.get(c, f"code_{c}") for c in range(max(_BY_CODE) + 1))
 OBSTACLES = ("none", "box", "moving")
 #: Workspace box of the end effector (m): in front of the robot, above the base.
 WORKSPACE = (np.array([0.3, -0.35, 0.25]), np.array([0.7, 0.35, 0.85]))
@@ -223,7 +228,7 @@ def build_arm_diagram(
         "command": LogVectorOutput(pose_command.GetOutputPort("pose"), builder, DT),
         "ik_status": LogVectorOutput(diff_ik.GetOutputPort("status"), builder, DT),
     }
-    mpc_counter = builder.AddSystem(StatusCounter(4, 2, dt=DT))
+    mpc_counter = builder.AddSystem(StatusCounter(len(MPC_STATUS_NAMES), 2, dt=DT))
     builder.Connect(controller.GetOutputPort("status"), mpc_counter.GetInputPort("status"))
     visualizer = None
     if meshcat is not None:

@@ -26,14 +26,11 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_dmp.arm.diff_ik import STATUS_NAMES
 from drake_dmp.arm.ik import solve_pose_ik
 from drake_dmp.arm.plant import add_panda
-from drake_dmp.diagrams.arm_reach import ArmDiagram
+from drake_dmp.diagrams.arm_reach import MPC_STATUS_NAMES, ArmDiagram
 from drake_dmp.learning.poses import PosePrimitives
 from drake_dmp.model.orientation import angle_between, exp_map, from_tangent, multiply
 from drake_dmp.online.obstacles import Polytope
 from drake_dmp.online.poses import tangent_start
-from drake_dmp.systems.status import STATUS_CODES
-
-MPC_STATUS_NAMES = tuple(s.value for s in sorted(STATUS_CODES, key=STATUS_CODES.get))
 
 
 @dataclass(frozen=True)
