@@ -81,18 +81,19 @@ def run(args: argparse.Namespace) -> int:
     results = []
     print(
         f"{'start':<10} {'pos mm':>7} {'ori deg':>7} {'min sd mm':>9} {'joint viol':>10} "
-        f"{'IK not following':>16} {'MPC fallbacks':>13} {'realtime':>8}"
+        f"{'IK not following':>16} {'MPC fallbacks':>13} {'blocked':>7} {'realtime':>8}"
     )
     for i, start in enumerate(starts):
         r = run_arm(ad, start, t_end=args.t_end, clearance=clearance, record=i == 0)
         results.append(r)
         sd = "-" if r.min_obstacle_distance is None else f"{1e3 * r.min_obstacle_distance:.1f}"
         ik_bad = sum(v for k, v in r.ik_status_counts.items() if k != "following")
-        mpc_bad = sum(v for k, v in r.mpc_status_counts.items() if k != "solved")
+        counts = r.mpc_status_counts  # BLOCKED steps are solved (the goal is behind a face)
+        mpc_bad = sum(v for k, v in counts.items() if k not in ("solved", "blocked"))
         print(
             f"{start.name:<10} {1e3 * r.final_position_error:>7.2f} "
             f"{r.final_orientation_error_deg:>7.3f} {sd:>9} {r.max_joint_limit_violation:>10.3f} "
-            f"{ik_bad:>16d} {mpc_bad:>13d} {r.realtime_factor:>8.2f}"
+            f"{ik_bad:>16d} {mpc_bad:>13d} {counts.get('blocked', 0):>7d} {r.realtime_factor:>8.2f}"
         )
     if args.html is not None:
         write_html(ad, args.html)
