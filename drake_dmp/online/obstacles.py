@@ -1,4 +1,4 @@
-"""Convex polytope obstacles (H-representation) for the point-robot case, and the ray cast (16).
+"""Convex polytope obstacles (H-representation) in any dimension, and the ray cast (16).
 
 Notation (F = dimension, H = number of faces):
 
@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.optimize as so
-from scipy.spatial import ConvexHull
+from scipy.spatial import ConvexHull, HalfspaceIntersection
 
 logger = logging.getLogger(__name__)
 
@@ -96,6 +96,74 @@ class Polytope:
         return cls(normals, offsets, velocity)
 
     @classmethod
+    def from_points(cls, points: np.ndarray, *, velocity: np.ndarray | None = None) -> Polytope:
+        """Convex hull of points in any dimension F ≥ 2 (Qhull); coplanar facets are merged.
+
+        Qhull triangulates the hull's facets (a cube's 6 faces come out as 12 triangles);
+        facets with the same plane (normals within 1e-9, offsets within 1e-9 of the point
+        cloud's size) become one face, so every face of the result is a distinct plane.
+
+        Args:
+            points: (K, F) points spanning F dimensions (K ≥ F + 1); interior points are
+                dropped.
+            velocity: Optional (F,) constant velocity.
+
+        Raises:
+            ValueError: For a wrong shape, non-finite points, or points in a lower-dimensional
+                subspace.
+        """
+        V = np.asarray(points, dtype=float)
+        if V.ndim != 2 or V.shape[1] < 2 or V.shape[0] < V.shape[1] + 1:
+            raise ValueError(f"points must have shape (K >= F + 1, F >= 2); got {V.shape}")
+        if not np.all(np.isfinite(V)):
+            raise ValueError("points must be finite")
+        try:
+            hull = ConvexHull(V)
+        except Exception as exc:  # QhullError: flat or degenerate point set
+            raise ValueError(
+                f"points must span {V.shape[1]} dimensions; got a degenerate set of {len(V)}"
+            ) from exc
+        scale = 1.0 + float(np.max(np.abs(V)))
+        faces: list[np.ndarray] = []
+        for eq in hull.equations:  # [n, c] with n·x + c ≤ 0 inside, |n| = 1
+            if not any(
+                np.abs(f[:-1] - eq[:-1]).max() < 1e-9 and abs(f[-1] - eq[-1]) < 1e-9 * scale
+                for f in faces
+            ):
+                faces.append(eq)
+        E = np.array(faces)
+        return cls(E[:, :-1], -E[:, -1], velocity)
+
+    @classmethod
+    def oriented_box(
+        cls,
+        center: np.ndarray,
+        half_extents: np.ndarray,
+        rotation: np.ndarray | None = None,
+        *,
+        velocity: np.ndarray | None = None,
+    ) -> Polytope:
+        """Box ``{c + R y : |y_i| ≤ a_i}`` in any dimension; faces ``[+R e_i..., -R e_i...]``.
+
+        Args:
+            center: (F,) centre c.
+            half_extents: (F,) positive half side lengths a.
+            rotation: (F, F) rotation R whose columns are the box axes (default identity).
+            velocity: Optional (F,) constant velocity.
+        """
+        c = np.asarray(center, dtype=float).reshape(-1)
+        a = np.asarray(half_extents, dtype=float).reshape(-1)
+        if a.shape != c.shape or not np.all(a > 0):
+            raise ValueError(
+                f"half_extents must be {c.shape[0]} positive numbers; got {a.tolist()}"
+            )
+        R = np.eye(c.size) if rotation is None else np.asarray(rotation, dtype=float)
+        if R.shape != (c.size, c.size) or not np.allclose(R.T @ R, np.eye(c.size), atol=1e-9):
+            raise ValueError(f"rotation must be an orthonormal ({c.size}, {c.size}) matrix")
+        N = np.vstack([R.T, -R.T])
+        return cls(N, N @ c + np.r_[a, a], velocity)
+
+    @classmethod
     def box(
         cls, lower: np.ndarray, upper: np.ndarray, *, velocity: np.ndarray | None = None
     ) -> Polytope:
@@ -140,10 +208,78 @@ class Polytope:
         return self.normals.shape[0]
 
     def at_time(self, t: float) -> Polytope:
-        """The obstacle translated to time ``t`` (offsets ``b + N v t``), same velocity."""
-        return Polytope(
-            self.normals, self.offsets + self.normals @ self.velocity * t, self.velocity
-        )
+        """The obstacle translated to time ``t`` (offsets ``b + N v t``), same velocity.
+
+        A static obstacle returns itself. A translate of a valid polytope is valid, so the
+        copy skips the construction checks (the extractor calls this every step and face).
+        """
+        if not np.any(self.velocity):
+            return self
+        moved = object.__new__(Polytope)
+        offsets = self.offsets + self.normals @ self.velocity * t
+        offsets.setflags(write=False)
+        for name, value in (("normals", self.normals), ("offsets", offsets)):
+            object.__setattr__(moved, name, value)
+        object.__setattr__(moved, "velocity", self.velocity)
+        return moved
+
+    def vertices(self) -> np.ndarray:
+        """The vertices (V, F) of a bounded polytope (scipy's half-space intersection).
+
+        Raises:
+            ValueError: If the polytope is unbounded or has no interior.
+        """
+        x0 = _chebyshev_center(self.normals, self.offsets)
+        if x0 is None:
+            raise ValueError("vertices need a bounded polytope with an interior")
+        hs = HalfspaceIntersection(np.column_stack([self.normals, -self.offsets]), x0)
+        V = hs.intersections
+        keep = np.ones(len(V), dtype=bool)
+        for i in range(len(V)):  # a vertex where more than F faces meet appears repeatedly
+            if keep[i]:
+                keep[i + 1 :] &= np.linalg.norm(V[i + 1 :] - V[i], axis=1) > 1e-9
+        return V[keep]
+
+    def inflated(self, distance: float) -> Polytope:
+        """Every face moved out by ``distance`` ≥ 0 (offsets ``b + distance``).
+
+        The result contains every point within ``distance`` of the obstacle (the Minkowski
+        sum with a ball, whose rounded edges it replaces by sharp ones), so keeping a point
+        outside it keeps the point at least ``distance`` from the obstacle: a clearance for
+        a robot body around the controlled point, for every face the ray cast (16) picks.
+        """
+        if not (np.isfinite(distance) and distance >= 0):
+            raise ValueError(f"distance must be a finite number >= 0; got {distance}")
+        return Polytope(self.normals, self.offsets + float(distance), self.velocity)
+
+    def embed(self, dim: int, indices) -> Polytope:
+        """This obstacle on the coordinates ``indices`` of a ``dim``-dimensional space.
+
+        The lifted set is ``{q ∈ R^dim : q[indices] ∈ self}`` (unbounded along the other
+        coordinates): e.g. a 3-D box on the position DoF x, y, z of a six-DoF pose
+        ``[x, y, z, r1, r2, r3]``. Distances, ray casts (16) and constraints are those of the
+        original obstacle; the constraint normals are zero on the other coordinates.
+
+        Args:
+            dim: Dimension of the new space (≥ F).
+            indices: F distinct coordinates in ``range(dim)``, in the obstacle's order.
+        """
+        idx = np.asarray(indices, dtype=int).reshape(-1)
+        if (
+            idx.shape != (self.dim,)
+            or len(set(idx.tolist())) != self.dim
+            or np.any(idx < 0)
+            or np.any(idx >= dim)
+        ):
+            raise ValueError(
+                f"indices must be {self.dim} distinct coordinates in [0, {dim}); "
+                f"got {np.asarray(indices).tolist()}"
+            )
+        N = np.zeros((self.n_faces, dim))
+        N[:, idx] = self.normals
+        v = np.zeros(dim)
+        v[idx] = self.velocity
+        return Polytope(N, self.offsets, v)
 
     def paper_form(self) -> tuple[np.ndarray, np.ndarray]:
         """The paper's ``(h, e)`` = ``(-normals, offsets)``: obstacle ``{q : h_hᵀq + e_h ≥ 0}``."""
@@ -204,6 +340,21 @@ def _least_distance(N: np.ndarray, b: np.ndarray, q: np.ndarray) -> np.ndarray |
     if np.linalg.norm(r) < 1e-12:
         return None
     return -r[:-1] / r[-1]
+
+
+def _chebyshev_center(N: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    """Centre of the largest ball in ``{N q ≤ b}`` (an LP), or None if unbounded or flat."""
+    F = N.shape[1]
+    res = so.linprog(
+        np.r_[np.zeros(F), -1.0],
+        A_ub=np.column_stack([N, np.linalg.norm(N, axis=1)]),
+        b_ub=b,
+        bounds=[(None, None)] * F + [(0.0, None)],
+        method="highs",
+    )
+    if res.status != 0 or res.x[-1] <= 1e-12:
+        return None
+    return res.x[:F]
 
 
 @dataclass(frozen=True)
