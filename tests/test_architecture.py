@@ -95,16 +95,17 @@ assert not any(m == "pydrake" or m.startswith("pydrake.") for m in sys.modules)
 
 
 def test_core_imports_without_pydrake():
+    # -P: the checkout (cwd) must not shadow the installed package, which holds diagrams/models
     modules = _pure_modules()
     assert len(modules) > 20
     out = subprocess.run(
-        [sys.executable, "-c", BLOCK_PYDRAKE, *modules],
+        [sys.executable, "-P", "-c", BLOCK_PYDRAKE, *modules],
         capture_output=True, text=True, check=False,
     )  # fmt: skip
     assert out.returncode == 0, out.stderr
     # the loader itself works: the same check fails for a module that needs pydrake
     bad = subprocess.run(
-        [sys.executable, "-c", BLOCK_PYDRAKE, "drake_dmp.systems"],
+        [sys.executable, "-P", "-c", BLOCK_PYDRAKE, "drake_dmp.systems"],
         capture_output=True, text=True, check=False,
     )  # fmt: skip
     assert bad.returncode != 0
