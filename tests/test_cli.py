@@ -7,6 +7,7 @@ subprocess (the console script's own exit code and stderr).
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -68,6 +69,9 @@ def _usage_error(argv, capsys):
 @pytest.mark.parametrize(("argv", "expected"), BAD, ids=[" ".join(a) for a, _ in BAD])
 def test_bad_option_is_one_line_and_exit_2(argv, expected, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # nothing may be written, but never into the repository
+    monkeypatch.setenv(
+        "DRAKE_DMP_TUTORIALS", str(Path(__file__).resolve().parents[1] / "tutorials")
+    )
     code, err = _usage_error(argv, capsys)
     assert code == 2
     lines = err.strip().splitlines()

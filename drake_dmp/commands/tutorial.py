@@ -19,13 +19,28 @@ from pathlib import Path
 
 from drake_dmp.argtypes import UsageError, output_file
 
-#: The tutorials of a source checkout (next to the package).
-DIRECTORY = Path(__file__).resolve().parents[2] / "tutorials"
+#: The tutorials of a source checkout next to the package (an editable install).
+PACKAGE_CHECKOUT = Path(__file__).resolve().parents[2] / "tutorials"
+
+
+def tutorials_directory() -> Path:
+    """``$DRAKE_DMP_TUTORIALS``, else ``tutorials/`` next to the package, else in the cwd.
+
+    A plain ``pip install .`` installs the package without the notebooks; run the command
+    from the source checkout then, or point ``DRAKE_DMP_TUTORIALS`` at the folder.
+    """
+    env = os.environ.get("DRAKE_DMP_TUTORIALS")
+    if env:
+        return Path(env)
+    for folder in (PACKAGE_CHECKOUT, Path.cwd() / "tutorials"):
+        if any(folder.glob("*.ipynb")):
+            return folder
+    return PACKAGE_CHECKOUT
 
 
 def notebooks() -> dict[str, Path]:
     """Tutorial stem -> notebook path (empty outside a source checkout)."""
-    return {p.stem: p for p in sorted(DIRECTORY.glob("*.ipynb"))}
+    return {p.stem: p for p in sorted(tutorials_directory().glob("*.ipynb"))}
 
 
 def find(name: str) -> Path:
@@ -36,7 +51,9 @@ def find(name: str) -> Path:
     """
     found = notebooks()
     if not found:
-        raise UsageError(f"no tutorials in {DIRECTORY} (they ship with a source checkout)")
+        raise UsageError(
+            f"no tutorials in {PACKAGE_CHECKOUT} or ./tutorials (run it from the source checkout)"
+        )
     hits = [p for stem, p in found.items() if name in (stem, *stem.split("_", 1))]
     if len(hits) != 1:
         raise UsageError(f"unknown tutorial {name!r}; expected one of: {', '.join(found)}")

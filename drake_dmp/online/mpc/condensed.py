@@ -330,10 +330,9 @@ class CondensedFormulation:
                     yield f, None, -1, 0.0  # contradictory bounds: infeasible, not solved
                     continue
                 A, sc = normalise_rows(A, lo, hi, self.nly)
-                problems = self.problems if kind == "bounded" else self.free_problems
-                if (f,) not in problems:
-                    problems[(f,)] = DaqpProblem((f,), self.settings)
-                x, flag, t = problems[(f,)].solve(
+                # a fresh model: a kept one's factorisation history (updated from another
+                # Context's data) changed results in the last digits; these solves are rare
+                x, flag, t = DaqpProblem((f,), self.settings).solve(
                     (kind, f), ws, H, fv, A, hi, lo, scale=sc, dHf=(self.dH_y, self.df_y)
                 )
                 if x is not None:
