@@ -52,6 +52,26 @@ def test_import_contracts_kept(staged):
     assert "2 kept, 0 broken" in out.stdout
 
 
+def test_import_contracts_kept_in_the_checkout():
+    """Plain ``lint-imports`` in the source checkout (diagrams is an optional layer there)."""
+    out = subprocess.run(
+        [_lint_imports()], cwd=ROOT, capture_output=True, text=True, check=False
+    )  # fmt: skip
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "2 kept, 0 broken" in out.stdout
+
+
+def test_diagrams_layer_checked_when_installed(staged, tmp_path):
+    """In the installed layout the diagrams layer is checked: importing a command breaks it."""
+    bad = tmp_path / "bad"
+    shutil.copytree(staged, bad)
+    with open(bad / "drake_dmp" / "diagrams" / "obstacle_2d.py", "a") as f:
+        f.write("\nfrom drake_dmp.commands import cli  # planted\n")
+    out = _run_lint(bad)
+    assert out.returncode != 0
+    assert "drake_dmp.diagrams.obstacle_2d -> drake_dmp.commands.cli" in out.stdout
+
+
 def test_import_contracts_catch_a_violation(staged, tmp_path):
     """The contracts can fail: a model module importing the online layer breaks them."""
     bad = tmp_path / "bad"
