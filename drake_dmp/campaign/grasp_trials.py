@@ -21,7 +21,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_dmp.campaign.config import GraspParams
-from drake_dmp.diagrams.grasp_runs import JointPush, run_grasp
+from drake_dmp.diagrams.grasp_runs import GraspCriteria, JointPush, run_grasp
 from drake_dmp.diagrams.grasping import MODES, GraspSettings
 from drake_dmp.hand.grasps import GRASP_TYPES, OBJECTS, START_NAMES, load_grasps
 from drake_dmp.hand.names import CONTROLLED_DOF_NAMES
@@ -127,13 +127,12 @@ def run(params: GraspParams, seed: int) -> dict:
     )  # fmt: skip
     missing = sorted(set(result.contact_fingers) - set(result.fingers_in_contact))
     finite = bool(np.all(np.isfinite(result.positions)))
-    ok = (
-        finite
-        and result.final_joint_error_rad < params.success_joint_error
-        and result.max_joint_limit_violation_rad < params.success_limit_violation
-        and result.object_displacement_m < params.success_displacement
-        and not missing
+    criteria = GraspCriteria(
+        max_final_error_rad=params.success_joint_error,
+        max_limit_violation_rad=params.success_limit_violation,
+        max_object_displacement_m=params.success_displacement,
     )
+    ok = finite and not result.failures(criteria)
     return {
         "grasp": trial.grasp,
         "object": trial.object,
