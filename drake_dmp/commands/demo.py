@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 from drake_dmp.argtypes import output_file
-from drake_dmp.commands.grasp import add_type_argument
+from drake_dmp.commands.grasp import add_mode_argument, add_type_argument
 from drake_dmp.hand.grasps import OBJECTS
 
 
@@ -35,13 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--fast", action="store_true", help="simulate as fast as possible (default: real time)"
     )
-    parser.add_argument(
-        "--mode",
-        choices=("open-loop", "closed-loop"),
-        default="open-loop",
-        help="open loop (the DS alone) or closed loop (the DS kept in a band around the "
-        "measured joints); default open-loop",
-    )
+    add_mode_argument(parser)
     add_type_argument(parser, default="tripod")
     parser.add_argument(
         "--object", choices=OBJECTS, default="large", help="cylinder: large 65 mm, small 33 mm"

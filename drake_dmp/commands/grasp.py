@@ -40,12 +40,8 @@ def add_type_argument(parser: argparse.ArgumentParser, **kwargs) -> None:
     )
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the ``grasp`` options."""
-    parser.add_argument("--list", action="store_true", help="list the grasp types and exit")
-    add_type_argument(parser)
-    parser.add_argument("--object", choices=OBJECTS, default="large", help="cylinder (65/33 mm)")
-    parser.add_argument("--start", choices=START_NAMES, default="open", help="start configuration")
+def add_mode_argument(parser: argparse.ArgumentParser) -> None:
+    """Add ``--mode`` (open or closed loop), shared with ``demo``."""
     parser.add_argument(
         "--mode",
         choices=("open-loop", "closed-loop"),
@@ -53,6 +49,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="open loop (the DS alone) or closed loop (the DS kept in a band around the "
         "measured joints); default open-loop",
     )
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``grasp`` options."""
+    parser.add_argument("--list", action="store_true", help="list the grasp types and exit")
+    add_type_argument(parser)
+    parser.add_argument("--object", choices=OBJECTS, default="large", help="cylinder (65/33 mm)")
+    parser.add_argument("--start", choices=START_NAMES, default="open", help="start configuration")
+    add_mode_argument(parser)
     parser.add_argument(
         "--generator",
         choices=("mpc", "generalized-dmp"),
