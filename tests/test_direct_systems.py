@@ -3,24 +3,16 @@ CanonicalSystem.set_phase, DmpMpc.step_from_memory and (slow) solve_grasp."""
 
 import numpy as np
 import pytest
+from planar import GOAL
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_dmp import learn
-from drake_dmp.demonstrations.synthetic import minimum_jerk_set
 from drake_dmp.online.generalization import generalize
 from drake_dmp.online.mpc import DmpMpc, MpcMemory
 from drake_dmp.online.obstacles import Polytope
 from drake_dmp.systems import CanonicalSystem, DmpBank, GeneralizedDmp
 
-STARTS = np.array([[0.0, 0.0], [0.2, 0.5], [0.5, 0.1], [-0.2, 0.3], [0.3, -0.2], [0.1, 0.6]])
-GOAL = np.array([1.0, 1.0])
 DT = 0.01
-
-
-@pytest.fixture(scope="module")
-def primitives():
-    return learn(minimum_jerk_set(STARTS, GOAL, duration=1.0), 5, optimize_basis=False)
 
 
 # -- CanonicalSystem.set_phase -----------------------------------------------------------------

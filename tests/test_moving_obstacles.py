@@ -3,26 +3,12 @@ obstacle's frame checked against the motions themselves."""
 
 import numpy as np
 import pytest
+from planar import GOAL, start_state
 
-from drake_dmp import learn
-from drake_dmp.demonstrations.synthetic import minimum_jerk_set
 from drake_dmp.online.mpc import DmpMpc, MpcStatus
 from drake_dmp.online.obstacles import Polytope
 
-STARTS = np.array([[0.0, 0.0], [0.2, 0.5], [0.5, 0.1], [-0.2, 0.3], [0.3, -0.2], [0.1, 0.6]])
-GOAL = np.array([1.0, 1.0])
 DT = 0.01
-
-
-@pytest.fixture(scope="module")
-def primitives():
-    return learn(minimum_jerk_set(STARTS, GOAL, duration=1.0), 5, optimize_basis=False)
-
-
-def _start(primitives, d):
-    x0 = primitives.initial_states[:, d].copy()
-    x0[:, 0] += GOAL
-    return x0
 
 
 def _min_distance(box, trajectory):
@@ -35,7 +21,7 @@ def _min_distance(box, trajectory):
 @pytest.mark.parametrize("velocity", [[0.0, -0.5], [0.5, 0.0], [0.4, -0.4]])
 def test_moving_obstacle_on_the_free_path_is_avoided(primitives, velocity):
     """A box that crosses the free run's position at t = 0.5 s (it would collide)."""
-    x0 = _start(primitives, 1)
+    x0 = start_state(primitives, 1)
     free = DmpMpc(primitives, dt=DT, horizon=5, goal=GOAL).run(x0, 150)
     v = np.asarray(velocity)
     at_half = free.trajectory.positions[50] - v * 0.5  # the box's centre at t = 0
@@ -75,7 +61,7 @@ def test_cast_face_is_where_the_motions_meet(primitives, side):
     """The face kept for time k+1+P is where the planned end state, moving on, meets the
     moving box (16): a box coming across the path from one side is hit on the face
     facing the path, although the end state's own velocity points past it."""
-    x0 = _start(primitives, 1)
+    x0 = start_state(primitives, 1)
     mpc = DmpMpc(primitives, dt=DT, horizon=5, goal=GOAL)
     first, _ = mpc.step_from_memory(mpc.initial_memory(), 0, x0)
     q_end, v_end = first.end_state[:, 0], first.end_state[:, 1]

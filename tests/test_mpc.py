@@ -4,9 +4,8 @@ import logging
 
 import numpy as np
 import pytest
+from planar import GOAL, make_mpc, start_state
 
-from drake_dmp import learn
-from drake_dmp.demonstrations.synthetic import minimum_jerk_set
 from drake_dmp.online.generalization import generalize
 from drake_dmp.online.mpc import (
     DmpMpc,
@@ -20,27 +19,7 @@ from drake_dmp.online.obstacles import Polytope
 from drake_dmp.online.qp import QpStatus
 from drake_dmp.online.references import ReferenceTable
 
-STARTS = np.array([[0.0, 0.0], [0.2, 0.5], [0.5, 0.1], [-0.2, 0.3], [0.3, -0.2], [0.1, 0.6]])
-GOAL = np.array([1.0, 1.0])
 N_STEPS = 150  # 1.5 s at 100 Hz
-
-
-def _mpc(name, primitives, **options):
-    """The condensed formulation, or the sparse one on backend ``name``."""
-    if name == "condensed":
-        return DmpMpc(primitives, **options)
-    return DmpMpc(primitives, formulation="sparse", backend=name, **options)
-
-
-@pytest.fixture(scope="module")
-def primitives():
-    return learn(minimum_jerk_set(STARTS, GOAL, duration=1.0), 5, optimize_basis=False)
-
-
-def _start(primitives, d):
-    x0 = primitives.initial_states[:, d].copy()
-    x0[:, 0] += GOAL
-    return x0
 
 
 def test_prediction_matrices_match_simulation():
@@ -70,7 +49,7 @@ def test_prediction_matrices_match_simulation():
 @pytest.mark.parametrize("d", [0, 3])
 def test_unconstrained_equals_projector_ds(primitives, d):
     """The paper's claim: without active constraints the MPC reproduces the DS (8)."""
-    x0 = _start(primitives, d)
+    x0 = start_state(primitives, d)
     roll = DmpMpc(primitives, dt=0.01, horizon=10, goal=GOAL).run(x0, N_STEPS)
     ds = generalize(primitives, x0[:, 0], x0[:, 1], goal=GOAL, t_end=1.5)
     assert set(roll.statuses) == {MpcStatus.SOLVED}
@@ -86,7 +65,7 @@ def test_outside_hull_close_to_projector_ds(primitives):
 
 
 def test_inactive_coupling_equals_decoupled(primitives):
-    x0 = _start(primitives, 2)
+    x0 = start_state(primitives, 2)
     far = StateConstraint(np.array([1.0, 1.0]), -50.0)  # q_x + q_y <= 50: never binding
     coupled = DmpMpc(primitives, dt=0.01, horizon=10, goal=GOAL, constraints=[far])
     free = DmpMpc(primitives, dt=0.01, horizon=10, goal=GOAL)
@@ -96,7 +75,7 @@ def test_inactive_coupling_equals_decoupled(primitives):
 
 def test_half_plane_holds_then_releases(primitives):
     """Fig. 10 setting: q_y <= 0.55 until t = 0.7 s, then convergence to the goal."""
-    x0 = _start(primitives, 1)
+    x0 = start_state(primitives, 1)
     con = StateConstraint(np.array([0.0, 1.0]), -0.55, t_end=0.7)
     mpc = DmpMpc(primitives, dt=0.01, horizon=10, goal=GOAL, constraints=[con])
     roll = mpc.run(x0, 200)
@@ -110,7 +89,7 @@ def test_half_plane_holds_then_releases(primitives):
 
 def test_obstacle_avoided(primitives):
     box = Polytope.box([0.45, 0.55], [0.7, 0.8])
-    x0 = _start(primitives, 1)
+    x0 = start_state(primitives, 1)
     free = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL).run(x0, N_STEPS)
     assert np.min(box.signed_distance(free.trajectory.positions)) < 0  # would collide
     mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, obstacles=[box])
@@ -122,7 +101,7 @@ def test_obstacle_avoided(primitives):
 
 def test_moving_obstacle_avoided(primitives):
     box = Polytope.box([0.45, 1.1], [0.7, 1.35], velocity=[0.0, -0.5])
-    x0 = _start(primitives, 1)
+    x0 = start_state(primitives, 1)
     roll = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, obstacles=[box]).run(x0, N_STEPS)
     t = roll.trajectory.times
     dist = [
@@ -134,7 +113,7 @@ def test_moving_obstacle_avoided(primitives):
 
 @pytest.mark.parametrize("coupled", [False, True])
 def test_limits_hold(primitives, coupled):
-    x0 = _start(primitives, 3)  # starts at q_x = -0.2
+    x0 = start_state(primitives, 3)  # starts at q_x = -0.2
     free = DmpMpc(primitives, dt=0.01, horizon=10, goal=GOAL).run(x0, N_STEPS)
     v_free = np.abs(free.trajectory.velocities).max()
     lim = np.array([[-0.3, 0.9], [-np.inf, np.inf]])
@@ -186,7 +165,7 @@ def test_contradictory_constraints_fall_back(primitives):
     a = StateConstraint(np.array([1.0, 0.0]), -0.5)  # q_x <= 0.5
     b = StateConstraint(np.array([-1.0, 0.0]), 0.7)  # q_x >= 0.7
     mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, constraints=[a, b])
-    roll = mpc.run(_start(primitives, 0), 30)
+    roll = mpc.run(start_state(primitives, 0), 30)
     assert np.all(np.isfinite(roll.trajectory.positions))
     assert MpcStatus.SOLVED not in roll.statuses
     assert all(s.qp_status.name in ("INFEASIBLE", "MAX_ITER", "FAILED") for s in roll.steps)
@@ -195,7 +174,7 @@ def test_contradictory_constraints_fall_back(primitives):
 def test_infeasible_rows_break_least_and_report_it(primitives):
     """Contradictory rows: the softened step breaks them by exactly the gap, and says so."""
     mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, n_extra_constraints=2)
-    x0 = _start(primitives, 0)
+    x0 = start_state(primitives, 0)
     first = mpc.step(0, x0)
     Hx = np.zeros((5, 2, 2))
     Ex = np.zeros((5, 2))
@@ -218,7 +197,7 @@ def test_infeasible_rows_break_least_and_report_it(primitives):
 def test_failed_solve_uses_shifted_plan(primitives, monkeypatch):
     """A numerical failure on a feasible QP: the previous plan, which still meets the rows."""
     mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL)
-    first = mpc.step(0, _start(primitives, 0))
+    first = mpc.step(0, start_state(primitives, 0))
     solve = mpc._formulation.solve
 
     def failing(*args):
@@ -234,11 +213,11 @@ def test_failed_solve_uses_shifted_plan(primitives, monkeypatch):
 
 @pytest.mark.parametrize("backend", ["daqp", "osqp", "mathprog"])
 def test_backends_agree_with_clarabel(primitives, backend):
-    x0 = _start(primitives, 1)
+    x0 = start_state(primitives, 1)
     con = StateConstraint(np.array([0.0, 1.0]), -0.55)
     steps = {}
     for name in ("clarabel", "condensed", backend):
-        mpc = _mpc(name, primitives, dt=0.01, horizon=10, goal=GOAL, constraints=[con])
+        mpc = make_mpc(name, primitives, dt=0.01, horizon=10, goal=GOAL, constraints=[con])
         x = x0
         for k in range(15):  # the constraint becomes active on the way
             s = mpc.step(k, x)
@@ -256,7 +235,7 @@ def test_backends_agree_with_clarabel(primitives, backend):
 def test_references_override_and_shapes(primitives):
     table = ReferenceTable(primitives, dt=0.01)
     mpc = DmpMpc(primitives, dt=0.01, horizon=4, goal=GOAL, references=table)
-    x0 = _start(primitives, 0)
+    x0 = start_state(primitives, 0)
     a = mpc.step(3, x0)
     b = mpc.step(3, x0, references=table.window(3, 4))
     np.testing.assert_allclose(a.next_state, b.next_state, atol=1e-7)  # warm start
@@ -296,11 +275,11 @@ def test_step_errors(primitives):
 
 def test_coupled_half_plane_agrees_with_clarabel(primitives):
     """A half-plane with two non-zero normal components: the joint (coupled) QP path."""
-    x0 = _start(primitives, 1)
+    x0 = start_state(primitives, 1)
     con = StateConstraint(np.array([0.3, 1.0]), -0.62)  # 0.3 q_x + q_y <= 0.62
     steps = {}
     for name in ("clarabel", "condensed"):
-        mpc = _mpc(name, primitives, dt=0.01, horizon=10, goal=GOAL, constraints=[con])
+        mpc = make_mpc(name, primitives, dt=0.01, horizon=10, goal=GOAL, constraints=[con])
         x = x0
         for k in range(20):
             s = mpc.step(k, x)
@@ -316,7 +295,7 @@ def test_coupled_half_plane_agrees_with_clarabel(primitives):
 
 def test_limit_reached_at_speed_is_solved(primitives):
     """Stopping at a limit 1 cm away at 3/s needs λ̃ ~ 1e2: solved (no fallback), held."""
-    x0 = _start(primitives, 0)
+    x0 = start_state(primitives, 0)
     x0[:, 1] = [-3.0, 0.0]  # moving away from the goal in x
     lim = np.array([[x0[0, 0] - 0.01, np.inf], [-np.inf, np.inf]])
     roll = DmpMpc(primitives, dt=0.01, horizon=10, goal=GOAL, position_limits=lim).run(x0, 60)

@@ -11,13 +11,10 @@ for part of the window, joint limits, a coupling row, and the softened fallback 
 import numpy as np
 import pytest
 from mpc_reference import reference_step
+from planar import GOAL, make_mpc
 
-from drake_dmp import learn
-from drake_dmp.demonstrations.synthetic import minimum_jerk_set
 from drake_dmp.online.mpc import DmpMpc, MpcStatus, StateConstraint
 
-STARTS = np.array([[0.0, 0.0], [0.2, 0.5], [0.5, 0.1], [-0.2, 0.3], [0.3, -0.2], [0.1, 0.6]])
-GOAL = np.array([1.0, 1.0])
 K = 14  # the compared step: the window covers t = 0.15 .. 0.24 s
 BACKENDS = ["condensed", "daqp", "osqp", "mathprog", "clarabel"]
 H_SKEW = np.array([[2.0, 0.3], [0.3, 0.5]])
@@ -38,18 +35,6 @@ OPTIONS = {
     "all": {"H": H_SKEW, "kappa": 2e-2, "nu": 1e3, "smoothing": 1e-3, "duration": 1.3},
     "free": {"constraints": []},
 }
-
-
-def _mpc(name, primitives, **options):
-    """The condensed formulation, or the sparse one on backend ``name``."""
-    if name == "condensed":
-        return DmpMpc(primitives, **options)
-    return DmpMpc(primitives, formulation="sparse", backend=name, **options)
-
-
-@pytest.fixture(scope="module")
-def primitives():
-    return learn(minimum_jerk_set(STARTS, GOAL, duration=1.0), 5, optimize_basis=False)
 
 
 @pytest.fixture(scope="module")
@@ -94,7 +79,7 @@ def test_step_matches_independent_qp(primitives, references, case, backend):
     (H ignored, the sign of κ's term) move the states by 3e-3 to 0.3.
     """
     x, ref = references[case]
-    mpc = _mpc(backend, primitives, **_options(case))
+    mpc = make_mpc(backend, primitives, **_options(case))
     step, _ = mpc.step_from_memory(mpc.initial_memory(), K, x)
     assert step.status is MpcStatus.SOLVED
     np.testing.assert_allclose(step.next_state, ref.next_state, rtol=0, atol=2e-5)
@@ -133,7 +118,7 @@ SOFT = {  # q_y <= 0.5 from q_y = 0.512 at 0.5/s: a position limit must be broke
 def test_softened_fallback_matches_independent_qp(primitives, state, backend):
     x = np.stack([state.positions[K], state.velocities[K]], axis=-1)
     options = {"dt": 0.01, "horizon": 10, "goal": GOAL, "kappa": 1e-2} | SOFT
-    mpc = _mpc(backend, primitives, **options)
+    mpc = make_mpc(backend, primitives, **options)
     step, _ = mpc.step_from_memory(mpc.initial_memory(), K, x)
     assert step.status is MpcStatus.FALLBACK_SOFT
     ref = reference_step(mpc, K, x, soft=True)
