@@ -61,26 +61,28 @@ def test_import_contracts_kept_in_the_checkout():
     assert "2 kept, 0 broken" in out.stdout
 
 
-def test_diagrams_layer_checked_when_installed(staged, tmp_path):
-    """In the installed layout the diagrams layer is checked: importing a command breaks it."""
+@pytest.mark.parametrize(
+    ("module", "planted", "reported"),
+    [
+        # the contracts can fail: a model module importing the online layer breaks them
+        ("model/basis.py", "from drake_dmp.online import qp", "model.basis -> drake_dmp.online.qp"),
+        # in the installed layout the diagrams layer is checked: importing a command breaks it
+        (
+            "diagrams/obstacle_2d.py",
+            "from drake_dmp.commands import cli",
+            "diagrams.obstacle_2d -> drake_dmp.commands.cli",
+        ),
+    ],
+)
+def test_import_contracts_catch_a_violation(staged, tmp_path, module, planted, reported):
+    """A planted import against the layers breaks the contracts and is named."""
     bad = tmp_path / "bad"
     shutil.copytree(staged, bad)
-    with open(bad / "drake_dmp" / "diagrams" / "obstacle_2d.py", "a") as f:
-        f.write("\nfrom drake_dmp.commands import cli  # planted\n")
+    with open(bad / "drake_dmp" / module, "a") as f:
+        f.write(f"\n{planted}  # planted\n")
     out = _run_lint(bad)
     assert out.returncode != 0
-    assert "drake_dmp.diagrams.obstacle_2d -> drake_dmp.commands.cli" in out.stdout
-
-
-def test_import_contracts_catch_a_violation(staged, tmp_path):
-    """The contracts can fail: a model module importing the online layer breaks them."""
-    bad = tmp_path / "bad"
-    shutil.copytree(staged, bad)
-    with open(bad / "drake_dmp" / "model" / "basis.py", "a") as f:
-        f.write("\nfrom drake_dmp.online import qp  # planted\n")
-    out = _run_lint(bad)
-    assert out.returncode != 0
-    assert "drake_dmp.model.basis -> drake_dmp.online.qp" in out.stdout
+    assert f"drake_dmp.{reported}" in out.stdout
 
 
 def _pure_modules() -> list[str]:
