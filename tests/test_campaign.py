@@ -1,4 +1,5 @@
 import json
+import re
 import shutil
 
 import numpy as np
@@ -175,11 +176,45 @@ def test_summary_and_plot(pool_run, small_config, tmp_path):
     assert (tmp_path / "s.png").stat().st_size > 10_000
 
 
-def test_cli_config_error(tmp_path):
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("name: x\nkind: obstacle_2d\ntrials: 2\nspeed: 3\n")
-    with pytest.raises(SystemExit, match=r"drake-dmp sweep: .*unknown key\(s\) \['speed'\]"):
-        main(["sweep", str(bad), "--out", str(tmp_path / "o")])
+@pytest.mark.parametrize(
+    ("config", "options", "message"),
+    [
+        ("name: x\nkind: obstacle_2d\ntrials: 2\nspeed: 3\n", [], r"unknown key\(s\) \['speed'\]"),
+        ("name: x\nkind: [\n", [], r"not valid YAML at line 3, column 1: expected the node"),
+        ("name: x\nkind: obstacle_2d\ntrials: 0\n", [], "trials must be >= 1; got 0"),
+        ("name: x\nkind: obstacle_2d\ntrials: 4\n", ["--workers", "0"], "--workers: expected"),
+        ("name: x\nkind: obstacle_2d\ntrials: 4\n", ["--replay", "a/b"], "ID or SEED/ID"),
+        ("name: x\nkind: obstacle_2d\ntrials: 4\n", ["--replay", "4"], r"are 0\.\.3; got 4"),
+        (None, [], "config: no such file"),
+    ],
+)
+def test_cli_mistakes_are_one_line_errors(tmp_path, capsys, config, options, message):
+    """A bad config or option: ``drake-dmp: error: ...`` on one line, exit 2, no run."""
+    path = tmp_path / "c.yaml"
+    if config is not None:
+        path.write_text(config)
+    out = tmp_path / "o"
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", str(path), "--out", str(out), *options])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("drake-dmp: error: ")
+    assert err.count("\n") == 1
+    assert re.search(message, err), err
+    assert not out.exists()
+
+
+def test_cli_unreachable_scheduler_is_a_usage_error(tmp_path, capsys, monkeypatch):
+    """No Dask scheduler at the address: one line naming --scheduler, not a traceback."""
+    import dask
+
+    path = tmp_path / "c.yaml"
+    path.write_text("name: x\nkind: obstacle_2d\ntrials: 2\n")
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}), pytest.raises(SystemExit):
+        main(["sweep", str(path), "--out", str(tmp_path / "o"), "--no-progress",
+              "--scheduler", "tcp://127.0.0.1:9"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert err.startswith("drake-dmp: error: --scheduler: no Dask scheduler reachable at")
 
 
 # -- geometry (checked against brute force and the NNLS signed distance) --------------------
@@ -375,7 +410,7 @@ def test_joint_push_moves_the_measured_joint():
     assert lag[k] > 0.3  # the plant's joint jumped ahead of its reference
 
 
-def test_summarise_only(tmp_path, pool_run):
+def test_summarise_only(tmp_path, pool_run, capsys):
     out = tmp_path / "s"
     shutil.copytree(pool_run[0], out)
     table = pq.read_table(out / TABLE)
@@ -388,8 +423,10 @@ def test_summarise_only(tmp_path, pool_run):
     assert (summary["done"], summary["exceptions"]) == (8, 1)
     assert pq.read_table(out / TABLE).equals(table)
     assert not list((out / "parts").glob("*.parquet"))
-    with pytest.raises(SystemExit, match="holds no campaign"):
+    with pytest.raises(SystemExit) as exc:
         main(["sweep", str(out / "config.yaml"), "--out", str(tmp_path / "x"), "--summarise"])
+    assert exc.value.code == 2
+    assert "holds no campaign" in capsys.readouterr().err
 
 
 def test_rows_of_an_older_schema_still_merge(tmp_path, pool_run):

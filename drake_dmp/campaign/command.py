@@ -21,13 +21,17 @@ import json
 import signal
 from pathlib import Path
 
+from drake_dmp.argtypes import UsageError, int_range
+
 CONFIG_HELP = "campaign YAML file, or the name of a packaged example (smoke, obstacle_2d_10k, ...)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``sweep`` options."""
     parser.add_argument("config", help=CONFIG_HELP)
-    parser.add_argument("--workers", type=int, help="process-pool size (default: CPU count)")
+    parser.add_argument(
+        "--workers", type=int_range(1), help="process-pool size (default: CPU count)"
+    )
     parser.add_argument(
         "--scheduler", metavar="ADDRESS", help="run on the Dask cluster of this scheduler"
     )
@@ -52,19 +56,43 @@ def _config(text: str):
     path = Path(text)
     if not path.exists() and path.suffix == "":
         path = example_config(text)
+    if not path.is_file():
+        raise UsageError(f"config: no such file {str(path)!r}")
     return load_config(path)
 
 
-def _replay(config, spec: str, out: Path) -> int:
-    from drake_dmp.campaign.engine import CONFIG, comparable, run_trial, stored_rows
-
+def _replay_spec(config, spec: str):
+    """``ID`` or ``SEED/ID`` -> (config with that seed, trial id, seed given), checked."""
     seed, _, trial = spec.rpartition("/")
     try:
         trial_id = int(trial)
         if seed:
             config = dataclasses.replace(config, seed=int(seed))
     except ValueError:
-        raise SystemExit(f"drake-dmp sweep: --replay must be ID or SEED/ID; got {spec!r}") from None
+        raise UsageError(f"--replay must be ID or SEED/ID; got {spec!r}") from None
+    if not 0 <= trial_id < config.trials:
+        raise UsageError(
+            f"--replay: trial ids of {config.name!r} are 0..{config.trials - 1}; got {trial_id}"
+        )
+    return config, trial_id, bool(seed)
+
+
+def validate(args: argparse.Namespace) -> None:
+    """Check the config and the options before any work (``UsageError`` for a mistake)."""
+    try:
+        args.campaign = _config(args.config)
+    except (ValueError, FileNotFoundError) as err:
+        raise UsageError(str(err)) from err
+    if args.replay:
+        _replay_spec(args.campaign, args.replay)
+    if args.scheduler and args.workers:
+        print("--workers is ignored with --scheduler (the cluster has its own workers)")
+
+
+def _replay(config, spec: str, out: Path) -> int:
+    from drake_dmp.campaign.engine import CONFIG, comparable, run_trial, stored_rows
+
+    config, trial_id, seed = _replay_spec(config, spec)
     row = run_trial(config, trial_id)
     print(json.dumps(row, indent=2))
     if config.kind == "obstacle_2d" and row["outcome"] == "ok":
@@ -117,10 +145,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the ``sweep`` command."""
     from drake_dmp.campaign.engine import check_output, merge, run_campaign
 
-    try:
-        config = _config(args.config)
-    except ValueError as err:
-        raise SystemExit(f"drake-dmp sweep: {err}") from err
+    config = getattr(args, "campaign", None) or _config(args.config)
     out = args.out or Path(f"campaign-{config.name}")
     if args.replay:
         return _replay(config, args.replay, out)
@@ -128,11 +153,9 @@ def run(args: argparse.Namespace) -> int:
         try:
             check_output(out, config)
         except ValueError as err:
-            raise SystemExit(f"drake-dmp sweep: {err}") from err
+            raise UsageError(str(err)) from err
         _write_summary(config, out, merge(out, config.kind), {"this_run": "summary only"})
         return 0
-    if args.scheduler and args.workers:
-        print("--workers is ignored with --scheduler (the cluster has its own workers)")
     signal.signal(signal.SIGTERM, _interrupt)  # `kill PID` stops like Ctrl-C: rows kept
     try:
         result = run_campaign(
@@ -140,7 +163,9 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
         )  # fmt: skip
     except ValueError as err:
-        raise SystemExit(f"drake-dmp sweep: {err}") from err
+        raise UsageError(str(err)) from err
+    except ConnectionError as err:  # no Dask scheduler at that address
+        raise UsageError(f"--scheduler: {err}") from err
     except KeyboardInterrupt:
         table = merge(out, config.kind)
         print(f"interrupted: {table.num_rows} trials kept in {out}; continue with --resume")

@@ -206,8 +206,11 @@ def load_config(path: str | Path) -> CampaignConfig:
     path = Path(path)
     try:
         data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ValueError(f"campaign config {path}: not valid YAML ({exc})") from exc
+    except yaml.YAMLError as exc:  # one line: the problem and where
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ValueError(f"campaign config {path}: not valid YAML{where}: {problem}") from exc
     if not isinstance(data, dict):
         raise ValueError(f"campaign config {path}: expected a mapping; got {type(data).__name__}")
     try:

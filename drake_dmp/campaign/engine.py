@@ -130,7 +130,11 @@ def _dask(config_data: dict, ids: list[int], address: str) -> Iterator[dict]:
     from distributed import Client
     from distributed import as_completed as dask_completed
 
-    with Client(address, set_as_default=False) as client:
+    try:
+        client = Client(address, set_as_default=False)
+    except OSError as err:  # distributed raises OSError (a timeout) for no scheduler there
+        raise ConnectionError(f"no Dask scheduler reachable at {address}: {err}") from err
+    with client:
         name = config_data["name"]
         futures = {
             client.submit(_run_one, config_data, i, key=f"trial-{name}-{i}", pure=False): i
@@ -204,6 +208,7 @@ def run_campaign(
     Raises:
         ValueError: For an ``out`` holding another campaign, or results without
             ``resume``; for ``workers < 1``.
+        ConnectionError: If no Dask scheduler answers at ``scheduler``.
     """
     from tqdm import tqdm
 
