@@ -601,6 +601,32 @@ def test_dmp_mpc(prims, options, kind, match):
     _raises(lambda: _mpc(prims, **options), kind, match)
 
 
+MPC_CALLS = [
+    ("step k array (swapped)", lambda m: m.step(np.zeros((2, 2)), 0), TypeError,
+     r"k \(the step index; call step\(k, x\)\) must be an integer >= 0; got ndarray"),
+    ("step k fraction", lambda m: m.step(2.5, np.zeros((2, 2))), ValueError, r"k .* got 2\.5"),
+    ("step k negative", lambda m: m.step(-1, np.zeros((2, 2))), ValueError, r"k must be a non"),
+    ("step x shape", lambda m: m.step(0, np.zeros(3)), ValueError,
+     r"x must be a finite array of shape \(2, 2\); got \(3,\)"),
+    ("step x nan", lambda m: m.step(0, np.full((2, 2), np.nan)), ValueError, r"x must be a finite .* got 4 NaN/inf"),
+    ("run n_steps fraction", lambda m: m.run(np.zeros((2, 2)), 1.5), ValueError,
+     r"n_steps must be an integer >= 0; got 1\.5"),
+    ("run n_steps negative", lambda m: m.run(np.zeros((2, 2)), -3), ValueError,
+     r"n_steps must be an integer >= 0; got -3"),
+    ("run n_steps string", lambda m: m.run(np.zeros((2, 2)), "10"), TypeError,
+     r"n_steps must be an integer >= 0; got str"),
+    ("run k0 negative", lambda m: m.run(np.zeros((2, 2)), 3, k0=-1), ValueError,
+     r"k0 must be an integer >= 0; got -1"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("call", "kind", "match"), [c[1:] for c in MPC_CALLS], ids=[c[0] for c in MPC_CALLS]
+)
+def test_dmp_mpc_calls(prims, call, kind, match):
+    _raises(lambda: call(_mpc(prims)), kind, match)
+
+
 def _systems(prims):
     from drake_dmp.online.references import ReferenceTable
     from drake_dmp.systems import CanonicalSystem, DmpBank, DmpMpcController, GeneralizedDmp

@@ -332,12 +332,14 @@ class DmpMpc:
         within the solver's tolerance only.
         """
         clock = StepClock()
-        k = int(k)
+        if type(k) is not int:  # the fast path is a plain int (from step() or a system)
+            k = checks.integer("k (the step index; call step(k, x))", k, minimum=0)
         if k < 0:
             raise ValueError(f"k must be a non-negative step index; got {k}")
         x = np.asarray(x, dtype=float)
         if x.shape != (self.F, 2) or not np.all(np.isfinite(x)):
-            raise ValueError(f"x must be a finite array of shape ({self.F}, 2); got {x.shape}")
+            got = x.shape if x.shape != (self.F, 2) else f"{np.sum(~np.isfinite(x))} NaN/inf"
+            raise ValueError(f"x must be a finite array of shape ({self.F}, 2); got {got}")
         xs = x.copy()
         xs[:, 0] -= self.goal
         if references is None:
@@ -433,13 +435,15 @@ class DmpMpc:
 
     def run(self, x0: np.ndarray, n_steps: int, *, k0: int = 0) -> MpcRollout:
         """Closed-loop rollout from x0 (F, 2) for n_steps steps (resets the memory first)."""
+        n_steps = checks.integer("n_steps", n_steps, minimum=0)
+        k0 = checks.integer("k0", k0, minimum=0)
         self.reset()
         x = np.asarray(x0, dtype=float)
         if x.shape != (self.F, 2):
             raise ValueError(f"x0 must have shape ({self.F}, 2); got {x.shape}")
         states = [x.copy()]
         steps = []
-        for i in range(int(n_steps)):
+        for i in range(n_steps):
             s = self.step(k0 + i, x)
             steps.append(s)
             x = s.next_state
