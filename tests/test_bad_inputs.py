@@ -699,3 +699,39 @@ def test_checks_accept_what_they_should():
     assert checks.integer("n", 4.0) == 4
     assert checks.real_number("t", np.float32(0.5), minimum=0.0) == 0.5
     assert drake_dmp.learn is learn
+
+
+# --- obstacles -----------------------------------------------------------------------------
+def _box():
+    from drake_dmp.online.obstacles import Polytope
+
+    return Polytope.box([0.0, 0.0], [1.0, 1.0], velocity=[0.1, 0.0])
+
+
+def _ray(q, qdot):
+    from drake_dmp.online.obstacles import ray_cast
+
+    return ray_cast(_box(), q, qdot)
+
+
+OBSTACLE_CALLS = [
+    ("at_time nan", lambda: _box().at_time(float("nan")), ValueError, r"t must be a finite time"),
+    ("at_time string", lambda: _box().at_time("1"), TypeError, r"t must be a real number .* str"),
+    ("contains shape", lambda: _box().contains(np.zeros(3)), ValueError,
+     r"q must have shape \(2,\) or \(K, 2\); got \(3,\)"),
+    ("residuals shape", lambda: _box().face_residuals(np.zeros((4, 3))), ValueError,
+     r"q must have shape \(2,\) or \(K, 2\); got \(4, 3\)"),
+    ("ray q nan", lambda: _ray([np.nan, 0.0], [1.0, 0.0]), ValueError, r"q must be finite"),
+    ("ray qdot inf", lambda: _ray([2.0, 0.0], [np.inf, 0.0]), ValueError,
+     r"qdot must be finite; got \[inf  0\.\]"),
+    ("distance nan", lambda: _box().signed_distance([0.5, np.nan]), ValueError, r"q must be finite"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("call", "kind", "match"),
+    [c[1:] for c in OBSTACLE_CALLS],
+    ids=[c[0] for c in OBSTACLE_CALLS],
+)
+def test_obstacle_calls(call, kind, match):
+    _raises(call, kind, match)

@@ -16,6 +16,8 @@ Notation (F = dimension, H = number of faces):
 from __future__ import annotations
 
 import logging
+import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -213,6 +215,8 @@ class Polytope:
         A static obstacle returns itself. A translate of a valid polytope is valid, so the
         copy skips the construction checks (the extractor calls this every step and face).
         """
+        if not isinstance(t, numbers.Real) or isinstance(t, bool) or not math.isfinite(t):
+            raise _bad_time(t)
         if not np.any(self.velocity):
             return self
         moved = object.__new__(Polytope)
@@ -287,7 +291,10 @@ class Polytope:
 
     def face_residuals(self, q: np.ndarray) -> np.ndarray:
         """``n_hᵀ q - b_h`` for (F,) or (K, F) points; > 0 on the free side of face h."""
-        return np.asarray(q, dtype=float) @ self.normals.T - self.offsets
+        q = np.asarray(q, dtype=float)
+        if q.ndim not in (1, 2) or q.shape[-1] != self.dim:
+            raise ValueError(f"q must have shape ({self.dim},) or (K, {self.dim}); got {q.shape}")
+        return q @ self.normals.T - self.offsets
 
     def contains(self, q: np.ndarray, *, tol: float = 0.0) -> bool | np.ndarray:
         """Whether q (F,) or each row of (K, F) lies in the closed obstacle (up to ``tol``)."""
@@ -319,7 +326,15 @@ class Polytope:
         q = np.asarray(q, dtype=float).reshape(-1)
         if q.shape != (self.dim,):
             raise ValueError(f"q must have shape ({self.dim},); got {q.shape}")
+        if not np.all(np.isfinite(q)):
+            raise ValueError(f"q must be finite; got {q}")
         return q
+
+
+def _bad_time(t) -> Exception:
+    if isinstance(t, numbers.Real) and not isinstance(t, bool):
+        return ValueError(f"t must be a finite time (s); got {t}")
+    return TypeError(f"t must be a real number (s); got {type(t).__name__}")
 
 
 def _least_distance(N: np.ndarray, b: np.ndarray, q: np.ndarray) -> np.ndarray | None:
@@ -400,6 +415,8 @@ def ray_cast(polytope: Polytope, q: np.ndarray, qdot: np.ndarray) -> RayHit | No
     d = np.asarray(qdot, dtype=float).reshape(-1)
     if d.shape != q.shape:
         raise ValueError(f"qdot must have shape {q.shape}; got {d.shape}")
+    if not np.all(np.isfinite(d)):
+        raise ValueError(f"qdot must be finite; got {d}")
     r = polytope.face_residuals(q)
     s = polytope.normals @ d
     dn = np.linalg.norm(d)
