@@ -3,7 +3,7 @@
 ::
 
     CanonicalSystem -> DmpBank (6 DoF: x, y, z, r1, r2, r3) -> DmpMpcController <-> GeneralizedDmp
-                                        ObstacleConstraintExtractor <->^   | task_state
+       (obstacles: swept faces, re-check)            | task_state
     PoseCommand (p, G ⊗ exp(r)) -> DifferentialIk (joint limits) -> [q_d; v_d]
     -> MultibodyPlant (PD position actuators + JointFeedforward) -> MeshcatVisualizer (optional)
 
@@ -46,7 +46,6 @@ from drake_dmp.systems import (
     DmpBank,
     DmpMpcController,
     GeneralizedDmp,
-    ObstacleConstraintExtractor,
 )
 from drake_dmp.systems.status import INVALID_INPUT, STATUS_CODES
 
@@ -70,7 +69,7 @@ class ArmSettings:
         clearance: The tool tip keeps out of every box grown by this (m)
             (:meth:`Polytope.inflated`), which keeps the closed fingers (≈2.6 cm to the side
             of the tip) off the box.
-        margin: Extra clearance (m) added to every extracted face constraint (the paper: 0).
+        margin: Extra clearance (m) added to every obstacle face constraint (the paper: 0).
         workspace: ``(lower (3,), upper (3,))`` position limits of the end effector (m).
         settle: Seconds simulated after the duration τ.
         n_basis: Basis functions per DoF.
@@ -195,19 +194,12 @@ def build_arm_diagram(
     dmp = builder.AddSystem(GeneralizedDmp(table, goal=goal))
     lower, upper = settings.workspace
     limits = np.column_stack([np.r_[lower, [-np.inf] * 3], np.r_[upper, [np.inf] * 3]])
+    lifted = tuple(ob.inflated(settings.clearance).embed(6, [0, 1, 2]) for ob in obstacles)
     mpc = DmpMpc(
         prims, dt=DT, horizon=settings.horizon, goal=goal, references=table,
-        position_limits=limits, n_extra_constraints=len(obstacles),
+        position_limits=limits, obstacles=lifted, obstacle_margin=settings.margin,
     )  # fmt: skip
-    extractor = None
-    if obstacles:
-        lifted = tuple(ob.inflated(settings.clearance).embed(6, [0, 1, 2]) for ob in obstacles)
-        extractor = builder.AddSystem(
-            ObstacleConstraintExtractor(
-                lifted, dt=DT, horizon=settings.horizon, margin=settings.margin
-            )
-        )
-    controller = DmpMpcController.AddToBuilder(builder, mpc, bank, dmp, extractor=extractor)
+    controller = DmpMpcController.AddToBuilder(builder, mpc, bank, dmp)
     pose_command = builder.AddSystem(PoseCommand(G))
     builder.Connect(dmp.GetOutputPort("task_state"), pose_command.GetInputPort("task_state"))
     diff_ik = builder.AddSystem(DifferentialIk(arm, dt=DT))

@@ -34,7 +34,7 @@ from drake_dmp.demonstrations.recordings import DemonstrationSet
 from drake_dmp.demonstrations.synthetic import minimum_jerk
 from drake_dmp.learning.learn import learn
 from drake_dmp.model.primitives import PrimitiveSet
-from drake_dmp.online.mpc import DmpMpc, MpcStep, StateConstraint
+from drake_dmp.online.mpc import DmpMpc, MpcStatus, MpcStep, StateConstraint
 from drake_dmp.online.obstacles import Polytope
 from drake_dmp.online.projector import DEFAULT_KAPPA
 from drake_dmp.systems import (
@@ -45,8 +45,11 @@ from drake_dmp.systems import (
     GeneralizedDmp,
     ObstacleConstraintExtractor,
 )
+from drake_dmp.systems.status import STATUS_CODES
 
 DT = 0.01  #: Control period (s), the paper's 100 Hz.
+#: Status codes of the steps that fell back (the hard QP was not solved).
+FALLBACK_CODES = tuple(c for s, c in STATUS_CODES.items() if s.name.startswith("FALLBACK"))
 #: The paper's scenarios (the one list; the CLI offers these).
 SCENARIOS = ("fig8", "fig10", "fig11")
 
@@ -286,7 +289,10 @@ def run_fig8(*, t_end: float = 1.5) -> ScenarioResult:
 
 @dataclass
 class MpcDiagram:
-    """Canonical -> bank (window P) -> MPC controller <-> GeneralizedDmp (<-> extractor)."""
+    """Canonical -> bank (window P) -> MPC controller <-> GeneralizedDmp (<-> extractor).
+
+    ``extractor`` is None unless the diagram was built with ``paper_extractor=True``.
+    """
 
     diagram: object
     canonical: CanonicalSystem
@@ -306,6 +312,7 @@ def build_mpc_diagram(
     obstacles: tuple[Polytope, ...] = (),
     duration: float | None = None,
     margin: float = 0.0,
+    paper_extractor: bool = False,
     **mpc_options,
 ) -> MpcDiagram:
     """The MPC (14)/(15) closed around a GeneralizedDmp; obstacles through LP (16).
@@ -315,10 +322,17 @@ def build_mpc_diagram(
         horizon: Preview window P.
         dt: Control period (s).
         constraints: Fixed half-spaces with activity intervals (given to the core MPC).
-        obstacles: Convex obstacles; an :class:`ObstacleConstraintExtractor` feeds their
-            faces to the controller.
+        obstacles: Convex obstacles, given to the controller's core
+            :class:`~drake_dmp.online.mpc.DmpMpc`: the ray cast (16) with goal-aware face
+            choice, swept faces (the segments between samples are clear) and a re-check
+            of every solved plan (:mod:`drake_dmp.online.mpc.faces`).
         duration: Motion duration τ (s) (default ``primitives.duration``).
-        margin: Clearance of the extracted obstacle constraints.
+        margin: Clearance of the obstacle constraints (default 0: the swept faces keep
+            the continuous path clear without one).
+        paper_extractor: Use the paper's extraction instead, an
+            :class:`ObstacleConstraintExtractor` feeding the controller's ``constraints``
+            port (the ray cast (16) alone: no swept faces, no goal-aware choice, no
+            re-check; for comparison).
         **mpc_options: Further keyword options of :class:`drake_dmp.online.mpc.DmpMpc`
             (Table 3 defaults otherwise).
     """
@@ -328,20 +342,18 @@ def build_mpc_diagram(
     bank = builder.AddSystem(DmpBank(primitives, dt=dt, duration=tau, horizon=horizon))
     builder.Connect(canonical.get_phase_output_port(), bank.get_phase_input_port())
     dmp = builder.AddSystem(GeneralizedDmp(bank.references))
-    mpc = DmpMpc(
-        primitives,
-        dt=dt,
-        horizon=horizon,
-        references=bank.references,
-        constraints=constraints,
-        n_extra_constraints=len(obstacles),
-        **mpc_options,
-    )
     extractor = None
-    if obstacles:
+    if obstacles and paper_extractor:
         extractor = builder.AddSystem(
             ObstacleConstraintExtractor(obstacles, dt=dt, horizon=horizon, margin=margin)
         )
+        core = {"n_extra_constraints": len(obstacles)}
+    else:
+        core = {"obstacles": tuple(obstacles), "obstacle_margin": margin}
+    mpc = DmpMpc(
+        primitives, dt=dt, horizon=horizon, references=bank.references,
+        constraints=constraints, **core, **mpc_options,
+    )  # fmt: skip
     controller = DmpMpcController.AddToBuilder(builder, mpc, bank, dmp, extractor=extractor)
     return MpcDiagram(builder.Build(), canonical, bank, dmp, controller, extractor, mpc)
 
@@ -504,7 +516,9 @@ def summary(result: ScenarioResult) -> dict:
 
     ``min_signed_distance`` is None when the scenario has no obstacle or constraint
     (fig8); ``final_goal_distance`` is in the task's units; ``extent`` is the diagonal of
-    the demonstrations' bounding box (the 1 % criterion's reference length).
+    the demonstrations' bounding box (the 1 % criterion's reference length);
+    ``fallback_steps`` counts the steps whose hard QP was not solved (statuses 1-3),
+    ``blocked_steps`` the solved steps reported BLOCKED (status 5).
     """
     runs = []
     for r in result.runs:
@@ -525,7 +539,8 @@ def summary(result: ScenarioResult) -> dict:
                 if r.violation is not None
                 else 0.0,
                 "solve_ms": {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95))},
-                "fallback_steps": int(np.sum(r.status != 0)),
+                "fallback_steps": int(np.sum(np.isin(r.status, FALLBACK_CODES))),
+                "blocked_steps": int(np.sum(r.status == STATUS_CODES[MpcStatus.BLOCKED])),
             }
         )
     return {

@@ -124,20 +124,25 @@ def test_fig11_no_penetration_and_convergence():
     assert min(np.min(r.signed_distance) for r in result.runs) < 1e-3
 
 
-def test_fault_start_inside_obstacle_reports_status_no_nan(planar):
-    """Start inside: the extractor flags it, the controller pushes the state out, no NaN."""
+@pytest.mark.parametrize("paper_extractor", [True, False])
+def test_fault_start_inside_obstacle_reports_status_no_nan(planar, paper_extractor):
+    """Start inside: the controller pushes the state out, no NaN (the extractor flags it)."""
     from pydrake.systems.analysis import Simulator
 
     obstacle = Polytope.from_vertices_2d(o2.FIG11_OBSTACLE_VERTICES)
-    md = o2.build_mpc_diagram(planar, horizon=5, obstacles=(obstacle,))
-    sim = Simulator(md.diagram)
-    root = sim.get_mutable_context()
-    md.dmp.set_state(md.dmp.GetMyMutableContextFromRoot(root), [-0.46, 0.33])  # inside
-    sim.Initialize()
-    ectx = md.extractor.GetMyContextFromRoot(root)
-    assert md.extractor.GetOutputPort("inside").Eval(ectx)[0] == 1.0
-    sim.AdvanceTo(0.3)
-    assert md.extractor.GetOutputPort("inside").Eval(ectx)[0] == 0.0
+    md = o2.build_mpc_diagram(
+        planar, horizon=5, obstacles=(obstacle,), paper_extractor=paper_extractor
+    )
+    assert (md.extractor is not None) == paper_extractor
+    if paper_extractor:
+        sim = Simulator(md.diagram)
+        root = sim.get_mutable_context()
+        md.dmp.set_state(md.dmp.GetMyMutableContextFromRoot(root), [-0.46, 0.33])  # inside
+        sim.Initialize()
+        ectx = md.extractor.GetMyContextFromRoot(root)
+        assert md.extractor.GetOutputPort("inside").Eval(ectx)[0] == 1.0
+        sim.AdvanceTo(0.3)
+        assert md.extractor.GetOutputPort("inside").Eval(ectx)[0] == 0.0
     run, _ = o2.simulate_mpc(md, [-0.46, 0.33], t_end=0.3)
     assert obstacle.signed_distance(run.positions[0]) < 0
     assert np.all(obstacle.signed_distance(run.positions[2:]) > 0)  # out after 2 steps

@@ -221,13 +221,6 @@ def test_controller_contradictory_constraints_fall_back(prims, table):
         assert np.all(np.isfinite(ctrl.GetOutputPort(out).Eval(ctx))), out
 
 
-def test_controller_rejects_core_obstacles(prims, table):
-    box = Polytope.box([-0.5, 0.2], [-0.3, 0.4])
-    mpc = DmpMpc(prims, dt=DT, horizon=3, references=table, obstacles=(box,))
-    with pytest.raises(ValueError, match="mpc must be built with obstacles"):
-        DmpMpcController(mpc)
-
-
 # -- ObstacleConstraintExtractor ----------------------------------------------------------------
 def test_extractor_ray_cast_face_and_memory():
     P = 3

@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -54,7 +56,6 @@ from drake_dmp.systems import (
     DmpBank,
     DmpMpcController,
     GeneralizedDmp,
-    ObstacleConstraintExtractor,
 )
 
 # Under test the notebook runs a shorter version of itself.
@@ -150,9 +151,14 @@ for run in o2.summary(fig10)["runs"]:
 # ## Fig. 11: a polygon obstacle, constraints from the ray cast (16), P = 5
 #
 # `Polytope` holds a convex obstacle in H-representation (`from_vertices_2d`, `box`,
-# `regular_polygon`). An `ObstacleConstraintExtractor` casts the ray (16) from the
-# controller's predicted end of window at every step and feeds the hit face to the
-# controller's `constraints` port. `run_fig11` builds this diagram and runs it from
+# `regular_polygon`). The controller's core `DmpMpc(obstacles=...)` casts the ray (16)
+# from its predicted end of window at every step and constrains that step by the hit
+# face; beyond the paper it imposes each face on the sample before it too (so the
+# segments between samples are clear), replaces a face that cuts the goal off by another
+# separating face, and re-checks every solved plan (`drake_dmp.online.mpc.faces`). The
+# paper's `ObstacleConstraintExtractor` system (the ray cast alone, feeding the
+# controller's `constraints` port) is `build_mpc_diagram(..., paper_extractor=True)`.
+# `run_fig11` builds this diagram and runs it from
 # several starts at the demonstrations' own duration (τ = `o2.FIG11_DURATION` s; with
 # P = 5 and dt = 0.01 s the window sees 50 ms ahead).
 
@@ -175,10 +181,10 @@ for run in o2.summary(fig11)["runs"]:
 # ## Your own scenario: a moving obstacle and joint limits
 #
 # These are the few lines `build_mpc_diagram` runs. The obstacle is a box moving at
-# constant velocity (`velocity=`; the extractor casts the ray in the obstacle's frame and
-# shifts the face to each step's time). Beyond the paper, `DmpMpc` takes position limits
+# constant velocity (`velocity=`; the ray is cast in the obstacle's frame and the face
+# shifted to each step's time). Beyond the paper, `DmpMpc` takes position limits
 # (F, 2) and velocity limits (F,) (symmetric) or (F, 2) as constraints on every predicted
-# step. The controller gets one constraint slot per obstacle (`n_extra_constraints`).
+# step, and `obstacle_margin`, a clearance added to every obstacle face.
 
 # %%
 P, TAU = 5, 1.5
@@ -193,18 +199,19 @@ controller_core = DmpMpc(
     dt=DT,
     horizon=P,
     references=bank.references,  # the bank's table: same Ā, B̄, R[k], u[k]
-    n_extra_constraints=1,  # one slot for the one obstacle
+    obstacles=[moving],
+    obstacle_margin=1e-4,
     position_limits=[[-np.inf, np.inf], [-0.02, np.inf]],  # y >= -0.02
     velocity_limits=[0.9, 0.9],  # |ẋ|, |ẏ| <= 0.9 per second
 )
-extractor = builder.AddSystem(ObstacleConstraintExtractor([moving], dt=DT, horizon=P, margin=1e-4))
-controller = DmpMpcController.AddToBuilder(builder, controller_core, bank, dmp, extractor=extractor)
+controller = DmpMpcController.AddToBuilder(builder, controller_core, bank, dmp)
 diagram = builder.Build()
 
 # %% [markdown]
 # Run it with the Simulator, reading the controller's `status` port at every step:
 # element 0 says what produced the input (0 solved, 1 previous plan shifted, 2 softened
-# constraints, 3 projector DS (8), 4 invalid input), element 1 the QP's status (0 solved,
+# constraints, 3 projector DS (8), 4 invalid input, 5 blocked: solved but no progress
+# toward the goal while a constraint binds), element 1 the QP's status (0 solved,
 # 2 infeasible, ...). See `drake_dmp.systems.mpc_controller` for the table.
 
 
@@ -266,8 +273,8 @@ fig.tight_layout()
 # %% [markdown]
 # ## Fault case: start inside an obstacle
 #
-# A start inside an obstacle has no feasible plan that keeps it outside at once. The
-# extractor's `inside` port flags the obstacle, the ray cast returns ξ = 0 and the nearest
+# A start inside an obstacle has no feasible plan that keeps it outside at once. With the
+# paper's extractor its `inside` port flags the obstacle; the ray cast returns ξ = 0 and the nearest
 # face, and the controller pushes the state out through that face; no NaN and no
 # exception reach the Simulator. The status port tells what happened at every step.
 # While inside, the hard QP is infeasible and the softened QP (status 2) moves the state
@@ -275,7 +282,12 @@ fig.tight_layout()
 
 # %%
 md = o2.build_mpc_diagram(
-    primitives, horizon=5, obstacles=(obstacle,), duration=o2.FIG11_DURATION, margin=1e-4
+    primitives,
+    horizon=5,
+    obstacles=(obstacle,),
+    duration=o2.FIG11_DURATION,
+    margin=1e-4,
+    paper_extractor=True,
 )
 inside = md.extractor.GetOutputPort("inside")
 show = lambda root: print("inside:", inside.Eval(md.extractor.GetMyContextFromRoot(root)))  # noqa: E731

@@ -14,6 +14,7 @@ from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 from drake_dmp.model import checks
 from drake_dmp.online.mpc import DmpMpc, MpcMemory
 from drake_dmp.systems.status import INVALID_INPUT, QP_CODES, STATUS_CODES
+from drake_dmp.systems.step_record import StepRecord
 
 logger = logging.getLogger(__name__)
 
@@ -26,10 +27,15 @@ class DmpMpcController(LeafSystem):
     ``reference_window`` (P+1, F, D, 2) and ``forcing_window`` (P+1, F, D) from a
     :class:`~drake_dmp.systems.DmpBank` with the same horizon; optional ``constraints``
     ``[H (P, C, F), E (P, C)]`` for steps k+1..k+P, ``Hᵀq + E ≤ 0`` on task positions,
-    all-zero rows inactive (e.g. from an :class:`ObstacleConstraintExtractor`).
-    Outputs: ``weights`` λ[k] (F, D), ``auxiliary`` λ̃[k] (F,), ``next_state`` x[k+1]
-    (F, 2), ``predicted_states`` x[k+1..k+P+1] ((P+1), F, 2) (the last one continues the
-    plan by its last input, for the ray cast (16)), ``status`` (2,) (module docstring).
+    all-zero rows inactive (e.g. from an :class:`ObstacleConstraintExtractor`, the paper's
+    ray cast (16) alone). Obstacles given to the core ``mpc`` (``DmpMpc(obstacles=...)``,
+    the default path of the diagrams) are handled inside the step, with the core's
+    swept faces, goal-aware face choice and re-check of the solved plan
+    (:mod:`drake_dmp.online.mpc.faces`); a step that makes no progress while a row binds
+    reports BLOCKED (status 5). Outputs: ``weights`` λ[k] (F, D), ``auxiliary`` λ̃[k]
+    (F,), ``next_state`` x[k+1] (F, 2), ``predicted_states`` x[k+1..k+P+1] ((P+1), F, 2)
+    (the last one continues the plan by its last input, for the ray cast (16)),
+    ``status`` (2,) (module docstring).
 
     .. pydrake_system::
 
@@ -52,30 +58,28 @@ class DmpMpcController(LeafSystem):
     activity times of ``mpc.constraints`` refer to it). Solver failures never raise: see
     the status codes.
 
-    State: everything that can change a step's result is the abstract state ``memory``
-    (a :class:`~drake_dmp.online.mpc.MpcMemory`: the previous plan for the shifted fallback, the
-    DAQP warm-start working sets; obstacle faces live in the extractor's discrete state),
-    replaced by a periodic unrestricted update at ``dt`` with what the step at that time
-    left. The outputs are therefore a function of the Context alone: several Contexts or
-    Simulators of one diagram run independently and give identical results. What the
-    core object keeps between calls are pure caches (DAQP factorisations of H and A,
-    reused only for identical matrices; the classification of unchanged constraint rows).
-    With a sparse backend (``"osqp"``, ...) that solver's warm start also stays in the
-    object: it changes results within the solver's tolerance only.
+    State: everything that can change a step's result is the abstract state ``memory``, a
+    :class:`~drake_dmp.systems.step_record.StepRecord` of the last update: the
+    :class:`~drake_dmp.online.mpc.MpcMemory` (previous plan, DAQP warm-start working sets,
+    the core's obstacle faces per step, the progress toward the goal) that step k started
+    from and the one it left, replaced by a periodic unrestricted update at ``dt``. Drake
+    runs unrestricted updates before discrete ones, so the plant's update at t_k
+    sees the record the update at t_k wrote: step k is then taken again from the memory
+    it started from (its outputs reused when its inputs are unchanged), never from the
+    memory it left. The outputs are therefore a function of the Context alone: several
+    Contexts or Simulators of one diagram run independently and give identical results.
+    The core object keeps only pure caches (DAQP factorisations, reused for identical
+    matrices; the classification of unchanged rows); a sparse backend's (``"osqp"``, ...)
+    own warm start changes results within its tolerance only.
 
     Args:
-        mpc: The core controller, built with ``obstacles=()`` (obstacle constraints come
-            through the ``constraints`` port) and ``n_extra_constraints`` slots.
+        mpc: The core controller, with its obstacles (if any) and ``n_extra_constraints``
+            slots for the ``constraints`` port.
     """
 
     def __init__(self, mpc: DmpMpc) -> None:
         super().__init__()
         checks.instance("mpc", mpc, DmpMpc)
-        if mpc.obstacles:
-            raise ValueError(
-                "mpc must be built with obstacles=(); got "
-                f"{len(mpc.obstacles)} obstacles (use an ObstacleConstraintExtractor)"
-            )
         self.mpc = mpc
         F, D, P, C = mpc.F, mpc.D, mpc.P, mpc.n_extra
         self.n_dofs, self.n_demos, self.horizon, self.n_constraints = F, D, P, C
@@ -85,7 +89,9 @@ class DmpMpcController(LeafSystem):
         self._constraints_input = (
             self.DeclareVectorInputPort("constraints", P * C * (F + 1)) if C > 0 else None
         )
-        self._memory_index = self.DeclareAbstractState(AbstractValue.Make(mpc.initial_memory()))
+        self._memory_index = self.DeclareAbstractState(
+            AbstractValue.Make(StepRecord(after=mpc.initial_memory()))
+        )
         self._solution = self.DeclareCacheEntry(
             "mpc_step",
             ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_step),
@@ -159,25 +165,29 @@ class DmpMpcController(LeafSystem):
         return float(self._get(context)["solve_ms"])
 
     def memory(self, context) -> MpcMemory:
-        """The controller's memory in this context (see the class)."""
-        return context.get_abstract_state(self._memory_index).get_value()
+        """The controller's memory in this context: what the next step starts from."""
+        return self._record(context).after
 
     def reset(self, context) -> None:
         """Forget the previous plan and the warm starts in this (mutable) context.
 
         For a new motion started mid-simulation; a new Context starts reset.
         """
-        context.SetAbstractState(self._memory_index, self.mpc.initial_memory())
+        context.SetAbstractState(self._memory_index, StepRecord(after=self.mpc.initial_memory()))
 
     # -- internals ------------------------------------------------------------------------
     def _get(self, context) -> dict:
         return self._solution.Eval(context)
 
+    def _record(self, context) -> StepRecord:
+        return context.get_abstract_state(self._memory_index).get_value()
+
     def _update(self, context, state) -> EventStatus:
-        new = self._get(context)["memory"]
-        if new is None:  # invalid input: keep the memory
+        value = self._get(context)
+        if value["memory"] is None:  # invalid input: keep the memory
             return EventStatus.DidNothing()
-        state.get_mutable_abstract_state(self._memory_index).set_value(new)
+        record = StepRecord(value["k"], value["memory_in"], value["memory"], value["key"], value)
+        state.get_mutable_abstract_state(self._memory_index).set_value(record)
         return EventStatus.Succeeded()
 
     def _calc_step(self, context, value) -> None:
@@ -186,7 +196,7 @@ class DmpMpcController(LeafSystem):
         x = self._state_input.Eval(context).reshape(F, 2)
         R = self._R_input.Eval(context).reshape(P + 1, F, D, 2)
         u = self._u_input.Eval(context).reshape(P + 1, F, D)
-        extra = None
+        extra = c = None
         if self._constraints_input is not None and self._constraints_input.HasValue(context):
             c = self._constraints_input.Eval(context)
             Hc = c[: P * C * F].reshape(P, C, F).copy()
@@ -196,6 +206,11 @@ class DmpMpcController(LeafSystem):
                 logger.warning("MPC step %d: %d non-finite constraint rows ignored", k, bad.sum())
                 Hc[bad], Ec[bad] = 0.0, 0.0
             extra = (Hc, Ec)
+        record = self._record(context)
+        key = tuple(np.array(a, copy=True) for a in (x, R, u, () if c is None else c))
+        if record.k == k and all(map(np.array_equal, key, record.key)):
+            value.set_value(record.value)  # this step, seen again after its own update
+            return
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(R)) and np.all(np.isfinite(u))):
             logger.warning("MPC step %d: non-finite input; holding the state", k)
             hold = np.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0)
@@ -212,8 +227,9 @@ class DmpMpcController(LeafSystem):
                 }
             )
             return
+        memory_in = record.before if record.k == k else record.after
         step, memory = self.mpc.step_from_memory(
-            self.memory(context), k, x, references=(R, u), extra_constraints=extra
+            memory_in, k, x, references=(R, u), extra_constraints=extra
         )
         predicted = np.concatenate([step.predicted_states, step.end_state[None]])
         value.set_value(
@@ -226,5 +242,8 @@ class DmpMpcController(LeafSystem):
                 "status": np.array([STATUS_CODES[step.status], QP_CODES[step.qp_status]], float),
                 "solve_ms": step.solve_ms,
                 "memory": memory,
+                "memory_in": memory_in,
+                "k": k,
+                "key": key,
             }
         )

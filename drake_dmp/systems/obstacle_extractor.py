@@ -7,11 +7,19 @@ from collections.abc import Sequence
 import numpy as np
 from pydrake.systems.framework import EventStatus, LeafSystem
 
-from drake_dmp.online.obstacles import Polytope, ray_cast
+from drake_dmp.online.mpc.faces import cast_faces, face_rows
+from drake_dmp.online.obstacles import Polytope
 
 
 class ObstacleConstraintExtractor(LeafSystem):
     """Picks, per obstacle, the face hit by the ray from the planned end of the window (16).
+
+    The paper's extraction alone, as a system of its own (e.g. to feed another controller
+    or to compare with the paper): no swept faces, no goal-aware choice and no re-check
+    of the solved plan, so segments between samples can clip obstacle corners and a later
+    plan can move a predicted state into an obstacle at a time that carries no face. The
+    diagrams give their obstacles to the controller's core ``DmpMpc`` instead, which
+    keeps those promises (:mod:`drake_dmp.online.mpc.faces`; both use its functions).
 
     At every step k (periodic update at ``dt``) the ray ``q + ξ q̇`` from the last
     predicted state x[k+1+P] (relative to the obstacle's velocity) is cast at every
@@ -91,27 +99,27 @@ class ObstacleConstraintExtractor(LeafSystem):
         face = context.get_discrete_state(self._face_index).get_value().reshape(shape)
         return ring.astype(int), face.astype(int)
 
+    def _faces(self, ring, face) -> list[dict[int, int]]:
+        return [
+            {int(t): int(f) for t, f in zip(ring[o], face[o], strict=True) if t >= 0 and f >= 0}
+            for o in range(self.n_constraints)
+        ]
+
     def _calc_constraints(self, context, output) -> None:
-        P, C, F = self.horizon, self.n_constraints, self.n_dofs
         k = max(0, round(context.get_time() / self.dt))
-        ring, face = self._memory(context)
-        H = np.zeros((P, C, F))
-        E = np.zeros((P, C))
-        for p in range(P):
-            t_index = k + 1 + p
-            j = t_index % (P + 1)
-            for o, ob in enumerate(self.obstacles):
-                if ring[o, j] == t_index and face[o, j] >= 0:
-                    h, e = ob.at_time(t_index * self.dt).paper_form()
-                    H[p, o], E[p, o] = h[face[o, j]], e[face[o, j]] + self.margin
+        H, E, _ = face_rows(
+            self.obstacles, self._faces(*self._memory(context)), k, self.horizon, self.dt,
+            swept=False, margin=self.margin,
+        )  # fmt: skip
         output.SetFromVector(np.concatenate([H.ravel(), E.ravel()]))
 
     def _cast(self, ring, face, t_index: int, x: np.ndarray) -> None:
         j = t_index % (self.horizon + 1)
-        for o, ob in enumerate(self.obstacles):
-            hit = ray_cast(ob.at_time(t_index * self.dt), x[:, 0], x[:, 1] - ob.velocity)
+        faces: list[dict[int, int]] = [{} for _ in self.obstacles]
+        cast_faces(self.obstacles, t_index, self.dt, x, None, faces)
+        for o in range(self.n_constraints):
             ring[o, j] = t_index
-            face[o, j] = -1 if hit is None else hit.face
+            face[o, j] = faces[o].get(t_index, -1)
 
     def _store_inside(self, discrete_state, X, k: int) -> None:
         inside = [

@@ -109,7 +109,7 @@ from drake_dmp.online.mpc.checks import (
     rollout,
 )
 from drake_dmp.online.mpc.condensed import CondensedFormulation
-from drake_dmp.online.mpc.faces import choose_face, recheck_faces
+from drake_dmp.online.mpc.faces import cast_faces, face_rows, recheck_faces
 from drake_dmp.online.mpc.sparse import SparseFormulation
 from drake_dmp.online.mpc.types import (
     CONDENSED,
@@ -162,6 +162,9 @@ class DmpMpc:
         swept: Impose each obstacle face also on the sample before it (default): the
             segments between samples are clear, not only the samples (``False``: paper).
         recheck: Re-check the plan's segments against the obstacles after the solve (default).
+        obstacle_margin: Clearance ≥ 0 added to every obstacle row (``n_faceᵀq ≥ b_face +
+            margin``), so rounding cannot put q on the wrong side of a face (default 0: the
+            swept faces keep the segments clear with no margin).
         blocked_time: A SOLVED step is reported BLOCKED when the distance to the goal has
             not decreased by ``blocked_progress`` for this long (s) while an imposed row
             is binding (within 1e-4) and the state is not within ``10 blocked_progress``
@@ -193,6 +196,7 @@ class DmpMpc:
         references: ReferenceTable | None = None,
         swept: bool = True,
         recheck: bool = True,
+        obstacle_margin: float = 0.0,
         blocked_time: float = 0.3,
         blocked_progress: float = 1e-3,
     ) -> None:
@@ -239,6 +243,10 @@ class DmpMpc:
             np.array([c.t_end for c in self.constraints], dtype=float),
         )
         self.swept, self.recheck = bool(swept), bool(recheck)
+        checks.real_number("obstacle_margin", obstacle_margin)
+        if not (np.isfinite(obstacle_margin) and obstacle_margin >= 0):
+            raise ValueError(f"obstacle_margin must be a finite number >= 0; got {obstacle_margin}")
+        self.margin = float(obstacle_margin)
         for name, value in (("blocked_time", blocked_time), ("blocked_progress", blocked_progress)):
             checks.real_number(name, value)
             if not (np.isfinite(value) and value > 0):
@@ -500,16 +508,12 @@ class DmpMpc:
             Hc[:, :c] = np.where(on[..., None], cn, 0.0)
             Ec[:, :c] = np.where(on, co, 0.0)
             act[:, :c] = on
-        for o, ob in enumerate(self.obstacles):
-            for p in range(P):  # slot c: the face of t; slot c+1 (swept): the face of t+1
-                for j in range(self._per_obstacle):
-                    face = faces[o].get(k + 1 + p + j)
-                    if face is not None:
-                        n = ob.normals[face]
-                        Hc[p, c + j] = -n
-                        Ec[p, c + j] = ob.offsets[face] + n @ ob.velocity * t[p]
-                        act[p, c + j] = True
-            c += self._per_obstacle
+        if self.obstacles:  # per obstacle: the face of t (and, swept, the face of t+1)
+            n_o = self._per_obstacle * len(self.obstacles)
+            Hc[:, c : c + n_o], Ec[:, c : c + n_o], act[:, c : c + n_o] = face_rows(
+                self.obstacles, faces, k, P, self.dt, swept=self.swept, margin=self.margin
+            )
+            c += n_o
         if extra is not None:
             Hx, Ex = extra
             on = np.any(Hx != 0, axis=-1)
@@ -525,16 +529,9 @@ class DmpMpc:
 
     def _cast(self, t_index: int, x_s: np.ndarray, faces: list[dict[int, int]]) -> None:
         """Ray-cast LP (16) from a planned shifted state (F, 2) for absolute time t_index."""
-        q = x_s[:, 0] + self.goal
-        t = t_index * self.dt
-        for o, ob in enumerate(self.obstacles):
-            moving = np.any(ob.velocity != 0)
-            poly = ob.at_time(t) if moving else ob
-            face = choose_face(poly, q, x_s[:, 1] - ob.velocity, self.goal)
-            if face is None:
-                faces[o].pop(t_index, None)
-            else:
-                faces[o][t_index] = face
+        x = x_s.copy()
+        x[:, 0] += self.goal
+        cast_faces(self.obstacles, t_index, self.dt, x, self.goal, faces)
 
     def _verified(self, k, xs, u, Hc, Ec, act, G, X):
         """A solved plan checked against every imposed row: ``(ok, Γ, X, why)``.

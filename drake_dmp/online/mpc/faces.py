@@ -22,21 +22,87 @@ k+1+P. Three repairs (used by :class:`~drake_dmp.online.mpc.DmpMpc`):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from drake_dmp.online.obstacles import Polytope, ray_cast
 
 
-def choose_face(poly: Polytope, q: np.ndarray, qdot: np.ndarray, goal: np.ndarray) -> int | None:
+def choose_face(
+    poly: Polytope, q: np.ndarray, qdot: np.ndarray, goal: np.ndarray | None
+) -> int | None:
     """The face for a predicted state q moving at q̇ (obstacle frame), or None (ray misses).
 
     The ray cast (16); when its face cuts the goal off and another face has q and the
-    goal on its free side, that one instead (largest residual at q).
+    goal on its free side, that one instead (largest residual at q). ``goal`` None: the
+    paper's face, unchanged.
     """
     hit = ray_cast(poly, q, qdot)
     if hit is None:
         return None
-    return _goal_aware(poly, q, goal, hit.face)
+    return hit.face if goal is None else _goal_aware(poly, q, goal, hit.face)
+
+
+def cast_faces(
+    obstacles: Sequence[Polytope],
+    t_index: int,
+    dt: float,
+    x: np.ndarray,
+    goal: np.ndarray | None,
+    faces: Sequence[dict[int, int]],
+) -> None:
+    """Attach to time ``t_index`` the face of each obstacle for the state x (F, 2) there.
+
+    ``x`` is absolute ``[q, q̇]``; each obstacle is taken where it is at ``t_index dt``
+    and the ray runs along ``q̇ - v`` (its frame). ``faces[o]`` (``{time index: face}``)
+    gets :func:`choose_face`'s face, or loses ``t_index`` when the ray misses.
+    """
+    for o, ob in enumerate(obstacles):
+        face = choose_face(ob.at_time(t_index * dt), x[:, 0], x[:, 1] - ob.velocity, goal)
+        if face is None:
+            faces[o].pop(t_index, None)
+        else:
+            faces[o][t_index] = face
+
+
+def face_rows(
+    obstacles: Sequence[Polytope],
+    faces: Sequence[dict[int, int]],
+    k: int,
+    horizon: int,
+    dt: float,
+    *,
+    swept: bool,
+    margin: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The obstacle rows ``hᵀq + e ≤ 0`` (absolute positions) on q[k+1..k+P].
+
+    Per obstacle one slot (the face attached to the sample's own time) or, ``swept``, two
+    (also the face attached to the next time, with the obstacle where it is at the
+    sample's time), each ``h = -n_face``, ``e = b_face(t) + margin``.
+
+    Returns:
+        ``H (P, S, F)``, ``E (P, S)``, ``active (P, S)`` with S = (1 or 2) x obstacles;
+        inactive slots are zero.
+    """
+    per = 2 if swept else 1
+    F = obstacles[0].dim if obstacles else 0
+    H = np.zeros((horizon, per * len(obstacles), F))
+    E = np.zeros((horizon, per * len(obstacles)))
+    act = np.zeros((horizon, per * len(obstacles)), dtype=bool)
+    for o, ob in enumerate(obstacles):
+        for p in range(horizon):
+            t = (k + 1 + p) * dt
+            for j in range(per):
+                face = faces[o].get(k + 1 + p + j)
+                if face is not None:
+                    n = ob.normals[face]
+                    s = per * o + j
+                    H[p, s] = -n
+                    E[p, s] = ob.offsets[face] + n @ ob.velocity * t + margin
+                    act[p, s] = True
+    return H, E, act
 
 
 def _goal_aware(poly: Polytope, q: np.ndarray, goal: np.ndarray, face: int) -> int:
