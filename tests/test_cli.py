@@ -149,6 +149,7 @@ def test_obstacle_table_names_units_and_never_prints_minus_zero():
                 "max_constraint_violation": -1e-17,
                 "solve_ms": {"median": 0.4, "p95": 0.6},
                 "fallback_steps": 0,
+                "blocked_steps": 0,
             },
             {
                 "label": "no obstacle",
@@ -157,6 +158,7 @@ def test_obstacle_table_names_units_and_never_prints_minus_zero():
                 "max_constraint_violation": 0.0,
                 "solve_ms": {"median": 0.4, "p95": 0.6},
                 "fallback_steps": 3,
+                "blocked_steps": 41,
             },
         ],
     }
@@ -167,6 +169,7 @@ def test_obstacle_table_names_units_and_never_prints_minus_zero():
     assert "ms" in header.split()
     assert "1.50e-04" in text
     assert "2.50e-01" in text
+    assert text.splitlines()[3].split()[-2:] == ["3", "41"]  # fallbacks, blocked
 
 
 def test_tutorial_command_executes_a_notebook(tmp_path):

@@ -40,18 +40,19 @@ def format_table(data: dict) -> str:
         f"scenario {data['scenario']}: {len(data['runs'])} runs, demonstrations' extent "
         f"{data['extent']:.3f} (lengths in the task's units u, times in ms)",
         f"{'run':<26} {'min dist u':>10} {'goal dist u':>11} {'violation u':>11} "
-        f"{'median ms':>9} {'p95 ms':>8} {'fallbacks':>9}",
+        f"{'median ms':>9} {'p95 ms':>8} {'fallbacks':>9} {'blocked':>7}",
     ]
     for r in data["runs"]:
         lines.append(
             f"{r['label']:<26} {_sci(r['min_signed_distance']):>10} "
             f"{_sci(r['final_goal_distance']):>11} {_sci(r['max_constraint_violation']):>11} "
             f"{r['solve_ms']['median']:>9.3f} {r['solve_ms']['p95']:>8.3f} "
-            f"{r['fallback_steps']:>9d}"
+            f"{r['fallback_steps']:>9d} {r['blocked_steps']:>7d}"
         )
     lines.append(
         "min dist: smallest signed distance to the obstacle or constraint (< 0 inside); "
-        "fallbacks: steps not solved by the main QP"
+        "fallbacks: steps not solved by the main QP; blocked: solved steps reported BLOCKED "
+        "(no progress toward the goal while a constraint binds)"
     )
     return "\n".join(lines)
 
