@@ -708,6 +708,18 @@ def _box():
     return Polytope.box([0.0, 0.0], [1.0, 1.0], velocity=[0.1, 0.0])
 
 
+def _mpc_with(**options):
+    from planar import learn_planar
+
+    return _mpc(learn_planar(), **options)
+
+
+def _extractor(obstacles, dt=0.01):
+    from drake_dmp.systems import ObstacleConstraintExtractor
+
+    return ObstacleConstraintExtractor(obstacles, dt=dt, horizon=5)
+
+
 def _ray(q, qdot):
     from drake_dmp.online.obstacles import ray_cast
 
@@ -724,6 +736,16 @@ OBSTACLE_CALLS = [
     ("ray q nan", lambda: _ray([np.nan, 0.0], [1.0, 0.0]), ValueError, r"q must be finite"),
     ("ray qdot inf", lambda: _ray([2.0, 0.0], [np.inf, 0.0]), ValueError,
      r"qdot must be finite; got \[inf  0\.\]"),
+    ("mpc one obstacle", lambda: _mpc_with(obstacles=_box()), TypeError,
+     r"obstacles must be a sequence of Polytope; got one Polytope"),
+    ("mpc obstacle list", lambda: _mpc_with(obstacles=[[0.0, 1.0]]), TypeError,
+     r"obstacles\[0\] must be a Polytope; got list"),
+    ("mpc obstacle 3-D", lambda: _mpc_with(obstacles=[_box().embed(3, [0, 1])]), ValueError,
+     r"obstacles\[0\] must be a Polytope of dimension 2; got 3"),
+    ("extractor obstacle", lambda: _extractor([_box(), "box"]), TypeError,
+     r"obstacles\[1\] must be a Polytope; got str"),
+    ("extractor dt", lambda: _extractor([_box()], dt="0.01"), TypeError,
+     r"dt must be a finite number > 0 \(seconds\); got str"),
     ("distance nan", lambda: _box().signed_distance([0.5, np.nan]), ValueError, r"q must be finite"),
 ]  # fmt: skip
 

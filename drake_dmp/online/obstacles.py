@@ -18,6 +18,7 @@ from __future__ import annotations
 import logging
 import math
 import numbers
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -392,6 +393,28 @@ class RayHit:
     h: np.ndarray
     e: float
     start_inside: bool
+
+
+def checked_obstacles(obstacles, dim: int | None = None) -> tuple[Polytope, ...]:
+    """``obstacles`` as a tuple of :class:`Polytope` of one dimension (``dim`` if given).
+
+    Raises:
+        TypeError: For a single Polytope or a non-iterable, or an entry that is not a
+            Polytope (the message names ``obstacles[i]``).
+        ValueError: For an entry of another dimension.
+    """
+    if isinstance(obstacles, Polytope):
+        raise TypeError("obstacles must be a sequence of Polytope; got one Polytope (use [it])")
+    if isinstance(obstacles, str) or not isinstance(obstacles, Iterable):
+        raise TypeError(f"obstacles must be a sequence of Polytope; got {type(obstacles).__name__}")
+    obstacles = tuple(obstacles)
+    for i, ob in enumerate(obstacles):
+        if not isinstance(ob, Polytope):
+            raise TypeError(f"obstacles[{i}] must be a Polytope; got {type(ob).__name__}")
+        dim = ob.dim if dim is None else dim
+        if ob.dim != dim:
+            raise ValueError(f"obstacles[{i}] must be a Polytope of dimension {dim}; got {ob.dim}")
+    return tuple(obstacles)
 
 
 def ray_cast(polytope: Polytope, q: np.ndarray, qdot: np.ndarray) -> RayHit | None:

@@ -7,8 +7,9 @@ from collections.abc import Sequence
 import numpy as np
 from pydrake.systems.framework import EventStatus, LeafSystem
 
+from drake_dmp.model import checks
 from drake_dmp.online.mpc.faces import cast_faces, face_rows
-from drake_dmp.online.obstacles import Polytope
+from drake_dmp.online.obstacles import Polytope, checked_obstacles
 
 
 class ObstacleConstraintExtractor(LeafSystem):
@@ -61,18 +62,14 @@ class ObstacleConstraintExtractor(LeafSystem):
         self, obstacles: Sequence[Polytope], *, dt: float, horizon: int, margin: float = 0.0
     ) -> None:
         super().__init__()
-        self.obstacles = tuple(obstacles)
+        self.obstacles = checked_obstacles(obstacles)
         if not self.obstacles:
             raise ValueError("obstacles must hold at least one Polytope; got none")
         F = self.obstacles[0].dim
-        for i, ob in enumerate(self.obstacles):
-            if not isinstance(ob, Polytope) or ob.dim != F:
-                raise ValueError(f"obstacles[{i}] must be a Polytope of dimension {F}")
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a positive number of seconds; got {dt}")
+        dt = checks.real_number("dt", dt, minimum=0.0, strict=True, what="seconds")
         if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
             raise ValueError(f"horizon must be an integer >= 1; got {horizon!r}")
-        if not (np.isfinite(margin) and margin >= 0):
+        if not (isinstance(margin, int | float) and np.isfinite(margin) and margin >= 0):
             raise ValueError(f"margin must be a finite number >= 0; got {margin}")
         self.dt, self.horizon, self.n_dofs = float(dt), int(horizon), F
         self.margin = float(margin)

@@ -124,7 +124,7 @@ from drake_dmp.online.mpc.types import (
     StepClock,
     as_limits,
 )
-from drake_dmp.online.obstacles import Polytope
+from drake_dmp.online.obstacles import Polytope, checked_obstacles
 from drake_dmp.online.projector import DEFAULT_KAPPA, check_weight_matrix, project
 from drake_dmp.online.qp import QpStatus
 from drake_dmp.online.references import ReferenceTable
@@ -224,10 +224,7 @@ class DmpMpc:
             raise ValueError(f"goal must be a finite array of shape ({F},); got {self.goal.shape}")
         self.position_limits = as_limits(position_limits, F, "position_limits", symmetric=False)
         self.velocity_limits = as_limits(velocity_limits, F, "velocity_limits", symmetric=True)
-        self.obstacles = tuple(obstacles)
-        for i, ob in enumerate(self.obstacles):
-            if not isinstance(ob, Polytope) or ob.dim != F:
-                raise ValueError(f"obstacles[{i}] must be a Polytope of dimension {F}")
+        self.obstacles = checked_obstacles(obstacles, F)
         self.constraints = tuple(constraints)
         for i, c in enumerate(self.constraints):
             if not isinstance(c, StateConstraint) or c.normal.shape != (F,):
