@@ -56,6 +56,14 @@ BAD = [
     (["tutorial", "01", "--output", "out.html"], "--output: expected a file name ending in .ipynb"),
     (["obstacle", "--scenario", "fig8", "--dpi", "0"], "--dpi: expected an integer in [30, 600]"),
     (["teleport"], "invalid choice: 'teleport'"),
+    (["arm", "--shape", "sshape"], "--shape: unknown LASA shape 'sshape'; did you mean 'Sshape'"),
+    (["arm", "--t-end", "-1"], "--t-end: expected a number in (0, 120] s; got '-1'"),
+    (["arm", "--t-end", "nan"], "--t-end: expected a number in (0, 120] s; got 'nan'"),
+    (["arm", "--html", "/no/such/a.html"], "--html: folder '/no/such'"),
+    (["arm", "--json", "arm.txt"], "--json: expected a file name ending in .json"),
+    (["arm", "--start", "up+1m"], "unknown --start ['up+1m']; expected some of ['demo0'"),
+    (["sweep", "no_such_example"], "example config must be one of"),
+    (["sweep", "smoke", "--workers", "0"], "--workers: expected an integer >= 1; got '0'"),
 ]
 
 

@@ -11,12 +11,22 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
+
+from drake_dmp.argtypes import UsageError, bounded_float, name_of, output_file
+from drake_dmp.demonstrations.lasa import lasa_names
+
+#: Longest simulated time per run (s) the command accepts.
+MAX_T_END = 120.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the ``arm`` command."""
-    parser.add_argument("--shape", default="Sshape", help="LASA shape (default Sshape)")
+    parser.add_argument(
+        "--shape",
+        default="Sshape",
+        type=name_of(lasa_names(), "LASA shape"),
+        help="LASA shape (default Sshape)",
+    )
     parser.add_argument(
         "--obstacle",
         default="box",
@@ -31,20 +41,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="start pose by name (repeatable; default all, see --list)",
     )
     parser.add_argument("--list", action="store_true", help="list shapes, obstacles and starts")
-    parser.add_argument("--json", type=Path, metavar="FILE", help="write the run summaries")
     parser.add_argument(
-        "--html", type=Path, metavar="FILE", help="write a Meshcat replay of the first run"
+        "--json", type=output_file(".json"), metavar="FILE", help="write the run summaries"
+    )
+    parser.add_argument(
+        "--html",
+        type=output_file(".html"),
+        metavar="FILE",
+        help="write a Meshcat replay of the first run",
     )
     parser.add_argument("--meshcat", action="store_true", help="show the runs in Meshcat")
-    parser.add_argument("--t-end", type=float, help="simulated seconds per run (default τ + 1.5)")
+    parser.add_argument(
+        "--t-end",
+        type=bounded_float(0.0, MAX_T_END, unit="s"),
+        metavar="SECONDS",
+        help="simulated seconds per run (default τ + 1.5)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the selected starts, print a table, write JSON/HTML; 0 when every run converged."""
-    from drake_dmp.demonstrations.lasa import lasa_names
-
-    if args.shape not in lasa_names():
-        raise SystemExit(f"drake-dmp arm: unknown --shape {args.shape!r}; see --list")
     from drake_dmp.diagrams.arm_reach import (
         OBSTACLES,
         arm_primitives,
@@ -67,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
         by_name = {s.name: s for s in starts}
         unknown = [n for n in args.start if n not in by_name]
         if unknown:
-            raise SystemExit(f"drake-dmp arm: unknown --start {unknown}; expected {list(by_name)}")
+            raise UsageError(f"unknown --start {unknown}; expected some of {list(by_name)}")
         starts = [by_name[n] for n in args.start]
     meshcat = None
     if args.meshcat or args.html is not None:
