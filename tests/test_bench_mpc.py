@@ -26,7 +26,7 @@ def test_json_schema(report):
     assert pairs == {
         *((case, b) for case in ("fig10", "hand") for b in (bench_mpc.FAST, *bench_mpc.REFERENCES)),
         ("projector", bench_mpc.PROJECTOR_FAST),
-        ("projector", bench_mpc.REFERENCE),
+        ("projector", bench_mpc.PROJECTOR_REFERENCE),
     }
     assert "clarabel" in bench_mpc.REFERENCES
     for c in cases:

@@ -5,8 +5,11 @@ taking turns run by run so that the machine's load hits both alike):
 
 - ``fig10``: the Fig. 10 problem, F = 2 DoF, D = 6 demonstrations, P = 10, with its
   half-plane ``q_y ≥ 0.4`` active (only steps with t < 0.7 s, from both Fig. 10 starts,
-  closed loop). Fast: ``DmpMpc(formulation="condensed")``; reference:
-  ``formulation="sparse", backend="mathprog"`` (Drake ``MathematicalProgram`` + ``OsqpSolver``).
+  closed loop). Fast: ``DmpMpc(formulation="condensed")``; reference (the ratio's
+  baseline): ``formulation="sparse", backend="clarabel"`` (Drake ``MathematicalProgram`` +
+  ``ClarabelSolver``, which solves every step of both MPC cases); also timed, with its
+  solve rate: ``backend="mathprog"`` (``MathematicalProgram`` + ``OsqpSolver``, which does
+  not: OSQP stops at its iteration limit or reports the problem infeasible).
 - ``hand``: a Shadow-hand-sized problem, F = 20, D = 4, P = 10, joint position limits
   that bind (seeded synthetic minimum-jerk demonstrations), closed loop.
 - ``projector``: the projector QP (10) for F = 20, D = 4 along the hand references. Fast:
@@ -24,6 +27,11 @@ step's sections (``breakdown``): ``setup`` (checks, window, constraint slots, QP
 result), from ``perf_counter`` marks in the step itself (``MpcStep.setup_ms``,
 ``solve_ms``, ``unpack_ms``); for the projector: argument checks and allocation, the
 kernel (or the QP solve), the result.
+
+Each row reports its ``solve_rate`` (steps whose QP was solved, with no fallback) and the
+number of log messages its steps emitted (counted, not printed; for Clarabel these are
+Drake's notes on first attempts that a normalised retry then solved,
+:class:`~drake_dmp.mathprog.qp.ClarabelBackend`).
 """
 
 from __future__ import annotations
@@ -48,12 +56,15 @@ logger = logging.getLogger(__name__)
 
 SCHEMA_VERSION = 2
 FAST = "condensed"
-REFERENCE = "mathprog"
+#: The MPC cases' baseline of the ratio: the sparse formulation through MathematicalProgram
+#: on Clarabel, which solves every step (measured, 200 steps: fig10 and hand 100 %).
+REFERENCE = "clarabel"
 #: Every sparse backend through Drake's MathematicalProgram that the table compares: OSQP
-#: (the timing reference of the ratio) and Clarabel (interior point). Neither solves every
-#: step of these problems (measured, 200 steps: fig10 66 % / 86 %, hand 91 % / 93 %); the
-#: table prints each one's solve rate beside its time.
-REFERENCES = (REFERENCE, "clarabel")
+#: (measured, 200 steps: fig10 67 %, hand 92 % solved; the rest take the fallbacks) and
+#: Clarabel (the reference). The table prints each one's solve rate beside its time.
+REFERENCES = ("mathprog", REFERENCE)
+#: The projector's baseline: the QP (10) on MathematicalProgram + OSQP (solves every step).
+PROJECTOR_REFERENCE = "mathprog"
 PROJECTOR_FAST = "project"
 #: Targets of issue 11 (median per step, ms) and the required speed-up on "hand".
 TARGETS_MS = {"fig10": 0.1, "hand": 0.5, "projector": 0.02}
@@ -255,9 +266,9 @@ def bench_projector(n_steps: int) -> list[dict[str, Any]]:
     prims, _limits, _starts = hand_problem()
     table = ReferenceTable(prims, dt=DT)
     rng = np.random.default_rng(1)
-    times = {PROJECTOR_FAST: [], REFERENCE: []}
+    times = {PROJECTOR_FAST: [], PROJECTOR_REFERENCE: []}
     sections = {b: {s: [] for s in SECTIONS} for b in times}
-    solver = make_qp_solver(REFERENCE)
+    solver = make_qp_solver(PROJECTOR_REFERENCE)
     ready = False
     max_err = 0.0
     solved = 0
@@ -283,16 +294,16 @@ def bench_projector(n_steps: int) -> list[dict[str, Any]]:
         t2 = time.perf_counter()
         if i > 0:
             times[PROJECTOR_FAST].append((t1 - t0) * 1e3)
-            times[REFERENCE].append((t2 - t1) * 1e3)
+            times[PROJECTOR_REFERENCE].append((t2 - t1) * 1e3)
             ref_sections = (t_solve - t1, t_unpack - t_solve, t2 - t_unpack)
             for sec, a, b in zip(SECTIONS, fast_sections, ref_sections, strict=True):
                 sections[PROJECTOR_FAST][sec].append(a)
-                sections[REFERENCE][sec].append(b * 1e3)
+                sections[PROJECTOR_REFERENCE][sec].append(b * 1e3)
         solved += int(res.ok and i > 0)
         if lam is not None:  # λ may be non-unique inside the hull; the projection R λ is unique
             diff = np.einsum("fd,fdi->fi", lam - fast.weights, R)
             max_err = max(max_err, float(np.abs(diff).max()))
-    rates = {PROJECTOR_FAST: 1.0, REFERENCE: solved / n_steps}  # enumeration is exact
+    rates = {PROJECTOR_FAST: 1.0, PROJECTOR_REFERENCE: solved / n_steps}  # enumeration is exact
     return [
         {"name": "projector", "backend": b, **_stats(times[b], sections[b]), "steps": len(times[b]),
          "solve_rate": rates[b], "F": HAND_F, "D": HAND_D, "max_projection_difference": max_err}
@@ -310,13 +321,18 @@ def _machine() -> dict[str, Any]:
     }
 
 
+def _reference(name: str) -> str:
+    """The backend a case's ratio is taken against."""
+    return PROJECTOR_REFERENCE if name == "projector" else REFERENCE
+
+
 def ratios(cases: list[dict[str, Any]]) -> dict[str, float]:
-    """Reference (MathematicalProgram + OSQP) median / fast median per case name."""
+    """Reference median / fast median per case name (see :func:`_reference`)."""
     by = {(c["name"], c["backend"]): c["median_ms"] for c in cases}
     out = {}
     for name in dict.fromkeys(c["name"] for c in cases):
         fast = by.get((name, PROJECTOR_FAST if name == "projector" else FAST))
-        ref = by.get((name, REFERENCE))
+        ref = by.get((name, _reference(name)))
         if fast and ref:
             out[name] = ref / fast
     return out
@@ -335,7 +351,8 @@ def table(cases: list[dict[str, Any]], ratio: dict[str, float]) -> str:
     )
     lines = [head]
     for c in cases:
-        r = f"{ratio[c['name']]:6.1f}x" if c["backend"] == REFERENCE and c["name"] in ratio else ""
+        is_ref = c["backend"] == _reference(c["name"])
+        r = f"{ratio[c['name']]:6.1f}x" if is_ref and c["name"] in ratio else ""
         solved = f"{c['solve_rate']:6.1%}" if "solve_rate" in c else ""
         log = str(c["log_messages"]) if "log_messages" in c else ""
         lines.append(
@@ -344,8 +361,9 @@ def table(cases: list[dict[str, Any]], ratio: dict[str, float]) -> str:
             + " ".join(f"{c['breakdown'][f'{sec}_ms']:7.3f}" for sec in SECTIONS)
         )
     lines.append(
-        f"ratio: {REFERENCE} median / fast median; solved: steps whose QP was solved "
-        "without a fallback; log: solver/fallback messages captured (see the JSON)"
+        f"ratio: {REFERENCE} (projector: {PROJECTOR_REFERENCE}) median / fast median; "
+        "solved: steps whose QP was solved without a fallback;\nlog: solver/fallback "
+        "messages captured (see the JSON)"
     )
     return "\n".join(lines)
 
