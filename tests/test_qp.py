@@ -226,3 +226,27 @@ def test_invalid_inputs():
         s.setup(P, q, A, hi + 1.0, hi)
     with pytest.raises(RuntimeError, match="before setup"):
         make_qp_solver("daqp").solve()
+
+
+@pytest.mark.parametrize("name", ["mathprog", "clarabel"])
+def test_drake_backends_follow_rows_that_become_equalities_and_back(name):
+    """Equality rows are a separate constraint in the program; a bound update that moves a
+    row between the two kinds rebuilds it, and the solution follows (scipy's SLSQP)."""
+    P, q, A, lo, hi = random_qp(4)
+    s = make_qp_solver(name)
+    s.setup(P, q, A, lo, hi)
+    assert s.solve().ok
+    lo2, hi2 = lo.copy(), hi.copy()
+    lo2[0] -= 0.5  # equality -> two-sided row
+    hi2[5] = lo2[5] = 0.5 * (lo[5] + hi[5])  # two-sided row -> equality
+    for bounds in ((lo2, hi2), (lo, hi)):
+        s.update(l=bounds[0], u=bounds[1])
+        r = s.solve()
+        assert r.ok, r.raw_status
+        np.testing.assert_allclose(r.x, scipy_qp(P, q, A, *bounds), atol=TOL)
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, True, "3"])
+def test_clarabel_retries_must_be_a_non_negative_int(bad):
+    with pytest.raises(ValueError, match="retries must be a non-negative int; got"):
+        make_qp_solver("clarabel", retries=bad)
