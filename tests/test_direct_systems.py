@@ -68,6 +68,43 @@ def test_set_goal_moves_the_attractor_like_generalize(primitives):
     np.testing.assert_array_equal(default.goal(default.CreateDefaultContext()), primitives.goal)
 
 
+def test_set_goal_mid_motion_moves_the_position_continuously(primitives):
+    """A goal changed mid-motion: no jump of the position (before: the whole motion was
+    translated by the goal's change at once), and the motion continues as the DS (8) does
+    from that state toward the new goal (numpy loop of ``generalized_step``)."""
+    from drake_dmp.online.generalization import generalized_step
+
+    diagram, _, dmp = _dmp_diagram(primitives)
+    simulator = Simulator(diagram)
+    context = dmp.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    q0 = np.array([0.1, 0.4])
+    dmp.set_state(context, q0)
+    position = dmp.GetOutputPort("position")
+    trace = [position.Eval(context).copy()]
+    for k in range(1, 41):  # to t = 0.4 s, mid-motion
+        simulator.AdvanceTo(k * DT)
+        trace.append(position.Eval(context).copy())
+    x_switch = dmp.get_state(context).copy()
+    q_switch = position.Eval(context).copy()
+    new_goal = GOAL + np.array([0.3, -0.25])
+    dmp.set_goal(context, new_goal)
+    np.testing.assert_allclose(position.Eval(context), q_switch, atol=1e-15)
+    np.testing.assert_array_equal(dmp.get_state(context)[:, 1], x_switch[:, 1])
+    after = []
+    for k in range(41, 151):
+        simulator.AdvanceTo(k * DT)
+        after.append(position.Eval(context).copy())
+    steps = np.abs(np.diff(np.array(trace + after), axis=0)).max(axis=1)
+    assert steps[40] <= 1.5 * steps[:40].max()  # the step across the switch is a normal one
+    np.testing.assert_allclose(after[-1], new_goal, atol=2e-3)
+    table = dmp.references  # the DS (8) in numpy from the same state, new goal
+    x = np.column_stack([q_switch - new_goal, x_switch[:, 1]])
+    for k in range(40, 150):
+        R, u = table.window(k, 0)
+        x, _ = generalized_step(x, R[0], u[0], table.A_d, table.B_d)
+        np.testing.assert_allclose(x[:, 0] + new_goal, after[k - 40], atol=1e-9)
+
+
 def test_set_goal_errors(primitives):
     _, _, dmp = _dmp_diagram(primitives)
     context = dmp.CreateDefaultContext()

@@ -118,13 +118,23 @@ class GeneralizedDmp(LeafSystem):
         return context.get_numeric_parameter(self._goal_index).CopyToVector()
 
     def set_goal(self, context, goal: np.ndarray) -> None:
-        """Store the goal (F,) in ``context``."""
+        """Store the goal (F,) in ``context``; the position stays where it is.
+
+        The state is kept relative to the goal (``q - g``), so it is re-expressed relative
+        to the new one: position and velocity are unchanged, and from the next step the DS
+        moves from where it is toward the new goal (the transformation system's own
+        response to a goal change, as :func:`~drake_dmp.online.generalization.generalize`
+        from this state would), instead of the whole motion jumping by the goal's change.
+        """
         g = np.asarray(goal, dtype=float)
         if g.shape != (self.n_dofs,) or not np.all(np.isfinite(g)):
             raise ValueError(
                 f"goal must be a finite array of shape ({self.n_dofs},); got {g.shape}"
             )
+        x = self.get_state(context)
+        x[:, 0] += self.goal(context) - g
         context.get_mutable_numeric_parameter(self._goal_index).SetFromVector(g)
+        context.get_mutable_discrete_state(self._state_index).SetFromVector(x.ravel())
 
     def set_state(self, context, q: np.ndarray, qd: np.ndarray | None = None) -> None:
         """Set the state from positions q (F,) in task units and velocities qd (F,) per second."""
