@@ -20,14 +20,15 @@ Modes (:data:`MODES`):
 - ``"closed-loop"``: state feedback through a band (:class:`BandedDmp`). The motion
   generator integrates its own state while every controlled DoF is within
   ``GraspSettings.feedback_band`` of the measured one (shifted by the goal, the finger
-  offsets removed); a DoF further away restarts from the band's edge and the measured
-  velocity. Restarting every DoF from the measurement at every step (band 0) leaves the PD
-  with only the one-step-ahead error, ≈ v·dt and a·dt: the servo loses its stiffness
-  (``kp`` is scaled by ≈ dt, the damping feed-forward at v_d ≈ v cancels the joints'
-  damping), the descent and the squeeze push the joints away (the wrist to its limit, the
-  cylinder by 3-6 cm) and the DS starts from the pushed state, since it has no memory of
-  where it should be (16/36 sweep runs passed). The band keeps the servo's stiffness
-  inside it and bounds the lead of the reference over a blocked joint outside it.
+  offsets removed, through a first-order filter of ``feedback_filter_time``); a DoF
+  further away restarts from the band's edge with the DS's own velocity. Restarting every
+  DoF from the measurement at every step (band 0) leaves the PD with only the
+  one-step-ahead error, ≈ v·dt and a·dt: the servo loses its stiffness (``kp`` is scaled
+  by ≈ dt, the damping feed-forward at v_d ≈ v cancels the joints' damping), the descent
+  and the squeeze push the joints away (the wrist to its limit, the cylinder by 3-6 cm)
+  and the DS starts from the pushed state, since it has no memory of where it should be
+  (16/36 sweep runs passed). The band keeps the servo's stiffness inside it and bounds
+  the lead of the reference over a blocked joint outside it.
 
 The motion's duration τ and its goal (default: the grasp's final configuration on the chosen
 object) are parameters. :func:`run_grasp` builds, runs and evaluates one grasp and returns a
@@ -46,12 +47,13 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_dmp.hand.approach import ApproachCommand
+from drake_dmp.hand.banded_dmp import BandedDmp
 from drake_dmp.hand.grasps import GraspLibrary, load_grasps
 from drake_dmp.hand.names import CONTROLLED_DOF_NAMES
 from drake_dmp.hand.plant import add_shadow_hand
 from drake_dmp.hand.scene import CYLINDERS, add_scene
 from drake_dmp.hand.squeeze import squeeze_increment
-from drake_dmp.hand.systems import BandedDmp, HandCommand, MeasuredDmpState
+from drake_dmp.hand.systems import HandCommand, MeasuredDmpState
 from drake_dmp.model.primitives import PrimitiveSet
 from drake_dmp.online.references import ReferenceTable
 from drake_dmp.systems.canonical import CanonicalSystem
@@ -119,7 +121,7 @@ class GraspSettings:
         squeeze_phase: Phase duration of the squeeze ramp.
         feedback_band: Closed-loop mode: the motion generator keeps its own state while each
             controlled DoF's position is within this band of the measured one and restarts
-            a DoF from the band's edge (and the measured velocity) when it is outside, rad
+            a DoF from the band's edge (with the DS's own velocity) when it is outside, rad
             (:class:`BandedDmp`). The PD's tracking error in an unobstructed motion stays
             below ≈ 0.07 rad (measured over the nine grasps), so the band does not fight
             the servo's lag, and it bounds the reference's lead over a blocked or pushed
@@ -128,6 +130,15 @@ class GraspSettings:
             reference (band 0.03 rad: 32/36 closed-loop runs, contact lost on the small
             cylinder's large-diameter and parallel-extension grasps; 0.1: 36/36).
             0 restarts from the measurement every step (16/36).
+        feedback_filter_time: Closed-loop mode: time constant of the first-order filter
+            of the measured positions that the band compares with, s (0: the raw
+            measurement). The servo's rebound after a push overshoots the band (tripod,
+            MFJ2 pushed 0.4 rad: 0.12 rad past the reference for ~50 ms) and a band test on
+            the raw measurement drags the reference along with it (commanded jump 0.12
+            rad/sample, the command 0.5 rad above the open-loop one); through the filter
+            such a transient stays inside the band, and a sustained deviation moves the
+            band's edge, and the restarted DS, by at most ``dt / (T + dt)`` of the
+            deviation per step.
     """
 
     time_step: float = 5e-3
@@ -152,6 +163,7 @@ class GraspSettings:
     squeeze_max_step: float = 0.04
     squeeze_phase: float = 0.15
     feedback_band: float = 0.1
+    feedback_filter_time: float = 0.05
 
     @property
     def motion_phase(self) -> float:
@@ -189,6 +201,11 @@ class GraspSettings:
         if not self.feedback_band >= 0:
             raise ValueError(
                 f"GraspSettings.feedback_band must be >= 0 rad; got {self.feedback_band}"
+            )
+        if not (np.isfinite(self.feedback_filter_time) and self.feedback_filter_time >= 0):
+            raise ValueError(
+                "GraspSettings.feedback_filter_time must be a finite number >= 0 s; "
+                f"got {self.feedback_filter_time}"
             )
         if not self.squeeze_phase > 0:
             raise ValueError(f"GraspSettings.squeeze_phase must be > 0; got {self.squeeze_phase}")
@@ -267,7 +284,14 @@ def _add_generator(builder, bank, hand, goal, mode, settings, plant):
         builder.Connect(
             plant.get_state_output_port(hand.model_instance), measured.GetInputPort("hand_state")
         )
-        dmp = builder.AddSystem(BandedDmp(bank.references, goal=goal, band=settings.feedback_band))
+        dmp = builder.AddSystem(
+            BandedDmp(
+                bank.references,
+                goal=goal,
+                band=settings.feedback_band,
+                filter_time=settings.feedback_filter_time,
+            )
+        )
         builder.Connect(measured.get_output_port(), dmp.GetInputPort("measured"))
         state_port, task_port = dmp.GetOutputPort("feedback_state"), "feedback_task_state"
     else:

@@ -6,10 +6,10 @@ import pytest
 
 from drake_dmp.diagrams.grasp_runs import run_grasp, run_grasps
 from drake_dmp.diagrams.grasping import GraspSettings
+from drake_dmp.hand.banded_dmp import BandedDmp
 from drake_dmp.hand.grasps import load_grasps
 from drake_dmp.hand.primitives import learn_grasps
 from drake_dmp.hand.scene import BACKGROUND_COLOR
-from drake_dmp.hand.systems import BandedDmp
 from drake_dmp.online.references import ReferenceTable
 
 
@@ -92,7 +92,7 @@ def test_banded_dmp_restarts_only_outside_the_band(learned):
     context = dmp.CreateDefaultContext()
     F = dmp.n_dofs
     x = np.column_stack([np.linspace(-0.5, 0.5, F), np.full(F, 0.3)])
-    context.SetDiscreteState(x.ravel())
+    dmp.set_state(context, x[:, 0] + prim.goal, x[:, 1])
     measured = x.copy()
     measured[0] = [-0.5 + 0.25, -1.0]  # DS 0.25 rad below the measurement
     measured[1, 0] += 0.05  # inside the band
@@ -107,6 +107,43 @@ def test_banded_dmp_restarts_only_outside_the_band(learned):
         BandedDmp(ReferenceTable(prim, dt=0.01, duration=prim.duration), band=-1.0)
     with pytest.raises(ValueError, match="feedback_band must be >= 0 rad"):
         GraspSettings(feedback_band=float("nan"))
+
+
+def test_banded_dmp_compares_with_the_filtered_measurement(learned):
+    """The band acts on the measurement through q_f <- q_f + α (q_m - q_f), α = dt/(T+dt),
+    starting at the DS's position; a sustained deviation moves the restart point by α of it
+    per step, a deviation that the filter has not yet seen beyond the band leaves the DS."""
+    from pydrake.systems.analysis import Simulator
+
+    prim = learned["inferior_pincer"]
+    table = ReferenceTable(prim, dt=0.01, duration=prim.duration)
+    dmp = BandedDmp(table, band=0.1, filter_time=0.05)
+    alpha = 0.01 / (0.05 + 0.01)
+    F, D = dmp.n_dofs, dmp.n_demos
+    simulator = Simulator(dmp)
+    context = simulator.get_mutable_context()
+    q0 = np.linspace(-0.5, 0.5, F)
+    dmp.set_state(context, q0 + prim.goal)
+    offset = np.zeros(F)
+    offset[0], offset[1] = 0.9, 0.5  # held: beyond the band after one step / after several
+    measured = np.column_stack([q0 + offset, np.zeros(F)])
+    dmp.GetInputPort("measured").FixValue(context, measured.ravel())
+    dmp.GetInputPort("weights").FixValue(context, np.full(F * D, 1.0 / D))
+    dmp.GetInputPort("forcing").FixValue(context, np.zeros(F * D))
+    lag = offset * (1 - alpha)  # the filter's lag behind the measurement, this step
+    expected = q0 + offset - lag
+    np.testing.assert_allclose(dmp.filtered_measurement(context), expected, atol=1e-15)
+    out = dmp.feedback_state(context)
+    assert out[0, 0] == pytest.approx(expected[0] - 0.1, abs=1e-15)  # 0.15 out: band's edge
+    assert out[1, 0] == q0[1]  # 0.083 out: inside the band, the DS keeps its state
+    for k in range(1, 4):
+        simulator.AdvanceTo(k * 0.01 - 1e-12)  # the updates at t = 0 .. (k - 1) dt
+        lag = offset * (1 - alpha) ** (k + 1)
+        np.testing.assert_allclose(dmp.filtered_measurement(context), q0 + offset - lag)
+    with pytest.raises(ValueError, match="filter_time must be a finite number >= 0 s; got -1"):
+        BandedDmp(table, band=0.1, filter_time=-1.0)
+    with pytest.raises(ValueError, match="feedback_filter_time must be a finite number >= 0"):
+        GraspSettings(feedback_filter_time=float("inf"))
 
 
 def test_closed_loop_feedback_engages(library, learned):
@@ -272,12 +309,14 @@ def test_recovers_from_a_push(library, learned, mode):
     simulator.AdvanceTo(gd.references.duration * settings.motion_phase + settings.settle_time)
     q_end = gd.hand.to_controlled(gd.plant.GetPositions(plant_context, instance))
     assert np.abs(q_end - gd.goal).max() < 0.05
-    # The command right after the push: the DS restarts from the band's edge with its own
-    # velocity, so it does not integrate the servo's rebound. Measured per 10 ms sample of
-    # the commanded MFJ2: open loop 0.008 rad, closed loop 0.118 rad (0.185 rad when the
-    # restart took the measured velocity); commanded velocity 0.83 / 12.0 (28.9) rad/s.
+    # The command right after the push: the band compares the DS with the filtered
+    # measurement (GraspSettings.feedback_filter_time), so the servo's rebound, which
+    # overshoots the band for a few tens of ms, does not drag the command along. Measured
+    # per 10 ms sample of the commanded MFJ2: open loop 0.008 rad; closed loop 0.008 rad
+    # (0.118 on the raw measurement, 0.185 when the restart also took the measured
+    # velocity); the command's largest velocity 0.83 rad/s (12.0 raw).
     log = gd.desired_log.FindLog(context)
     t, q_cmd = log.sample_times(), log.data()[f]
     after = (t >= 0.3 - 1e-9) & (t <= 0.4)
     jump = np.abs(np.diff(q_cmd[after])).max()
-    assert jump < (0.02 if mode == "open-loop" else 0.15), f"commanded jump {jump:.3f} rad"
+    assert jump < 0.02, f"commanded jump {jump:.3f} rad"

@@ -1,21 +1,16 @@
 """The Shadow hand's LeafSystems (composed in :mod:`drake_dmp.diagrams.grasping`).
 
-:class:`HandCommand` (PD reference and gravity feed-forward), :class:`MeasuredDmpState` (the
-plant's state as a DMP state) and :class:`BandedDmp` (the closed-loop generalized DMP).
+:class:`HandCommand` (PD reference and gravity feed-forward) and :class:`MeasuredDmpState`
+(the plant's state as a DMP state); the closed-loop generalized DMP is
+:class:`drake_dmp.hand.banded_dmp.BandedDmp`.
 """
 
 from __future__ import annotations
-
-import logging
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_dmp.hand.names import CONTROLLED_DOF_NAMES
-from drake_dmp.online.references import ReferenceTable
-from drake_dmp.systems.generalized_dmp import GeneralizedDmp
-
-_log = logging.getLogger(__name__)
 
 
 class HandCommand(LeafSystem):
@@ -157,88 +152,3 @@ class MeasuredDmpState(LeafSystem):
         if self._offset is not None:  # the motion generator's own state excludes the offset
             q = q - self._offset.Eval(context)
         output.SetFromVector(np.column_stack([q - goal, v]).ravel())
-
-
-class BandedDmp(GeneralizedDmp):
-    """A :class:`GeneralizedDmp` whose state is kept within a band around the measured one.
-
-    .. pydrake_system::
-
-        name: BandedDmp
-        input_ports:
-        - weights
-        - forcing
-        - auxiliary (optional)
-        - measured
-        output_ports:
-        - state
-        - task_state
-        - position
-        - feedback_state
-        - feedback_task_state
-
-    ``measured`` (F, 2) flattened: the plant's state in shifted coordinates (a
-    :class:`MeasuredDmpState`). Every step the DS continues from the feedback state
-    ``x̂ = Π(x, x_m)`` (outputs ``feedback_state``, shifted, for a projector, and
-    ``feedback_task_state``, task units, for an MPC): each DoF whose position is within
-    ``band`` of the measured one keeps its own state; a DoF further away restarts from the
-    band's edge ``q_m ± band`` with the DS's own velocity (not the measured one: after a push
-    the servo's transient velocity would be integrated into the command, measured on the
-    tripod push test: commanded MFJ2 velocity 28.9 rad/s with the measured velocity, 12.0
-    rad/s with the DS's own, 0.83 rad/s open loop). ``state`` (the PD reference) is the
-    DS's own x. ``band = 0`` restarts every DoF from the measurement at every step (pure
-    state feedback; the PD then sees only a one-step error and the hand loses its
-    stiffness), ``band = inf`` is the open-loop DS.
-
-    Args:
-        references: The table of the DS.
-        goal: Default goal (F,).
-        band: Position band, rad (>= 0).
-    """
-
-    _logger = _log
-
-    def __init__(
-        self, references: ReferenceTable, *, goal: np.ndarray | None = None, band: float
-    ) -> None:
-        super().__init__(references, goal=goal)
-        if not band >= 0:
-            raise ValueError(f"band must be >= 0 rad; got {band}")
-        self.band = float(band)
-        F = self.n_dofs
-        self._measured_input = self.DeclareVectorInputPort("measured", 2 * F)
-        # the outputs depend on the state, the goal and the measurement only (not on λ)
-        deps = {self.xd_ticket(), self.all_parameters_ticket(), self._measured_input.ticket()}
-        self.DeclareVectorOutputPort(
-            "feedback_state",
-            2 * F,
-            lambda c, o: o.SetFromVector(self.feedback_state(c).ravel()),
-            deps,
-        )
-        self.DeclareVectorOutputPort("feedback_task_state", 2 * F, self._calc_feedback_task, deps)
-        self.clamped_steps = 0  # diagnostics: DoF-steps restarted from the band's edge
-
-    def feedback_state(self, context) -> np.ndarray:
-        """``Π(x, x_m)`` (F, 2) in shifted coordinates."""
-        x = self.get_state(context)
-        measured = self._measured_input.Eval(context).reshape(self.n_dofs, 2)
-        error = x[:, 0] - measured[:, 0]
-        out = np.abs(error) > self.band
-        x[out, 0] = measured[out, 0] + np.sign(error[out]) * self.band
-        # the velocity stays the DS's own: the measured one after a push or a contact is a
-        # servo transient (tens of rad/s) that the DS would integrate into its command
-        return x
-
-    def _calc_feedback_task(self, context, output) -> None:
-        x = self.feedback_state(context)
-        x[:, 0] += self.goal(context)
-        output.SetFromVector(x.ravel())
-
-    def _state_to_step(self, context) -> np.ndarray:
-        """The state clamped into the band around a finite measurement (else unchanged)."""
-        x = self.get_state(context)
-        if np.all(np.isfinite(self._measured_input.Eval(context))):
-            x_hat = self.feedback_state(context)
-            self.clamped_steps += int(np.sum(x_hat[:, 0] != x[:, 0]))
-            x = x_hat
-        return x
