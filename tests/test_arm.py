@@ -262,10 +262,14 @@ def test_cli_list_and_errors(capsys):
     out = capsys.readouterr().out
     assert "far+5cm" in out
     assert "moving" in out
-    with pytest.raises(SystemExit, match="unknown --start"):
-        main(["arm", "--start", "nowhere"])
-    with pytest.raises(SystemExit, match="unknown --shape"):
-        main(["arm", "--shape", "Circle"])
+    for argv, message in [
+        (["arm", "--start", "nowhere"], "unknown --start ['nowhere']"),
+        (["arm", "--shape", "Circle"], "--shape: unknown LASA shape 'Circle'"),
+    ]:
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2
+        assert message in capsys.readouterr().err
 
 
 # -- the sweep (the targets) -------------------------------------------------------------

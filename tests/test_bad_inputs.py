@@ -757,3 +757,26 @@ OBSTACLE_CALLS = [
 )
 def test_obstacle_calls(call, kind, match):
     _raises(call, kind, match)
+
+
+def _trajectory(T=3, positions=(3, 2), velocities=(3, 2), times=None, dof_names=()):
+    from drake_dmp import Trajectory
+
+    times = np.arange(float(T)) if times is None else np.asarray(times, dtype=float)
+    return Trajectory(times, np.zeros(positions), np.zeros(velocities), dof_names)
+
+
+TRAJECTORY = [
+    ("positions rows", {"positions": (4, 2)}, r"positions must have shape \(3, F\); got \(4, 2\)"),
+    ("velocities shape", {"velocities": (3, 1)}, r"velocities must have the positions' shape"),
+    ("times 2-D", {"times": np.zeros((3, 1))}, r"times must have shape \(T,\); got \(3, 1\)"),
+    ("times decreasing", {"times": [0.0, 2.0, 1.0]}, r"times must be strictly increasing"),
+    ("dof names", {"dof_names": ("x",)}, r"dof_names must name the 2 DoF; got 1"),
+]
+
+
+@pytest.mark.parametrize(
+    ("options", "match"), [c[1:] for c in TRAJECTORY], ids=[c[0] for c in TRAJECTORY]
+)
+def test_trajectory(options, match):
+    _raises(lambda: _trajectory(**options), ValueError, match)

@@ -155,6 +155,6 @@ def instance(name: str, value: Any, kind: Any) -> Any:
     """Return ``value`` if it is a ``kind``; else raise a TypeError naming ``name``."""
     if not isinstance(value, kind):
         kinds = kind if isinstance(kind, tuple) else typing.get_args(kind) or (kind,)
-        expected = " or ".join(k.__name__ for k in kinds)
+        expected = " or ".join(dict.fromkeys(k.__name__ for k in kinds))  # bool | np.bool_
         raise TypeError(f"{name} must be a {expected}; got {_describe(value)}")
     return value

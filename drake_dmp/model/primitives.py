@@ -48,6 +48,23 @@ class Trajectory:
     velocities: np.ndarray
     dof_names: tuple[str, ...] = ()
 
+    def __post_init__(self) -> None:
+        t = np.asarray(self.times)
+        q, qd = np.shape(self.positions), np.shape(self.velocities)
+        if t.ndim != 1:
+            raise ValueError(f"Trajectory times must have shape (T,); got {t.shape}")
+        T = t.size
+        if len(q) != 2 or q[0] != T:
+            raise ValueError(f"Trajectory positions must have shape ({T}, F); got {q}")
+        if qd != q:
+            raise ValueError(f"Trajectory velocities must have the positions' shape {q}; got {qd}")
+        if T > 1 and not np.all(np.diff(t) > 0):
+            raise ValueError("Trajectory times must be strictly increasing")
+        if self.dof_names and len(self.dof_names) != q[1]:
+            raise ValueError(
+                f"Trajectory dof_names must name the {q[1]} DoF; got {len(self.dof_names)}"
+            )
+
     def __repr__(self) -> str:
         t = np.asarray(self.times)
         span = f"{t[0]:.3g}..{t[-1]:.3g} s" if t.size else "empty"
