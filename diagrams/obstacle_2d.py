@@ -35,6 +35,7 @@ from drake_dmp.demonstrations.synthetic import minimum_jerk
 from drake_dmp.learning.learn import learn
 from drake_dmp.model.primitives import PrimitiveSet
 from drake_dmp.online.mpc import DmpMpc, MpcStatus, MpcStep, StateConstraint
+from drake_dmp.online.mpc.scenarios import family_primitives
 from drake_dmp.online.obstacles import Polytope
 from drake_dmp.online.projector import DEFAULT_KAPPA
 from drake_dmp.systems import (
@@ -70,24 +71,15 @@ def fig8_primitives() -> PrimitiveSet:
     return learn(DemonstrationSet(demos, dof_names=["MCP"]), 5, progress=False)
 
 
-#: Start angles (degrees) of the D = 6 two-dimensional demonstrations (radius 1, goal 0).
-PLANAR_ANGLES = (100.0, 115.0, 130.0, 145.0, 160.0, 175.0)
-
-
-@functools.cache
 def planar_primitives() -> PrimitiveSet:
     """F = 2 primitives learned from the same D = 6 minimum-jerk demonstrations (Sec. 6.3).
 
-    The demonstrations start on a unit circle around the goal (the origin) and bow
-    clockwise through a via point at half time, 0.2 to the side of the straight line.
+    The demonstrations start on a unit circle around the goal (the origin), at 100..175
+    degrees, and bow clockwise through a via point at half time, 0.2 to the side of the
+    straight line: family 0 of :func:`drake_dmp.online.mpc.scenarios.family_primitives`
+    (the one home of these demonstrations; cached there).
     """
-    demos = []
-    for angle in np.deg2rad(PLANAR_ANGLES):
-        start = np.array([np.cos(angle), np.sin(angle)])
-        side = np.array([start[1], -start[0]])  # start rotated by -90 degrees
-        via = 0.5 * start + 0.2 * side
-        demos.append(minimum_jerk(start, [0.0, 0.0], duration=1.0, via_points=[via]))
-    return learn(DemonstrationSet(demos, dof_names=["x", "y"]), 5, progress=False)
+    return family_primitives(0)
 
 
 # -- results ----------------------------------------------------------------------------------

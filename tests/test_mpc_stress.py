@@ -17,10 +17,9 @@ from drake_dmp.online.mpc.stress import (
     random_one_step,
     random_scenario,
     run_scenario,
-    segment_penetration,
     solve_one_step,
 )
-from drake_dmp.online.obstacles import Polytope
+from drake_dmp.online.obstacles import Polytope, segment_depths
 from drake_dmp.online.qp import QpStatus
 
 TOL = 1e-6
@@ -103,7 +102,7 @@ def test_segment_tests_agree_with_dense_sampling():
     for i in range(len(Q) - 1):
         pts = Q[i] + tau[:, None] * (Q[i + 1] - Q[i])
         dense = max(0.0, float(np.max(-np.max(pts @ ob.normals.T - ob.offsets, axis=1))))
-        exact = segment_penetration(ob, Q[i], Q[i + 1])
+        exact = max(0.0, float(segment_depths(ob, Q[i : i + 2], np.zeros(2))[0]))
         assert exact >= dense - 1e-12
         assert exact <= dense + 2e-3 * np.linalg.norm(Q[i + 1] - Q[i])
         assert guard[i] == (exact > 1e-9)
@@ -117,9 +116,10 @@ def test_goal_aware_face():
     assert choose_face(box, q, -qdot, np.array([2.0, -0.5])) is None  # the ray misses
 
 
-@pytest.mark.parametrize("seed", [16, 2])
+@pytest.mark.parametrize("seed", [17, 2])
 def test_swept_faces_clear_the_segments(seed):
-    """Before: every sample outside, segments clipping corners by 2.6 mm (16), 4.3 mm (2)."""
+    """Without swept faces and re-check (the paper): every sample outside, segments clipping
+    corners by 11 mm (17), 1.7 mm (2)."""
     sc = random_scenario(seed)
     paper = run_scenario(sc, swept=False, recheck=False)
     fig = run_scenario(sc)
@@ -131,8 +131,9 @@ def test_swept_faces_clear_the_segments(seed):
 
 
 def test_resting_against_a_face_is_blocked():
-    """Seed 62: comes to rest 36 % of the extent from the goal; every step said SOLVED."""
-    fig = run_scenario(random_scenario(62))
+    """Seed 47: comes to rest 15 % of the extent from the goal (before BLOCKED existed,
+    every such step said SOLVED)."""
+    fig = run_scenario(random_scenario(47))
     assert fig.final_goal_distance > 0.05 * fig.extent
     assert fig.blocked_steps > 0
     assert fig.penetration_at_samples <= TOL

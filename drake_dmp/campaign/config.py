@@ -29,34 +29,21 @@ from typing import Any
 import numpy as np
 import yaml
 
+from drake_dmp.online.mpc.scenarios import ScenarioParams
+
 KINDS: tuple[str, ...] = ("obstacle_2d", "grasp")
 
 
 @dataclass(frozen=True)
-class Obstacle2dParams:
+class Obstacle2dParams(ScenarioParams):
     """Random 2-D obstacle scenarios around the planar demonstrations (Fig. 10/11 primitives).
 
+    The distribution is a :class:`~drake_dmp.online.mpc.scenarios.ScenarioParams` (its
+    attributes are this section's keys: polygons, horizon, start, τ, t_end, and the stress
+    options families, slivers, start speed, τ range); the campaign adds:
+
     Attributes:
-        n_obstacles: Range of the number of convex polygons per trial.
-        n_vertices: Range of the number of random points whose convex hull is a polygon.
-        radius: Range of the polygons' radius (units of the task; the demonstrations start
-            on the unit circle around the goal).
-        path_fraction: Range of the demonstration's normalised time at which a polygon's
-            centre lies on that demonstration's path (it arrives there at that time when
-            it moves).
-        center_jitter: Largest offset of a polygon's centre from the path point.
-        moving_probability: Probability that a polygon moves (constant velocity).
-        speed: Range of a moving polygon's speed (units/s).
-        horizon: Range of the MPC preview window P (steps).
-        start_radius: Range of the start's distance from the goal.
-        start_angle_deg: Range of the start's polar angle (degrees).
-        start_clearance: A start is redrawn until it is at least this far outside every
-            polygon at t = 0.
-        goal_clearance: A polygon is redrawn until the goal stays at least this far outside
-            it over the whole run.
-        duration: Motion duration τ (s).
-        t_end: Simulated time (s).
-        margin: Clearance of the extracted obstacle constraints; None: the diagram's default.
+        margin: Clearance of the obstacle constraints; None: the diagram's default.
         goal_tolerance: A run reaches the goal when it ends within this fraction of the
             demonstrations' extent from it (the project's 1 % criterion).
         resolve_fallbacks: Re-solve every fallback step's hard QP with Clarabel (the
@@ -64,42 +51,17 @@ class Obstacle2dParams:
         grid: Cell size of the occupancy grid of the free-path test (units).
     """
 
-    n_obstacles: tuple[int, int] = (1, 3)
-    n_vertices: tuple[int, int] = (3, 7)
-    radius: tuple[float, float] = (0.04, 0.18)
-    path_fraction: tuple[float, float] = (0.15, 0.8)
-    center_jitter: float = 0.05
-    moving_probability: float = 0.3
-    speed: tuple[float, float] = (0.05, 0.4)
-    horizon: tuple[int, int] = (5, 10)
-    start_radius: tuple[float, float] = (0.8, 1.2)
-    start_angle_deg: tuple[float, float] = (95.0, 185.0)
-    start_clearance: float = 0.02
-    goal_clearance: float = 0.05
-    duration: float = 1.0
-    t_end: float = 1.5
     margin: float | None = None
     goal_tolerance: float = 0.01
     resolve_fallbacks: bool = True
     grid: float = 0.005
 
     def __post_init__(self) -> None:
-        for key, low in (("n_obstacles", 1), ("n_vertices", 3), ("horizon", 1)):
-            if getattr(self, key)[0] < low:
-                raise ValueError(
-                    f"campaign config: obstacle_2d.{key} must be >= {low}; got {getattr(self, key)}"
-                )
-        if not 0.0 <= self.moving_probability <= 1.0:
-            raise ValueError(
-                "campaign config: obstacle_2d.moving_probability must be in [0, 1]; "
-                f"got {self.moving_probability}"
-            )
-        for key in ("radius", "start_radius", "speed"):
-            if getattr(self, key)[0] <= 0:
-                raise ValueError(
-                    f"campaign config: obstacle_2d.{key} must be > 0; got {getattr(self, key)}"
-                )
-        for key in ("duration", "t_end", "grid", "goal_tolerance"):
+        try:
+            super().__post_init__()
+        except ValueError as exc:
+            raise ValueError(f"campaign config: obstacle_2d.{exc}") from None
+        for key in ("grid", "goal_tolerance"):
             if getattr(self, key) <= 0:
                 raise ValueError(
                     f"campaign config: obstacle_2d.{key} must be > 0; got {getattr(self, key)}"

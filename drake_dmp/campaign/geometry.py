@@ -11,35 +11,19 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from drake_dmp.online.obstacles import Polytope
+from drake_dmp.online.obstacles import Polytope, sample_depths, segment_depths
 
 #: A sample or segment penetrates when it is deeper than this inside an obstacle (the
 #: project's row tolerance).
 PENETRATION_TOL = 1e-6
 
-
-def sample_depths(polytope: Polytope, positions: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """Depth (K,) of each sample ``positions[k]`` (K, F) in the obstacle at ``times[k]``."""
-    p = positions - times[:, None] * polytope.velocity
-    return np.min(polytope.offsets - p @ polytope.normals.T, axis=1)
-
-
-def segment_depths(polytope: Polytope, positions: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """Largest depth (K-1,) along each straight segment between consecutive samples.
-
-    ``max_{s∈[0,1]} min_h (a_h - c_h s)`` is a concave piecewise-linear maximum; it is
-    attained at s = 0, s = 1 or where two faces' lines cross, so all those are evaluated.
-    """
-    p = positions - times[:, None] * polytope.velocity
-    a = polytope.offsets - p[:-1] @ polytope.normals.T  # (K-1, H)
-    c = (p[1:] - p[:-1]) @ polytope.normals.T
-    i, j = np.triu_indices(a.shape[1], k=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = (a[:, i] - a[:, j]) / (c[:, i] - c[:, j])
-    s = np.where(np.isfinite(s) & (s > 0) & (s < 1), s, 0.0)
-    s = np.concatenate([np.zeros((len(a), 1)), np.ones((len(a), 1)), s], axis=1)  # (K-1, S)
-    g = np.min(a[:, None, :] - c[:, None, :] * s[:, :, None], axis=2)
-    return np.max(g, axis=1)
+__all__ = [
+    "PENETRATION_TOL",
+    "free_path",
+    "polygon_signed_distance",
+    "sample_depths",
+    "segment_depths",
+]
 
 
 def polygon_signed_distance(vertices: np.ndarray, points: np.ndarray) -> np.ndarray:

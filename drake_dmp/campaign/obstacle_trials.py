@@ -1,10 +1,11 @@
 """``obstacle_2d`` trials: random convex polygons on the planar demonstrations' paths.
 
-One trial (from its seed alone, :func:`sample_scenario`): 1-3 convex polygons, each the hull
-of random points around a point of a random demonstration's path (a moving one arrives there
-when that demonstration does), a start outside them, a horizon P; then the MPC diagram of
+One trial (from its seed alone, :func:`~drake_dmp.online.mpc.scenarios.sample_scenario`,
+the generator the stress runs share): 1-3 convex polygons, each the hull of random points
+around a point of a random demonstration's path (a moving one arrives there when that
+demonstration does), a start outside them, a horizon P; then the MPC diagram of
 ``drake-dmp obstacle`` (:func:`drake_dmp.diagrams.obstacle_2d.build_mpc_diagram`, the
-ray cast (16)) runs from that start and :func:`run` measures the row:
+ray cast (16) in the core MPC) runs from that start and :func:`run` measures the row:
 
 - the figures of ``drake-dmp obstacle`` (:func:`drake_dmp.diagrams.obstacle_2d.summary`);
 - status counts per step (one column per :class:`~drake_dmp.online.mpc.MpcStatus`);
@@ -18,13 +19,8 @@ ray cast (16)) runs from that start and :func:`run` measures the row:
 
 from __future__ import annotations
 
-import functools
-import json
-from dataclasses import dataclass
-
 import numpy as np
 import pyarrow as pa
-from scipy.spatial import ConvexHull
 
 from drake_dmp.campaign.config import Obstacle2dParams
 from drake_dmp.campaign.feasibility import hard_step_feasibility
@@ -39,13 +35,11 @@ from drake_dmp.diagrams.obstacle_2d import (
     Run,
     ScenarioResult,
     build_mpc_diagram,
-    demo_curves,
-    planar_primitives,
     simulate_mpc,
     summary,
 )
 from drake_dmp.online.mpc import MpcStatus
-from drake_dmp.online.obstacles import Polytope
+from drake_dmp.online.mpc.scenarios import Scenario, family_paths, sample_scenario
 from drake_dmp.systems.status import INVALID_INPUT, STATUS_CODES
 
 #: Statuses whose steps are re-solved (the hard QP was not solved).
@@ -54,7 +48,6 @@ FALLBACKS = tuple(s for s in MpcStatus if s.name.startswith("FALLBACK"))
 STATUS_NAMES = {code: status.value for status, code in STATUS_CODES.items()} | {
     INVALID_INPUT: "invalid_input"
 }
-_MAX_DRAWS = 200
 RESOLVE_COLUMNS = (
     "resolved_steps",
     "false_infeasible_steps",
@@ -99,113 +92,18 @@ COLUMNS: dict[str, pa.DataType] = {
 }
 
 
-@dataclass(frozen=True)
-class Scenario:
-    """The inputs of one trial.
-
-    Attributes:
-        polygons: ``(vertices (V, 2) ccw at t = 0, velocity (2,))`` per obstacle.
-        start: Start position (2,) (at rest).
-        horizon: Preview window P.
-    """
-
-    polygons: tuple[tuple[np.ndarray, np.ndarray], ...]
-    start: np.ndarray
-    horizon: int
-
-    def polytopes(self) -> tuple[Polytope, ...]:
-        """The obstacles as moving polytopes."""
-        return tuple(Polytope.from_vertices_2d(v, velocity=vel) for v, vel in self.polygons)
-
-    def to_json(self) -> str:
-        """The polygons as JSON text (the table's ``obstacles`` column)."""
-        return json.dumps(
-            [{"vertices": v.tolist(), "velocity": vel.tolist()} for v, vel in self.polygons]
-        )
-
-
-@functools.cache
-def demonstration_paths() -> tuple[np.ndarray, float]:
-    """Positions (D, M, 2) of the planar demonstrations over their duration, and their extent."""
-    ps = planar_primitives()
-    paths = np.stack([q for _, q, _ in demo_curves(ps, ps.duration)])
-    flat = paths.reshape(-1, 2)
-    return paths, float(np.linalg.norm(flat.max(axis=0) - flat.min(axis=0)))
-
-
-def _uniform(rng, bounds) -> float:
-    return float(rng.uniform(bounds[0], bounds[1]))
-
-
-def _integer(rng, bounds) -> int:
-    return int(rng.integers(bounds[0], bounds[1] + 1))
-
-
-def _clear(polygon, point, clearance: float, t0: float, t1: float) -> bool:
-    """Whether ``point`` stays ``clearance`` outside the polygon's faces over [t0, t1]."""
-    vertices, velocity = polygon
-    ob = Polytope.from_vertices_2d(vertices, velocity=velocity)
-    grown = Polytope(ob.normals, ob.offsets + clearance, ob.velocity)
-    pts = np.array([point, point], dtype=float)
-    return bool(segment_depths(grown, pts, np.array([t0, t1]))[0] <= 0.0)
-
-
-def _polygon(params: Obstacle2dParams, rng, goal) -> tuple[np.ndarray, np.ndarray]:
-    paths, _ = demonstration_paths()
-    for _ in range(_MAX_DRAWS):
-        d = int(rng.integers(len(paths)))
-        s = _uniform(rng, params.path_fraction)
-        jitter = params.center_jitter * np.sqrt(rng.uniform()) * _unit(rng.uniform(0, 2 * np.pi))
-        center = paths[d, round(s * (paths.shape[1] - 1))] + jitter
-        n = _integer(rng, params.n_vertices)
-        angles = rng.uniform(0.0, 2 * np.pi, n)
-        radii = _uniform(rng, params.radius) * rng.uniform(0.5, 1.0, n)
-        points = center + radii[:, None] * np.column_stack([np.cos(angles), np.sin(angles)])
-        moving = rng.uniform() < params.moving_probability
-        velocity = (
-            _uniform(rng, params.speed) * _unit(rng.uniform(0, 2 * np.pi))
-            if moving
-            else np.zeros(2)
-        )
-        try:
-            hull = ConvexHull(points)
-        except Exception:  # QhullError: collinear points; draw again
-            continue
-        vertices = points[hull.vertices] - velocity * (s * params.duration)  # ccw, at t = 0
-        if _clear((vertices, velocity), goal, params.goal_clearance, 0.0, params.t_end):
-            return vertices, velocity
-    raise RuntimeError(f"no polygon clear of the goal in {_MAX_DRAWS} draws")
-
-
-def _unit(angle: float) -> np.ndarray:
-    return np.array([np.cos(angle), np.sin(angle)])
-
-
-def sample_scenario(params: Obstacle2dParams, seed: int) -> Scenario:
-    """Draw the trial of ``seed`` (see the module docstring)."""
-    rng = np.random.default_rng(seed)
-    goal = planar_primitives().goal
-    n = _integer(rng, params.n_obstacles)
-    polygons = tuple(_polygon(params, rng, goal) for _ in range(n))
-    horizon = _integer(rng, params.horizon)
-    for _ in range(_MAX_DRAWS):
-        angle = np.deg2rad(_uniform(rng, params.start_angle_deg))
-        start = goal + _uniform(rng, params.start_radius) * _unit(angle)
-        if all(_clear(p, start, params.start_clearance, 0.0, 0.0) for p in polygons):
-            return Scenario(polygons, start, horizon)
-    raise RuntimeError(f"no start outside the obstacles in {_MAX_DRAWS} draws")
-
-
 def simulate(params: Obstacle2dParams, seed: int):
     """Draw and simulate the trial of ``seed``: ``(scenario, diagram, run, fallback recorder)``."""
     scenario = sample_scenario(params, seed)
     options = {} if params.margin is None else {"margin": params.margin}
     md = build_mpc_diagram(
-        planar_primitives(), horizon=scenario.horizon, obstacles=scenario.polytopes(),
-        duration=params.duration, **options,
+        scenario.primitives, horizon=scenario.horizon, obstacles=scenario.polytopes(),
+        duration=scenario.duration, **options,
     )  # fmt: skip
     recorder = FallbackRecorder(md)
-    run, _ = simulate_mpc(md, scenario.start, t_end=params.t_end, on_step=recorder)
+    run, _ = simulate_mpc(
+        md, scenario.start, scenario.start_velocity, t_end=scenario.t_end, on_step=recorder
+    )
     return scenario, md, run, recorder
 
 
@@ -213,15 +111,15 @@ def run(params: Obstacle2dParams, seed: int) -> dict:
     """Simulate the trial of ``seed`` and measure its row (see the module docstring)."""
     scenario, md, motion, recorder = simulate(params, seed)
     obstacles = scenario.polytopes()
-    ps = planar_primitives()
-    row = _inputs(params, scenario)
+    ps = scenario.primitives
+    row = _inputs(scenario)
     row.update(_figures(motion, scenario))
     row.update(_penetrations(motion, obstacles))
     row.update(resolve_fallbacks(md, motion, recorder.steps if params.resolve_fallbacks else None))
-    _, extent = demonstration_paths()
+    _, extent = family_paths(scenario.family)
     reached = row["final_goal_distance"] <= params.goal_tolerance * extent
     free = free_path(
-        scenario.start, ps.goal, list(scenario.polygons), params.t_end, cell=params.grid
+        scenario.start, ps.goal, list(scenario.polygons), scenario.t_end, cell=params.grid
     )
     blocked = any(row[f"steps_{n}"] > 0 for n in STATUS_NAMES.values() if "blocked" in n)
     row.update(
@@ -235,7 +133,7 @@ def run(params: Obstacle2dParams, seed: int) -> dict:
     return row
 
 
-def _inputs(params: Obstacle2dParams, scenario: Scenario) -> dict:
+def _inputs(scenario: Scenario) -> dict:
     return {
         "horizon": scenario.horizon,
         "n_obstacles": len(scenario.polygons),
@@ -243,8 +141,8 @@ def _inputs(params: Obstacle2dParams, scenario: Scenario) -> dict:
         "start_x": float(scenario.start[0]),
         "start_y": float(scenario.start[1]),
         "obstacles": scenario.to_json(),
-        "duration": params.duration,
-        "t_end": params.t_end,
+        "duration": scenario.duration,
+        "t_end": scenario.t_end,
     }
 
 
@@ -255,8 +153,9 @@ def _figures(run: Run, scenario: Scenario) -> dict:
         moved = run.positions - run.times[:, None] * velocity
         sd = np.minimum(sd, polygon_signed_distance(vertices, moved))
     run.signed_distance = sd
-    ps = planar_primitives()
-    result = ScenarioResult("obstacle_2d", ps, ps.goal, [run], [], demonstration_paths()[1])
+    ps = scenario.primitives
+    extent = family_paths(scenario.family)[1]
+    result = ScenarioResult("obstacle_2d", ps, ps.goal, [run], [], extent)
     figures = summary(result)["runs"][0]
     codes = run.status.astype(int)
     return {
@@ -357,18 +256,18 @@ def plot_trial(params: Obstacle2dParams, seed: int, path: str) -> None:
 
     scenario, _, run, _ = simulate(params, seed)
     fig, ax = plt.subplots(figsize=(7, 6))
-    for q in demonstration_paths()[0]:
+    for q in family_paths(scenario.family)[0]:
         ax.plot(q[:, 0], q[:, 1], color="#f4a6c6", lw=2.5, zorder=1)
     for vertices, velocity in scenario.polygons:
         ax.add_patch(Polygon(vertices, closed=True, fc="0.75", ec="0.3", zorder=2))
         if np.any(velocity != 0):
-            end = vertices + params.t_end * velocity
+            end = vertices + scenario.t_end * velocity
             ax.add_patch(Polygon(end, closed=True, fill=False, ec="0.3", ls="--", zorder=2))
             c = vertices.mean(axis=0)
-            ax.annotate("", c + params.t_end * velocity, c, arrowprops={"arrowstyle": "->"})
+            ax.annotate("", c + scenario.t_end * velocity, c, arrowprops={"arrowstyle": "->"})
     ax.plot(run.positions[:, 0], run.positions[:, 1], "k.--", lw=1, ms=2, zorder=3)
     ax.plot(*scenario.start, "ko", ms=5)
-    ax.plot(*planar_primitives().goal, "k*", ms=10)
+    ax.plot(*scenario.primitives.goal, "k*", ms=10)
     ax.set_aspect("equal")
     ax.grid(alpha=0.3)
     ax.set_title(f"obstacle_2d trial (seed {seed}), P = {scenario.horizon}", fontsize=10)

@@ -10,7 +10,10 @@ Notation (F = dimension, H = number of faces):
   ``hᵀ q + e ≤ 0`` (the allowed side). The mapping is ``h_h = -n_h``, ``e_h = b_h``
   (:meth:`Polytope.paper_form`), so the constraint ``hᵀq + e ≤ 0`` from face h reads
   ``n_hᵀ q ≥ b_h``: q stays on the outer side of that face's hyperplane.
-- A moving obstacle translates with constant velocity v: ``O(t) = O + v t``.
+- A moving obstacle translates with constant velocity v: ``O(t) = O + v t``. In its frame
+  (``p = q - v t``) it is fixed and the straight segment between two samples stays
+  straight; the depth of a point is ``min_h (b_h - n_hᵀ p)``: positive inside (the distance
+  to the boundary), ≤ 0 outside (:func:`sample_depths`, :func:`segment_depths`).
 """
 
 from __future__ import annotations
@@ -472,3 +475,28 @@ def ray_cast(polytope: Polytope, q: np.ndarray, qdot: np.ndarray) -> RayHit | No
         e=float(polytope.offsets[face]),
         start_inside=r_max <= 0.0,
     )
+
+
+# -- depth of a motion in a moving obstacle (its frame: p = q - v t) --------------------
+def sample_depths(polytope: Polytope, positions: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Depth (K,) of each sample ``positions[k]`` (K, F) in the obstacle at ``times[k]``."""
+    p = positions - times[:, None] * polytope.velocity
+    return np.min(polytope.offsets - p @ polytope.normals.T, axis=1)
+
+
+def segment_depths(polytope: Polytope, positions: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Largest depth (K-1,) along each straight segment between consecutive samples.
+
+    ``max_{s∈[0,1]} min_h (a_h - c_h s)`` is a concave piecewise-linear maximum; it is
+    attained at s = 0, s = 1 or where two faces' lines cross, so all those are evaluated.
+    """
+    p = positions - times[:, None] * polytope.velocity
+    a = polytope.offsets - p[:-1] @ polytope.normals.T  # (K-1, H)
+    c = (p[1:] - p[:-1]) @ polytope.normals.T
+    i, j = np.triu_indices(a.shape[1], k=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (a[:, i] - a[:, j]) / (c[:, i] - c[:, j])
+    s = np.where(np.isfinite(s) & (s > 0) & (s < 1), s, 0.0)
+    s = np.concatenate([np.zeros((len(a), 1)), np.ones((len(a), 1)), s], axis=1)  # (K-1, S)
+    g = np.min(a[:, None, :] - c[:, None, :] * s[:, :, None], axis=2)
+    return np.max(g, axis=1)

@@ -26,7 +26,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from drake_dmp.online.obstacles import Polytope, ray_cast
+from drake_dmp.online.obstacles import Polytope, ray_cast, segment_depths
 
 
 def choose_face(
@@ -119,25 +119,10 @@ def _goal_aware(poly: Polytope, q: np.ndarray, goal: np.ndarray, face: int) -> i
 def segments_to_guard(poly: Polytope, Q: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     """Which straight segments Q[i]→Q[i+1] (obstacle frame, Q (n, F)) enter the obstacle.
 
-    A segment is clear if both ends are on the free side of one face; otherwise the exact
-    test: the largest depth ``min_h (b_h - n_hᵀq)`` along it (concave, piecewise linear in
-    the segment parameter; its maximum is at an end or where two faces' lines cross) is
-    checked against ``tol``. Returns a mask (n-1,).
+    The exact largest depth along each segment (:func:`~drake_dmp.online.obstacles.segment_depths`)
+    against ``tol``. Returns a mask (n-1,).
     """
-    r = Q @ poly.normals.T - poly.offsets  # (n, H), > 0 on the free side
-    clear = np.any((r[:-1] > 0.0) & (r[1:] > 0.0), axis=1)
-    out = np.zeros(len(Q) - 1, dtype=bool)
-    for i in np.flatnonzero(~clear):
-        c = -r[i]  # depth per face at τ = 0
-        g = -(r[i + 1] - r[i])
-        dg = g[:, None] - g[None, :]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (c[None, :] - c[:, None]) / dg
-        t = t[np.isfinite(t) & (t > 0.0) & (t < 1.0)]
-        T = np.concatenate([[0.0, 1.0], t])
-        depth = np.min(c[None, :] + g[None, :] * T[:, None], axis=1)
-        out[i] = depth.max() > tol
-    return out
+    return segment_depths(poly, Q, np.zeros(len(Q))) > tol
 
 
 def guard_face(poly: Polytope, a: np.ndarray, b: np.ndarray, goal: np.ndarray) -> int:

@@ -1,6 +1,6 @@
 """Seeded random stress problems for the MPC (13)-(15): one-step QPs and 2-D closed loops.
 
-Two generators, both a pure function of an integer seed (numpy ``default_rng(seed)``):
+Two generators, both a pure function of an integer seed (numpy ``default_rng``):
 
 - :func:`random_one_step(seed) <random_one_step>` -> :class:`OneStepProblem`: a state x[k]
   (near the demonstrations, often far outside their hull and fast), a step k, a horizon
@@ -11,68 +11,49 @@ Two generators, both a pure function of an integer seed (numpy ``default_rng(see
   step are checked to leave a non-empty set). :func:`solve_one_step` solves it with
   :class:`~drake_dmp.online.mpc.DmpMpc`; an independent formulation lives in
   :mod:`drake_dmp.mathprog.mpc_check`.
-- :func:`random_scenario(seed) <random_scenario>` -> :class:`Scenario`: F = 2 primitives
-  learned from one of :data:`N_FAMILIES` seeded families of D = 6 minimum-jerk
-  demonstrations (unit circle to the origin, bowed), 1-3 random convex polygons on the
-  demonstrations' paths (some thin slivers, some moving), a random start outside every
-  obstacle, a horizon 5-10 and a motion duration τ. :func:`run_scenario` runs it in
-  closed loop with :meth:`DmpMpc.step` and returns :class:`ScenarioFigures`: penetration
-  depth at the samples and between them (segment against polygon, exact), final goal
-  distance, status counts, fallback steps (with their one-step problems, to be re-solved
-  independently), blocked steps.
+- :func:`random_scenario(seed) <random_scenario>` -> a
+  :class:`~drake_dmp.online.mpc.scenarios.Scenario`:
+  the one scenario generator (:mod:`~drake_dmp.online.mpc.scenarios`, shared with
+  ``drake-dmp sweep``) with :data:`~drake_dmp.online.mpc.scenarios.STRESS_PARAMS`: one of
+  :data:`N_FAMILIES` seeded families of D = 6 minimum-jerk demonstrations, 1-3 random
+  convex polygons on their paths (some thin slivers, some moving), a start outside every
+  obstacle (often moving), a horizon 5-10 and a motion duration τ 0.5-1.3 s.
+  :func:`run_scenario` runs it in closed loop with :meth:`DmpMpc.step` and returns
+  :class:`ScenarioFigures`: penetration depth at the samples and between them (exact,
+  :func:`~drake_dmp.online.obstacles.segment_depths`), final goal distance, status counts,
+  fallback steps (with their one-step problems, to be re-solved independently), blocked
+  steps.
 
 Units: positions in task units (goal at the origin), velocities per second, times in s.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_dmp.demonstrations.recordings import DemonstrationSet
-from drake_dmp.demonstrations.synthetic import minimum_jerk
-from drake_dmp.learning.learn import learn
 from drake_dmp.model.primitives import PrimitiveSet
 from drake_dmp.online.mpc.controller import DmpMpc
+from drake_dmp.online.mpc.scenarios import (
+    DT,
+    N_FAMILIES,
+    STRESS_PARAMS,
+    Scenario,
+    family_paths,
+    family_primitives,
+    sample_scenario,
+)
+from drake_dmp.online.mpc.scenarios import sliver as sliver_triangle
 from drake_dmp.online.mpc.types import MpcStatus, MpcStep
-from drake_dmp.online.obstacles import Polytope
+from drake_dmp.online.obstacles import Polytope, sample_depths, segment_depths
 
-DT = 0.01  #: Control period (s).
-N_FAMILIES = 8  #: Number of seeded demonstration families.
 HORIZONS = (5, 10)  #: Inclusive range of the preview window P.
 
 
 # -- demonstrations -------------------------------------------------------------------------
-@functools.cache
-def family_primitives(family: int) -> PrimitiveSet:
-    """F = 2 primitives of demonstration family ``family`` (0 .. N_FAMILIES-1), cached.
-
-    Family 0 is the paper-style set of :mod:`drake_dmp.diagrams.obstacle_2d` (starts at
-    100..175 degrees on the unit circle, bowed clockwise by 0.2 through the half-time via
-    point); the others rotate the fan of starts by a seeded angle, change its spread
-    (45-90 degrees) and the bow (-0.3..0.3).
-    """
-    if isinstance(family, bool) or int(family) != family or not 0 <= family < N_FAMILIES:
-        raise ValueError(f"family must be an integer in [0, {N_FAMILIES}); got {family!r}")
-    if family == 0:
-        first, spread, bow = 100.0, 75.0, 0.2
-    else:
-        rng = np.random.default_rng([7, family])
-        first, spread, bow = rng.uniform(0, 360), rng.uniform(45, 90), rng.uniform(-0.3, 0.3)
-    demos = []
-    for angle in np.deg2rad(first + np.linspace(0.0, spread, 6)):
-        start = np.array([np.cos(angle), np.sin(angle)])
-        side = np.array([start[1], -start[0]])
-        demos.append(
-            minimum_jerk(start, [0.0, 0.0], duration=1.0, via_points=[0.5 * start + bow * side])
-        )
-    return learn(DemonstrationSet(demos, dof_names=["x", "y"]), 5, progress=False)
-
-
 def _demo_paths(family: int, n: int = 101) -> np.ndarray:
     """Demonstration positions (D, n, 2) reproduced by the learned primitives."""
     ps = family_primitives(family)
@@ -83,11 +64,7 @@ def _demo_paths(family: int, n: int = 101) -> np.ndarray:
 def _random_polygon(rng: np.random.Generator, center: np.ndarray, *, sliver: bool) -> np.ndarray:
     """Vertices (K, 2) of a random convex polygon around ``center``."""
     if sliver:  # a thin triangle: long edge 0.1-0.3, height 0.002-0.01
-        L, h = rng.uniform(0.1, 0.3), rng.uniform(0.002, 0.01)
-        th = rng.uniform(0, np.pi)
-        u, v = np.array([np.cos(th), np.sin(th)]), np.array([-np.sin(th), np.cos(th)])
-        s = rng.uniform(-0.3, 0.3)
-        return center + np.array([-0.5 * L * u, 0.5 * L * u, s * L * u + h * v])
+        return sliver_triangle(rng, center)
     r = rng.uniform(0.03, 0.18)
     k = int(rng.integers(3, 8))
     ang = np.sort(rng.uniform(0, 2 * np.pi, k))
@@ -108,122 +85,13 @@ def _polygon_ok(V: np.ndarray) -> bool:
 
 
 # -- closed-loop scenarios ------------------------------------------------------------------
-@dataclass(frozen=True)
-class Scenario:
-    """One seeded 2-D closed-loop trial (see the module docstring).
-
-    Attributes:
-        seed: The seed it was drawn from (:func:`random_scenario` of it gives it back).
-        family: Demonstration family (:func:`family_primitives`).
-        horizon: Preview window P.
-        duration: Motion duration τ (s).
-        start: Start state (2, 2) = [q, q̇] per DoF (rows x, y).
-        obstacles: Convex obstacles (``Polytope``; moving ones have a velocity).
-        t_end: Simulated time (s).
-        dt: Control period (s).
-    """
-
-    seed: int
-    family: int
-    horizon: int
-    duration: float
-    start: np.ndarray
-    obstacles: tuple[Polytope, ...]
-    t_end: float
-    dt: float = DT
-
-    @property
-    def primitives(self) -> PrimitiveSet:
-        """The learned primitives of this scenario's family."""
-        return family_primitives(self.family)
-
-    @property
-    def n_steps(self) -> int:
-        """Number of control steps."""
-        return round(self.t_end / self.dt)
-
-
 def random_scenario(seed: int) -> Scenario:
-    """Draw the scenario of ``seed`` (deterministic; see the module docstring).
+    """The stress scenario of ``seed``.
 
-    Obstacles: 1-3 convex polygons centred on a random demonstration at a random phase in
-    [0.2, 0.85] (offset by up to 0.05), one in four a thin sliver; each moves with
-    probability 0.3 at up to 0.4 units/s. None contains the goal (with 0.05 clearance) at
-    any time of the run. The start lies near the demonstrations' starts (radius 0.8-1.2,
-    angle within the fan ± 20 degrees), outside every obstacle at t = 0 by at least 0.01,
-    with a velocity of up to 1 unit/s in a random direction (zero half of the time).
+    :func:`~drake_dmp.online.mpc.scenarios.sample_scenario` of
+    :data:`~drake_dmp.online.mpc.scenarios.STRESS_PARAMS` (the campaigns' generator).
     """
-    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer; got {seed!r}")
-    rng = np.random.default_rng([11, int(seed)])
-    family = int(rng.integers(N_FAMILIES))
-    horizon = int(rng.integers(HORIZONS[0], HORIZONS[1] + 1))
-    duration = float(rng.uniform(0.5, 1.3))
-    t_end = round(1.5 * duration + 0.5, 2)
-    paths = _demo_paths(family)
-    D, n = paths.shape[:2]
-    obstacles: list[Polytope] = []
-    n_obs = int(rng.integers(1, 4))
-    tries = 0
-    while len(obstacles) < n_obs and tries < 100:
-        tries += 1
-        d = int(rng.integers(D))
-        s = rng.uniform(0.2, 0.85)
-        c = paths[d, int(s * (n - 1))] + rng.uniform(-0.05, 0.05, 2)
-        V = _random_polygon(rng, c, sliver=rng.uniform() < 0.3)
-        if not _polygon_ok(V):
-            continue
-        vel = rng.uniform(-0.6, 0.6, 2) if rng.uniform() < 0.3 else np.zeros(2)
-        ob = Polytope.from_vertices_2d(V, velocity=vel)
-        times = np.linspace(0.0, t_end, 30)
-        if any(ob.at_time(t).signed_distance(np.zeros(2)) < 0.05 for t in times):
-            continue
-        obstacles.append(ob)
-    starts = paths[:, 0]
-    ang = np.arctan2(starts[:, 1], starts[:, 0])
-    ang = np.unwrap(ang)
-    for _ in range(200):
-        a = rng.uniform(ang.min() - np.deg2rad(20), ang.max() + np.deg2rad(20))
-        q0 = rng.uniform(0.8, 1.2) * np.array([np.cos(a), np.sin(a)])
-        if all(ob.signed_distance(q0) > 0.01 for ob in obstacles):
-            break
-    v0 = np.zeros(2)
-    if rng.uniform() < 0.5:
-        th = rng.uniform(0, 2 * np.pi)
-        v0 = rng.uniform(0.0, 2.0) * np.array([np.cos(th), np.sin(th)])
-    return Scenario(
-        seed=int(seed),
-        family=family,
-        horizon=horizon,
-        duration=duration,
-        start=np.column_stack([q0, v0]),
-        obstacles=tuple(obstacles),
-        t_end=t_end,
-    )
-
-
-def segment_penetration(polytope: Polytope, a: np.ndarray, b: np.ndarray) -> float:
-    """Deepest point of the segment a→b inside the (static) polytope: ``max(0, depth)``.
-
-    ``depth(q) = min_h (b_h - n_hᵀq)`` is the distance to the boundary for a point inside
-    (negative outside); along the segment it is concave piecewise linear, so its maximum
-    over [0, 1] is at an end or where two faces' lines cross. Exact up to rounding.
-    """
-    N, off = polytope.normals, polytope.offsets
-    c = off - N @ a  # depth per face at τ = 0
-    g = -(N @ (b - a))  # its slope in τ
-    taus = [0.0, 1.0]
-    H = len(c)
-    for i in range(H):
-        for j in range(i + 1, H):
-            dg = g[i] - g[j]
-            if dg != 0.0:
-                t = (c[j] - c[i]) / dg
-                if 0.0 < t < 1.0:
-                    taus.append(t)
-    T = np.array(taus)
-    depth = np.min(c[None, :] + g[None, :] * T[:, None], axis=1)
-    return max(0.0, float(depth.max()))
+    return sample_scenario(STRESS_PARAMS, seed)
 
 
 @dataclass
@@ -299,7 +167,7 @@ def run_scenario(scenario: Scenario, **mpc_options) -> ScenarioFigures:
         **mpc_options: Keyword options of :class:`DmpMpc` (defaults otherwise).
     """
     mpc = scenario_mpc(scenario, **mpc_options)
-    x = np.asarray(scenario.start, dtype=float).copy()
+    x = scenario.start_state
     K = scenario.n_steps
     Q = [x[:, 0].copy()]
     counts: Counter[str] = Counter()
@@ -319,27 +187,21 @@ def run_scenario(scenario: Scenario, **mpc_options) -> ScenarioFigures:
             break
         Q.append(x[:, 0].copy())
     Q = np.array(Q)
+    times = np.arange(len(Q)) * scenario.dt
     pen_at, pen_between, clear = 0.0, 0.0, math.inf
     for ob in scenario.obstacles:
-        for i in range(len(Q)):
-            sd = float(ob.at_time(i * scenario.dt).signed_distance(Q[i]))
-            clear = min(clear, sd)
-            if i > 0:
-                pen_at = max(pen_at, -sd)
-        static = Polytope(ob.normals, ob.offsets)  # obstacle frame: q - v t
-        rel = Q - np.arange(len(Q))[:, None] * scenario.dt * ob.velocity
-        for i in range(len(Q) - 1):
-            pen_between = max(pen_between, segment_penetration(static, rel[i], rel[i + 1]))
-    paths = _demo_paths(scenario.family)
-    flat = paths.reshape(-1, 2)
+        sd = [ob.at_time(t).signed_distance(q) for t, q in zip(times, Q, strict=True)]
+        clear = min(clear, float(min(sd)))
+        pen_at = max(pen_at, float(sample_depths(ob, Q[1:], times[1:]).max()))
+        pen_between = max(pen_between, float(segment_depths(ob, Q, times).max()))
     return ScenarioFigures(
         seed=scenario.seed,
         n_steps=len(Q) - 1,
         penetration_at_samples=max(0.0, pen_at),
-        penetration_between_samples=pen_between,
+        penetration_between_samples=max(0.0, pen_between),
         min_clearance=clear,
         final_goal_distance=float(np.linalg.norm(Q[-1] - mpc.goal)),
-        extent=float(np.linalg.norm(flat.max(0) - flat.min(0))),
+        extent=family_paths(scenario.family)[1],
         status_counts=dict(counts),
         fallback_steps=fallback,
         blocked_steps=counts.get("blocked", 0),
