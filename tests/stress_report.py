@@ -6,7 +6,9 @@
 One-step: per seed, :func:`random_one_step`, the fast path from a fresh memory, and
 :func:`check_step` (objective floor 1, λ̃ relative to ``max(1, |λ̃|)``). Closed loop: per
 seed, :func:`run_scenario` of :func:`random_scenario`; a run "misses" when it ends more
-than 1 % of the demonstrations' extent from the goal.
+than 1 % of the demonstrations' extent from the goal. ``aux_off_step_not_worse`` counts
+the one-step problems whose λ̃ differs by more than 1e-6 while the step's objective is not
+above the reference's: there the reference is the less accurate one.
 """
 
 import argparse
@@ -38,6 +40,9 @@ def one_step(a: int, b: int) -> dict:
             c["objective_not_worse_1e-6"] += ch.relative_excess <= 1e-6
             c["objective_within_1e-6"] += abs(ch.relative_excess) <= 1e-6
             c["aux_within_1e-6"] += ch.aux_error <= 1e-6
+            # λ̃ off while the step's objective is not higher: J is strongly convex in λ̃
+            # (ν λ̃²), so the reference is then sub-optimal by at least ν (Δλ̃ / 2)²
+            c["aux_off_step_not_worse"] += ch.aux_error > 1e-6 and ch.relative_excess <= 0
             worst["objective_excess"] = max(worst["objective_excess"], ch.relative_excess)
             worst["objective_deficit"] = max(worst["objective_deficit"], -ch.relative_excess)
             worst["aux"] = max(worst["aux"], ch.aux_error)
