@@ -71,10 +71,9 @@ def _run_kernel(mpc, rec):
     m = kern.n_rows(pos, vel)
     nb = kern.nly + m
     sense = np.zeros((S.size, nb), dtype=np.intc)
-    for i, f in enumerate(S.tolist()):
-        w = ws.get((kind, f))
-        if w is not None and len(w) == nb:
-            sense[i] = w
+    sets = ws.get(("kernel", kind))  # the kind's working sets, one row per DoF
+    if sets is not None:
+        sense[:] = sets[S]
     vlim = form.vlim if vel else None
     assert kern.solve(xs, R, u, S, qlo, qhi, vlim, sense, with_pos=pos, with_vel=vel)
     return kern, sense, nb, m

@@ -332,9 +332,12 @@ class CondensedFormulation:
                 A, sc = normalise_rows(A, lo, hi, self.nly)
                 # a fresh model: a kept one's factorisation history (updated from another
                 # Context's data) changed results in the last digits; these solves are rare
+                sets = ws[("kernel", kind)]  # the kind's working sets (new this step)
+                one = {(kind, f): sets[f].copy()}  # the incoming one (the kernel's start)
                 x, flag, t = DaqpProblem((f,), self.settings).solve(
-                    (kind, f), ws, H, fv, A, hi, lo, scale=sc, dHf=(self.dH_y, self.df_y)
+                    (kind, f), one, H, fv, A, hi, lo, scale=sc, dHf=(self.dH_y, self.df_y)
                 )
+                sets[f] = one.get((kind, f), 0)  # DAQP's working set, or cold after a failure
                 if x is not None:
                     X[f] = kern.predicted(i, x)
                 yield f, x, flag, t

@@ -97,8 +97,17 @@ class CondensedKernel:
         self.sense_out = np.zeros((F, nb), dtype=np.intc)
         self.sense_in = np.zeros((F, nb), dtype=np.intc)  # the caller's staging area
         self.status = np.zeros(F, dtype=np.int64)
-        self.scratch = np.zeros((F, self.ny, self.ny + m_max + 4))
+        self.scratch = np.zeros((F, self.ny + m_max + 3, self.ny))
         self._empty_vlim = np.zeros((F, 2))
+        self._kernel = compiled(kernel_solve, KERNEL_HELPERS)
+        self._constants = (
+            self.A_d, self.H, self.w, self.Hw, self.K, self.Hreg_y, self.freg_y,
+            float(spec.kappa), self.n_sum, PRIMAL_TOL, DUAL_TOL, INF_BOUND, MAX_CHANGES,
+        )  # fmt: skip
+        self._outputs = (
+            self.Hy, self.fy, self.A, self.lo, self.hi, self.scratch, self.Y, self.X,
+            self.xfree, self.mu, self.sense_out, self.status,
+        )  # fmt: skip
         # compile (or load) the kernel now, not in the first step of a simulation
         self.solve(
             np.zeros((F, 2)), np.zeros((P1, F, D, 2)), np.zeros((P1, F, D)),
@@ -143,21 +152,19 @@ class CondensedKernel:
         :attr:`sense_out` (and of the data :attr:`Hy`, :attr:`fy`, :attr:`A`, :attr:`lo`,
         :attr:`hi`) is ``dofs[i]``'s.
         """
-        kernel = compiled(kernel_solve, KERNEL_HELPERS)
+        kernel = self._kernel
         if kernel is None:
             return False
         xs, R, u, qlo, qhi = (writable(a) for a in (xs, R, u, qlo, qhi))
         n = dofs.shape[0]
-        pos = np.broadcast_to(np.asarray(with_pos, dtype=np.int64), (n,))
-        vel = np.broadcast_to(np.asarray(with_vel, dtype=np.int64), (n,))
-        if pos.strides != (8,) or vel.strides != (8,):  # scalars: one specialisation
-            pos, vel = np.ascontiguousarray(pos), np.ascontiguousarray(vel)
+        pos, vel = (
+            a if isinstance(a, np.ndarray) and a.shape == (n,) and a.dtype == np.int64
+            else np.full(n, int(a), dtype=np.int64)
+            for a in (with_pos, with_vel)
+        )  # fmt: skip
         kernel(
             xs, R, u, dofs, qlo, qhi, self._empty_vlim if vlim is None else writable(vlim),
-            pos, vel, self.A_d, self.H, self.w, self.Hw, self.K,
-            self.Hreg_y, self.freg_y, self.spec.kappa, self.n_sum, PRIMAL_TOL, DUAL_TOL,
-            INF_BOUND, MAX_CHANGES, sense, self.Hy, self.fy, self.A, self.lo, self.hi, self.scratch,
-            self.Y, self.X, self.xfree, self.mu, self.sense_out, self.status,
+            pos, vel, *self._constants, sense, *self._outputs,
         )  # fmt: skip
         return True
 
@@ -180,39 +187,55 @@ class CondensedKernel:
         """:meth:`solve` for the condensed formulation, several kinds of DoF in one call.
 
         ``batches``: ``(kind, S, with_pos, with_vel)`` per kind of problem. The incoming
-        working sets are ``ws[(kind, f)]`` (cold when absent); a DoF whose working set is
-        verified optimal gets its ``Y[f]``, ``X[f]`` and new ``ws`` entry. Returns
-        ``([(kind, f, batch row, n_rows), ...] of the DoF left for DAQP, ms)``
-        (:meth:`daqp_rows`, :meth:`predicted` read the kernel's data of those rows).
+        working sets are the rows ``ws[("kernel", kind)][f]`` (an (F, nb) array per kind;
+        all zeros: cold; absent: all cold); a DoF whose working set is verified optimal
+        gets its ``Y[f]``, ``X[f]`` and its row of a new array ``ws[("kernel", kind)]``.
+        Returns ``([(kind, f, batch row, n_rows), ...] of the DoF left for DAQP, ms)``
+        (:meth:`daqp_rows`, :meth:`predicted` read the kernel's data of those rows; the
+        caller writes their new working sets into the kind's array).
         """
         t0 = time.perf_counter()
-        n = sum(S.size for _k, S, _p, _v in batches)
-        dofs = np.concatenate([S for _k, S, _p, _v in batches]) if len(batches) > 1 else None
-        pos = np.empty(n, dtype=np.int64)
-        vel = np.empty(n, dtype=np.int64)
+        F = self.spec.F
+        if len(batches) == 1:
+            kind, S_all, with_pos, with_vel = batches[0]
+            n = S_all.size
+            pos, vel = with_pos, with_vel
+        else:
+            S_all = np.concatenate([S for _k, S, _p, _v in batches])
+            n = S_all.size
+            pos = np.empty(n, dtype=np.int64)
+            vel = np.empty(n, dtype=np.int64)
         sense = self.sense_in[:n]
-        sense[:] = 0
         i = 0
-        keys = []
+        widths = []
         for kind, S, with_pos, with_vel in batches:
-            m = self.n_rows(with_pos, with_vel)
-            pos[i : i + S.size], vel[i : i + S.size] = with_pos, with_vel
-            for f in S.tolist():
-                w = ws.get((kind, f))
-                if w is not None and len(w) == self.nly + m:
-                    sense[i, : self.nly + m] = w
-                keys.append((kind, f, m))
-                i += 1
-        S_all = batches[0][1] if dofs is None else dofs
+            nb = self.nly + self.n_rows(with_pos, with_vel)
+            rows = sense[i : i + S.size]
+            prev = ws.get(("kernel", kind))
+            if prev is None:
+                rows[:] = 0
+            else:
+                rows[:, :nb] = prev[S]
+                rows[:, nb:] = 0
+            if len(batches) > 1:
+                pos[i : i + S.size], vel[i : i + S.size] = with_pos, with_vel
+            widths.append((kind, S, i, nb, prev))
+            i += S.size
         self.solve(xs, R, u, S_all, qlo, qhi, vlim, sense, with_pos=pos, with_vel=vel)
         ok = self.status[:n] == VERIFIED
-        done = S_all[ok]
-        Y[done] = self.Y[:n][ok]
-        X[done] = self.X[:n][ok]
+        if ok.all():
+            Y[S_all] = self.Y[:n]
+            X[S_all] = self.X[:n]
+        else:
+            done = S_all[ok]
+            Y[done] = self.Y[:n][ok]
+            X[done] = self.X[:n][ok]
         left = []
-        for i, (kind, f, m) in enumerate(keys):
-            if ok[i]:
-                ws[(kind, f)] = self.sense_out[i, : self.nly + m].copy()
-            else:
-                left.append((kind, f, i, m))
+        for kind, S, i, nb, prev in widths:
+            new = np.zeros((F, nb), dtype=np.intc) if prev is None else prev.copy()
+            okS = ok[i : i + S.size]
+            new[S[okS]] = self.sense_out[i : i + S.size, :nb][okS]
+            ws[("kernel", kind)] = new
+            if not okS.all():
+                left.extend((kind, int(S[j]), i + j, nb - self.nly) for j in np.flatnonzero(~okS))
         return left, (time.perf_counter() - t0) * 1e3

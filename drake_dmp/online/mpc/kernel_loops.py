@@ -211,45 +211,70 @@ def working_set_kkt(
             act[g] = r
             bval[g] = lo[nly + r]
             g += 1
-    L = scratch[:, :ny]
-    # Cholesky of the free block
+    # The factor is stored by columns, L[b, a] = L_ab (a ≥ b), and the triangular solves
+    # run column by column: every inner loop is then an update of contiguous entries
+    # (vectorised by the compiler) instead of a chain of dependent additions, with each
+    # entry receiving the same operations in the same order as the row-by-row
+    # (dot-product) form, so the results are the same to the last bit.
+    # (flat, with unsigned offsets: numba then omits the negative-index wraparound that
+    # keeps LLVM from vectorising)
+    L = scratch[:ny]
+    Lf = scratch.ravel()
+    for b in range(nf):
+        ib = idx[b]
+        for a in range(b, nf):
+            L[b, a] = Hf[idx[a], ib]
+    # Cholesky of the free block (right-looking)
+    for k in range(nf):
+        v = L[k, k]
+        if v <= 0.0:
+            return -1
+        dk = np.sqrt(v)
+        L[k, k] = dk
+        for a in range(k + 1, nf):
+            L[k, a] = L[k, a] / dk
+        for j in range(k + 1, nf):
+            ljk = L[k, j]
+            oj = np.uint64(j * ny + j)
+            okj = np.uint64(k * ny + j)
+            for a in range(np.uint64(nf - j)):
+                Lf[oj + a] -= Lf[okj + a] * ljk
+    # r = L⁻¹ (-f) and the rows q of Zᵀ = (L⁻¹ A_Gᵀ)ᵀ, by forward substitution
+    rv = scratch[ny]
     for a in range(nf):
-        for b in range(a + 1):
-            v = Hf[idx[a], idx[b]]
-            for k in range(b):
-                v -= L[a, k] * L[b, k]
-            if a == b:
-                if v <= 0.0:
-                    return -1
-                L[a, a] = np.sqrt(v)
-            else:
-                L[a, b] = v / L[b, b]
-    # Z = L⁻¹ A_Gᵀ (nf, g) and r = L⁻¹ (-f)
-    Z = scratch[:, ny : ny + m]
-    rv = scratch[:, ny + m]
-    for a in range(nf):
-        v = -fv[idx[a]]
-        for k in range(a):
-            v -= L[a, k] * rv[k]
-        rv[a] = v / L[a, a]
+        rv[a] = -fv[idx[a]]
+    for q in range(g):
+        Zq = scratch[ny + 2 + q]
+        for a in range(nf):
+            Zq[a] = Af[act[q], idx[a]]
+    for k in range(nf):
+        Lk = L[k]
+        dk = Lk[k]
+        rk = rv[k] / dk
+        rv[k] = rk
+        for a in range(k + 1, nf):
+            rv[a] -= Lk[a] * rk
         for q in range(g):
-            v = Af[act[q], idx[a]]
-            for k in range(a):
-                v -= L[a, k] * Z[k, q]
-            Z[a, q] = v / L[a, a]
+            Zq = scratch[ny + 2 + q]
+            zk = Zq[k] / dk
+            Zq[k] = zk
+            for a in range(k + 1, nf):
+                Zq[a] -= Lk[a] * zk
     mu = np.zeros(max(g, 1))
     if g > 0:
         Sg = np.empty((g, g))
         rhs = np.empty(g)
         for q in range(g):
+            Zq = scratch[ny + 2 + q]
             v = -bval[q]
             for k in range(nf):
-                v += Z[k, q] * rv[k]
+                v += Zq[k] * rv[k]
             rhs[q] = v
             for q2 in range(q + 1):
+                Zq2 = scratch[ny + 2 + q2]
                 v = 0.0
                 for k in range(nf):
-                    v += Z[k, q] * Z[k, q2]
+                    v += Zq[k] * Zq2[k]
                 Sg[q, q2] = v
         # Cholesky of the Schur complement, then μ
         for a in range(g):
@@ -274,17 +299,18 @@ def working_set_kkt(
                 v -= Sg[k, a] * mu[k]
             mu[a] = v / Sg[a, a]
     # y_F = L⁻ᵀ (r - Z μ)
-    t = scratch[:, ny + m + 1]
+    t = scratch[ny + 1]
     for a in range(nf):
         v = rv[a]
         for q in range(g):
-            v -= Z[a, q] * mu[q]
+            v -= scratch[ny + 2 + q, a] * mu[q]
         t[a] = v
     for a in range(nf - 1, -1, -1):
+        La = L[a]
         v = t[a]
         for k in range(a + 1, nf):
-            v -= L[k, a] * t[k]
-        t[a] = v / L[a, a]
+            v -= La[k] * t[k]
+        t[a] = v / La[a]
     for c in range(ny):
         y[c] = 0.0
     for a in range(nf):
@@ -293,7 +319,7 @@ def working_set_kkt(
     # drop the worst multiplier of the wrong sign, else add the worst violated constraint
     for c in range(nb):
         sense_out[c] = 0
-    scale = gradient_scale(Hf, fv, y)
+    scale = gradient_scale(Hf, fv, y, scratch[ny + 2 + m])
     drop, drop_val = -1, 0.0
     is_act = np.zeros(m, dtype=np.bool_)
     for q in range(g):
@@ -354,12 +380,22 @@ def working_set_kkt(
     return 1
 
 
-def gradient_scale(Hf, fv, y):
-    """Largest magnitude of the terms of the gradient ``H y + f`` (the rounding's scale)."""
+def gradient_scale(Hf, fv, y, acc):
+    """Largest magnitude of the terms of the gradient ``H y + f`` (the rounding's scale).
+
+    ``H`` is symmetric: the terms ``|H_ck y_k|`` are added for every c at once, k by k
+    (``acc``: workspace of length n), in the order of the row sums ``Σ_k |H_ck y_k|``.
+    """
+    n = Hf.shape[0]
+    for c in range(n):
+        acc[c] = abs(fv[c])
+    Hflat = Hf.ravel()
+    for k in range(n):
+        yk = y[k]
+        ok = np.uint64(k * n)
+        for c in range(np.uint64(n)):
+            acc[c] += abs(Hflat[ok + c] * yk)
     out = 0.0
-    for c in range(Hf.shape[0]):
-        v = abs(fv[c])
-        for k in range(Hf.shape[0]):
-            v += abs(Hf[c, k] * y[k])
-        out = max(out, v)
+    for c in range(n):
+        out = max(out, acc[c])
     return out
