@@ -14,7 +14,8 @@ taking turns run by run so that the machine's load hits both alike):
   that bind (seeded synthetic minimum-jerk demonstrations), closed loop.
 - ``projector``: the projector QP (10) for F = 20, D = 4 along the hand references. Fast:
   :func:`drake_dmp.online.projector.project` (exact support enumeration); reference: the
-  block-diagonal QP on a kept ``MathematicalProgram`` + ``OsqpSolver``.
+  block-diagonal QP on a kept ``MathematicalProgram`` + ``OsqpSolver``; the two take
+  turns in runs of 120 calls (one pass along the references).
 
 A "step" is one ``DmpMpc.step`` (window, QP assembly, solve(s), fallbacks, bookkeeping)
 or one projection. The process limits OpenBLAS to one thread (environment variable set
@@ -266,43 +267,57 @@ def bench_projector(n_steps: int) -> list[dict[str, Any]]:
     prims, _limits, _starts = hand_problem()
     table = ReferenceTable(prims, dt=DT)
     rng = np.random.default_rng(1)
+    problems = []
+    for i in range(n_steps + 1):
+        R = table.window(i % 120, 0)[0][0]  # (F, D, 2)
+        x = R.mean(axis=1) + rng.normal(0.0, 0.05, (HAND_F, 2))  # around the hull
+        problems.append((x, R))
     times = {PROJECTOR_FAST: [], PROJECTOR_REFERENCE: []}
     sections = {b: {s: [] for s in SECTIONS} for b in times}
     solver = make_qp_solver(PROJECTOR_REFERENCE)
     ready = False
     max_err = 0.0
     solved = 0
-    for i in range(n_steps + 1):
-        k = i % 120
-        R = table.window(k, 0)[0][0]  # (F, D, 2)
-        x = R.mean(axis=1) + rng.normal(0.0, 0.05, (HAND_F, 2))  # around the hull
-        t0 = time.perf_counter()
-        fast, fast_sections = project_timed(x, R, kappa=DEFAULT_KAPPA)
-        t1 = time.perf_counter()
-        data = projection_qp(x, R, kappa=DEFAULT_KAPPA)
-        try:
-            if not ready:
-                raise ValueError("first solve")
-            solver.update(P=data[0], q=data[1])
-        except ValueError:  # first call, or the sparsity pattern of P changed
-            solver.setup(*data)
-            ready = True
-        t_solve = time.perf_counter()
-        res = solver.solve()
-        t_unpack = time.perf_counter()
-        lam = res.x.reshape(HAND_F, HAND_D) if res.ok else None
-        t2 = time.perf_counter()
-        if i > 0:
-            times[PROJECTOR_FAST].append((t1 - t0) * 1e3)
-            times[PROJECTOR_REFERENCE].append((t2 - t1) * 1e3)
-            ref_sections = (t_solve - t1, t_unpack - t_solve, t2 - t_unpack)
-            for sec, a, b in zip(SECTIONS, fast_sections, ref_sections, strict=True):
-                sections[PROJECTOR_FAST][sec].append(a)
-                sections[PROJECTOR_REFERENCE][sec].append(b * 1e3)
-        solved += int(res.ok and i > 0)
-        if lam is not None:  # λ may be non-unique inside the hull; the projection R λ is unique
-            diff = np.einsum("fd,fdi->fi", lam - fast.weights, R)
-            max_err = max(max_err, float(np.abs(diff).max()))
+    # the two paths take turns in runs of 120 calls (as the MPC cases take turns run by
+    # run): calls interleaved one by one would time each path on caches the other evicted
+    for i0 in range(0, n_steps + 1, 120):
+        block = range(i0, min(i0 + 120, n_steps + 1))
+        fast_w = {}
+        for i in block:
+            x, R = problems[i]
+            t0 = time.perf_counter()
+            fast, fast_sections = project_timed(x, R, kappa=DEFAULT_KAPPA)
+            t1 = time.perf_counter()
+            fast_w[i] = fast.weights
+            if i > 0:
+                times[PROJECTOR_FAST].append((t1 - t0) * 1e3)
+                for sec, a in zip(SECTIONS, fast_sections, strict=True):
+                    sections[PROJECTOR_FAST][sec].append(a)
+        for i in block:
+            x, R = problems[i]
+            t1 = time.perf_counter()
+            data = projection_qp(x, R, kappa=DEFAULT_KAPPA)
+            try:
+                if not ready:
+                    raise ValueError("first solve")
+                solver.update(P=data[0], q=data[1])
+            except ValueError:  # first call, or the sparsity pattern of P changed
+                solver.setup(*data)
+                ready = True
+            t_solve = time.perf_counter()
+            res = solver.solve()
+            t_unpack = time.perf_counter()
+            lam = res.x.reshape(HAND_F, HAND_D) if res.ok else None
+            t2 = time.perf_counter()
+            if i > 0:
+                times[PROJECTOR_REFERENCE].append((t2 - t1) * 1e3)
+                ref_sections = (t_solve - t1, t_unpack - t_solve, t2 - t_unpack)
+                for sec, b in zip(SECTIONS, ref_sections, strict=True):
+                    sections[PROJECTOR_REFERENCE][sec].append(b * 1e3)
+            solved += int(res.ok and i > 0)
+            if lam is not None:  # λ may be non-unique inside the hull; R λ is unique
+                diff = np.einsum("fd,fdi->fi", lam - fast_w[i], R)
+                max_err = max(max_err, float(np.abs(diff).max()))
     rates = {PROJECTOR_FAST: 1.0, PROJECTOR_REFERENCE: solved / n_steps}  # enumeration is exact
     return [
         {"name": "projector", "backend": b, **_stats(times[b], sections[b]), "steps": len(times[b]),

@@ -75,11 +75,16 @@ def compiled(kernel: Callable, helpers: tuple[str, ...] = ()) -> Callable | None
 
 
 def writable(a: np.ndarray) -> np.ndarray:
-    """``a`` as a writable C-contiguous float array (a copy only if it is not one).
+    """``a`` (any array-like) as a writable C-contiguous float array (a copy if it is not one).
 
     The compiled kernels are specialised on these flags: one type per argument keeps them
     at one compilation (read-only reference windows would add a second).
     """
-    if a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+    if (
+        type(a) is np.ndarray
+        and a.dtype == np.float64
+        and a.flags.c_contiguous
+        and a.flags.writeable
+    ):
         return a
     return np.array(a, dtype=float, order="C")

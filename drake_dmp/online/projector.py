@@ -170,28 +170,28 @@ def project_timed(
         out = project_numpy(x, R, H=H, kappa=kappa)
         return out, (0.0, (time.perf_counter() - t0) * 1e3, 0.0)
     H = _IDENTITY if H is None else _checked_weight_matrix(H)
-    kappa = _check_kappa(kappa)
-    x = writable(np.asarray(x, dtype=float))
-    R = writable(np.asarray(R, dtype=float))
+    kappa = float(kappa)
+    if not (kappa >= 0 and kappa < np.inf):  # NaN fails too
+        _check_kappa(kappa)  # raises the error naming the argument
+    x, R = writable(x), writable(R)
     if x.ndim == 1:
         x, R = x[None], R[None]
-    if not (x.ndim == 2 and x.shape[1] == 2 and R.ndim == 3 and R.shape[0] == x.shape[0]):
+    if not (
+        x.ndim == 2 and x.shape[1] == 2 and R.ndim == 3 and R.shape[0] == x.shape[0]
+        and R.shape[2] == 2 and R.shape[1] >= 1
+    ):  # fmt: skip
         _as_problem(x, R)  # raises the error naming the argument
     F, D = R.shape[0], R.shape[1]
-    if R.shape[2] != 2 or D < 1:
-        _as_problem(x, R)
-    lam = np.empty((F, D))
-    obj = np.empty(F)
-    residual = np.empty((F, 2))
-    dist = np.empty((F, D))
+    lam, dist = np.empty((F, D)), np.empty((F, D))
+    residual, obj = np.empty((F, 2)), np.empty(F)
     t1 = time.perf_counter()
     finite = kernel(x, R, H, kappa, _support_table(D), lam, obj, residual, dist)
     t2 = time.perf_counter()
     if not finite:
         raise ValueError("x and R must be finite")
-    out = ProjectionResult(lam, residual, obj, dist)
+    result = ProjectionResult(lam, residual, obj, dist)
     t3 = time.perf_counter()
-    return out, ((t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3)
+    return result, ((t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3)
 
 
 def warm_up() -> None:

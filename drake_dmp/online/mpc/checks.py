@@ -24,6 +24,8 @@ import scipy.optimize as so
 import scipy.sparse as sp
 
 from drake_dmp.model.dynamics import zoh_step
+from drake_dmp.online.compiled import compiled, writable
+from drake_dmp.online.mpc.plan_loops import plan_worst_loops
 from drake_dmp.online.mpc.prediction import prediction_upsilon, state_powers
 from drake_dmp.online.mpc.types import MpcSpec
 
@@ -87,6 +89,33 @@ def plan_breaches(spec, k, Hc, Ec, act, G, X, *, tol=SOLVED_TOL):
         for p, i in zip(*np.nonzero(a > tol), strict=True):
             out.append(Breach(kind, int(i), first + int(p), float(a[p, i])))
     return worst, tuple(out)
+
+
+def plan_worst(spec: MpcSpec, Hc, Ec, act, G, X) -> float:
+    """The largest violation of :func:`plan_breaches` (inf if the plan or X has a NaN).
+
+    Compiled (:mod:`~drake_dmp.online.mpc.plan_loops`) when numba is available, else
+    :func:`plan_worst_numpy`; the two agree to rounding.
+    """
+    loops = compiled(plan_worst_loops)
+    if loops is None:
+        return plan_worst_numpy(spec, Hc, Ec, act, G, X)
+    empty = _NO_LIMITS
+    return loops(
+        writable(Hc), writable(Ec), np.ascontiguousarray(act), writable(G), writable(X),
+        spec.goal, empty if spec.position_limits is None else spec.position_limits,
+        empty if spec.velocity_limits is None else spec.velocity_limits, spec.D,
+    )  # fmt: skip
+
+
+_NO_LIMITS = np.zeros((0, 2))
+
+
+def plan_worst_numpy(spec: MpcSpec, Hc, Ec, act, G, X) -> float:
+    """:func:`plan_worst` in numpy: :func:`plan_breaches`' largest violation, NaN as inf."""
+    if np.isnan(X).any() or np.isnan(G).any():  # a NaN never counts as met
+        return np.inf
+    return plan_breaches(spec, 0, Hc, Ec, act, G, X, tol=np.inf)[0]
 
 
 def clip_weights(G: np.ndarray, D: int) -> np.ndarray:

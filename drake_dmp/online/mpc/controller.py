@@ -106,6 +106,7 @@ from drake_dmp.online.mpc.checks import (
     is_blocked,
     minimal_violation,
     plan_breaches,
+    plan_worst,
     rollout,
 )
 from drake_dmp.online.mpc.condensed import CondensedFormulation
@@ -409,10 +410,8 @@ class DmpMpc:
         pred = X.transpose(1, 0, 2).copy()  # (P, F, 2)
         pred[..., 0] += self.goal
         x_next[:, 0] += self.goal
-        x_end = x_end.copy()
-        x_end[:, 0] += self.goal
-        Hn, En = Hc.copy(), Ec.copy()
-        En = En - Hn @ self.goal  # back to absolute: hᵀq + (e_s - hᵀg)
+        x_end[:, 0] += self.goal  # (a new array: zoh_step's)
+        Hn, En = Hc.copy(), Ec - Hc @ self.goal  # back to absolute: hᵀq + (e_s - hᵀg)
         progress = goal_progress(memory.progress, k, xs, self.blocked_progress)
         if status is MpcStatus.SOLVED and is_blocked(
             progress, k, xs, Hc, Ec, act, X, self.blocked_steps, self.blocked_progress
@@ -542,9 +541,10 @@ class DmpMpc:
         """
         if self.formulation != CONDENSED:
             X = rollout(self.spec, xs, u, G)
-        worst, breaches = plan_breaches(self.spec, k, Hc, Ec, act, G, X)
-        if worst > SOLVED_TOL:
-            return False, G, X, f"solver's plan off its rows by {worst:.3g} ({breaches[0]})"
+        worst = plan_worst(self.spec, Hc, Ec, act, G, X)  # the breaches only when needed
+        if not worst <= SOLVED_TOL:  # NaN: inf
+            why = (plan_breaches(self.spec, k, Hc, Ec, act, G, X)[1] or ("NaN",))[0]
+            return False, G, X, f"solver's plan off its rows by {worst:.3g} ({why})"
         return True, clip_weights(G, self.D), X, ""
 
     def _fallback(self, plan, k, xs, R, u, Hc, Ec, act, why):
