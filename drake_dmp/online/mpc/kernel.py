@@ -100,6 +100,7 @@ class CondensedKernel:
         self.scratch = np.zeros((F, self.ny + m_max + 3, self.ny))
         self._empty_vlim = np.zeros((F, 2))
         self._kernel = compiled(kernel_solve, KERNEL_HELPERS)
+        self._layout_key = self._layout_val = None  # the last batches' layout (solve_batch)
         self._constants = (
             self.A_d, self.H, self.w, self.Hw, self.K, self.Hreg_y, self.freg_y,
             float(spec.kappa), self.n_sum, PRIMAL_TOL, DUAL_TOL, INF_BOUND, MAX_CHANGES,
@@ -196,34 +197,21 @@ class CondensedKernel:
         """
         t0 = time.perf_counter()
         F = self.spec.F
-        if len(batches) == 1:
-            kind, S_all, with_pos, with_vel = batches[0]
-            n = S_all.size
-            pos, vel = with_pos, with_vel
-        else:
-            S_all = np.concatenate([S for _k, S, _p, _v in batches])
-            n = S_all.size
-            pos = np.empty(n, dtype=np.int64)
-            vel = np.empty(n, dtype=np.int64)
-        sense = self.sense_in[:n]
-        i = 0
-        widths = []
-        for kind, S, with_pos, with_vel in batches:
-            nb = self.nly + self.n_rows(with_pos, with_vel)
-            rows = sense[i : i + S.size]
+        S_all, pos, vel, parts = self._layout(batches)
+        n = S_all.size
+        sense = self.sense_in[:n]  # the kernel reads the first nb entries of a row
+        prevs = []
+        for kind, S, i, nb in parts:
             prev = ws.get(("kernel", kind))
             if prev is None:
-                rows[:] = 0
+                sense[i : i + S.size, :nb] = 0
             else:
-                rows[:, :nb] = prev[S]
-                rows[:, nb:] = 0
-            if len(batches) > 1:
-                pos[i : i + S.size], vel[i : i + S.size] = with_pos, with_vel
-            widths.append((kind, S, i, nb, prev))
-            i += S.size
+                sense[i : i + S.size, :nb] = prev[S]
+            prevs.append(prev)
         self.solve(xs, R, u, S_all, qlo, qhi, vlim, sense, with_pos=pos, with_vel=vel)
         ok = self.status[:n] == VERIFIED
-        if ok.all():
+        all_ok = bool(ok.all())
+        if all_ok:
             Y[S_all] = self.Y[:n]
             X[S_all] = self.X[:n]
         else:
@@ -231,11 +219,44 @@ class CondensedKernel:
             Y[done] = self.Y[:n][ok]
             X[done] = self.X[:n][ok]
         left = []
-        for kind, S, i, nb, prev in widths:
-            new = np.zeros((F, nb), dtype=np.intc) if prev is None else prev.copy()
-            okS = ok[i : i + S.size]
-            new[S[okS]] = self.sense_out[i : i + S.size, :nb][okS]
+        for (kind, S, i, nb), prev in zip(parts, prevs, strict=True):
+            out = self.sense_out[i : i + S.size, :nb]
+            if all_ok and S.size == F:  # S = 0 .. F-1
+                new = out.copy()
+            else:
+                new = np.zeros((F, nb), dtype=np.intc) if prev is None else prev.copy()
+                okS = ok[i : i + S.size]
+                new[S[okS]] = out[okS]
+                if not all_ok:
+                    left.extend(
+                        (kind, int(S[j]), i + j, nb - self.nly) for j in np.flatnonzero(~okS)
+                    )
             ws[("kernel", kind)] = new
-            if not okS.all():
-                left.extend((kind, int(S[j]), i + j, nb - self.nly) for j in np.flatnonzero(~okS))
         return left, (time.perf_counter() - t0) * 1e3
+
+    def _layout(self, batches):
+        """``(S_all, with_pos, with_vel, [(kind, S, first row, nb), ...])`` of the batches.
+
+        Kept while the batches are the same (the same S arrays: the caller's are cached
+        while the constraint rows are unchanged).
+        """
+        key = self._layout_key
+        if (
+            key is not None
+            and len(key) == len(batches)
+            and all(
+                a[0] == b[0] and a[1] is b[1] and a[2] == b[2] and a[3] == b[3]
+                for a, b in zip(key, batches, strict=True)
+            )
+        ):
+            return self._layout_val
+        S_all = np.concatenate([S for _k, S, _p, _v in batches]).astype(np.int64)
+        pos = np.concatenate([np.full(S.size, int(p), dtype=np.int64) for _k, S, p, _v in batches])
+        vel = np.concatenate([np.full(S.size, int(v), dtype=np.int64) for _k, S, _p, v in batches])
+        parts, i = [], 0
+        for kind, S, with_pos, with_vel in batches:
+            parts.append((kind, S, i, self.nly + self.n_rows(with_pos, with_vel)))
+            i += S.size
+        self._layout_key = list(batches)
+        self._layout_val = (S_all, pos, vel, parts)
+        return self._layout_val
