@@ -224,21 +224,40 @@ def working_set_kkt(
         ib = idx[b]
         for a in range(b, nf):
             L[b, a] = Hf[idx[a], ib]
-    # Cholesky of the free block (right-looking)
-    for k in range(nf):
-        v = L[k, k]
+    # Cholesky of the free block, column by column (left-looking), four earlier columns
+    # per pass over column j (fewer loops and stores; each entry still subtracts the
+    # products in the order of k)
+    for j in range(nf):
+        ojj = np.uint64(j * ny + j)
+        mj = np.uint64(nf - j)
+        k = 0
+        while k + 4 <= j:
+            c0, c1, c2, c3 = L[k, j], L[k + 1, j], L[k + 2, j], L[k + 3, j]
+            o0 = np.uint64(k * ny + j)
+            o1 = o0 + np.uint64(ny)
+            o2 = o1 + np.uint64(ny)
+            o3 = o2 + np.uint64(ny)
+            for a in range(mj):
+                v = Lf[ojj + a]
+                v -= Lf[o0 + a] * c0
+                v -= Lf[o1 + a] * c1
+                v -= Lf[o2 + a] * c2
+                v -= Lf[o3 + a] * c3
+                Lf[ojj + a] = v
+            k += 4
+        while k < j:
+            c0 = L[k, j]
+            o0 = np.uint64(k * ny + j)
+            for a in range(mj):
+                Lf[ojj + a] -= Lf[o0 + a] * c0
+            k += 1
+        v = L[j, j]
         if v <= 0.0:
             return -1
-        dk = np.sqrt(v)
-        L[k, k] = dk
-        for a in range(k + 1, nf):
-            L[k, a] = L[k, a] / dk
-        for j in range(k + 1, nf):
-            ljk = L[k, j]
-            oj = np.uint64(j * ny + j)
-            okj = np.uint64(k * ny + j)
-            for a in range(np.uint64(nf - j)):
-                Lf[oj + a] -= Lf[okj + a] * ljk
+        dj = np.sqrt(v)
+        L[j, j] = dj
+        for a in range(j + 1, nf):
+            L[j, a] = L[j, a] / dj
     # r = L⁻¹ (-f) and the rows q of Zᵀ = (L⁻¹ A_Gᵀ)ᵀ, by forward substitution
     rv = scratch[ny]
     for a in range(nf):
