@@ -421,20 +421,12 @@ class DmpMpc:
             plan=plan, faces=tuple(faces), first=False, working_sets=ws, progress=progress
         )
         result = MpcStep(
-            weights=lam0.copy(),
-            aux=aux0.copy(),
-            next_state=x_next,
-            predicted_states=pred,
-            end_state=x_end,
-            plan=G.transpose(1, 0, 2).copy(),
-            status=status,
-            qp_status=qp_status,
-            **clock.times(),
-            constraint_normals=Hn,
-            constraint_offsets=np.where(act, En, 0.0),
-            constraint_active=act.copy(),
+            weights=lam0.copy(), aux=aux0.copy(), next_state=x_next, predicted_states=pred,
+            end_state=x_end, plan=G.transpose(1, 0, 2).copy(), status=status,
+            qp_status=qp_status, **clock.times(), constraint_normals=Hn,
+            constraint_offsets=np.where(act, En, 0.0), constraint_active=act.copy(),
             breaches=breaches,
-        )
+        )  # fmt: skip
         return result, new_memory
 
     def run(self, x0: np.ndarray, n_steps: int, *, k0: int = 0) -> MpcRollout:
