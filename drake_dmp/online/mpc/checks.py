@@ -17,6 +17,7 @@ Shapes as in :mod:`drake_dmp.online.mpc.controller` (shifted positions).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -217,7 +218,8 @@ def minimal_violation(spec: MpcSpec, xs, u, Hc, Ec, act):
 
 def goal_progress(best, k: int, xs: np.ndarray, eps: float):
     """The best distance to the goal so far and its step, ``(distance, k)`` (shifted xs)."""
-    d = float(np.linalg.norm(xs[:, 0]))
+    q = xs[:, 0].copy()
+    d = math.sqrt(q.dot(q))  # np.linalg.norm's arithmetic, without its overhead
     if best is None or d < best[0] - eps:
         return (d, k)
     return best

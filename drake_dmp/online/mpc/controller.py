@@ -234,11 +234,12 @@ class DmpMpc:
             raise ValueError(f"n_extra_constraints must be >= 0; got {n_extra_constraints!r}")
         self.n_extra = int(n_extra_constraints)
         self._fixed_last = None  # (activity, slots) of the last _constraints (fixed only)
-        self._fixed = (  # the constraints as arrays: normals, offsets, t_start, t_end
+        self._window_steps = np.arange(P)
+        self._fixed = (  # the constraints as arrays: normals, offsets, t_start, t_end - 1e-12
             np.array([c.normal for c in self.constraints]).reshape(-1, F),
             np.array([c.offset for c in self.constraints], dtype=float),
-            np.array([c.t_start for c in self.constraints], dtype=float),
-            np.array([c.t_end for c in self.constraints], dtype=float),
+            np.array([c.t_start for c in self.constraints], dtype=float) - 1e-12,
+            np.array([c.t_end for c in self.constraints], dtype=float) - 1e-12,
         )
         self.swept, self.recheck = bool(swept), bool(recheck)
         checks.real_number("obstacle_margin", obstacle_margin)
@@ -343,7 +344,7 @@ class DmpMpc:
         if k < 0:
             raise ValueError(f"k must be a non-negative step index; got {k}")
         x = np.asarray(x, dtype=float)
-        if x.shape != (self.F, 2) or not np.all(np.isfinite(x)):
+        if x.shape != (self.F, 2) or not np.isfinite(x).all():
             got = x.shape if x.shape != (self.F, 2) else f"{np.sum(~np.isfinite(x))} NaN/inf"
             raise ValueError(f"x must be a finite array of shape ({self.F}, 2); got {got}")
         xs = x.copy()
@@ -395,11 +396,11 @@ class DmpMpc:
         clock.unpacking()
         # applied input and exact next state
         lam0, aux0 = G[:, 0, : self.D], G[:, 0, self.D]
-        drive = np.sum(u[0] * lam0, axis=1) + aux0
+        drive = (u[0] * lam0).sum(axis=1) + aux0
         A_d, B_d = self.references.A_d, self.references.B_d
         x_next = zoh_step(xs, drive, A_d, B_d)
         # the planned x[k+1+P]: the ray cast (16) and the systems' prediction output use it
-        drive_end = np.sum(u[self.P] * G[:, self.P, : self.D], axis=1) + G[:, self.P, self.D]
+        drive_end = (u[self.P] * G[:, self.P, : self.D]).sum(axis=1) + G[:, self.P, self.D]
         x_end = zoh_step(X[:, -1], drive_end, A_d, B_d)
         # constraint for time k+1+P from the planned q[k+1+P]
         if self.obstacles:
@@ -485,18 +486,17 @@ class DmpMpc:
     def _constraints(self, k, extra, faces):
         """Slots (P, C, F), offsets (P, C) in shifted coordinates and the active mask."""
         P, C, F = self.P, self.C, self.F
-        Hc = np.zeros((P, C, F))
-        Ec = np.zeros((P, C))
-        act = np.zeros((P, C), dtype=bool)
-        t = (k + 1 + np.arange(P)) * self.dt
+        t = (k + 1 + self._window_steps) * self.dt
         c = len(self.constraints)
         only_fixed = not self.obstacles and extra is None and c == C
         if c:
             cn, co, cs, ce = self._fixed
-            on = (t[:, None] >= cs - 1e-12) & (t[:, None] < ce - 1e-12)  # (P, Cf)
+            on = (t[:, None] >= cs) & (t[:, None] < ce)  # (P, Cf)
             last = self._fixed_last
             if only_fixed and last is not None and np.array_equal(last[0], on):
                 return last[1]  # the same slots as the last call (read-only arrays)
+        Hc, Ec, act = np.zeros((P, C, F)), np.zeros((P, C)), np.zeros((P, C), dtype=bool)
+        if c:
             Hc[:, :c] = np.where(on[..., None], cn, 0.0)
             Ec[:, :c] = np.where(on, co, 0.0)
             act[:, :c] = on
