@@ -119,7 +119,9 @@ class MpcMemory:
         faces: Per core obstacle, ``{absolute step index: face}`` of the ray cast (16).
         first: No step taken yet (the first step casts from a whole unconstrained plan).
         working_sets: DAQP warm-start working sets of the fast path, per problem key
-            (``sense`` arrays: 1 active upper, 3 active lower, 0 inactive). DAQP is an
+            (``sense`` arrays: 1 active upper, 3 active lower, 0 inactive; the compiled
+            kernel's as one (F, nb) array per kind of problem, key ``("kernel", kind)``,
+            a row of zeros being a cold start). DAQP is an
             exact active-set method, but on the badly scaled problems that need a large
             λ̃ whether it succeeds can depend on where it starts (measured: cold starts
             on the hand benchmark failed 32 of 480 steps that warm starts solve), so the
