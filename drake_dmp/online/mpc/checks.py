@@ -17,6 +17,7 @@ Shapes as in :mod:`drake_dmp.online.mpc.controller` (shifted positions).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,8 @@ import scipy.optimize as so
 import scipy.sparse as sp
 
 from drake_dmp.model.dynamics import zoh_step
+from drake_dmp.online.compiled import compiled, writable
+from drake_dmp.online.mpc.plan_loops import plan_worst_loops
 from drake_dmp.online.mpc.prediction import prediction_upsilon, state_powers
 from drake_dmp.online.mpc.types import MpcSpec
 
@@ -87,6 +90,33 @@ def plan_breaches(spec, k, Hc, Ec, act, G, X, *, tol=SOLVED_TOL):
         for p, i in zip(*np.nonzero(a > tol), strict=True):
             out.append(Breach(kind, int(i), first + int(p), float(a[p, i])))
     return worst, tuple(out)
+
+
+def plan_worst(spec: MpcSpec, Hc, Ec, act, G, X) -> float:
+    """The largest violation of :func:`plan_breaches` (inf if the plan or X has a NaN).
+
+    Compiled (:mod:`~drake_dmp.online.mpc.plan_loops`) when numba is available, else
+    :func:`plan_worst_numpy`; the two agree to rounding.
+    """
+    loops = compiled(plan_worst_loops)
+    if loops is None:
+        return plan_worst_numpy(spec, Hc, Ec, act, G, X)
+    empty = _NO_LIMITS
+    return loops(
+        writable(Hc), writable(Ec), np.ascontiguousarray(act), writable(G), writable(X),
+        spec.goal, empty if spec.position_limits is None else spec.position_limits,
+        empty if spec.velocity_limits is None else spec.velocity_limits, spec.D,
+    )  # fmt: skip
+
+
+_NO_LIMITS = np.zeros((0, 2))
+
+
+def plan_worst_numpy(spec: MpcSpec, Hc, Ec, act, G, X) -> float:
+    """:func:`plan_worst` in numpy: :func:`plan_breaches`' largest violation, NaN as inf."""
+    if np.isnan(X).any() or np.isnan(G).any():  # a NaN never counts as met
+        return np.inf
+    return plan_breaches(spec, 0, Hc, Ec, act, G, X, tol=np.inf)[0]
 
 
 def clip_weights(G: np.ndarray, D: int) -> np.ndarray:
@@ -188,7 +218,8 @@ def minimal_violation(spec: MpcSpec, xs, u, Hc, Ec, act):
 
 def goal_progress(best, k: int, xs: np.ndarray, eps: float):
     """The best distance to the goal so far and its step, ``(distance, k)`` (shifted xs)."""
-    d = float(np.linalg.norm(xs[:, 0]))
+    q = xs[:, 0].copy()
+    d = math.sqrt(q.dot(q))  # np.linalg.norm's arithmetic, without its overhead
     if best is None or d < best[0] - eps:
         return (d, k)
     return best
