@@ -42,9 +42,20 @@ from typing import Literal
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, CubicSpline, make_smoothing_spline
-from scipy.signal import savgol_coeffs
 
-from drake_dmp.demonstrations.savgol import savgol_interp, savgol_smooth_many
+from drake_dmp.demonstrations.savgol import (
+    savgol_interior_gain,
+    savgol_interp,
+    savgol_noise_gain,
+    savgol_smooth_batch,
+)
+from drake_dmp.demonstrations.segmentation import (
+    BOUNDARY_DEGREE,
+    REST_FRACTION,
+    MotionSegment,
+    find_motion_segment,
+    rest_boundary,
+)
 
 Smoothing = Literal["auto", "savgol", "spline", "none"]
 SMOOTHING_METHODS: tuple[str, ...] = ("auto", "savgol", "spline", "none")
@@ -63,8 +74,9 @@ MAX_WINDOW_FRACTION = 1.0 / 3.0
 N_WINDOW_CANDIDATES = 40
 #: Rounds of the smooth/segment fixed-point iteration of :func:`smooth_and_segment`.
 MAX_SEGMENT_ITERATIONS = 5
-#: Numerically at rest: speed below this fraction of the peak speed.
-_REST_FRACTION = 1e-6
+#: A DoF moves only where its smoothed speed exceeds this many standard deviations of the
+#: velocity noise (:func:`estimate_noise` times the differentiator's gain).
+NOISE_FLOOR_SIGMAS = 5.0
 
 
 def default_window_length(n_samples: int, polyorder: int = DEFAULT_POLYORDER) -> int:
@@ -140,6 +152,42 @@ def _savgol_leverages(n_samples: int, window_length: int, polyorder: int) -> np.
     return leverages
 
 
+def estimate_noise(times: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """Standard deviation of white position noise per DoF, from second differences.
+
+    For white noise of standard deviation σ, second differences have standard deviation
+    ``√6 σ``, while those of a motion sampled densely are tiny; the robust estimate
+    ``1.4826 median|Δ²q| / √6`` (median absolute deviation) is therefore the noise level
+    of noisy recordings and about the rounding of clean ones. Samples where the record
+    holds exactly still (held padding) are left out, so the estimate does not depend on
+    the amount of such rest. Non-uniform records are first interpolated onto a uniform
+    grid (as the filter does).
+
+    Args:
+        times: Sample times (T,), T >= 3.
+        positions: Positions (T, F).
+
+    Returns:
+        The noise levels (F,), in position units.
+    """
+    q = _on_uniform_grid(times, np.asarray(positions, float)).reshape(len(times), -1)
+    d2 = np.diff(q, 2, axis=0)
+    steps = np.diff(q, axis=0) != 0
+    keep = np.any(steps[:-1] | steps[1:], axis=1)
+    if not np.any(keep):
+        return np.zeros(q.shape[1])
+    return 1.4826 * np.median(np.abs(d2[keep]), axis=0) / np.sqrt(6.0)
+
+
+def _velocity_noise_floor(
+    sigma: np.ndarray, window: int, polyorder: int, times: np.ndarray
+) -> np.ndarray:
+    """:data:`NOISE_FLOOR_SIGMAS` x the velocity noise of the differentiator, (T, F)."""
+    delta = (times[-1] - times[0]) / (len(times) - 1)
+    gain = savgol_noise_gain(len(times), window, polyorder, deriv=1, delta=delta)
+    return NOISE_FLOOR_SIGMAS * gain[:, None] * sigma
+
+
 def select_window_length(
     times: np.ndarray,
     positions: np.ndarray,
@@ -175,19 +223,19 @@ def select_window_length(
     cap = max(floor, min(round(MAX_WINDOW_FRACTION * m), n))
     grid = np.round(np.geomspace(floor, cap, N_WINDOW_CANDIDATES)).astype(int)
     candidates = np.unique(np.clip(grid | 1, floor, n if n % 2 == 1 else n - 1))
-    q = _on_uniform_grid(times, np.asarray(positions, float))
+    q = _on_uniform_grid(times, np.asarray(positions, float)).reshape(n, -1)
     sl = slice(i0, i1 + 1)
-    best, best_score = floor, np.inf
     usable = [int(w) for w in candidates if w > polyorder]
-    for w, smoothed in savgol_smooth_many(q.reshape(n, -1), usable, polyorder):
-        r = smoothed[sl] - q.reshape(n, -1)[sl]
-        dof_fraction = np.sum(_savgol_leverages(n, w, polyorder)[sl]) / m
-        if dof_fraction >= 1.0:
-            continue
-        score = float(np.sum(r * r)) / m / (1.0 - dof_fraction) ** 2
-        if score < best_score:
-            best, best_score = w, score
-    return best
+    if not usable:
+        return floor
+    r = savgol_smooth_batch(q, usable, polyorder)[:, sl] - q[sl]
+    rss = np.einsum("wtf,wtf->w", r, r)
+    dof_fraction = np.array([np.sum(_savgol_leverages(n, w, polyorder)[sl]) for w in usable]) / m
+    valid = dof_fraction < 1.0
+    if not np.any(valid):
+        return floor
+    score = np.where(valid, rss / m / np.where(valid, 1.0 - dof_fraction, 1.0) ** 2, np.inf)
+    return usable[int(np.argmin(score))]
 
 
 def smooth_and_differentiate(
@@ -291,70 +339,6 @@ def smooth_and_differentiate(
 
 
 @dataclass(frozen=True)
-class MotionSegment:
-    """Result of :func:`find_motion_segment` (indices inclusive)."""
-
-    start: int
-    stop: int
-    peak_speed: float
-    start_speed_ratio: float
-    stop_speed_ratio: float
-    threshold: float
-
-    @property
-    def starts_at_rest(self) -> bool:
-        """Whether the speed at ``start`` is at most the threshold."""
-        return self.start_speed_ratio <= self.threshold
-
-    @property
-    def ends_at_rest(self) -> bool:
-        """Whether the speed at ``stop`` is at most the threshold."""
-        return self.stop_speed_ratio <= self.threshold
-
-
-def find_motion_segment(velocities: np.ndarray, *, threshold: float) -> MotionSegment | None:
-    """Find where the motion starts (any DoF moves) and ends (all DoF stopped).
-
-    The speed of the demonstration at a sample is ``max_f |v_f|``. A sample is *moving* when
-    its speed exceeds ``threshold`` times the peak speed of the demonstration. The segment
-    runs from the first to the last moving sample, and each boundary is then moved outward
-    to the nearest local minimum of the speed (or a sample numerically at rest), so that a
-    motion that comes to rest is cut where it is at rest, not where it crosses the threshold.
-
-    The threshold is relative to the fastest DoF (not to each DoF's own peak) so that a DoF
-    that barely moves, whose speed is mostly sensor noise, cannot keep the segment open; it
-    therefore assumes the DoF share comparable units (joint angles, or Cartesian positions).
-
-    Args:
-        velocities: Velocities (T, F) in the demonstration's time units.
-        threshold: Relative threshold in (0, 1).
-
-    Returns:
-        The segment, or None when the demonstration never moves (peak speed 0).
-    """
-    speed = np.max(np.abs(velocities), axis=1)
-    peak = float(speed.max())
-    if not peak > 0.0:
-        return None
-    moving = np.flatnonzero(speed > threshold * peak)
-    start, stop = int(moving[0]), int(moving[-1])
-    rest = _REST_FRACTION * peak
-    while start > 0 and speed[start] > rest and speed[start - 1] < speed[start]:
-        start -= 1
-    last = len(speed) - 1
-    while stop < last and speed[stop] > rest and speed[stop + 1] < speed[stop]:
-        stop += 1
-    return MotionSegment(
-        start=start,
-        stop=stop,
-        peak_speed=peak,
-        start_speed_ratio=float(speed[start] / peak),
-        stop_speed_ratio=float(speed[stop] / peak),
-        threshold=threshold,
-    )
-
-
-@dataclass(frozen=True)
 class SmoothedMotion:
     """Result of :func:`smooth_and_segment`: smoothed record (T, F) and its motion segment.
 
@@ -426,10 +410,24 @@ def smooth_and_segment(
     if smoothing not in SMOOTHING_METHODS:
         raise ValueError(f"smoothing must be one of {SMOOTHING_METHODS}; got {smoothing!r}")
     window = default_window_length(len(times), polyorder)
+    sigma = estimate_noise(times, positions) if velocities is None else None
     tried = []
+    noisy_window = None  # GCV window of the whole record, once noise swamps the threshold
     for _ in range(MAX_SEGMENT_ITERATIONS):
         q, v, a = smooth("savgol", window)
-        seg = find_motion_segment(v, threshold=threshold)
+        detect, vd, floor = window, v, None
+        if sigma is not None:
+            floor = _velocity_noise_floor(sigma, window, polyorder, times)
+            peak = float(np.max(np.abs(v)))
+            if noisy_window is None and np.max(floor) > threshold * peak:
+                noisy_window = select_window_length(times, positions, polyorder=polyorder)
+            if noisy_window is not None and noisy_window > window:
+                # Segment with at least that window: a narrower one's noise hides the slow
+                # parts of the motion, and the shorter segment would favour a narrower one.
+                detect = noisy_window
+                vd = _savgol(times, positions, 1, detect, polyorder)
+                floor = _velocity_noise_floor(sigma, detect, polyorder, times)
+        seg = find_motion_segment(vd, threshold=threshold, noise_floor=floor)
         if seg is None:
             break
         if smoothing == "auto":
@@ -443,7 +441,8 @@ def smooth_and_segment(
         tried.append(window)
         window = following
     if seg is not None and velocities is None:
-        seg = _refine_segment(times, positions, q, seg, window, polyorder)
+        noisy = noisy_window is not None
+        seg = _refine_segment(times, positions, q, vd, seg, window, polyorder, detect, noisy)
     return SmoothedMotion(q, v, a, seg, window)
 
 
@@ -451,9 +450,12 @@ def _refine_segment(
     times: np.ndarray,
     positions: np.ndarray,
     smoothed: np.ndarray,
+    velocities: np.ndarray,
     seg: MotionSegment,
     window: int,
     polyorder: int,
+    detect: int,
+    noisy: bool,
 ) -> MotionSegment:
     """Sharpen the segment boundaries with the narrowest window the noise allows.
 
@@ -461,7 +463,11 @@ def _refine_segment(
     which moves the boundaries outward. The boundaries are searched again, within one
     window inward of the first estimate, in the speed of the narrowest Savitzky-Golay
     differentiator whose velocity noise (the noise level estimated from the smoothing
-    residual, times the filter's gain) stays below a third of the threshold speed.
+    residual, times the filter's gain) stays below a third of the threshold speed. When
+    no window narrower than ``window`` is quiet enough and the record is ``noisy`` (its
+    velocity noise exceeded the threshold speed), each boundary that is not the record's
+    edge is located within one window of the first estimate from the raw positions instead
+    (:func:`~drake_dmp.demonstrations.segmentation.rest_boundary`).
     """
     n = len(times)
     i0, i1 = seg.start, seg.stop
@@ -475,18 +481,18 @@ def _refine_segment(
     limit = seg.threshold * seg.peak_speed
     fine = window
     for w in range(polyorder + 2 | 1, window, 2):
-        gain = float(np.linalg.norm(savgol_coeffs(w, polyorder, deriv=1, delta=delta)))
+        gain = savgol_interior_gain(w, polyorder, deriv=1, delta=delta)
         if 3.0 * sigma * gain <= limit:
             fine = w
             break
     if fine >= window:
-        return seg
+        return _change_point_segment(q, velocities, seg, max(window, detect)) if noisy else seg
     speed = np.max(np.abs(_savgol(times, positions, 1, fine, polyorder)), axis=1)
     # The filter leaks ≈ fine/2 samples of speed into rest: where the raw record holds
     # still (equal consecutive samples, as in rest padding) the motion has stopped.
     steps = np.max(np.abs(np.diff(q, axis=0)), axis=1)
     moves = steps > 1e-12 * (1.0 + float(np.max(np.abs(q))))  # between samples k, k + 1
-    rest = _REST_FRACTION * seg.peak_speed
+    rest = REST_FRACTION * seg.peak_speed
     start = i0
     while start < min(i0 + window, i1) and speed[start] <= limit:
         start += 1
@@ -501,6 +507,30 @@ def _refine_segment(
         if not moves[stop]:
             break
         stop += 1
+    return MotionSegment(
+        start=start,
+        stop=stop,
+        peak_speed=seg.peak_speed,
+        start_speed_ratio=float(speed[start] / seg.peak_speed),
+        stop_speed_ratio=float(speed[stop] / seg.peak_speed),
+        threshold=seg.threshold,
+    )
+
+
+def _change_point_segment(
+    q: np.ndarray, velocities: np.ndarray, seg: MotionSegment, window: int
+) -> MotionSegment:
+    """Boundaries of ``seg`` re-located by two-phase fits on the raw positions ``q``."""
+    n = len(q)
+    speed = np.max(np.abs(velocities), axis=1)
+    peak = seg.start + int(np.argmax(speed[seg.start : seg.stop + 1]))
+    start, stop = seg.start, seg.stop
+    shortest = 4 * BOUNDARY_DEGREE
+    reach = window // 2  # into the motion: where a cubic still follows it
+    if start > 0 and min(start + reach, peak) - max(0, start - window) >= shortest:
+        start = rest_boundary(q, max(0, start - window), min(start + reach, peak), side="start")
+    if stop < n - 1 and min(n - 1, stop + window) - max(stop - reach, peak) >= shortest:
+        stop = rest_boundary(q, max(stop - reach, peak), min(n - 1, stop + window), side="stop")
     return MotionSegment(
         start=start,
         stop=stop,
@@ -539,8 +569,12 @@ def resample_segment(
     duration = times[-1] - times[0]
     query = times[0] + np.linspace(0.0, 1.0, n_samples) * duration
     query[0], query[-1] = times[0], times[-1]
-    q = CubicHermiteSpline(times, positions, velocities, axis=0)(query)
-    v = CubicHermiteSpline(times, velocities, accelerations, axis=0)(query)
+    F = positions.shape[1]
+    # One Hermite spline for q (slopes v) and v (slopes a): the columns are independent.
+    both = CubicHermiteSpline(
+        times, np.hstack([positions, velocities]), np.hstack([velocities, accelerations]), axis=0
+    )(query)
+    q, v = both[:, :F], both[:, F:]
     a = CubicSpline(times, accelerations, axis=0)(query)
     q[-1] = positions[-1]
     return q, v * duration, a * duration**2

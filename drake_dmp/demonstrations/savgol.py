@@ -44,10 +44,10 @@ def _maps(window: int, polyorder: int, deriv: int, delta: float) -> tuple[np.nda
     return coeffs, left, right
 
 
-@lru_cache(maxsize=512)
-def _spectrum(window: int, polyorder: int, size: int) -> np.ndarray:
-    """``rfft`` of the smoothing coefficients, zero-padded to ``size``."""
-    out = np.fft.rfft(_maps(window, polyorder, 0, 1.0)[0], size)
+@lru_cache(maxsize=64)
+def _spectra(windows: tuple[int, ...], polyorder: int, size: int) -> np.ndarray:
+    """``rfft`` of each window's smoothing coefficients, zero-padded to ``size``: (W, K)."""
+    out = np.stack([np.fft.rfft(_maps(w, polyorder, 0, 1.0)[0], size) for w in windows])
     out.setflags(write=False)
     return out
 
@@ -92,28 +92,75 @@ def savgol_interp(
     return out
 
 
-def savgol_smooth_many(values: np.ndarray, windows, polyorder: int):
-    """Smoothed ``values`` (T, F) for each window, as :func:`savgol_interp` (``deriv=0``).
+def savgol_interior_gain(
+    window: int, polyorder: int, *, deriv: int = 0, delta: float = 1.0
+) -> float:
+    """Noise gain (2-norm of the coefficients) of the filter away from the edges."""
+    return float(np.linalg.norm(_maps(int(window), int(polyorder), int(deriv), float(delta))[0]))
 
-    One FFT of ``values`` serves every window (the interior convolution by FFT,
-    ``O(T log T)`` per window instead of ``O(T window)``; equal to rounding of the
-    largest values); the edges are the same matrices. Yields ``(window, smoothed)``.
+
+def savgol_noise_gain(
+    n_samples: int, window: int, polyorder: int, *, deriv: int = 0, delta: float = 1.0
+) -> np.ndarray:
+    """Per-sample noise gain of :func:`savgol_interp`: the 2-norm of each row of its matrix.
+
+    White noise of standard deviation σ on the input gives output noise of standard
+    deviation ``σ * gain[t]`` at sample ``t``; the edge rows (a polynomial fitted to the
+    first or last window, evaluated off its centre) amplify noise more than the interior.
+
+    Returns:
+        The gains, shape (n_samples,).
+    """
+    _coeffs, left, right = _maps(int(window), int(polyorder), int(deriv), float(delta))
+    gain = np.full(n_samples, savgol_interior_gain(window, polyorder, deriv=deriv, delta=delta))
+    half = window // 2
+    if half:
+        gain[:half] = np.linalg.norm(left, axis=1)
+        gain[n_samples - half :] = np.linalg.norm(right, axis=1)
+    return gain
+
+
+def savgol_smooth_batch(values: np.ndarray, windows, polyorder: int) -> np.ndarray:
+    """Smoothed ``values`` (T, F) for every window at once, as :func:`savgol_interp` (deriv 0).
+
+    One FFT of ``values`` and one batched inverse FFT serve every window (the interior
+    convolution by FFT, ``O(T log T)`` per window instead of ``O(T window)``; equal to
+    rounding of the largest values); the edges are the same matrices as
+    :func:`savgol_interp`'s.
+
+    Returns:
+        Array (W, T, F), one smoothing per window, in the order of ``windows``.
     """
     values = np.asarray(values, dtype=float)
     n = values.shape[0]
-    windows = [int(w) for w in windows]
-    size = 1 << int(np.ceil(np.log2(n + max(windows, default=1))))
-    spectrum = np.fft.rfft(values, size, axis=0)
+    windows = tuple(int(w) for w in windows)
     for w in windows:
         if w % 2 == 0 or not polyorder < w <= n:
             raise ValueError(
                 f"window must be odd with polyorder ({polyorder}) < window <= {n} samples; got {w}"
             )
+    flat = values.reshape(n, -1)
+    if not windows:
+        return np.empty((0, *flat.shape))
+    size = 1 << int(np.ceil(np.log2(n + max(windows))))
+    spectrum = np.fft.rfft(flat, size, axis=0)
+    full = np.fft.irfft(
+        _spectra(windows, int(polyorder), size)[:, :, None] * spectrum, size, axis=1
+    )
+    halves = np.array([w // 2 for w in windows])
+    out = full[np.arange(len(windows))[:, None], halves[:, None] + np.arange(n)]
+    for i, w in enumerate(windows):
         _coeffs, left, right = _maps(w, int(polyorder), 0, 1.0)
-        full = np.fft.irfft(spectrum * _spectrum(w, int(polyorder), size)[:, None], size, axis=0)
         half = w // 2
-        out = full[half : half + n]
         if half:
-            out[:half] = left @ values[:w]
-            out[n - half :] = right @ values[n - w :]
-        yield w, out
+            out[i, :half] = left @ flat[:w]
+            out[i, n - half :] = right @ flat[n - w :]
+    return out
+
+
+def savgol_smooth_many(values: np.ndarray, windows, polyorder: int):
+    """Yield ``(window, smoothed)`` for each window, from :func:`savgol_smooth_batch`."""
+    values = np.asarray(values, dtype=float)
+    batch = savgol_smooth_batch(values, windows, polyorder)
+    for w, smoothed in zip(windows, batch, strict=True):
+        yield int(w), smoothed.reshape(values.shape)

@@ -39,6 +39,8 @@ from functools import lru_cache
 import numpy as np
 import scipy.linalg
 import scipy.optimize
+from scipy.linalg.lapack import dpotrf as _potrf
+from scipy.linalg.lapack import dpotrs as _potrs
 
 from drake_dmp.model.basis import (
     basis_jacobians,
@@ -153,8 +155,23 @@ def _propagator(
     return _Propagator(nodes=nodes, L=L.reshape(M, -1), free=free)
 
 
+#: Smallest ridge, relative to ``trace(ΦᵀΦ)``, for which the optimisation solves the weights
+#: by Cholesky on the normal equations (condition number below ~1e10, weights to ~1e-6
+#: relative, the objective to second order); below it, or if Cholesky fails, the stable
+#: augmented least squares :func:`_lstsq`.
+NORMAL_EQUATIONS_MIN_RIDGE = 1e-10
+
+
 class _Problem:
-    """Reduced (variable projection) objective with its gradient, scaled by ``scale``."""
+    """Reduced (variable projection) objective with its gradient, scaled by ``scale``.
+
+    During the optimisation the weights come from the normal equations
+    ``(ΦᵀΦ + λI) W = ΦᵀY`` (one 7x7 Cholesky instead of a QR of the (M+N, N) augmented
+    matrix: the profile of issue 11 showed ``lstsq`` as the largest cost of a fit) when the
+    ridge keeps them well conditioned (:data:`NORMAL_EQUATIONS_MIN_RIDGE`); the weights that
+    are returned and reported always come from :func:`_lstsq`. The value of the last
+    evaluated point is kept, so the optimiser's callback does not recompute it.
+    """
 
     def __init__(
         self, s_eval: np.ndarray, targets: np.ndarray, n_basis: int, operator: np.ndarray | None
@@ -165,11 +182,13 @@ class _Problem:
         self.operator = operator
         self.scale = 1.0
         self.ridge = 0.0
+        self._last: tuple[bytes, float] | None = None
 
     def set_ridge(self, p0: np.ndarray, relative: float) -> None:
         """Fix ``λ = relative ‖Φ(p0)‖_F² / N`` for this problem."""
         phi = self._basis(p0, with_jacobians=False)[0]
         self.ridge = relative * float(np.sum(phi * phi)) / self.n
+        self._last = None
 
     def condition_number(self, p: np.ndarray) -> float:
         """2-norm condition number of Φ(p)."""
@@ -187,14 +206,41 @@ class _Problem:
         return mats
 
     def weights_and_residual(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Weights (N, D) by the stable augmented least squares, and the residual (M, D)."""
         phi = self._basis(p, with_jacobians=False)[0]
         w = _lstsq(phi, self.targets, self.ridge)
         return w, phi @ w - self.targets
 
+    def _fast_weights(self, phi: np.ndarray) -> np.ndarray:
+        """Weights of the optimisation: Cholesky on the normal equations, else :func:`_lstsq`."""
+        gram = phi.T @ phi
+        if self.ridge >= NORMAL_EQUATIONS_MIN_RIDGE * float(np.trace(gram)):
+            gram.flat[:: self.n + 1] += self.ridge
+            factor, info = _potrf(gram, lower=1)
+            if info == 0:
+                w, info = _potrs(factor, phi.T @ self.targets, lower=1)
+                if info == 0:
+                    return w
+        return _lstsq(phi, self.targets, self.ridge)
+
+    def _evaluate(self, p: np.ndarray, with_gradient: bool) -> tuple[float, np.ndarray | None]:
+        mats = self._basis(p, with_jacobians=with_gradient)
+        phi = mats[0]
+        w = self._fast_weights(phi)
+        r = phi @ w - self.targets
+        f = 0.5 * (float(np.vdot(r, r)) + self.ridge * float(np.vdot(w, w)))
+        self._last = (p.tobytes(), f)
+        if not with_gradient:
+            return f, None
+        g = r @ w.T  # (M, N)
+        grad = np.concatenate([np.sum(g * mats[1], axis=0), np.sum(g * mats[2], axis=0)])
+        return f, grad
+
     def value(self, p: np.ndarray) -> float:
         """Reduced objective ``½ (‖r‖² + λ ‖w‖²)`` (the one minimised)."""
-        w, r = self.weights_and_residual(p)
-        return 0.5 * float(np.sum(r * r) + self.ridge * np.sum(w * w))
+        if self._last is not None and self._last[0] == p.tobytes():
+            return self._last[1]
+        return self._evaluate(p, with_gradient=False)[0]
 
     def residual_value(self, p: np.ndarray) -> float:
         """Plain residual objective ``½ ‖r‖²`` (what is reported)."""
@@ -202,12 +248,7 @@ class _Problem:
         return 0.5 * float(np.sum(r * r))
 
     def __call__(self, p: np.ndarray) -> tuple[float, np.ndarray]:
-        phi, dc, ds = self._basis(p, with_jacobians=True)
-        w = _lstsq(phi, self.targets, self.ridge)
-        r = phi @ w - self.targets
-        g = r @ w.T  # (M, N)
-        grad = np.concatenate([np.sum(g * dc, axis=0), np.sum(g * ds, axis=0)])
-        f = 0.5 * float(np.sum(r * r) + self.ridge * np.sum(w * w))
+        f, grad = self._evaluate(p, with_gradient=True)
         return f / self.scale, grad / self.scale
 
 
@@ -253,11 +294,17 @@ def _minimize(problem: _Problem, p0: np.ndarray, config: DmpConfig, n_samples: i
     def consider(p: np.ndarray) -> None:
         if not np.all(np.isfinite(p)):
             return
-        if np.max(G @ p - g) > 0:
-            p = repair_parameters(p, problem.n, config, n_samples)
-        if np.max(G @ p - g) > FEASIBILITY_TOL:
-            return
-        f = problem.value(p)
+        if np.max(G @ p - g) <= 0:
+            f = problem.value(p)  # the iterate, just evaluated by SLSQP: kept, not recomputed
+        else:
+            repaired = repair_parameters(p, problem.n, config, n_samples)
+            if np.max(G @ repaired - g) > FEASIBILITY_TOL:
+                return
+            # Iterates outside (5) by rounding only (most of them, on the width bound)
+            # repair by ~1e-16; their value is that of the iterate to that order.
+            moved = float(np.max(np.abs(repaired - p)))
+            f = problem.value(p) if moved <= 1e-13 else problem.value(repaired)
+            p = repaired
         if f < best[1]:
             best[:] = [p.copy(), f]
 

@@ -30,10 +30,10 @@ def basis_jacobians(
     s: np.ndarray, centers: np.ndarray, widths: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Return ``Φ`` and its element-wise derivatives with respect to c and σ, each (M, N)."""
-    phi = gaussian_basis(s, centers, widths)
-    diff = np.asarray(s, dtype=float)[:, None] - centers  # pragma: no mutate (float anyway)
-    d_center = phi * diff / widths**2
-    d_width = phi * diff**2 / widths**3
+    z = (np.asarray(s, dtype=float)[:, None] - centers) / widths  # as in gaussian_basis
+    phi = np.exp(-0.5 * z**2)
+    d_center = phi * z / widths  # φ (s - c) / σ²
+    d_width = d_center * z  # φ (s - c)² / σ³
     return phi, d_center, d_width
 
 
