@@ -66,9 +66,10 @@ def test_noise_floor_keeps_noise_in_rest_out_of_the_segment():
     v = np.zeros((300, 2))
     v[100:200, 0] = np.sin(np.linspace(0, np.pi, 100))
     v += 0.05 * rng.standard_normal(v.shape)  # 5 % of the peak: above a 2 % threshold
-    assert find_motion_segment(v, threshold=0.02).stop - find_motion_segment(
-        v, threshold=0.02
-    ).start > 250  # without a floor the noise is motion
+    assert (
+        find_motion_segment(v, threshold=0.02).stop - find_motion_segment(v, threshold=0.02).start
+        > 250
+    )  # without a floor the noise is motion
     seg = find_motion_segment(v, threshold=0.02, noise_floor=np.full(2, 5 * 0.05))
     assert 90 <= seg.start <= 115
     assert 185 <= seg.stop <= 210
@@ -87,8 +88,8 @@ def _synthetic():
 def test_noisy_padded_rest_to_rest_motions_keep_their_duration():
     # Before: the noisy rest counted as motion and the whole record was the segment
     # (durations x2-3). Measured worst change against the clean motion at 1 % noise:
-    # 16.0/16.8/15.4 % (seeds 0/1/2): the minimum-jerk tails, 10 τ³ of the range, stay
-    # below the noise for τ < 0.1 and cannot be told from rest.
+    # 18.6/18.0/16.4 % (seeds 0/1/2), all shorter: the minimum-jerk tails, 10 τ³ of the
+    # range, stay below the noise for τ < 0.1 at each end and cannot be told from rest.
     clean = _synthetic()
     for before, after in ((1.0, 1.0), (1.5, 1.5), (1.0, 1.5)):
         padded = with_white_noise(with_rest(clean, before, after), 0.01, seed=0)
@@ -96,4 +97,4 @@ def test_noisy_padded_rest_to_rest_motions_keep_their_duration():
             smoothed = smooth_and_segment(demo.times, demo.positions)
             seg = smoothed.segment
             duration = demo.times[seg.stop] - demo.times[seg.start]
-            assert abs(duration / reference.duration - 1) <= 0.2
+            assert 0.75 <= duration / reference.duration <= 1.01

@@ -50,7 +50,6 @@ from drake_dmp.demonstrations.savgol import (
     savgol_smooth_batch,
 )
 from drake_dmp.demonstrations.segmentation import (
-    BOUNDARY_DEGREE,
     REST_FRACTION,
     MotionSegment,
     find_motion_segment,
@@ -74,9 +73,11 @@ MAX_WINDOW_FRACTION = 1.0 / 3.0
 N_WINDOW_CANDIDATES = 40
 #: Rounds of the smooth/segment fixed-point iteration of :func:`smooth_and_segment`.
 MAX_SEGMENT_ITERATIONS = 5
-#: A DoF moves only where its smoothed speed exceeds this many standard deviations of the
-#: velocity noise (:func:`estimate_noise` times the differentiator's gain).
+#: A record is noisy when this many standard deviations of its velocity noise
+#: (:func:`estimate_noise` times the differentiator's gain) exceed the threshold speed.
 NOISE_FLOOR_SIGMAS = 5.0
+#: Held rest: block means within this many standard errors of the first block's.
+REST_SIGMAS = 4.0
 
 
 def default_window_length(n_samples: int, polyorder: int = DEFAULT_POLYORDER) -> int:
@@ -410,24 +411,10 @@ def smooth_and_segment(
     if smoothing not in SMOOTHING_METHODS:
         raise ValueError(f"smoothing must be one of {SMOOTHING_METHODS}; got {smoothing!r}")
     window = default_window_length(len(times), polyorder)
-    sigma = estimate_noise(times, positions) if velocities is None else None
     tried = []
-    noisy_window = None  # GCV window of the whole record, once noise swamps the threshold
     for _ in range(MAX_SEGMENT_ITERATIONS):
         q, v, a = smooth("savgol", window)
-        detect, vd, floor = window, v, None
-        if sigma is not None:
-            floor = _velocity_noise_floor(sigma, window, polyorder, times)
-            peak = float(np.max(np.abs(v)))
-            if noisy_window is None and np.max(floor) > threshold * peak:
-                noisy_window = select_window_length(times, positions, polyorder=polyorder)
-            if noisy_window is not None and noisy_window > window:
-                # Segment with at least that window: a narrower one's noise hides the slow
-                # parts of the motion, and the shorter segment would favour a narrower one.
-                detect = noisy_window
-                vd = _savgol(times, positions, 1, detect, polyorder)
-                floor = _velocity_noise_floor(sigma, detect, polyorder, times)
-        seg = find_motion_segment(vd, threshold=threshold, noise_floor=floor)
+        seg = find_motion_segment(v, threshold=threshold)
         if seg is None:
             break
         if smoothing == "auto":
@@ -440,22 +427,72 @@ def smooth_and_segment(
             break
         tried.append(window)
         window = following
-    if seg is not None and velocities is None:
-        noisy = noisy_window is not None
-        seg = _refine_segment(times, positions, q, vd, seg, window, polyorder, detect, noisy)
+    if seg is None or velocities is not None:
+        return SmoothedMotion(q, v, a, seg, window)
+    sigma = estimate_noise(times, positions)
+    floor = _velocity_noise_floor(sigma, window, polyorder, times)
+    if np.max(floor[len(times) // 2]) <= threshold * seg.peak_speed:
+        seg = _refine_segment(times, positions, q, seg, window, polyorder)
+        return SmoothedMotion(q, v, a, seg, window)
+    # Noise above the threshold: held rest looks like motion to the speed. Trim it from
+    # the raw positions, then choose the window on the motion that remains.
+    seg = _trim_rest(_on_uniform_grid(times, np.asarray(positions, float)), sigma, seg, v, window)
+    if smoothing == "auto":
+        window = select_window_length(
+            times, positions, polyorder=polyorder, segment=(seg.start, seg.stop)
+        )
+        q, v, a = smooth("savgol", window)
     return SmoothedMotion(q, v, a, seg, window)
+
+
+def _trim_rest(
+    q: np.ndarray, sigma: np.ndarray, seg: MotionSegment, velocities: np.ndarray, window: int
+) -> MotionSegment:
+    """Cut held rest (constant positions plus noise) off both ends of a noisy segment.
+
+    Blocks of ``L = max(10, window // 2)`` samples are compared with the first (last)
+    block of the segment: rest continues while every DoF's block mean stays within
+    ``REST_SIGMAS`` standard errors ``σ √(2 / L)`` of it. When rest spans at least two
+    blocks, the boundary is located between the segment's end and one block past the
+    first block that moved by a two-phase fit
+    (:func:`~drake_dmp.demonstrations.segmentation.rest_boundary`). The segment only
+    shrinks: a record without held rest at an end keeps that end. Motion slower than the
+    tolerance per block (the slow onset of a minimum-jerk motion under noise) counts as rest.
+    """
+    block = max(10, window // 2)
+    tolerance = REST_SIGMAS * np.maximum(sigma, 1e-300) * np.sqrt(2.0 / block)
+    speed = np.max(np.abs(velocities), axis=1)
+    start, stop = seg.start, seg.stop
+
+    def rest_blocks(values: np.ndarray) -> int:
+        n_blocks = len(values) // block
+        means = values[: n_blocks * block].reshape(n_blocks, block, -1).mean(axis=1)
+        away = np.any(np.abs(means - means[0]) > tolerance, axis=1)
+        return int(np.argmax(away)) if np.any(away) else 0
+
+    k = rest_blocks(q[start : stop + 1])
+    if k >= 2:  # the motion starts after the first block, by the first one that moved
+        start = rest_boundary(q, start, min(start + (k + 1) * block, stop), side="start")
+    k = rest_blocks(q[start : stop + 1][::-1])
+    if k >= 2:
+        stop = rest_boundary(q, max(stop - (k + 1) * block, start), stop, side="stop")
+    return MotionSegment(
+        start=start,
+        stop=stop,
+        peak_speed=seg.peak_speed,
+        start_speed_ratio=float(speed[start] / seg.peak_speed),
+        stop_speed_ratio=float(speed[stop] / seg.peak_speed),
+        threshold=seg.threshold,
+    )
 
 
 def _refine_segment(
     times: np.ndarray,
     positions: np.ndarray,
     smoothed: np.ndarray,
-    velocities: np.ndarray,
     seg: MotionSegment,
     window: int,
     polyorder: int,
-    detect: int,
-    noisy: bool,
 ) -> MotionSegment:
     """Sharpen the segment boundaries with the narrowest window the noise allows.
 
@@ -463,11 +500,7 @@ def _refine_segment(
     which moves the boundaries outward. The boundaries are searched again, within one
     window inward of the first estimate, in the speed of the narrowest Savitzky-Golay
     differentiator whose velocity noise (the noise level estimated from the smoothing
-    residual, times the filter's gain) stays below a third of the threshold speed. When
-    no window narrower than ``window`` is quiet enough and the record is ``noisy`` (its
-    velocity noise exceeded the threshold speed), each boundary that is not the record's
-    edge is located within one window of the first estimate from the raw positions instead
-    (:func:`~drake_dmp.demonstrations.segmentation.rest_boundary`).
+    residual, times the filter's gain) stays below a third of the threshold speed.
     """
     n = len(times)
     i0, i1 = seg.start, seg.stop
@@ -486,7 +519,7 @@ def _refine_segment(
             fine = w
             break
     if fine >= window:
-        return _change_point_segment(q, velocities, seg, max(window, detect)) if noisy else seg
+        return seg
     speed = np.max(np.abs(_savgol(times, positions, 1, fine, polyorder)), axis=1)
     # The filter leaks ≈ fine/2 samples of speed into rest: where the raw record holds
     # still (equal consecutive samples, as in rest padding) the motion has stopped.
@@ -507,30 +540,6 @@ def _refine_segment(
         if not moves[stop]:
             break
         stop += 1
-    return MotionSegment(
-        start=start,
-        stop=stop,
-        peak_speed=seg.peak_speed,
-        start_speed_ratio=float(speed[start] / seg.peak_speed),
-        stop_speed_ratio=float(speed[stop] / seg.peak_speed),
-        threshold=seg.threshold,
-    )
-
-
-def _change_point_segment(
-    q: np.ndarray, velocities: np.ndarray, seg: MotionSegment, window: int
-) -> MotionSegment:
-    """Boundaries of ``seg`` re-located by two-phase fits on the raw positions ``q``."""
-    n = len(q)
-    speed = np.max(np.abs(velocities), axis=1)
-    peak = seg.start + int(np.argmax(speed[seg.start : seg.stop + 1]))
-    start, stop = seg.start, seg.stop
-    shortest = 4 * BOUNDARY_DEGREE
-    reach = window // 2  # into the motion: where a cubic still follows it
-    if start > 0 and min(start + reach, peak) - max(0, start - window) >= shortest:
-        start = rest_boundary(q, max(0, start - window), min(start + reach, peak), side="start")
-    if stop < n - 1 and min(n - 1, stop + window) - max(stop - reach, peak) >= shortest:
-        stop = rest_boundary(q, max(stop - reach, peak), min(n - 1, stop + window), side="stop")
     return MotionSegment(
         start=start,
         stop=stop,
