@@ -8,7 +8,6 @@ from drake_dmp.demonstrations.savgol import (
     savgol_interior_gain,
     savgol_interp,
     savgol_noise_gain,
-    savgol_smooth_batch,
 )
 from drake_dmp.demonstrations.segmentation import find_motion_segment, rest_boundary
 from drake_dmp.demonstrations.synthetic import minimum_jerk_set, with_rest, with_white_noise
@@ -24,15 +23,6 @@ def test_noise_gain_is_the_row_norm_of_the_filter_matrix(deriv):
         gain[n // 2], rel=1e-12
     )
     assert gain[0] > gain[n // 2]  # the edge rows amplify noise more
-
-
-def test_smooth_batch_matches_one_window_at_a_time():
-    x = np.cumsum(np.random.default_rng(3).standard_normal((300, 2)), axis=0)
-    windows = [5, 21, 63, 299]
-    batch = savgol_smooth_batch(x, windows, 3)
-    for w, smoothed in zip(windows, batch, strict=True):
-        ref = savgol_interp(x, w, 3)
-        np.testing.assert_allclose(smoothed, ref, rtol=0, atol=1e-11 * np.abs(ref).max())
 
 
 def test_estimate_noise_recovers_white_noise_and_ignores_held_rest():

@@ -47,7 +47,7 @@ from drake_dmp.demonstrations.savgol import (
     savgol_interior_gain,
     savgol_interp,
     savgol_noise_gain,
-    savgol_smooth_batch,
+    savgol_smooth_many,
 )
 from drake_dmp.demonstrations.segmentation import (
     REST_FRACTION,
@@ -226,17 +226,17 @@ def select_window_length(
     candidates = np.unique(np.clip(grid | 1, floor, n if n % 2 == 1 else n - 1))
     q = _on_uniform_grid(times, np.asarray(positions, float)).reshape(n, -1)
     sl = slice(i0, i1 + 1)
+    best, best_score = floor, np.inf
     usable = [int(w) for w in candidates if w > polyorder]
-    if not usable:
-        return floor
-    r = savgol_smooth_batch(q, usable, polyorder)[:, sl] - q[sl]
-    rss = np.einsum("wtf,wtf->w", r, r)
-    dof_fraction = np.array([np.sum(_savgol_leverages(n, w, polyorder)[sl]) for w in usable]) / m
-    valid = dof_fraction < 1.0
-    if not np.any(valid):
-        return floor
-    score = np.where(valid, rss / m / np.where(valid, 1.0 - dof_fraction, 1.0) ** 2, np.inf)
-    return usable[int(np.argmin(score))]
+    for w, smoothed in savgol_smooth_many(q, usable, polyorder):
+        r = smoothed[sl] - q[sl]
+        dof_fraction = np.sum(_savgol_leverages(n, w, polyorder)[sl]) / m
+        if dof_fraction >= 1.0:
+            continue
+        score = float(np.sum(r * r)) / m / (1.0 - dof_fraction) ** 2
+        if score < best_score:
+            best, best_score = w, score
+    return best
 
 
 def smooth_and_differentiate(

@@ -44,10 +44,10 @@ def _maps(window: int, polyorder: int, deriv: int, delta: float) -> tuple[np.nda
     return coeffs, left, right
 
 
-@lru_cache(maxsize=64)
-def _spectra(windows: tuple[int, ...], polyorder: int, size: int) -> np.ndarray:
-    """``rfft`` of each window's smoothing coefficients, zero-padded to ``size``: (W, K)."""
-    out = np.stack([np.fft.rfft(_maps(w, polyorder, 0, 1.0)[0], size) for w in windows])
+@lru_cache(maxsize=512)
+def _spectrum(window: int, polyorder: int, size: int) -> np.ndarray:
+    """``rfft`` of the smoothing coefficients, zero-padded to ``size``."""
+    out = np.fft.rfft(_maps(window, polyorder, 0, 1.0)[0], size)
     out.setflags(write=False)
     return out
 
@@ -120,47 +120,28 @@ def savgol_noise_gain(
     return gain
 
 
-def savgol_smooth_batch(values: np.ndarray, windows, polyorder: int) -> np.ndarray:
-    """Smoothed ``values`` (T, F) for every window at once, as :func:`savgol_interp` (deriv 0).
+def savgol_smooth_many(values: np.ndarray, windows, polyorder: int):
+    """Smoothed ``values`` (T, F) for each window, as :func:`savgol_interp` (``deriv=0``).
 
-    One FFT of ``values`` and one batched inverse FFT serve every window (the interior
-    convolution by FFT, ``O(T log T)`` per window instead of ``O(T window)``; equal to
-    rounding of the largest values); the edges are the same matrices as
-    :func:`savgol_interp`'s.
-
-    Returns:
-        Array (W, T, F), one smoothing per window, in the order of ``windows``.
+    One FFT of ``values`` serves every window (the interior convolution by FFT,
+    ``O(T log T)`` per window instead of ``O(T window)``; equal to rounding of the
+    largest values); the edges are the same matrices. Yields ``(window, smoothed)``.
     """
     values = np.asarray(values, dtype=float)
     n = values.shape[0]
-    windows = tuple(int(w) for w in windows)
+    windows = [int(w) for w in windows]
+    size = 1 << int(np.ceil(np.log2(n + max(windows, default=1))))
+    spectrum = np.fft.rfft(values, size, axis=0)
     for w in windows:
         if w % 2 == 0 or not polyorder < w <= n:
             raise ValueError(
                 f"window must be odd with polyorder ({polyorder}) < window <= {n} samples; got {w}"
             )
-    flat = values.reshape(n, -1)
-    if not windows:
-        return np.empty((0, *flat.shape))
-    size = 1 << int(np.ceil(np.log2(n + max(windows))))
-    spectrum = np.fft.rfft(flat, size, axis=0)
-    full = np.fft.irfft(
-        _spectra(windows, int(polyorder), size)[:, :, None] * spectrum, size, axis=1
-    )
-    halves = np.array([w // 2 for w in windows])
-    out = full[np.arange(len(windows))[:, None], halves[:, None] + np.arange(n)]
-    for i, w in enumerate(windows):
         _coeffs, left, right = _maps(w, int(polyorder), 0, 1.0)
+        full = np.fft.irfft(spectrum * _spectrum(w, int(polyorder), size)[:, None], size, axis=0)
         half = w // 2
+        out = full[half : half + n]
         if half:
-            out[i, :half] = left @ flat[:w]
-            out[i, n - half :] = right @ flat[n - w :]
-    return out
-
-
-def savgol_smooth_many(values: np.ndarray, windows, polyorder: int):
-    """Yield ``(window, smoothed)`` for each window, from :func:`savgol_smooth_batch`."""
-    values = np.asarray(values, dtype=float)
-    batch = savgol_smooth_batch(values, windows, polyorder)
-    for w, smoothed in zip(windows, batch, strict=True):
-        yield int(w), smoothed.reshape(values.shape)
+            out[:half] = left @ values[:w]
+            out[n - half :] = right @ values[n - w :]
+        yield w, out
