@@ -476,14 +476,7 @@ def _trim_rest(
     k = rest_blocks(q[start : stop + 1][::-1])
     if k >= 2:
         stop = rest_boundary(q, max(stop - (k + 1) * block, start), stop, side="stop")
-    return MotionSegment(
-        start=start,
-        stop=stop,
-        peak_speed=seg.peak_speed,
-        start_speed_ratio=float(speed[start] / seg.peak_speed),
-        stop_speed_ratio=float(speed[stop] / seg.peak_speed),
-        threshold=seg.threshold,
-    )
+    return seg.moved(start, stop, speed)
 
 
 def _refine_segment(
@@ -540,14 +533,7 @@ def _refine_segment(
         if not moves[stop]:
             break
         stop += 1
-    return MotionSegment(
-        start=start,
-        stop=stop,
-        peak_speed=seg.peak_speed,
-        start_speed_ratio=float(speed[start] / seg.peak_speed),
-        stop_speed_ratio=float(speed[stop] / seg.peak_speed),
-        threshold=seg.threshold,
-    )
+    return seg.moved(start, stop, speed)
 
 
 def resample_segment(

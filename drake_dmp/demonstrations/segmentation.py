@@ -41,6 +41,17 @@ class MotionSegment:
         """Whether the speed at ``stop`` is at most the threshold."""
         return self.stop_speed_ratio <= self.threshold
 
+    def moved(self, start: int, stop: int, speed: np.ndarray) -> MotionSegment:
+        """The segment with new boundaries, their speed ratios taken from ``speed`` (T,)."""
+        return MotionSegment(
+            start=start,
+            stop=stop,
+            peak_speed=self.peak_speed,
+            start_speed_ratio=float(speed[start] / self.peak_speed),
+            stop_speed_ratio=float(speed[stop] / self.peak_speed),
+            threshold=self.threshold,
+        )
+
 
 def find_motion_segment(
     velocities: np.ndarray, *, threshold: float, noise_floor: np.ndarray | None = None
