@@ -42,9 +42,19 @@ from typing import Literal
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, CubicSpline, make_smoothing_spline
-from scipy.signal import savgol_coeffs
 
-from drake_dmp.demonstrations.savgol import savgol_interp, savgol_smooth_many
+from drake_dmp.demonstrations.savgol import (
+    savgol_interior_gain,
+    savgol_interp,
+    savgol_noise_gain,
+    savgol_smooth_many,
+)
+from drake_dmp.demonstrations.segmentation import (
+    REST_FRACTION,
+    MotionSegment,
+    find_motion_segment,
+    rest_boundary,
+)
 
 Smoothing = Literal["auto", "savgol", "spline", "none"]
 SMOOTHING_METHODS: tuple[str, ...] = ("auto", "savgol", "spline", "none")
@@ -63,8 +73,11 @@ MAX_WINDOW_FRACTION = 1.0 / 3.0
 N_WINDOW_CANDIDATES = 40
 #: Rounds of the smooth/segment fixed-point iteration of :func:`smooth_and_segment`.
 MAX_SEGMENT_ITERATIONS = 5
-#: Numerically at rest: speed below this fraction of the peak speed.
-_REST_FRACTION = 1e-6
+#: A record is noisy when this many standard deviations of its velocity noise
+#: (:func:`estimate_noise` times the differentiator's gain) exceed the threshold speed.
+NOISE_FLOOR_SIGMAS = 5.0
+#: Held rest: block means within this many standard errors of the first block's.
+REST_SIGMAS = 4.0
 
 
 def default_window_length(n_samples: int, polyorder: int = DEFAULT_POLYORDER) -> int:
@@ -140,6 +153,42 @@ def _savgol_leverages(n_samples: int, window_length: int, polyorder: int) -> np.
     return leverages
 
 
+def estimate_noise(times: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """Standard deviation of white position noise per DoF, from second differences.
+
+    For white noise of standard deviation σ, second differences have standard deviation
+    ``√6 σ``, while those of a motion sampled densely are tiny; the robust estimate
+    ``1.4826 median|Δ²q| / √6`` (median absolute deviation) is therefore the noise level
+    of noisy recordings and about the rounding of clean ones. Samples where the record
+    holds exactly still (held padding) are left out, so the estimate does not depend on
+    the amount of such rest. Non-uniform records are first interpolated onto a uniform
+    grid (as the filter does).
+
+    Args:
+        times: Sample times (T,), T >= 3.
+        positions: Positions (T, F).
+
+    Returns:
+        The noise levels (F,), in position units.
+    """
+    q = _on_uniform_grid(times, np.asarray(positions, float)).reshape(len(times), -1)
+    d2 = np.diff(q, 2, axis=0)
+    steps = np.diff(q, axis=0) != 0
+    keep = np.any(steps[:-1] | steps[1:], axis=1)
+    if not np.any(keep):
+        return np.zeros(q.shape[1])
+    return 1.4826 * np.median(np.abs(d2[keep]), axis=0) / np.sqrt(6.0)
+
+
+def _velocity_noise_floor(
+    sigma: np.ndarray, window: int, polyorder: int, times: np.ndarray
+) -> np.ndarray:
+    """:data:`NOISE_FLOOR_SIGMAS` x the velocity noise of the differentiator, (T, F)."""
+    delta = (times[-1] - times[0]) / (len(times) - 1)
+    gain = savgol_noise_gain(len(times), window, polyorder, deriv=1, delta=delta)
+    return NOISE_FLOOR_SIGMAS * gain[:, None] * sigma
+
+
 def select_window_length(
     times: np.ndarray,
     positions: np.ndarray,
@@ -175,12 +224,12 @@ def select_window_length(
     cap = max(floor, min(round(MAX_WINDOW_FRACTION * m), n))
     grid = np.round(np.geomspace(floor, cap, N_WINDOW_CANDIDATES)).astype(int)
     candidates = np.unique(np.clip(grid | 1, floor, n if n % 2 == 1 else n - 1))
-    q = _on_uniform_grid(times, np.asarray(positions, float))
+    q = _on_uniform_grid(times, np.asarray(positions, float)).reshape(n, -1)
     sl = slice(i0, i1 + 1)
     best, best_score = floor, np.inf
     usable = [int(w) for w in candidates if w > polyorder]
-    for w, smoothed in savgol_smooth_many(q.reshape(n, -1), usable, polyorder):
-        r = smoothed[sl] - q.reshape(n, -1)[sl]
+    for w, smoothed in savgol_smooth_many(q, usable, polyorder):
+        r = smoothed[sl] - q[sl]
         dof_fraction = np.sum(_savgol_leverages(n, w, polyorder)[sl]) / m
         if dof_fraction >= 1.0:
             continue
@@ -291,70 +340,6 @@ def smooth_and_differentiate(
 
 
 @dataclass(frozen=True)
-class MotionSegment:
-    """Result of :func:`find_motion_segment` (indices inclusive)."""
-
-    start: int
-    stop: int
-    peak_speed: float
-    start_speed_ratio: float
-    stop_speed_ratio: float
-    threshold: float
-
-    @property
-    def starts_at_rest(self) -> bool:
-        """Whether the speed at ``start`` is at most the threshold."""
-        return self.start_speed_ratio <= self.threshold
-
-    @property
-    def ends_at_rest(self) -> bool:
-        """Whether the speed at ``stop`` is at most the threshold."""
-        return self.stop_speed_ratio <= self.threshold
-
-
-def find_motion_segment(velocities: np.ndarray, *, threshold: float) -> MotionSegment | None:
-    """Find where the motion starts (any DoF moves) and ends (all DoF stopped).
-
-    The speed of the demonstration at a sample is ``max_f |v_f|``. A sample is *moving* when
-    its speed exceeds ``threshold`` times the peak speed of the demonstration. The segment
-    runs from the first to the last moving sample, and each boundary is then moved outward
-    to the nearest local minimum of the speed (or a sample numerically at rest), so that a
-    motion that comes to rest is cut where it is at rest, not where it crosses the threshold.
-
-    The threshold is relative to the fastest DoF (not to each DoF's own peak) so that a DoF
-    that barely moves, whose speed is mostly sensor noise, cannot keep the segment open; it
-    therefore assumes the DoF share comparable units (joint angles, or Cartesian positions).
-
-    Args:
-        velocities: Velocities (T, F) in the demonstration's time units.
-        threshold: Relative threshold in (0, 1).
-
-    Returns:
-        The segment, or None when the demonstration never moves (peak speed 0).
-    """
-    speed = np.max(np.abs(velocities), axis=1)
-    peak = float(speed.max())
-    if not peak > 0.0:
-        return None
-    moving = np.flatnonzero(speed > threshold * peak)
-    start, stop = int(moving[0]), int(moving[-1])
-    rest = _REST_FRACTION * peak
-    while start > 0 and speed[start] > rest and speed[start - 1] < speed[start]:
-        start -= 1
-    last = len(speed) - 1
-    while stop < last and speed[stop] > rest and speed[stop + 1] < speed[stop]:
-        stop += 1
-    return MotionSegment(
-        start=start,
-        stop=stop,
-        peak_speed=peak,
-        start_speed_ratio=float(speed[start] / peak),
-        stop_speed_ratio=float(speed[stop] / peak),
-        threshold=threshold,
-    )
-
-
-@dataclass(frozen=True)
 class SmoothedMotion:
     """Result of :func:`smooth_and_segment`: smoothed record (T, F) and its motion segment.
 
@@ -442,9 +427,56 @@ def smooth_and_segment(
             break
         tried.append(window)
         window = following
-    if seg is not None and velocities is None:
+    if seg is None or velocities is not None:
+        return SmoothedMotion(q, v, a, seg, window)
+    sigma = estimate_noise(times, positions)
+    floor = _velocity_noise_floor(sigma, window, polyorder, times)
+    if np.max(floor[len(times) // 2]) <= threshold * seg.peak_speed:
         seg = _refine_segment(times, positions, q, seg, window, polyorder)
+        return SmoothedMotion(q, v, a, seg, window)
+    # Noise above the threshold: held rest looks like motion to the speed. Trim it from
+    # the raw positions, then choose the window on the motion that remains.
+    seg = _trim_rest(_on_uniform_grid(times, np.asarray(positions, float)), sigma, seg, v, window)
+    if smoothing == "auto":
+        window = select_window_length(
+            times, positions, polyorder=polyorder, segment=(seg.start, seg.stop)
+        )
+        q, v, a = smooth("savgol", window)
     return SmoothedMotion(q, v, a, seg, window)
+
+
+def _trim_rest(
+    q: np.ndarray, sigma: np.ndarray, seg: MotionSegment, velocities: np.ndarray, window: int
+) -> MotionSegment:
+    """Cut held rest (constant positions plus noise) off both ends of a noisy segment.
+
+    Blocks of ``L = max(10, window // 2)`` samples are compared with the first (last)
+    block of the segment: rest continues while every DoF's block mean stays within
+    ``REST_SIGMAS`` standard errors ``σ √(2 / L)`` of it. When rest spans at least two
+    blocks, the boundary is located between the segment's end and one block past the
+    first block that moved by a two-phase fit
+    (:func:`~drake_dmp.demonstrations.segmentation.rest_boundary`). The segment only
+    shrinks: a record without held rest at an end keeps that end. Motion slower than the
+    tolerance per block (the slow onset of a minimum-jerk motion under noise) counts as rest.
+    """
+    block = max(10, window // 2)
+    tolerance = REST_SIGMAS * np.maximum(sigma, 1e-300) * np.sqrt(2.0 / block)
+    speed = np.max(np.abs(velocities), axis=1)
+    start, stop = seg.start, seg.stop
+
+    def rest_blocks(values: np.ndarray) -> int:
+        n_blocks = len(values) // block
+        means = values[: n_blocks * block].reshape(n_blocks, block, -1).mean(axis=1)
+        away = np.any(np.abs(means - means[0]) > tolerance, axis=1)
+        return int(np.argmax(away)) if np.any(away) else 0
+
+    k = rest_blocks(q[start : stop + 1])
+    if k >= 2:  # the motion starts after the first block, by the first one that moved
+        start = rest_boundary(q, start, min(start + (k + 1) * block, stop), side="start")
+    k = rest_blocks(q[start : stop + 1][::-1])
+    if k >= 2:
+        stop = rest_boundary(q, max(stop - (k + 1) * block, start), stop, side="stop")
+    return seg.moved(start, stop, speed)
 
 
 def _refine_segment(
@@ -475,7 +507,7 @@ def _refine_segment(
     limit = seg.threshold * seg.peak_speed
     fine = window
     for w in range(polyorder + 2 | 1, window, 2):
-        gain = float(np.linalg.norm(savgol_coeffs(w, polyorder, deriv=1, delta=delta)))
+        gain = savgol_interior_gain(w, polyorder, deriv=1, delta=delta)
         if 3.0 * sigma * gain <= limit:
             fine = w
             break
@@ -486,7 +518,7 @@ def _refine_segment(
     # still (equal consecutive samples, as in rest padding) the motion has stopped.
     steps = np.max(np.abs(np.diff(q, axis=0)), axis=1)
     moves = steps > 1e-12 * (1.0 + float(np.max(np.abs(q))))  # between samples k, k + 1
-    rest = _REST_FRACTION * seg.peak_speed
+    rest = REST_FRACTION * seg.peak_speed
     start = i0
     while start < min(i0 + window, i1) and speed[start] <= limit:
         start += 1
@@ -501,14 +533,7 @@ def _refine_segment(
         if not moves[stop]:
             break
         stop += 1
-    return MotionSegment(
-        start=start,
-        stop=stop,
-        peak_speed=seg.peak_speed,
-        start_speed_ratio=float(speed[start] / seg.peak_speed),
-        stop_speed_ratio=float(speed[stop] / seg.peak_speed),
-        threshold=seg.threshold,
-    )
+    return seg.moved(start, stop, speed)
 
 
 def resample_segment(
@@ -539,8 +564,12 @@ def resample_segment(
     duration = times[-1] - times[0]
     query = times[0] + np.linspace(0.0, 1.0, n_samples) * duration
     query[0], query[-1] = times[0], times[-1]
-    q = CubicHermiteSpline(times, positions, velocities, axis=0)(query)
-    v = CubicHermiteSpline(times, velocities, accelerations, axis=0)(query)
+    F = positions.shape[1]
+    # One Hermite spline for q (slopes v) and v (slopes a): the columns are independent.
+    both = CubicHermiteSpline(
+        times, np.hstack([positions, velocities]), np.hstack([velocities, accelerations]), axis=0
+    )(query)
+    q, v = both[:, :F], both[:, F:]
     a = CubicSpline(times, accelerations, axis=0)(query)
     q[-1] = positions[-1]
     return q, v * duration, a * duration**2

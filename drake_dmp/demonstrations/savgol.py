@@ -92,6 +92,34 @@ def savgol_interp(
     return out
 
 
+def savgol_interior_gain(
+    window: int, polyorder: int, *, deriv: int = 0, delta: float = 1.0
+) -> float:
+    """Noise gain (2-norm of the coefficients) of the filter away from the edges."""
+    return float(np.linalg.norm(_maps(int(window), int(polyorder), int(deriv), float(delta))[0]))
+
+
+def savgol_noise_gain(
+    n_samples: int, window: int, polyorder: int, *, deriv: int = 0, delta: float = 1.0
+) -> np.ndarray:
+    """Per-sample noise gain of :func:`savgol_interp`: the 2-norm of each row of its matrix.
+
+    White noise of standard deviation σ on the input gives output noise of standard
+    deviation ``σ * gain[t]`` at sample ``t``; the edge rows (a polynomial fitted to the
+    first or last window, evaluated off its centre) amplify noise more than the interior.
+
+    Returns:
+        The gains, shape (n_samples,).
+    """
+    _coeffs, left, right = _maps(int(window), int(polyorder), int(deriv), float(delta))
+    gain = np.full(n_samples, savgol_interior_gain(window, polyorder, deriv=deriv, delta=delta))
+    half = window // 2
+    if half:
+        gain[:half] = np.linalg.norm(left, axis=1)
+        gain[n_samples - half :] = np.linalg.norm(right, axis=1)
+    return gain
+
+
 def savgol_smooth_many(values: np.ndarray, windows, polyorder: int):
     """Smoothed ``values`` (T, F) for each window, as :func:`savgol_interp` (``deriv=0``).
 
