@@ -40,6 +40,163 @@ def reference_step(mpc, k, x, *, soft=False, constraints=None, obstacle_rows=())
             ≤ 0`` (default: ``mpc.constraints``).
         obstacle_rows: Extra rows ``(p, normal, offset)`` imposed at step k+p only.
     """
+    pb = _problem(mpc, k, x, constraints, obstacle_rows)
+    F, D, P = mpc.F, mpc.D, mpc.P
+    n_all = F * (P + 1) * (D + 1)
+    n_slack = len(pb.pos_rows) if soft else 0
+    A, a = _inequalities(pb, n_slack)
+    if soft:  # row z + off - t ≤ 0 with t free, cost penalty/2 t²
+        A[len(pb.A_rows) :, n_all:] = -np.eye(n_slack)
+    Qn = np.zeros((n_all + n_slack, n_all + n_slack))
+    Qn[:n_all, :n_all] = pb.Q
+    Qn[n_all:, n_all:] = mpc.spec.soft_penalty * np.eye(n_slack)
+    _regularise(Qn, F, D, P)
+    bn = np.concatenate([pb.b, np.zeros(n_slack)])
+    E = _pad(np.array(pb.E_rows), n_slack)
+    zn, z_ip = _solve(pb.prog, Qn, bn, E, np.array(pb.e_vals), A, a, pb.Gam, n_slack)
+    return _result(pb, F, D, P, zn, z_ip, float(0.5 * zn @ Qn @ zn + bn @ zn))
+
+
+def reference_lexicographic_step(mpc, k, x, *, constraints=None, obstacle_rows=()):
+    """The softened step as a lexicographic problem, solved in two stages.
+
+    Stage 1 (an LP, Clarabel): the least weighted violation ``V* = min Σ t_i`` of the
+    position rows ``row_i z + off_i ≤ |n_i| t_i``, ``t ≥ 0`` (t in distance units: each
+    row divided by the norm of its normal), the simplex and velocity limits hard. Stage 2:
+    the MPC objective (14) over (z, t) with the same rows, ``t ≥ 0`` and ``Σ t ≤ V*``: the
+    violation fixed at its optimum, however the LP splits it among the rows.
+
+    Returns:
+        ``(V*, ReferenceStep)``.
+    """
+    pb = _problem(mpc, k, x, constraints, obstacle_rows)
+    F, D, P = mpc.F, mpc.D, mpc.P
+    n_all, m = F * (P + 1) * (D + 1), len(pb.pos_rows)
+    A, a = _inequalities(pb, m)
+    norms = np.array([norm for _row, _off, norm in pb.pos_rows])
+    A[len(pb.A_rows) :, n_all:] = -np.diag(norms)
+    A = np.vstack([A, np.hstack([np.zeros((m, n_all)), -np.eye(m)])])  # t ≥ 0
+    a = np.concatenate([a, np.zeros(m)])
+    E = _pad(np.array(pb.E_rows), m)
+    e = np.array(pb.e_vals)
+    # stage 1: min Σ t
+    lp = MathematicalProgram()
+    z = lp.NewContinuousVariables(n_all + m, "z")
+    lp.AddLinearCost(np.concatenate([np.zeros(n_all), np.ones(m)]), 0.0, z)
+    lp.AddLinearEqualityConstraint(E, e, z)
+    lp.AddLinearConstraint(A, np.full(len(a), -np.inf), a, z)
+    result = ClarabelSolver().Solve(lp, None, _clarabel_options())
+    if not result.is_success():
+        raise RuntimeError(f"stage-1 LP not solved by Clarabel: {result.get_solution_result()}")
+    v_star = float(result.GetSolution(z)[n_all:].sum())
+    # stage 2: the MPC objective with Σ t ≤ V* (+ 1e-9, the LP's accuracy)
+    A2 = np.vstack([A, np.concatenate([np.zeros(n_all), np.ones(m)])])
+    a2 = np.concatenate([a, [v_star + 1e-9]])
+    Qn = np.zeros((n_all + m, n_all + m))
+    Qn[:n_all, :n_all] = pb.Q
+    _regularise(Qn, F, D, P)
+    Qn[n_all:, n_all:] = 1e-10 * np.eye(m)  # t enters the objective only through Σ t ≤ V*
+    bn = np.concatenate([pb.b, np.zeros(m)])
+    zn, z_ip = _solve(pb.prog, Qn, bn, E, e, A2, a2, pb.Gam, m)
+    return v_star, _result(pb, F, D, P, zn, z_ip, float(0.5 * zn @ Qn @ zn + bn @ zn))
+
+
+def _pad(M, n):
+    return np.hstack([M, np.zeros((M.shape[0], n))])
+
+
+def _inequalities(pb, n_slack):
+    """``A [z; t] ≤ a``: the hard rows, then the position rows (no slack column set)."""
+    rows = [*pb.A_rows, *(row for row, _off, _norm in pb.pos_rows)]
+    vals = [*pb.a_vals, *(-off for _row, off, _norm in pb.pos_rows)]
+    return _pad(np.array(rows), n_slack), np.array(vals, dtype=float)
+
+
+def _regularise(Qn, F, D, P):
+    """Adds 1e-10 ‖λ‖²: with a small κ the future weights are not unique (the predicted
+    states are); this picks one without moving the states measurably, so that the KKT
+    system is regular."""
+    ng = (P + 1) * (D + 1)
+    lam = [f * ng + p * (D + 1) + d for f in range(F) for p in range(P + 1) for d in range(D)]
+    Qn[lam, lam] += 2e-10
+
+
+def _result(pb, F, D, P, zn, z_ip, cost):
+    """The states of the exact and interior-point solutions, checked against each other."""
+    G = zn[: F * (P + 1) * (D + 1)].reshape(F, P + 1, D + 1)
+    G_ip = z_ip[: F * (P + 1) * (D + 1)].reshape(F, P + 1, D + 1)
+    X, X_ip = np.empty((P, F, 2)), np.empty((P, F, 2))
+    for f in range(F):
+        for p in range(1, P + 1):
+            X[p - 1, f] = pb.pred_c[f][p] + pb.pred_M[f][p] @ G[f].ravel()
+            X_ip[p - 1, f] = pb.pred_c[f][p] + pb.pred_M[f][p] @ G_ip[f].ravel()
+    X[..., 0] += pb.goal
+    X_ip[..., 0] += pb.goal
+    gap = np.abs(X - X_ip).max()
+    if gap > 5e-5:
+        raise RuntimeError(f"reference QP: DAQP and Clarabel disagree by {gap:.1e} in the states")
+    return ReferenceStep(
+        weights=G[:, 0, :D],
+        aux=G[:, 0, D],
+        next_state=X[0].copy(),
+        predicted_states=X,
+        cost=cost,
+    )
+
+
+def _clarabel_options():
+    options = SolverOptions()
+    for name in ("tol_gap_abs", "tol_gap_rel", "tol_feas"):
+        options.SetOption(ClarabelSolver.id(), name, 1e-11)
+    return options
+
+
+def _solve(prog, Q, b, E, e, A, a, Gam, n_slack):
+    """``min ½zᵀQz + bᵀz, E z = e, A z ≤ a`` by DAQP (exact active set), checked by Clarabel.
+
+    The interior-point answer alone is good to ~1e-7 in the states on these badly scaled
+    problems (ν = 1e4 against B̄ ~ 1e-4), so the exact solution is the reference and
+    Clarabel's must agree with it to 5e-5 (a check of the reference itself; measured up to
+    2.2e-5 on the softened QP, whose penalty 1e6 is the worst scaled).
+    """
+    norms = np.linalg.norm(np.vstack([E, A]), axis=1)  # unit rows: DAQP's tolerances are absolute
+    M = np.vstack([E, A]) / norms[:, None]
+    lo = np.concatenate([e, np.full(len(a), -1e30)]) / norms
+    hi = np.concatenate([e, a]) / norms
+    sense = np.concatenate([np.full(len(e), 5), np.zeros(len(a))]).astype(np.intc)
+    z1, _, flag, _ = daqp.solve(Q, b, M, hi, lo, sense, primal_tol=1e-11, iter_limit=100000)
+    if flag not in (1, 2):
+        raise RuntimeError(f"reference QP not solved by DAQP (exit flag {flag})")
+    z = np.concatenate([*Gam, prog.NewContinuousVariables(n_slack, "slack")])
+    prog.AddQuadraticCost(Q, b, z, is_convex=True)
+    prog.AddLinearEqualityConstraint(E, e, z)
+    prog.AddLinearConstraint(A, np.full(len(a), -np.inf), a, z)
+    result = ClarabelSolver().Solve(prog, None, _clarabel_options())
+    if not result.is_success():
+        raise RuntimeError(f"reference QP not solved by Clarabel: {result.get_solution_result()}")
+    return z1, result.GetSolution(z)
+
+
+@dataclass
+class _Problem:
+    """The QP (14)/(15) at one step over z = [Γ_1, ..., Γ_F] before any softening."""
+
+    Q: np.ndarray  # objective ½zᵀQz + bᵀz
+    b: np.ndarray
+    E_rows: list  # simplex equalities E z = e
+    e_vals: list
+    A_rows: list  # hard inequalities A z ≤ a (λ ≥ 0, velocity limits)
+    a_vals: list
+    pos_rows: list  # (row, offset, |normal|): row z + offset ≤ 0 (rows and position limits)
+    pred_c: list  # x_f[k+p] = pred_c[f][p] + pred_M[f][p] Γ_f (shifted)
+    pred_M: list
+    goal: np.ndarray
+    prog: MathematicalProgram
+    Gam: list
+
+
+def _problem(mpc, k, x, constraints, obstacle_rows):
+    """Writes the QP (14)/(15) of ``mpc`` at step k from the absolute state x."""
     F, D, P = mpc.F, mpc.D, mpc.P
     g = np.asarray(mpc.goal, dtype=float)
     R, u = mpc.references.window(k, P)  # (P+1, F, D, 2), (P+1, F, D) shifted
@@ -117,18 +274,18 @@ def reference_step(mpc, k, x, *, soft=False, constraints=None, obstacle_rows=())
             )
             if t0 <= t < t1:
                 row = sum(normal[f] * q_rows[f] for f in range(F))
-                pos_rows.append((row, normal @ q_off + offset))
+                pos_rows.append((row, normal @ q_off + offset, np.linalg.norm(normal)))
         for pp, normal, offset in obstacle_rows:
             if pp == p:
                 row = sum(normal[f] * q_rows[f] for f in range(F))
-                pos_rows.append((row, normal @ q_off + offset))
+                pos_rows.append((row, normal @ q_off + offset, np.linalg.norm(normal)))
         if mpc.position_limits is not None:
             for f in range(F):
                 lo, hi = mpc.position_limits[f]
                 if np.isfinite(hi):
-                    pos_rows.append((q_rows[f], q_off[f] - hi))
+                    pos_rows.append((q_rows[f], q_off[f] - hi, 1.0))
                 if np.isfinite(lo):
-                    pos_rows.append((-q_rows[f], lo - q_off[f]))
+                    pos_rows.append((-q_rows[f], lo - q_off[f], 1.0))
         if mpc.velocity_limits is not None:  # hard, also in the softened QP
             for f in range(F):
                 v_row = np.zeros(n_all)
@@ -137,70 +294,4 @@ def reference_step(mpc, k, x, *, soft=False, constraints=None, obstacle_rows=())
                 vc = pred_c[f][p][1]
                 A_rows += [v_row, -v_row]
                 a_vals += [hi - vc, vc - lo]
-    n_slack = len(pos_rows) if soft else 0
-    n = n_all + n_slack
-    pad = np.zeros(n_slack)
-    E = np.array([np.concatenate([r, pad]) for r in E_rows])
-    A = [np.concatenate([r, pad]) for r in A_rows]
-    for i, (row, off) in enumerate(pos_rows):  # row z + off + t ≤ 0, cost penalty/2 t²
-        A.append(np.concatenate([row, np.eye(n_slack)[i] if soft else pad]))
-        a_vals.append(-off)
-    A, a = np.array(A), np.array(a_vals)
-    Qn = np.zeros((n, n))
-    Qn[:n_all, :n_all] = Q
-    Qn[n_all:, n_all:] = mpc.spec.soft_penalty * np.eye(n_slack)
-    # with a small κ the future weights are not unique (the predicted states are): 1e-10 ‖λ‖²
-    # picks one without moving the states measurably, so that the KKT system is regular
-    lam_index = [f * ng + p * (D + 1) + d for f in range(F) for p in range(P + 1) for d in range(D)]
-    Qn[lam_index, lam_index] += 2e-10
-    bn = np.concatenate([b, pad])
-    zn, z_ip = _solve(prog, Qn, bn, E, np.array(e_vals), A, a, Gam, n_slack)
-    G = zn[:n_all].reshape(F, P + 1, D + 1)
-    G_ip = z_ip[:n_all].reshape(F, P + 1, D + 1)
-    cost = float(0.5 * zn @ Qn @ zn + bn @ zn)
-    X, X_ip = np.empty((P, F, 2)), np.empty((P, F, 2))
-    for f in range(F):
-        for p in range(1, P + 1):
-            X[p - 1, f] = pred_c[f][p] + pred_M[f][p] @ G[f].ravel()
-            X_ip[p - 1, f] = pred_c[f][p] + pred_M[f][p] @ G_ip[f].ravel()
-    X[..., 0] += g
-    X_ip[..., 0] += g
-    gap = np.abs(X - X_ip).max()
-    if gap > 5e-5:
-        raise RuntimeError(f"reference QP: DAQP and Clarabel disagree by {gap:.1e} in the states")
-    return ReferenceStep(
-        weights=G[:, 0, :D],
-        aux=G[:, 0, D],
-        next_state=X[0].copy(),
-        predicted_states=X,
-        cost=cost,
-    )
-
-
-def _solve(prog, Q, b, E, e, A, a, Gam, n_slack):
-    """``min ½zᵀQz + bᵀz, E z = e, A z ≤ a`` by DAQP (exact active set), checked by Clarabel.
-
-    The interior-point answer alone is good to ~1e-7 in the states on these badly scaled
-    problems (ν = 1e4 against B̄ ~ 1e-4), so the exact solution is the reference and
-    Clarabel's must agree with it to 5e-5 (a check of the reference itself; measured up to
-    2.2e-5 on the softened QP, whose penalty 1e6 is the worst scaled).
-    """
-    norms = np.linalg.norm(np.vstack([E, A]), axis=1)  # unit rows: DAQP's tolerances are absolute
-    M = np.vstack([E, A]) / norms[:, None]
-    lo = np.concatenate([e, np.full(len(a), -1e30)]) / norms
-    hi = np.concatenate([e, a]) / norms
-    sense = np.concatenate([np.full(len(e), 5), np.zeros(len(a))]).astype(np.intc)
-    z1, _, flag, _ = daqp.solve(Q, b, M, hi, lo, sense, primal_tol=1e-11, iter_limit=100000)
-    if flag not in (1, 2):
-        raise RuntimeError(f"reference QP not solved by DAQP (exit flag {flag})")
-    z = np.concatenate([*Gam, prog.NewContinuousVariables(n_slack, "slack")])
-    prog.AddQuadraticCost(Q, b, z, is_convex=True)
-    prog.AddLinearEqualityConstraint(E, e, z)
-    prog.AddLinearConstraint(A, np.full(len(a), -np.inf), a, z)
-    options = SolverOptions()
-    for name in ("tol_gap_abs", "tol_gap_rel", "tol_feas"):
-        options.SetOption(ClarabelSolver.id(), name, 1e-11)
-    result = ClarabelSolver().Solve(prog, None, options)
-    if not result.is_success():
-        raise RuntimeError(f"reference QP not solved by Clarabel: {result.get_solution_result()}")
-    return z1, result.GetSolution(z)
+    return _Problem(Q, b, E_rows, e_vals, A_rows, a_vals, pos_rows, pred_c, pred_M, g, prog, Gam)
