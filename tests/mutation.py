@@ -13,7 +13,14 @@ Usage (not part of CI; a full run takes about an hour on 2 cores)::
     nice -n 15 python tests/mutation.py model/basis.py  # one module
     python tests/mutation.py --report                    # the scores of the last runs
 
-Equivalent mutants are excluded in the source with ``# pragma: no mutate`` and a reason.
+Equivalent mutants (no test can tell them from the original) are either excluded in the
+source with ``# pragma: no mutate`` and a reason, or listed in
+``[tool.drake_dmp.mutation_equivalent]`` of ``pyproject.toml`` as ``name = [line, reason]``:
+``line`` is the mutated line as mutmut writes it (stripped; several joined by " / ", a
+removed line as "-line"). The report counts such a mutant as
+equivalent only while its mutation still changes exactly that line (mutmut numbers the
+mutants of a function in order, so an edit of the function can renumber them); otherwise
+it is reported as a stale entry and counted as an ordinary survivor.
 """
 
 from __future__ import annotations
@@ -69,6 +76,33 @@ def run_module(module: str, tests: list[str], data: dict, max_children: int) -> 
     return subprocess.call(command, cwd=work)
 
 
+def _mutated_lines(module: str) -> dict[str, list[str]]:
+    """The lines each mutant of ``module`` adds (or, if none, removes as ``-line``)."""
+    mutants = _work_dir(module) / "mutants" / "drake_dmp" / module
+    spans_file = mutants.with_name(mutants.name + ".spans")
+    if not spans_file.exists():
+        return {}
+    lines = mutants.read_text().splitlines()
+    spans = json.loads(spans_file.read_text())["spans"]
+    prefix = "drake_dmp." + module.removesuffix(".py").replace("/", ".") + "."
+
+    def body(name):  # the stripped lines; a def line (names differ) is no change
+        start, end = spans[name]
+        return [line.strip() for line in lines[start:end] if not line.strip().startswith("def ")]
+
+    out = {}
+    for name in spans:
+        if "__mutmut_orig" in name:
+            continue
+        orig = name.rsplit("__mutmut_", 1)[0] + "__mutmut_orig"
+        if orig in spans:
+            mutated, original = body(name), body(orig)
+            added = [line for line in mutated if line not in set(original)]
+            removed = ["-" + line for line in original if line not in set(mutated)]
+            out[prefix + name] = added or removed
+    return out
+
+
 def _results(module: str) -> dict[str, str]:
     meta = _work_dir(module) / "mutants" / "drake_dmp" / f"{module}.meta"
     if not meta.exists():
@@ -79,7 +113,21 @@ def _results(module: str) -> dict[str, str]:
     return {key: status_by_exit_code[code] for key, code in codes.items()}
 
 
-def report(modules: list[str]) -> None:
+def _equivalent(module: str, results: dict[str, str], listed: dict) -> tuple[dict, list]:
+    """The listed equivalent mutants of ``module`` that still are what was listed."""
+    changed = _mutated_lines(module)
+    equivalent, stale = {}, []
+    for name, (line, reason) in listed.items():
+        if name not in results:
+            continue
+        if line.strip() == " / ".join(changed.get(name, ["?"])):
+            equivalent[name] = reason
+        else:
+            stale.append(name)
+    return equivalent, stale
+
+
+def report(modules: list[str], listed: dict | None = None) -> None:
     """Prints killed / tested per module and per package, and the survivors."""
     packages: dict[str, list[int]] = {}
     for module in modules:
@@ -87,6 +135,9 @@ def report(modules: list[str]) -> None:
         if not results:
             print(f"{module:32s} not run")
             continue
+        equivalent, stale = _equivalent(module, results, listed or {})
+        for name in equivalent:
+            results.pop(name)
         # a mutant no test of the module runs counts as a survivor: the module's tests
         # cannot tell it from the original
         killed = sum(status in ("killed", "timeout") for status in results.values())
@@ -97,14 +148,16 @@ def report(modules: list[str]) -> None:
         score = 100.0 * killed / tested if tested else float("nan")
         print(
             f"{module:32s} {killed:4d} / {tested:4d} killed  {score:5.1f} %"
-            f"  ({untested} not checked)"
+            f"  ({untested} not checked, {len(equivalent)} equivalent)"
         )
         total = packages.setdefault(module.split("/")[0], [0, 0])
         total[0] += killed
         total[1] += tested
         for key, status in sorted(results.items()):
             if status in ("survived", "no tests"):
-                print(f"    {status}: {key}")
+                print(f"    {status}: {key}" + (" (stale equivalence entry)" * (key in stale)))
+        for key, reason in sorted(equivalent.items()):
+            print(f"    equivalent: {key}: {reason}")
     for package, (killed, tested) in packages.items():
         print(
             f"package {package:24s} {killed:4d} / {tested:4d} killed  "
@@ -127,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.report:
         for module in modules:
             run_module(module, table[module], data, args.max_children)
-    report(modules)
+    report(modules, data["tool"]["drake_dmp"].get("mutation_equivalent", {}))
     return 0
 
 
