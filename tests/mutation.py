@@ -70,6 +70,11 @@ def run_module(module: str, tests: list[str], data: dict, max_children: int) -> 
             shutil.rmtree(work / name)
         if name != "mutants":
             shutil.copytree(ROOT / name, work / name, ignore=shutil.ignore_patterns("__pycache__"))
+    # the installed layout: diagrams/ and models/ are drake_dmp.diagrams and .models
+    for name in ("diagrams", "models"):
+        shutil.copytree(
+            ROOT / name, work / "drake_dmp" / name, ignore=shutil.ignore_patterns("__pycache__")
+        )
     (work / "pyproject.toml").write_text(_pyproject(data, module, tests))
     command = ["mutmut", "run", "--max-children", str(max_children)]
     print(f"== {module}: {' '.join(tests)}", flush=True)
