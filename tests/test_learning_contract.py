@@ -7,6 +7,7 @@ errors against the messages they promise (argument first, what was expected, wha
 """
 
 import json
+import logging
 
 import numpy as np
 import pytest
@@ -58,6 +59,30 @@ def test_as_many_basis_functions_as_samples_is_allowed(demos):
     match = r"^each demonstration has 10 samples; expected at least n_basis=11$"
     with pytest.raises(ValueError, match=match):
         learn(processed, 11, optimize_basis=False, progress=False)
+
+
+def test_basis_limit_is_that_of_the_sample_count(demos):
+    """The width floor 1/(M-1) shortens the centres' span: 16 basis functions at M = 20."""
+    processed = demos.preprocess(n_samples=20)
+    assert learn(processed, 16, optimize_basis=False, progress=False).n_basis == 16
+    match = r"^n_basis=17 basis functions cannot be delta_c=0.05 apart on \[0, 0.774\]; "
+    with pytest.raises(ValueError, match=match + r"use n_basis <= 16"):
+        learn(processed, 17, optimize_basis=False, progress=False)
+
+
+def test_the_config_is_used_and_kept(demos):
+    config = DmpConfig(alpha=-100.0, beta=-20.0, delta_c=0.08)
+    processed = demos.preprocess(n_samples=40)
+    prims = learn(processed, 4, config=config, optimize_basis=False, progress=False)
+    default = learn(processed, 4, optimize_basis=False, progress=False)
+    assert prims.config == config
+    assert np.abs(prims.weights - default.weights).max() > 1.0  # other gains, other weights
+
+
+def test_learn_logs_what_it_learned(demos, caplog):
+    with caplog.at_level(logging.INFO, logger="drake_dmp.learning.learn"):
+        learn(demos.preprocess(n_samples=30), 3, optimize_basis=False, progress=False)
+    assert "learned 2 DoF x 2 demonstrations, N=3" in caplog.messages
 
 
 @pytest.mark.parametrize(
