@@ -184,6 +184,7 @@ def test_repr_names_the_fit_methods_and_at_most_six_names():
     assert text.endswith(", fit=ls/nlp, dof_names=['j0', 'j1', 'j2'])")
     text = repr(_primitives(F=3, fit_info=({"dof": "j0"},)))
     assert ", fit=" not in text
+    assert f"max |w|={np.abs(_primitives(F=3).weights).max():.3g}, dof_names=" in text
     assert text.endswith("dof_names=['j0', 'j1', 'j2'])")
     assert repr(_primitives(F=6)).endswith("'j5'])")
     assert repr(_primitives(F=7)).endswith("dof_names=7 names)")
