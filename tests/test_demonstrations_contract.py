@@ -1,7 +1,10 @@
 """The demonstrations layer's documented contract beyond its own test files.
 
 LASA: names in the documented (case-insensitive) order, the "did you mean" hints pinned
-for known inputs. Savitzky-Golay: the defaults and integer input against SciPy.
+for known inputs. Savitzky-Golay: the defaults and integer input against SciPy. Synthetic
+pose demonstrations: the rotation angle from the start follows the quintic
+10τ³ - 15τ⁴ + 6τ⁵ of the whole angle about one fixed axis (written out here with
+``2 arccos |q₀·q|``), in step with the minimum-jerk positions.
 """
 
 import numpy as np
@@ -10,6 +13,11 @@ from scipy.signal import savgol_filter
 
 from drake_dmp.demonstrations.lasa import lasa_names, load_lasa
 from drake_dmp.demonstrations.savgol import savgol_interp, savgol_smooth_many
+from drake_dmp.demonstrations.synthetic import (
+    minimum_jerk_pose_set,
+    minimum_jerk_set,
+    minimum_jerk_slerp,
+)
 
 
 def test_lasa_names_are_sorted_ignoring_case():
@@ -51,3 +59,72 @@ def test_savgol_window_must_exceed_the_order():
     with pytest.raises(ValueError, match=match):
         list(savgol_smooth_many(np.zeros((9, 1)), [3], 3))
     assert list(savgol_smooth_many(np.zeros((9, 1)), [], 3)) == []  # no window, nothing
+
+
+def _angle(a, b):
+    return 2.0 * np.arccos(np.clip(np.abs(np.sum(a * b, axis=-1)), 0.0, 1.0))
+
+
+def _axis_angle(axis, angle):
+    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    return np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis])
+
+
+def _quintic(tau):
+    tau = np.clip(tau, 0.0, 1.0)
+    return 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+
+
+def test_minimum_jerk_slerp_follows_the_quintic_about_one_axis():
+    q0 = _axis_angle([0.0, 0.0, 1.0], 0.3)
+    g = _axis_angle([0.0, 0.0, 1.0], 0.3 + 2.0)  # 2 rad further about z
+    times = np.linspace(-0.5, 3.0, 36)  # before, during (duration 2 s) and after
+    q = minimum_jerk_slerp(times, q0, -g, duration=2.0)  # -g: the same rotation, shortest arc
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(_angle(q, q0), 2.0 * _quintic(times / 2.0), atol=1e-9)
+    np.testing.assert_allclose(q[:, 1:3], 0.0, atol=1e-12)  # stays about the z axis
+    np.testing.assert_allclose(np.abs(q[-1] @ g), 1.0, atol=1e-12)
+    for duration in (0.0, -1.0, np.inf):
+        with pytest.raises(ValueError, match=r"^duration must be a positive number of seconds"):
+            minimum_jerk_slerp(times, q0, g, duration=duration)
+    with pytest.raises(ValueError, match=r"^start must have shape"):
+        minimum_jerk_slerp(times, q0[:3], g, duration=1.0)
+    with pytest.raises(ValueError, match=r"^goal must have shape"):
+        minimum_jerk_slerp(times, q0, g[:3], duration=1.0)
+
+
+def test_minimum_jerk_pose_set_orientations_move_with_the_positions():
+    starts_p = np.array([[0.1, 0.0, 0.0], [0.0, 0.2, 0.1]])
+    starts_q = np.array([_axis_angle([1.0, 0.0, 0.0], 1.0), _axis_angle([0.0, 1.0, 1.0], 0.5)])
+    goal_q = _axis_angle([1.0, 0.0, 0.0], -0.2)
+    durations = [1.0, 2.0]
+    poses = minimum_jerk_pose_set(
+        starts_p, [0.0, 0.0, 0.3], starts_q, goal_q, duration=durations, n_samples=51,
+        rest_before=0.2, rest_after=0.1,
+    )  # fmt: skip
+    plain = minimum_jerk_set(
+        starts_p, [0.0, 0.0, 0.3], duration=durations, n_samples=51, rest_before=0.2,
+        rest_after=0.1,
+    )  # fmt: skip
+    for d, (pose, demo) in enumerate(zip(poses, plain, strict=True)):
+        np.testing.assert_array_equal(pose.times, demo.times)
+        np.testing.assert_array_equal(pose.positions, demo.positions)
+        total = _angle(starts_q[d], goal_q)
+        dt = durations[d] / 50
+        tau = (pose.times - round(0.2 / dt) * dt) / durations[d]
+        np.testing.assert_allclose(_angle(pose.quaternions, starts_q[d]), total * _quintic(tau),
+                                   atol=1e-9)  # fmt: skip
+    goals = np.array([goal_q, starts_q[0]])  # one goal per demonstration
+    per_demo = minimum_jerk_pose_set(starts_p, [0, 0, 0], starts_q, goals, duration=1.0)
+    assert per_demo[0].n_samples == 101  # the default sample count
+    np.testing.assert_allclose(np.abs(per_demo[1].quaternions[-1] @ starts_q[0]), 1.0)
+    match = r"^start_orientations must have shape \(2, 4\); got \(1, 4\)$"
+    with pytest.raises(ValueError, match=match):
+        minimum_jerk_pose_set(starts_p, [0, 0, 0], starts_q[:1], goal_q, duration=1.0)
+    match = r"^goal_orientation must have shape \(4,\) or \(2, 4\); got \(3, 4\)$"
+    with pytest.raises(ValueError, match=match):
+        minimum_jerk_pose_set(starts_p, [0, 0, 0], starts_q, np.ones((3, 4)), duration=1.0)
+    with pytest.raises(ValueError, match=r"^start_orientations must have shape \(\.\.\., 4\)"):
+        minimum_jerk_pose_set(starts_p, [0, 0, 0], starts_q[:, :3], goal_q, duration=1.0)
+    with pytest.raises(ValueError, match=r"^goal_orientation must have shape \(\.\.\., 4\)"):
+        minimum_jerk_pose_set(starts_p, [0, 0, 0], starts_q, goal_q[:3], duration=1.0)
