@@ -12,11 +12,15 @@ import pytest
 from scipy.signal import savgol_filter
 
 from drake_dmp.demonstrations.lasa import lasa_names, load_lasa
+from drake_dmp.demonstrations.recordings import Demonstration, DemonstrationSet
 from drake_dmp.demonstrations.savgol import savgol_interp, savgol_smooth_many
 from drake_dmp.demonstrations.synthetic import (
+    minimum_jerk,
     minimum_jerk_pose_set,
     minimum_jerk_set,
     minimum_jerk_slerp,
+    with_rest,
+    with_white_noise,
 )
 
 
@@ -128,3 +132,77 @@ def test_minimum_jerk_pose_set_orientations_move_with_the_positions():
         minimum_jerk_pose_set(starts_p, [0, 0, 0], starts_q[:, :3], goal_q, duration=1.0)
     with pytest.raises(ValueError, match=r"^goal_orientation must have shape \(\.\.\., 4\)"):
         minimum_jerk_pose_set(starts_p, [0, 0, 0], starts_q, goal_q[:3], duration=1.0)
+
+
+def test_minimum_jerk_after_rest_is_the_closed_form():
+    """q(t) = q0 + (g - q0)(10τ³ - 15τ⁴ + 6τ⁵), τ = (t - rest) / duration, 4 samples minimum."""
+    demo = minimum_jerk([0.5, -1.0], [1.5, 1.0], duration=2.0, n_samples=21, rest_before=0.3)
+    assert demo.velocities is None  # derivatives only on request
+    tau = (demo.times - 0.3) / 2.0
+    expected = np.array([0.5, -1.0]) + np.outer(_quintic(tau), [1.0, 2.0])
+    np.testing.assert_allclose(demo.positions, expected, atol=1e-12)
+    assert minimum_jerk([0.0], [1.0], duration=1.0, n_samples=4).n_samples == 4
+    for n in (3, 5.0, True):
+        with pytest.raises(ValueError, match=rf"^n_samples must be an integer >= 4; got {n!r}$"):
+            minimum_jerk([0.0], [1.0], duration=1.0, n_samples=n)
+    with pytest.raises(ValueError, match=r"^rest_after must be >= 0 seconds; got -1$"):
+        minimum_jerk([0.0], [1.0], duration=1.0, rest_after=-1)
+
+
+def test_noise_is_drawn_from_the_seed():
+    clean = minimum_jerk([0.0, 1.0], [1.0, 0.0], duration=1.0, n_samples=11)
+    noisy = minimum_jerk([0.0, 1.0], [1.0, 0.0], duration=1.0, n_samples=11, noise_std=0.1,
+                         seed=3)  # fmt: skip
+    expected = np.random.default_rng(3).normal(0.0, 0.1, size=(11, 2))
+    np.testing.assert_allclose(noisy.positions - clean.positions, expected, atol=1e-12)
+
+
+def test_minimum_jerk_set_passes_every_option_on():
+    starts, goal = [[0.0, 0.0], [1.0, 2.0]], [3.0, 1.0]
+    options = {
+        "via_points": [[2.0, 2.0]], "via_times": [0.25], "rest_before": 0.1, "rest_after": 0.2,
+        "include_derivatives": True,
+    }  # fmt: skip
+    demos = minimum_jerk_set(starts, goal, duration=[1.0, 2.0], n_samples=41, **options)
+    for d, duration in enumerate([1.0, 2.0]):
+        single = minimum_jerk(starts[d], goal, duration=duration, n_samples=41, **options)
+        np.testing.assert_array_equal(demos[d].times, single.times)
+        np.testing.assert_array_equal(demos[d].positions, single.positions)
+        np.testing.assert_array_equal(demos[d].velocities, single.velocities)
+    assert demos[0].n_samples == 41 + 4 + 8  # the rest at the sample period 1/40 s
+    assert minimum_jerk_set(starts, goal, duration=1.0)[0].n_samples == 101
+    noisy = minimum_jerk_set(starts, goal, duration=1.0, noise_std=0.01, seed=0)
+    clean = minimum_jerk_set(starts, goal, duration=1.0)
+    assert 0.005 < np.std(noisy[1].positions - clean[1].positions) < 0.02
+
+
+def _recorded(ends_at_rest=False):
+    t = np.linspace(0.0, 1.0, 21)
+    demos = [Demonstration(t, np.column_stack([t**2, np.sin(t) + d])) for d in range(2)]
+    return DemonstrationSet(demos, dof_names=("u", "v"), ends_at_rest=ends_at_rest)
+
+
+def test_with_rest_pads_at_the_sample_period_from_time_zero():
+    padded = with_rest(_recorded(), 0.1, 0.25)
+    assert padded.dof_names == ("u", "v")
+    assert padded.ends_at_rest is True
+    demo = padded[1]
+    assert demo.n_samples == 21 + 2 + 5
+    np.testing.assert_allclose(demo.times, 0.05 * np.arange(28), atol=1e-12)
+    np.testing.assert_allclose(demo.positions[:3], [[0.0, 1.0]] * 3)
+    for name, before, after in (("before", -1.0, 0.0), ("after", 0.0, np.inf)):
+        value = before if name == "before" else after
+        with pytest.raises(ValueError, match=rf"^{name} must be >= 0 seconds; got {value}$"):
+            with_rest(_recorded(), before, after)
+
+
+def test_with_white_noise_is_seeded_scaled_by_the_range_and_keeps_the_set():
+    demos = _recorded()
+    noisy = with_white_noise(demos, 0.01)  # seed 0 by default
+    assert noisy.dof_names == ("u", "v")
+    assert noisy.ends_at_rest is False
+    rng = np.random.default_rng(0)
+    for demo, out in zip(demos, noisy, strict=True):
+        sigma = 0.01 * np.ptp(demo.positions, axis=0)
+        np.testing.assert_allclose(out.positions - demo.positions,
+                                   sigma * rng.standard_normal((21, 2)), atol=1e-12)  # fmt: skip
