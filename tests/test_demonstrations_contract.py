@@ -19,6 +19,7 @@ from drake_dmp.demonstrations.synthetic import (
     minimum_jerk_pose_set,
     minimum_jerk_set,
     minimum_jerk_slerp,
+    minimum_jerk_state,
     with_rest,
     with_white_noise,
 )
@@ -206,3 +207,56 @@ def test_with_white_noise_is_seeded_scaled_by_the_range_and_keeps_the_set():
         sigma = 0.01 * np.ptp(demo.positions, axis=0)
         np.testing.assert_allclose(out.positions - demo.positions,
                                    sigma * rng.standard_normal((21, 2)), atol=1e-12)  # fmt: skip
+
+
+def test_minimum_jerk_through_unequally_spaced_via_points_is_c2_and_ends_at_rest():
+    """Three via points at unequal times: met from both sides, q, v, a continuous there."""
+    via, tv = np.array([[2.0, 0.0], [-1.0, 1.0], [0.5, 3.0]]), np.array([0.3, 0.9, 1.7])
+    kwargs = {"duration": 2.0, "via_points": via, "via_times": tv}
+    eps = 1e-7
+    for side in (-eps, eps):
+        q, v, a = minimum_jerk_state(tv + side, [0.0, 0.0], [1.0, 2.0], **kwargs)
+        np.testing.assert_allclose(q, via, atol=1e-5)
+        _q2, v2, a2 = minimum_jerk_state(tv - side, [0.0, 0.0], [1.0, 2.0], **kwargs)
+        np.testing.assert_allclose(v, v2, atol=1e-4 * np.abs(v).max())
+        np.testing.assert_allclose(a, a2, atol=1e-4 * np.abs(a).max())
+    q, v, a = minimum_jerk_state(np.array([0.0, 2.0 - eps, 2.0]), [0.0, 0.0], [1.0, 2.0], **kwargs)
+    np.testing.assert_allclose(q[[0, 2]], [[0.0, 0.0], [1.0, 2.0]], atol=1e-9)
+    np.testing.assert_allclose(v[1], 0.0, atol=1e-4)  # at rest when it arrives
+    np.testing.assert_allclose(a[1], 0.0, atol=1e-2)
+
+
+def test_default_via_times_divide_the_motion_equally():
+    via = np.array([[3.0], [-2.0]])
+    q, _, _ = minimum_jerk_state(np.array([2 / 3, 4 / 3]), [0.0], [1.0], duration=2.0,
+                                 via_points=via)  # fmt: skip
+    np.testing.assert_allclose(q, via, atol=1e-12)
+    # one DoF: via points may be given as a flat sequence
+    q, _, _ = minimum_jerk_state(np.array([2 / 3, 4 / 3]), [0.0], [1.0], duration=2.0,
+                                 via_points=[3.0, -2.0])  # fmt: skip
+    np.testing.assert_allclose(q, via, atol=1e-12)
+
+
+VIA_SHAPE = r"^via_points must be finite with shape \(K, 2\); got \(2,\)$"
+INSIDE = r"^via_times must be strictly increasing inside \(0, duration=2.0\)"
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"duration": 0.0}, r"^duration must be a positive number of seconds; got 0.0$"),
+        ({"duration": np.inf}, r"^duration must be a positive number of seconds; got inf$"),
+        ({"start": [[0.0, 1.0]]}, r"^start must have shape \(F,\); got \(1, 2\)$"),
+        ({"start": [np.nan, 0.0]}, r"^start must be finite; got \[nan  0\.\]$"),
+        ({"goal": [1.0, 2.0, 3.0]}, r"^goal must have shape \(2,\); got \(3,\)$"),
+        ({"via_times": [0.5]}, r"^via_times given without via_points; expected both or neither$"),
+        ({"via_points": [1.0, 2.0]}, VIA_SHAPE),
+        ({"via_points": [[1.0, 2.0]], "via_times": [0.0]}, INSIDE + r"; got \[0\.\]$"),
+        ({"via_points": [[1.0, 2.0]], "via_times": [2.0]}, INSIDE + r"; got \[2\.\]$"),
+        ({"via_points": [[1.0, 2.0]] * 2, "via_times": [0.5, 0.5]}, INSIDE),
+    ],
+)  # fmt: skip
+def test_minimum_jerk_state_errors(kwargs, match):
+    args = {"start": [0.0, 0.0], "goal": [1.0, 1.0], "duration": 2.0} | kwargs
+    with pytest.raises(ValueError, match=match):
+        minimum_jerk_state(np.array([0.5]), args.pop("start"), args.pop("goal"), **args)
