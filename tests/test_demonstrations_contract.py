@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from scipy.signal import savgol_filter
 
+from drake_dmp.demonstrations.io import NPZ_FORMAT, load_csv, load_npz, save_csv, save_npz
 from drake_dmp.demonstrations.lasa import lasa_names, load_lasa
 from drake_dmp.demonstrations.recordings import Demonstration, DemonstrationSet
 from drake_dmp.demonstrations.savgol import savgol_interp, savgol_smooth_many
@@ -260,3 +261,55 @@ def test_minimum_jerk_state_errors(kwargs, match):
     args = {"start": [0.0, 0.0], "goal": [1.0, 1.0], "duration": 2.0} | kwargs
     with pytest.raises(ValueError, match=match):
         minimum_jerk_state(np.array([0.5]), args.pop("start"), args.pop("goal"), **args)
+
+
+def test_csv_blank_lines_anywhere_are_skipped(tmp_path):
+    path = tmp_path / "d.csv"
+    path.write_text("t,x\n0,1\n\n,\n0.5,2\n1,3\n,\n1.5,4\n")
+    demo = load_csv(path)[0]
+    np.testing.assert_array_equal(demo.times, [0.0, 0.5, 1.0, 1.5])
+    np.testing.assert_array_equal(demo.positions[:, 0], [1.0, 2.0, 3.0, 4.0])
+
+
+def test_csv_argument_errors(tmp_path):
+    match = r"^path_or_paths is empty; expected at least one CSV file$"
+    with pytest.raises(ValueError, match=match):
+        load_csv([])
+    with pytest.raises(TypeError, match=r"^time_column must be a non-empty string; got ''$"):
+        load_csv(tmp_path / "d.csv", time_column="")
+
+
+def test_save_csv_creates_nested_directories_and_overwrites(tmp_path):
+    demos = minimum_jerk_set([[0.0, 1.0]], [1.0, 0.0], duration=1.0, n_samples=11)
+    out = tmp_path / "a" / "b"
+    save_csv(demos, out)
+    paths = save_csv(demos, out)  # again, into the existing directory
+    back = load_csv(paths)
+    np.testing.assert_array_equal(back[0].positions, demos[0].positions)
+
+
+def _npz(path, **arrays):
+    base = {"format": np.array(NPZ_FORMAT), "version": np.array(1),
+            "dof_names": np.array(["a"]), "n_demos": np.array(1),
+            "times_0": np.arange(4.0), "positions_0": np.zeros((4, 1))}  # fmt: skip
+    np.savez(path, **{k: v for k, v in (base | arrays).items() if v is not None})
+    return path
+
+
+@pytest.mark.parametrize(
+    ("arrays", "match"),
+    [
+        ({"format": np.array("other")}, r": format is 'other'; expected 'drake-dmp-demo"),
+        ({"version": None}, r": version None is not supported; expected 1$"),
+        ({"version": np.array("abc")}, r": version 'abc' is not supported; expected 1$"),
+        ({"n_demos": None}, r": missing array 'n_demos'$"),
+        ({"n_demos": np.array("two")}, r": corrupt n_demos or dof_names \("),
+        ({"positions_0": None}, r": missing array 'positions_0'$"),
+        ({"positions_0": np.zeros((3, 1))}, r" \(demonstration 0\): "),
+    ],
+)  # fmt: skip
+def test_npz_errors_start_with_the_file_name(tmp_path, arrays, match):
+    path = _npz(tmp_path / "d.npz", **arrays)
+    with pytest.raises(ValueError, match=rf"^{path}{match}"):
+        load_npz(path)
+    save_npz(load_npz(_npz(tmp_path / "ok.npz")), tmp_path / "again.npz")  # the base is valid
