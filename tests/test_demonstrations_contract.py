@@ -13,7 +13,11 @@ from scipy.signal import savgol_filter
 
 from drake_dmp.demonstrations.io import NPZ_FORMAT, load_csv, load_npz, save_csv, save_npz
 from drake_dmp.demonstrations.lasa import lasa_names, load_lasa
-from drake_dmp.demonstrations.recordings import Demonstration, DemonstrationSet
+from drake_dmp.demonstrations.recordings import (
+    Demonstration,
+    DemonstrationSet,
+    ProcessedDemonstrations,
+)
 from drake_dmp.demonstrations.savgol import savgol_interp, savgol_smooth_many
 from drake_dmp.demonstrations.synthetic import (
     minimum_jerk,
@@ -313,3 +317,50 @@ def test_npz_errors_start_with_the_file_name(tmp_path, arrays, match):
     with pytest.raises(ValueError, match=rf"^{path}{match}"):
         load_npz(path)
     save_npz(load_npz(_npz(tmp_path / "ok.npz")), tmp_path / "again.npz")  # the base is valid
+
+
+def test_a_slice_of_a_set_keeps_its_names_and_rest_flag():
+    demos = _recorded(ends_at_rest=False)
+    part = demos[1:]
+    assert part.n_demos == 1
+    assert part.dof_names == ("u", "v")
+    assert part.ends_at_rest is False
+    np.testing.assert_array_equal(part[0].positions, demos[1].positions)
+
+
+def _processed(**changes):
+    F, D, M = 2, 3, 5
+    arrays = {
+        "phase": np.linspace(0.0, 1.0, M), "positions": np.zeros((F, D, M)),
+        "velocities": np.zeros((F, D, M)), "accelerations": np.zeros((F, D, M)),
+        "durations": np.ones(D), "goals": np.zeros((D, F)), "dof_names": ["a", "b"],
+        "raw_times": [np.arange(4.0)] * D, "raw_positions": [np.zeros((4, F))] * D,
+    }  # fmt: skip
+    return ProcessedDemonstrations(**(arrays | changes))
+
+
+def test_processed_demonstrations_defaults_and_immutability():
+    p = _processed()
+    assert p.dof_names == ("a", "b")
+    np.testing.assert_array_equal(p.start_times, np.zeros(3))
+    for array in (p.start_times, p.positions, p.durations, p.raw_times[0]):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 1.0
+    given = _processed(start_times=[0.1, 0.2, 0.3])
+    np.testing.assert_array_equal(given.start_times, [0.1, 0.2, 0.3])
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"positions": np.zeros((2, 3))}, r"^positions must have shape \(F, D, M\); got \(2, 3\)$"),
+        ({"goals": np.zeros((2, 2))}, r"^goals must have shape \(3, 2\); got \(2, 2\)$"),
+        ({"start_times": np.zeros(2)}, r"^start_times must have shape \(3,\); got \(2,\)$"),
+        ({"raw_times": [np.arange(4.0)]}, r"^raw_times must hold 3 arrays \(one per "
+                                          r"demonstration\); got 1$"),
+        ({"dof_names": ["a"]}, r"^dof_names has 1 names; expected 2 \(one per DoF\)$"),
+    ],
+)  # fmt: skip
+def test_processed_demonstrations_errors(changes, match):
+    with pytest.raises(ValueError, match=match):
+        _processed(**changes)
