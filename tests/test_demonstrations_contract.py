@@ -7,6 +7,10 @@ pose demonstrations: the rotation angle from the start follows the quintic
 ``2 arccos |q₀·q|``), in step with the minimum-jerk positions.
 """
 
+import logging
+import re
+import warnings
+
 import numpy as np
 import pytest
 from scipy.signal import savgol_filter
@@ -16,6 +20,7 @@ from drake_dmp.demonstrations.lasa import lasa_names, load_lasa
 from drake_dmp.demonstrations.recordings import (
     Demonstration,
     DemonstrationSet,
+    DemonstrationWarning,
     ProcessedDemonstrations,
 )
 from drake_dmp.demonstrations.savgol import savgol_interp, savgol_smooth_many
@@ -364,3 +369,144 @@ def test_processed_demonstrations_defaults_and_immutability():
 def test_processed_demonstrations_errors(changes, match):
     with pytest.raises(ValueError, match=match):
         _processed(**changes)
+
+
+def _cut_motion():
+    """A minimum-jerk motion cut at 3/4 of its duration: it ends at 56.25 % of its peak speed.
+
+    The speed profile is 30τ² - 60τ³ + 30τ⁴ (peak 1.875 at τ = 1/2, 1.0546875 at 3/4).
+    """
+    demo = minimum_jerk([0.0, 1.0], [1.0, 0.0], duration=1.0, n_samples=201)
+    return Demonstration(demo.times[:151], demo.positions[:151])
+
+
+def _percent(text):
+    return float(re.search(r"demonstration 0 \(([0-9.]+) %\)", text).group(1))
+
+
+def test_a_record_that_ends_in_motion_warns_at_the_callers_line():
+    demos = DemonstrationSet([_cut_motion()])
+    with pytest.warns(DemonstrationWarning) as record:
+        demos.preprocess()
+    (warning,) = record
+    assert warning.filename == __file__  # points at the user's call
+    text = str(warning.message)
+    start = "1 demonstration(s) do not come to rest at the end; speed at the last sample as a "
+    assert text.startswith(start + "fraction of the peak speed: demonstration 0 (")
+    assert _percent(text) == pytest.approx(56.25, abs=1.0)  # smoothed at the record's edge
+    end = "end in motion by design, build the set with ends_at_rest=False"
+    assert text.endswith("%); expected at most 2 % (velocity_threshold). If your recordings " + end)
+
+
+def test_a_set_that_ends_in_motion_by_design_logs_instead(caplog):
+    demos = DemonstrationSet([_cut_motion()], ends_at_rest=False)
+    with warnings.catch_warnings(), caplog.at_level(logging.INFO, "drake_dmp.demonstrations"):
+        warnings.simplefilter("error")
+        demos.preprocess(velocity_threshold=0.1)
+    (message,) = caplog.messages
+    assert message.startswith("1 demonstration(s) do not come to rest at the end")
+    assert message.endswith("expected at most 10 % (velocity_threshold) (expected: the set ends "
+                            "in motion by design)")  # fmt: skip
+
+
+def test_preprocess_outputs_end_exactly_at_the_goal_and_start_the_clock_at_zero():
+    demo = minimum_jerk([0.0, 1.0], [1.0, 0.0], duration=1.0, n_samples=101, rest_before=0.3,
+                        rest_after=0.2)  # fmt: skip
+    p = DemonstrationSet([demo]).preprocess()
+    assert p.n_samples == 100  # the default
+    np.testing.assert_array_equal(p.positions[..., -1], 0.0)
+    assert np.all(np.abs(p.positions[..., -2]) > 0)  # only the last sample is pinned
+    raw = p.raw_times[0]
+    assert raw[0] == 0.0
+    assert raw[-1] == pytest.approx(p.durations[0], abs=1e-12)
+    assert 0.2 < p.start_times[0] < 0.31  # the motion starts after 0.3 s of rest
+    assert DemonstrationSet([demo]).preprocess(n_samples=2).n_samples == 2
+
+
+def test_preprocess_passes_its_options_on():
+    rng = np.random.default_rng(4)
+    exact = minimum_jerk([0.0], [1.0], duration=1.0, n_samples=201, include_derivatives=True)
+    noisy = Demonstration(exact.times, exact.positions + rng.normal(0, 1e-3, (201, 1)),
+                          exact.velocities, exact.accelerations)  # fmt: skip
+    p = DemonstrationSet([noisy]).preprocess(segment=False)
+    tau = p.phase
+    analytic = 60 * tau - 180 * tau**2 + 120 * tau**3  # q̈ T² of the quintic, T = 1 s
+    np.testing.assert_allclose(p.accelerations[0, 0], analytic, atol=1e-6)  # the given ones
+    plain = DemonstrationSet([Demonstration(noisy.times, noisy.positions)], ends_at_rest=False)
+    stiff = plain.preprocess(smoothing="spline", spline_lambda=1e-2, segment=False)
+    loose = plain.preprocess(smoothing="spline", spline_lambda=1e-9, segment=False)
+    assert np.abs(stiff.accelerations - loose.accelerations).max() > 1.0
+    wide = plain.preprocess(velocity_threshold=0.3)
+    narrow = plain.preprocess()
+    assert wide.durations[0] < narrow.durations[0] - 0.1
+
+
+def test_a_four_sample_segment_is_the_shortest_accepted():
+    t = np.linspace(0, 1, 40)
+    q = np.zeros((40, 1))
+    q[20], q[21:] = 0.5, 1.0
+    v = np.zeros((40, 1))
+    v[20:22] = 19.5
+    p = DemonstrationSet([Demonstration(t, q, v, np.zeros((40, 1)))]).preprocess(smoothing="none")
+    assert p.raw_times[0].size == 4
+    v[21] = 0.0
+    q[21] = 1.0
+    short = DemonstrationSet([Demonstration(t, q, v, np.zeros((40, 1)))])
+    match = r"^demonstration 0: the segmented motion spans 3 samples \(samples 19 to 21\); "
+    with pytest.raises(ValueError, match=match + r"expected at least 4$"):
+        short.preprocess(smoothing="none")
+
+
+def test_motion_below_round_off_of_the_position_scale_is_no_motion():
+    demo = minimum_jerk([1000.0, 0.0], [1000.0 + 1e-7, 0.0], duration=1.0, n_samples=101)
+    match = r"^demonstration 0: start equals goal in every DoF \('q0', 'q1'\) within 1e-9"
+    with pytest.raises(ValueError, match=match):
+        DemonstrationSet([demo]).preprocess(smoothing="none")
+
+
+THRESHOLD = r"^velocity_threshold must be a fraction of the peak speed in \(0, 1\)"
+
+
+@pytest.mark.parametrize(
+    ("options", "error", "match"),
+    [
+        ({"velocity_threshold": "x"}, TypeError, THRESHOLD + r"; got str 'x'$"),
+        ({"window_length": 0}, ValueError, r"^window_length must be an integer >= 1; got 0$"),
+        ({"window_length": 1}, ValueError, r"window_length must be odd, > polyorder \(3\)"),
+        ({"polyorder": -1}, ValueError, r"^polyorder must be an integer >= 0; got -1$"),
+        ({"polyorder": 0}, ValueError, r"polyorder must be >= 2"),
+    ],
+)  # fmt: skip
+def test_preprocess_option_errors(options, error, match):
+    demos = minimum_jerk_set([[0.0]], [1.0], duration=1.0)
+    with pytest.raises(error, match=match):
+        demos.preprocess(**options)
+
+
+@pytest.mark.parametrize(
+    ("demonstrations", "error", "match"),
+    [
+        ("ab", TypeError, r"^demonstrations must be a sequence of Demonstration; got str$"),
+        (None, TypeError, r"^demonstrations must be a sequence of Demonstration; got NoneType$"),
+        ([], ValueError, r"^demonstrations is empty; expected at least one Demonstration$"),
+    ],
+)
+def test_set_construction_errors(demonstrations, error, match):
+    with pytest.raises(error, match=match):
+        DemonstrationSet(demonstrations)
+
+
+def test_mixed_dof_counts_are_named():
+    a = minimum_jerk([0.0, 1.0], [1.0, 0.0], duration=1.0, n_samples=11)
+    b = minimum_jerk([0.0], [1.0], duration=1.0, n_samples=11)
+    match = r"^demonstration 1 has 1 DoF; expected 2 \(the DoF count of demonstration 0\)$"
+    with pytest.raises(ValueError, match=match):
+        DemonstrationSet([a, b])
+
+
+def test_processed_arrays_are_float_copies():
+    positions = np.zeros((2, 3, 5))
+    p = _processed(positions=positions, durations=[1, 2, 3])
+    positions[0, 0, 0] = 7.0  # the caller's array stays the caller's
+    assert p.positions[0, 0, 0] == 0.0
+    assert p.durations.dtype == float
