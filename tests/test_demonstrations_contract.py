@@ -17,6 +17,12 @@ from scipy.signal import savgol_filter
 
 from drake_dmp.demonstrations.io import NPZ_FORMAT, load_csv, load_npz, save_csv, save_npz
 from drake_dmp.demonstrations.lasa import lasa_names, load_lasa
+from drake_dmp.demonstrations.poses import (
+    PoseDemonstration,
+    PoseDemonstrationSet,
+    load_pose_csv,
+    save_pose_csv,
+)
 from drake_dmp.demonstrations.recordings import (
     Demonstration,
     DemonstrationSet,
@@ -510,3 +516,52 @@ def test_processed_arrays_are_float_copies():
     positions[0, 0, 0] = 7.0  # the caller's array stays the caller's
     assert p.positions[0, 0, 0] == 0.0
     assert p.durations.dtype == float
+
+
+def _pose_arrays(n=6):
+    t = np.linspace(0.0, 1.0, n)
+    q = np.column_stack([np.cos(t / 2), np.sin(t / 2), np.zeros(n), np.zeros(n)])
+    return t, np.column_stack([t, 2 * t, 0 * t]), q
+
+
+def test_pose_set_from_arrays_defaults_and_errors():
+    t, p, q = _pose_arrays()
+    demos = PoseDemonstrationSet.from_arrays([t], [p], [q])
+    assert demos.ends_at_rest is True
+    assert demos.n_demos == 1
+    np.testing.assert_array_equal(demos[0].positions, p)
+    by_design = PoseDemonstrationSet.from_arrays([t, t], [p, p], [q, q], ends_at_rest=False)
+    assert by_design.ends_at_rest is False
+    assert by_design.n_demos == 2
+    match = (r"^times_list, positions_list and quaternions_list have \[1, 1, 2\] entries; "
+             r"expected one of each per demonstration$")  # fmt: skip
+    with pytest.raises(ValueError, match=match):
+        PoseDemonstrationSet.from_arrays([t], [p], [q, q])
+
+
+def test_pose_csv_round_trip_into_new_directories_and_blank_lines(tmp_path):
+    t, p, q = _pose_arrays()
+    demos = PoseDemonstrationSet([PoseDemonstration(t, p, q)])
+    (path,) = save_pose_csv(demos, tmp_path / "a" / "b")
+    text = path.read_text().splitlines()
+    path.write_text("\n".join([text[0], ",,,,,,,", *text[1:4], "", *text[4:]]) + "\n")
+    back = load_pose_csv(path)
+    np.testing.assert_array_equal(back[0].times, t)
+    np.testing.assert_array_equal(back[0].quaternions, demos[0].quaternions)
+
+
+def test_pose_csv_errors_name_the_file(tmp_path):
+    header = "t,x,y,z,qw,qx,qy,qz"
+    cases = {
+        "missing.csv": (None, r": no such file$"),
+        "empty.csv": ("", r": file is empty; expected the header t,x,y,z,qw,qx,qy,qz$"),
+        "columns.csv": ("t,x,y,z,qw\n", r": header \['t', 'x', 'y', 'z', 'qw'\] lacks columns "
+                        r"\['qx', 'qy', 'qz'\]; expected t,x,y,z,qw,qx,qy,qz$"),
+        "no_rows.csv": (header + "\n", r": every row must have 8 values \(the header\)$"),
+    }  # fmt: skip
+    for name, (text, match) in cases.items():
+        path = tmp_path / name
+        if text is not None:
+            path.write_text(text)
+        with pytest.raises(ValueError, match=rf"^{path}{match}"):
+            load_pose_csv([path])
