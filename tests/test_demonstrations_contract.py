@@ -21,6 +21,7 @@ from drake_dmp.demonstrations.poses import (
     PoseDemonstration,
     PoseDemonstrationSet,
     load_pose_csv,
+    preprocess_poses,
     save_pose_csv,
 )
 from drake_dmp.demonstrations.recordings import (
@@ -565,3 +566,46 @@ def test_pose_csv_errors_name_the_file(tmp_path):
             path.write_text(text)
         with pytest.raises(ValueError, match=rf"^{path}{match}"):
             load_pose_csv([path])
+
+
+def test_pose_demonstration_stores_validated_read_only_arrays():
+    t, p, q = _pose_arrays()
+    demo = PoseDemonstration(list(t), p.astype(int).tolist(), (3.0 * q).tolist())
+    assert isinstance(demo.times, np.ndarray)
+    assert demo.positions.dtype == float
+    np.testing.assert_allclose(demo.quaternions, q, atol=1e-12)  # normalised
+    for array in (demo.times, demo.positions, demo.quaternions):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0, ...] = 0.0
+    assert PoseDemonstrationSet([demo]).ends_at_rest is True
+
+
+@pytest.mark.parametrize(
+    ("demonstrations", "error", "match"),
+    [
+        ([], ValueError, r"^demonstrations is empty; expected at least one PoseDemonstration$"),
+        ([1], TypeError, r"^demonstration 0 must be a PoseDemonstration; got int$"),
+    ],
+)
+def test_pose_set_construction_errors(demonstrations, error, match):
+    with pytest.raises(error, match=match):
+        PoseDemonstrationSet(demonstrations)
+
+
+def test_preprocess_poses_warns_once_and_returns_unit_read_only_charts():
+    """A record cut in motion: the chart is refined over several rounds, warned once."""
+    t = np.linspace(0.0, 1.0, 101)
+    angle = 1.2 * (10 * t**3 - 15 * t**4 + 6 * t**5)
+    q = np.column_stack([np.cos(angle / 2), np.zeros(101), np.sin(angle / 2), np.zeros(101)])
+    p = np.column_stack([t, 0 * t, 0 * t])
+    demos = PoseDemonstrationSet([PoseDemonstration(t[:70], p[:70], q[:70])] * 2)
+    with pytest.warns(DemonstrationWarning) as record:
+        processed = preprocess_poses(demos, n_samples=30)
+    assert len(record) == 1
+    g = processed.goal_orientations
+    np.testing.assert_allclose(np.linalg.norm(g, axis=1), 1.0, atol=1e-12)
+    with pytest.raises(ValueError, match="read-only"):
+        g[0, 0] = 1.0
+    np.testing.assert_allclose(processed.demonstrations.goals[:, 3:], 0.0, atol=1e-9)
+    with pytest.raises(TypeError, match=r"^demos must be a PoseDemonstrationSet; got list$"):
+        preprocess_poses([demos[0]])
