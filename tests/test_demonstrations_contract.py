@@ -13,6 +13,7 @@ import warnings
 
 import numpy as np
 import pytest
+from scipy.interpolate import make_smoothing_spline
 from scipy.signal import savgol_filter
 
 from drake_dmp.demonstrations.io import NPZ_FORMAT, load_csv, load_npz, save_csv, save_npz
@@ -24,6 +25,7 @@ from drake_dmp.demonstrations.poses import (
     preprocess_poses,
     save_pose_csv,
 )
+from drake_dmp.demonstrations.preprocessing import resample_segment, smooth_and_differentiate
 from drake_dmp.demonstrations.recordings import (
     Demonstration,
     DemonstrationSet,
@@ -609,3 +611,26 @@ def test_preprocess_poses_warns_once_and_returns_unit_read_only_charts():
     np.testing.assert_allclose(processed.demonstrations.goals[:, 3:], 0.0, atol=1e-9)
     with pytest.raises(TypeError, match=r"^demos must be a PoseDemonstrationSet; got list$"):
         preprocess_poses([demos[0]])
+
+
+def test_resample_segment_scales_derivatives_by_the_duration():
+    """A cubic on [1, 4] s (T = 3): q' = q̇ T, q'' = q̈ T², exact for cubics."""
+    t = np.linspace(1.0, 4.0, 13)
+    q, v, a = ((t - 1) ** 3)[:, None], (3 * (t - 1) ** 2)[:, None], (6 * (t - 1))[:, None]
+    qm, vm, am = resample_segment(t, q, v, a, 7)
+    s = 3.0 * np.linspace(0.0, 1.0, 7)  # t - 1 at the resampled points
+    np.testing.assert_allclose(qm[:, 0], s**3, atol=1e-10)
+    np.testing.assert_allclose(vm[:, 0], 3 * s**2 * 3, atol=1e-10)
+    np.testing.assert_allclose(am[:, 0], 6 * s * 9, atol=1e-10)
+
+
+def test_spline_smoothing_uses_the_given_lambda():
+    """Against SciPy's make_smoothing_spline with the same λ, per DoF."""
+    rng = np.random.default_rng(2)
+    t = np.linspace(0.0, 1.0, 60)
+    q = np.column_stack([np.sin(3 * t), t**2]) + rng.normal(0, 0.01, (60, 2))
+    smoothed, velocity, _ = smooth_and_differentiate(t, q, smoothing="spline", spline_lambda=1e-4)
+    for f in range(2):
+        spline = make_smoothing_spline(t, q[:, f], lam=1e-4)
+        np.testing.assert_allclose(smoothed[:, f], spline(t), atol=1e-12)
+        np.testing.assert_allclose(velocity[:, f], spline.derivative()(t), atol=1e-9)
