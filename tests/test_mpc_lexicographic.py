@@ -111,8 +111,9 @@ def test_softened_step_is_the_lexicographic_optimum(primitives, state, case, bac
     """The least total violation first, then the best plan for (14) among those.
 
     Tolerances: the reference's DAQP and Clarabel solutions agree to 5e-5 in the states
-    (checked in the reference); the exact backends match it to 2e-5 (measured 1.9e-5 on
-    ``unique``), the relaxation the controller adds (1e-7 per row) is below both.
+    (checked in the reference); the backends that pass match it to 1.9e-5 (measured on
+    ``unique``), asserted at 3e-5 as in ``test_mpc_options``; the relaxation the controller
+    adds (1e-7 per row) is below both. The known failures are off by 2e-3 to 32.
     """
     v_star, ref = _reference(primitives, state, case)
     kwargs = {"dt": 0.01, "horizon": 10, "goal": GOAL} | CASES[case]
