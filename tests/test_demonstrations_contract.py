@@ -190,7 +190,9 @@ def test_minimum_jerk_set_passes_every_option_on():
         np.testing.assert_array_equal(demos[d].positions, single.positions)
         np.testing.assert_array_equal(demos[d].velocities, single.velocities)
     assert demos[0].n_samples == 41 + 4 + 8  # the rest at the sample period 1/40 s
-    assert minimum_jerk_set(starts, goal, duration=1.0)[0].n_samples == 101
+    default = minimum_jerk_set(starts, goal, duration=1.0)[0]
+    assert default.n_samples == 101
+    assert default.velocities is None  # derivatives only on request
     noisy = minimum_jerk_set(starts, goal, duration=1.0, noise_std=0.01, seed=0)
     clean = minimum_jerk_set(starts, goal, duration=1.0)
     assert 0.005 < np.std(noisy[1].positions - clean[1].positions) < 0.02
