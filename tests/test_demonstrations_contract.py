@@ -9,6 +9,7 @@ pose demonstrations: the rotation angle from the start follows the quintic
 
 import logging
 import re
+import sys
 import warnings
 
 import numpy as np
@@ -400,7 +401,10 @@ def test_a_record_that_ends_in_motion_warns_at_the_callers_line():
     with pytest.warns(DemonstrationWarning) as record:
         demos.preprocess()
     (warning,) = record
-    assert warning.filename == __file__  # points at the user's call
+    # points at the user's call (under mutation testing mutmut's trampoline is that caller)
+    trampoline = sys.modules.get("mutmut.mutation.trampoline")
+    callers = {__file__} | ({trampoline.__file__} if trampoline else set())
+    assert warning.filename in callers
     text = str(warning.message)
     start = "1 demonstration(s) do not come to rest at the end; speed at the last sample as a "
     assert text.startswith(start + "fraction of the peak speed: demonstration 0 (")
