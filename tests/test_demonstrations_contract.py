@@ -327,6 +327,7 @@ def _npz(path, **arrays):
         ({"n_demos": np.array("two")}, r": corrupt n_demos or dof_names \("),
         ({"positions_0": None}, r": missing array 'positions_0'$"),
         ({"positions_0": np.zeros((3, 1))}, r" \(demonstration 0\): "),
+        ({"dof_names": np.array(["a", "b"])}, r": dof_names has 2 names; expected 1 "),
     ],
 )  # fmt: skip
 def test_npz_errors_start_with_the_file_name(tmp_path, arrays, match):
@@ -640,3 +641,13 @@ def test_spline_smoothing_uses_the_given_lambda():
         spline = make_smoothing_spline(t, q[:, f], lam=1e-4)
         np.testing.assert_allclose(smoothed[:, f], spline(t), atol=1e-12)
         np.testing.assert_allclose(velocity[:, f], spline.derivative()(t), atol=1e-9)
+
+
+def test_csv_files_with_other_columns_are_named(tmp_path):
+    (tmp_path / "a.csv").write_text("t,x,y\n0,0,0\n1,1,1\n2,2,2\n3,3,3\n")
+    (tmp_path / "b.csv").write_text("t,y,x\n0,0,0\n1,1,1\n2,2,2\n3,3,3\n")
+    match = (rf"^{tmp_path / 'b.csv'}: DoF columns \['y', 'x'\] differ from \['x', 'y'\] in "
+             rf"{tmp_path / 'a.csv'}; expected the same columns in the same order in every "
+             r"file$")  # fmt: skip
+    with pytest.raises(ValueError, match=match):
+        load_csv(tmp_path)
