@@ -651,3 +651,15 @@ def test_csv_files_with_other_columns_are_named(tmp_path):
              r"file$")  # fmt: skip
     with pytest.raises(ValueError, match=match):
         load_csv(tmp_path)
+
+
+def test_tangent_set_checks_one_chart_per_demonstration():
+    t, p, q = _pose_arrays()
+    demos = PoseDemonstrationSet([PoseDemonstration(t, p, q)] * 2)
+    with pytest.raises(ValueError, match=r"^centers must have shape \(2, 4\); got \(1, 4\)$"):
+        demos.tangent_set(q[-1:])
+    with pytest.raises(ValueError, match=r"^centers must have shape \(\.\.\., 4\)"):
+        demos.tangent_set(q[-2:, :3])
+    tangent = demos.tangent_set(q[[-1, 0]])
+    np.testing.assert_allclose(tangent[0].positions[-1, 3:], 0.0, atol=1e-12)  # own chart
+    np.testing.assert_allclose(tangent[1].positions[0, 3:], 0.0, atol=1e-12)
