@@ -12,13 +12,10 @@ solved by Clarabel (stage 1 an LP: ``V* = min Σ t``; stage 2 the objective (14)
 import numpy as np
 import pytest
 from mpc_reference import reference_lexicographic_step
+from planar import GOAL, make_mpc, start_state
 
-from drake_dmp import learn
-from drake_dmp.demonstrations.synthetic import minimum_jerk_set
 from drake_dmp.online.mpc import DmpMpc, MpcStatus, StateConstraint
 
-STARTS = np.array([[0.0, 0.0], [0.2, 0.5], [0.5, 0.1], [-0.2, 0.3], [0.3, -0.2], [0.1, 0.6]])
-GOAL = np.array([1.0, 1.0])
 K = 14  # the compared step, from q = (0.219, 0.512), q̇ = (0.273, 0.171)
 BACKENDS = ["condensed", "daqp", "osqp", "mathprog", "clarabel"]
 CASES = {
@@ -58,15 +55,9 @@ KNOWN = {
 
 
 @pytest.fixture(scope="module")
-def primitives():
-    return learn(minimum_jerk_set(STARTS, GOAL, duration=1.0), 5, optimize_basis=False)
-
-
-@pytest.fixture(scope="module")
 def state(primitives):
     """The state at step K of the unconstrained run from demonstration 1's start."""
-    x0 = primitives.initial_states[:, 1].copy()
-    x0[:, 0] += GOAL
+    x0 = start_state(primitives, 1)
     traj = DmpMpc(primitives, dt=0.01, horizon=10, goal=GOAL).run(x0, K).trajectory
     return np.stack([traj.positions[K], traj.velocities[K]], axis=-1)
 
@@ -117,10 +108,7 @@ def test_softened_step_is_the_lexicographic_optimum(primitives, state, case, bac
     """
     v_star, ref = _reference(primitives, state, case)
     kwargs = {"dt": 0.01, "horizon": 10, "goal": GOAL} | CASES[case]
-    if backend == "condensed":
-        mpc = DmpMpc(primitives, **kwargs)
-    else:
-        mpc = DmpMpc(primitives, formulation="sparse", backend=backend, **kwargs)
+    mpc = make_mpc(backend, primitives, **kwargs)
     step, _ = mpc.step_from_memory(mpc.initial_memory(), K, state)
     assert step.status is MpcStatus.FALLBACK_SOFT
     assert all(b.kind == "row" for b in step.breaches)
