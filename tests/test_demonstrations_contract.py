@@ -409,7 +409,8 @@ def test_a_record_that_ends_in_motion_warns_at_the_callers_line():
     text = str(warning.message)
     start = "1 demonstration(s) do not come to rest at the end; speed at the last sample as a "
     assert text.startswith(start + "fraction of the peak speed: demonstration 0 (")
-    assert _percent(text) == pytest.approx(56.25, abs=1.0)  # smoothed at the record's edge
+    # printed to 0.1 %; the smoothed edge speed: measured 56.2 (SciPy's interp edge fit)
+    assert _percent(text) == pytest.approx(56.25, abs=0.2)
     end = "end in motion by design, build the set with ends_at_rest=False"
     assert text.endswith("%); expected at most 2 % (velocity_threshold). If your recordings " + end)
 
