@@ -169,6 +169,7 @@ def test_pose_reproduce_returns_the_tangent_motion(poses):
     np.testing.assert_array_equal(traj.tangent, plain.positions)
     np.testing.assert_array_equal(traj.tangent_velocities, plain.velocities)
     np.testing.assert_allclose(traj.positions, plain.positions[:, :3])
+    assert poses.reproduce(1, n_samples=7).times.shape == (7,)
 
 
 def test_pose_primitives_validation(poses):
