@@ -39,3 +39,24 @@ def test_accepted_just_inside(kwargs):
     config = DmpConfig(**kwargs)
     for key, value in kwargs.items():
         assert getattr(config, key) == value
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"ridge": -1e-9}, ValueError, r"^DmpConfig.ridge must be in \[0, 1\); got -1e-09$"),
+        ({"ridge": 1.0}, ValueError, r"^DmpConfig.ridge must be in \[0, 1\); got 1.0$"),
+        ({"ridge": math.nan}, ValueError, r"^DmpConfig.ridge must be in \[0, 1\); got nan$"),
+        ({"ridge": "x"}, TypeError, r"^DmpConfig.ridge must be a real number; got str 'x'$"),
+        ({"alpha": True}, TypeError, r"^DmpConfig.alpha must be a real number; got bool True$"),
+        ({"alpha": None}, TypeError, r"^DmpConfig.alpha must be a real number; got NoneType None$"),
+    ],
+)
+def test_ridge_range_and_field_types(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        DmpConfig(**kwargs)
+
+
+def test_ridge_zero_is_allowed():
+    """Files written before the ridge term load with ridge = 0 (PrimitiveSet.load)."""
+    assert DmpConfig(ridge=0.0).ridge == 0.0
