@@ -15,7 +15,9 @@ import pytest
 from drake_dmp import learn
 from drake_dmp.demonstrations.poses import POSE_DOF_NAMES, preprocess_poses
 from drake_dmp.demonstrations.synthetic import minimum_jerk_pose_set, minimum_jerk_set
+from drake_dmp.learning.fit import fit_dof
 from drake_dmp.learning.poses import POSE_FORMAT_NAME, PosePrimitives, learn_poses
+from drake_dmp.model.basis import fixed_basis
 from drake_dmp.model.config import DmpConfig
 from drake_dmp.model.orientation import exp_map, multiply
 
@@ -46,11 +48,25 @@ def test_fit_info_reports_each_dof(demos):
     for info in prims.fit_info:
         assert set(info) == FIT_KEYS
         assert info["method"] == "fixed"
+        assert info["status"] == "fixed basis"
         assert info["success"] is True
+        assert info["iterations"] == 0
+        assert 0.0 < info["seconds"] < 60.0
         assert info["objective"] == info["fixed_objective"] > 0
     nlp = learn(processed, 3, max_iter=1, progress=True)  # one iteration is a valid limit
     assert all(info["iterations"] <= 1 for info in nlp.fit_info)
     assert all(info["method"] != "fixed" for info in nlp.fit_info)
+
+
+def test_a_dof_at_rest_keeps_the_fixed_basis_and_zero_weights():
+    """Zero targets: nothing to optimise (no NLP, no iterations), zero weights."""
+    zeros, phase = np.zeros((2, 30)), np.linspace(0.0, 1.0, 30)
+    fit = fit_dof(zeros, zeros, zeros, phase, n_basis=4, config=DmpConfig(), refine=True)
+    assert (fit.method, fit.iterations, fit.status) == ("fixed", 0, "fixed basis")
+    np.testing.assert_array_equal(fit.weights, 0.0)
+    centers, widths = fixed_basis(4, DmpConfig(), 30)
+    np.testing.assert_array_equal(fit.centers, centers)
+    np.testing.assert_array_equal(fit.widths, widths)
 
 
 def test_as_many_basis_functions_as_samples_is_allowed(demos):
