@@ -20,6 +20,7 @@ from drake_dmp.learning.poses import POSE_FORMAT_NAME, PosePrimitives, learn_pos
 from drake_dmp.model.basis import fixed_basis
 from drake_dmp.model.config import DmpConfig
 from drake_dmp.model.orientation import exp_map, multiply
+from drake_dmp.online.poses import generalize_pose
 
 FIT_KEYS = {
     "dof", "method", "objective", "fixed_objective", "trajectory_objective",
@@ -231,3 +232,42 @@ def test_pose_file_errors_start_with_the_file_name(tmp_path, poses):
         np.savez(tmp_path / name, **changed)
         with pytest.raises(ValueError, match=rf"^{tmp_path / name}{match}"):
             PosePrimitives.load(tmp_path / name)
+
+
+def test_generalize_pose_starts_with_the_given_velocities(poses):
+    """The start velocities reach the DS (8); the pose trajectory carries the tangent motion."""
+    start = poses.demonstration_start(0)
+    v, w = np.array([0.3, -0.2, 0.1]), np.array([0.0, 0.5, -0.4])
+    traj, result = generalize_pose(
+        poses, start["position"], start["quaternion"], velocity=v, tangent_velocity=w,
+        goal_position=start["goal_position"], goal_orientation=start["goal_orientation"],
+    )  # fmt: skip
+    np.testing.assert_allclose(traj.tangent_velocities[0], np.r_[v, w], atol=1e-9)
+    np.testing.assert_array_equal(traj.tangent, result.trajectory.positions)
+    np.testing.assert_array_equal(traj.tangent_velocities, result.trajectory.velocities)
+
+
+FINITE3 = r" must be a finite array of shape \(3,\)"
+ANY4 = r" must have shape \(\.\.\., 4\)"
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"position": [0.0, 0.0]}, ValueError, r"^position" + FINITE3 + r"; got \(2,\)$"),
+        ({"goal_position": [0.0, np.nan, 0.0]}, ValueError, r"^goal_position" + FINITE3),
+        ({"quaternion": [1.0, 0.0, 0.0]}, ValueError, r"^quaternion" + ANY4),
+        ({"goal_orientation": [1.0, 0.0]}, ValueError, r"^goal_orientation" + ANY4),
+        ({"velocity": [0.0, 1.0]}, ValueError, r"^velocity must have shape \(3,\); got \(2,\)$"),
+        ({"tangent_velocity": np.zeros(4)}, ValueError, r"^tangent_velocity must have shape"),
+        ({"primitives": "p"}, TypeError, r"^primitives must be PosePrimitives; got str$"),
+    ],
+)  # fmt: skip
+def test_generalize_pose_errors_name_the_argument(poses, kwargs, error, match):
+    start = poses.demonstration_start(0)
+    args = {"primitives": poses, "position": start["position"], "quaternion": start["quaternion"]}
+    args |= kwargs
+    with pytest.raises(error, match=match):
+        generalize_pose(
+            args.pop("primitives"), args.pop("position"), args.pop("quaternion"), **args
+        )
