@@ -20,7 +20,7 @@ from drake_dmp.learning.poses import POSE_FORMAT_NAME, PosePrimitives, learn_pos
 from drake_dmp.model.basis import fixed_basis
 from drake_dmp.model.config import DmpConfig
 from drake_dmp.model.orientation import exp_map, multiply
-from drake_dmp.online.poses import generalize_pose
+from drake_dmp.online.poses import generalize_pose, tangent_start
 
 FIT_KEYS = {
     "dof", "method", "objective", "fixed_objective", "trajectory_objective",
@@ -271,3 +271,11 @@ def test_generalize_pose_errors_name_the_argument(poses, kwargs, error, match):
         generalize_pose(
             args.pop("primitives"), args.pop("position"), args.pop("quaternion"), **args
         )
+
+
+def test_tangent_start_names_its_goal_orientation():
+    with pytest.raises(ValueError, match=r"^goal_orientation" + ANY4):
+        tangent_start(np.zeros(3), [1.0, 0.0, 0.0, 0.0], np.zeros(3), [1.0, 0.0])
+    x0, goal = tangent_start([1, 2, 3], [2.0, 0.0, 0.0, 0.0], [0, 0, 0], [1.0, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(x0, [1.0, 2.0, 3.0, 0.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_array_equal(goal, np.zeros(6))
