@@ -249,19 +249,38 @@ def test_html_replay_frames_and_labels_every_run(tmp_path, learned):
     }
     for run, times in moments.items():
         for when, t in zip(("start", "end"), times, strict=True):
-            shot = tmp_path / f"run{run}_{when}.png"
-            image = _screenshot(chromium, html, shot, tmp_path / "profile", int(1e3 * t))
-            _, hand, cylinder, marker = _classify(image)
             what = f"run {run + 1} {when}"
-            assert hand.mean() > 0.05, f"{what}: hand covers {hand.mean():.1%} of the view"
-            assert cylinder.mean() > 0.01, f"{what}: cylinder {cylinder.mean():.1%}"
-            # fully inside the frame: no hand pixel within 3 px of any border
-            edge = np.zeros_like(hand)
-            edge[:3], edge[-3:], edge[:, :3], edge[:, -3:] = True, True, True, True
-            assert not (hand & edge).any(), f"{what}: the hand touches the frame's border"
-            # the marker of this run (1 green ball, 2 blue balls), not the other one's
-            assert marker[run].sum() > 20, f"{what}: run marker missing"
-            assert marker[1 - run].sum() < 5, f"{what}: the other run's marker shows"
+            # Chromium's virtual time reaches the replay late when the machine is loaded (the
+            # 7 MB page loads in real time): a frame may show a neighbouring moment. A real
+            # regression (hand cut off, marker gone) fails every attempt; timing noise does not.
+            problems = []
+            for attempt in range(3):
+                shot = tmp_path / f"run{run}_{when}_{attempt}.png"
+                image = _screenshot(chromium, html, shot, tmp_path / "profile", int(1e3 * t))
+                problems = _frame_problems(what, run, *_classify(image)[1:])
+                if not problems:
+                    break
+            assert not problems, problems
+
+
+def _frame_problems(what, run, hand, cylinder, marker) -> list[str]:
+    """What is wrong with one frame of run ``run`` (empty: the frame is right)."""
+    problems = []
+    if hand.mean() <= 0.05:
+        problems.append(f"{what}: hand covers {hand.mean():.1%} of the view")
+    if cylinder.mean() <= 0.01:
+        problems.append(f"{what}: cylinder {cylinder.mean():.1%}")
+    # fully inside the frame: no hand pixel within 3 px of any border
+    edge = np.zeros_like(hand)
+    edge[:3], edge[-3:], edge[:, :3], edge[:, -3:] = True, True, True, True
+    if (hand & edge).any():
+        problems.append(f"{what}: the hand touches the frame's border")
+    # the marker of this run (1 green ball, 2 blue balls), not the other one's
+    if marker[run].sum() <= 20:
+        problems.append(f"{what}: run marker missing")
+    if marker[1 - run].sum() >= 5:
+        problems.append(f"{what}: the other run's marker shows")
+    return problems
 
 
 def test_runs_in_sequence_log_their_own_motion(library, learned):
