@@ -67,12 +67,9 @@ class ObstacleConstraintExtractor(LeafSystem):
             raise ValueError("obstacles must hold at least one Polytope; got none")
         F = self.obstacles[0].dim
         dt = checks.real_number("dt", dt, minimum=0.0, strict=True, what="seconds")
-        if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
-            raise ValueError(f"horizon must be an integer >= 1; got {horizon!r}")
-        if not (isinstance(margin, int | float) and np.isfinite(margin) and margin >= 0):
-            raise ValueError(f"margin must be a finite number >= 0; got {margin}")
-        self.dt, self.horizon, self.n_dofs = float(dt), int(horizon), F
-        self.margin = float(margin)
+        self.dt, self.n_dofs = dt, F
+        self.horizon = checks.integer("horizon", horizon, minimum=1)
+        self.margin = checks.real_number("margin", margin, minimum=0.0)
         self.n_constraints = C = len(self.obstacles)
         P = self.horizon
         self._predicted_input = self.DeclareVectorInputPort("predicted_states", (P + 1) * F * 2)
