@@ -83,16 +83,14 @@ def validate(args: argparse.Namespace) -> None:
         args.campaign = _config(args.config)
     except (ValueError, FileNotFoundError) as err:
         raise UsageError(str(err)) from err
-    if args.replay:
-        _replay_spec(args.campaign, args.replay)
+    args.replay_trial = _replay_spec(args.campaign, args.replay) if args.replay else None
     if args.scheduler and args.workers:
         print("--workers is ignored with --scheduler (the cluster has its own workers)")
 
 
-def _replay(config, spec: str, out: Path) -> int:
+def _replay(config, trial_id: int, seed: bool, out: Path) -> int:
     from drake_dmp.campaign.engine import CONFIG, comparable, run_trial, stored_rows
 
-    config, trial_id, seed = _replay_spec(config, spec)
     row = run_trial(config, trial_id)
     print(json.dumps(row, indent=2))
     if config.kind == "obstacle_2d" and row["outcome"] == "ok":
@@ -145,10 +143,10 @@ def run(args: argparse.Namespace) -> int:
     """Run the ``sweep`` command."""
     from drake_dmp.campaign.engine import check_output, merge, run_campaign
 
-    config = getattr(args, "campaign", None) or _config(args.config)
+    config = args.campaign  # read by validate()
     out = args.out or Path(f"campaign-{config.name}")
     if args.replay:
-        return _replay(config, args.replay, out)
+        return _replay(*args.replay_trial, out)
     if args.summarise:
         try:
             check_output(out, config)
