@@ -91,7 +91,6 @@ speed (Fig. 11 start, limits 2/s: 7 softened steps, |q̇| ≤ 2).
 from __future__ import annotations
 
 import logging
-import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -99,18 +98,10 @@ import numpy as np
 from drake_dmp.model import checks
 from drake_dmp.model.dynamics import zoh_step
 from drake_dmp.model.primitives import PrimitiveSet, Trajectory
-from drake_dmp.online.mpc.checks import (
-    SOLVED_TOL,
-    clip_weights,
-    goal_progress,
-    is_blocked,
-    minimal_violation,
-    plan_breaches,
-    plan_worst,
-    rollout,
-)
+from drake_dmp.online.mpc.checks import goal_progress, is_blocked
 from drake_dmp.online.mpc.condensed import CondensedFormulation
 from drake_dmp.online.mpc.faces import cast_faces, face_rows, recheck_faces
+from drake_dmp.online.mpc.fallbacks import fallback, verified
 from drake_dmp.online.mpc.sparse import SparseFormulation
 from drake_dmp.online.mpc.types import (
     CONDENSED,
@@ -126,7 +117,7 @@ from drake_dmp.online.mpc.types import (
     as_limits,
 )
 from drake_dmp.online.obstacles import Polytope, checked_obstacles
-from drake_dmp.online.projector import DEFAULT_KAPPA, check_weight_matrix, project
+from drake_dmp.online.projector import DEFAULT_KAPPA, check_weight_matrix
 from drake_dmp.online.qp import QpStatus
 from drake_dmp.online.references import ReferenceTable
 
@@ -526,65 +517,8 @@ class DmpMpc:
         cast_faces(self.obstacles, t_index, self.dt, x, self.goal, faces)
 
     def _verified(self, k, xs, u, Hc, Ec, act, G, X):
-        """A solved plan checked against every imposed row: ``(ok, Γ, X, why)``.
-
-        The sparse formulation's states are solver variables: they are recomputed from the
-        plan (the input is applied from Γ). Weights clipped by :func:`clip_weights`.
-        """
-        if self.formulation != CONDENSED:
-            X = rollout(self.spec, xs, u, G)
-        worst = plan_worst(self.spec, Hc, Ec, act, G, X)  # the breaches only when needed
-        if not worst <= SOLVED_TOL:  # NaN: inf
-            why = (plan_breaches(self.spec, k, Hc, Ec, act, G, X)[1] or ("NaN",))[0]
-            return False, G, X, f"solver's plan off its rows by {worst:.3g} ({why})"
-        return True, clip_weights(G, self.D), X, ""
+        return verified(self.spec, self.formulation == CONDENSED, k, xs, u, Hc, Ec, act, G, X)
 
     def _fallback(self, plan, k, xs, R, u, Hc, Ec, act, why):
-        """Fallbacks (1)-(3): ``(Γ, X, status, plan to remember, ms, breaches)``.
-
-        (1) the previous hard plan, shifted, if it meets this step's rows from this state;
-        (2) the softened QP, lexicographic: the least violation first
-        (:func:`~drake_dmp.online.mpc.checks.minimal_violation`, an LP), then the QP with
-        the rows relaxed by exactly that much (keeping a row is never traded against ν or
-        κ). When a position limit must be broken, or that fails, the formulation's
-        quadratic-penalty soft QP; (3) the projector DS (8).
-        """
-        t0 = time.perf_counter()
-        if plan is not None and plan[3] and 0 < k - plan[0] < self.P:
-            i = k - plan[0]
-            G = np.concatenate([plan[1][:, i:], np.repeat(plan[1][:, -1:], i, axis=1)], axis=1)
-            X = rollout(self.spec, xs, u, G)
-            if plan_breaches(self.spec, k, Hc, Ec, act, G, X)[0] <= SOLVED_TOL:
-                logger.info(
-                    "MPC step %d: QP not solved (%s); using the plan of step %d", k, why, plan[0]
-                )
-                return G, X, MpcStatus.FALLBACK_SHIFTED, plan, 0.0, ()
-        ok = False
-        mv = minimal_violation(self.spec, xs, u, Hc, Ec, act)
-        if mv is not None and not np.any(mv[1] > 0.0):
-            norm = np.linalg.norm(Hc, axis=-1)
-            Ec2 = Ec - np.where(act, (mv[0] + SOLVED_TOL / 10) * norm, 0.0)
-            ok, _st, _raw, G, X, _ms = self._formulation.solve(xs, R, u, Hc, Ec2, act, {})
-            if ok:
-                ok, G, X, _why = self._verified(k, xs, u, Hc, Ec2, act, G, X)
-        if not ok:
-            ok, G, X, _ms = self._formulation.solve_soft(xs, R, u, Hc, Ec, act)
-            if ok and self.formulation != CONDENSED:
-                X = rollout(self.spec, xs, u, G)
-        ms = (time.perf_counter() - t0) * 1e3
-        if ok:
-            G = clip_weights(G, self.D)
-            _worst, breaches = plan_breaches(self.spec, k, Hc, Ec, act, G, X)
-            logger.warning(
-                "MPC step %d: QP not solved (%s); constraints softened, breaking %s",
-                k, why, ", ".join(f"{b.kind} {b.index} at step {b.step} by {b.amount:.3g}"
-                                  for b in breaches) or "none",
-            )  # fmt: skip
-            return G, X, MpcStatus.FALLBACK_SOFT, (k, G, X, False), ms, breaches
-        logger.warning("MPC step %d: QP and softened QP failed (%s); projector DS (8)", k, why)
-        proj = project(xs, R[0], H=self.H, kappa=self.kappa)
-        G = np.zeros((self.F, self.P + 1, self.D + 1))
-        G[..., : self.D] = proj.weights[:, None, :]
-        X = rollout(self.spec, xs, u, G)
-        breaches = plan_breaches(self.spec, k, Hc, Ec, act, G, X)[1]
-        return G, X, MpcStatus.FALLBACK_PROJECTOR, None, ms, breaches
+        exact = self.formulation == CONDENSED
+        return fallback(self.spec, self._formulation, exact, plan, k, xs, R, u, Hc, Ec, act, why)
