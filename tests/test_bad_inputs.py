@@ -435,6 +435,54 @@ def test_save_load_round_trips_a_non_default_config(demos, tmp_path):
     assert PrimitiveSet.load(tmp_path / "old.npz").config.ridge == 0.0
 
 
+SAVE_PATHS = [
+    (
+        "txt suffix",
+        lambda root: root / "p.txt",
+        ValueError,
+        r"path must end in \.npz; got '.*p\.txt'",
+    ),
+    ("no suffix", lambda root: root / "p", ValueError, r"path must end in \.npz"),
+    (
+        "missing folder",
+        lambda root: root / "no" / "p.npz",
+        ValueError,
+        r"path's folder '.*no' does not exist",
+    ),
+    ("not a path", lambda root: 3, TypeError, r"path must be a str or path; got int"),
+]
+
+
+def _savers(prims, demos):
+    from drake_dmp.demonstrations.poses import POSE_DOF_NAMES
+    from drake_dmp.learning.poses import PosePrimitives
+
+    six = minimum_jerk_set([np.linspace(0.1, 0.6, 6), np.linspace(0.2, 0.5, 6)], np.zeros(6),
+                           duration=1.0, n_samples=50, dof_names=POSE_DOF_NAMES)  # fmt: skip
+    poses = PosePrimitives(learn(six, 3, progress=False), np.tile([1.0, 0.0, 0.0, 0.0], (2, 1)))
+    return {
+        "PrimitiveSet.save": prims.save,
+        "save_npz": lambda path: io.save_npz(demos, path),
+        "PosePrimitives.save": poses.save,
+    }
+
+
+@pytest.mark.parametrize(
+    ("case", "make", "kind", "match"), SAVE_PATHS, ids=[c[0] for c in SAVE_PATHS]
+)
+def test_savers_reject_a_path_that_is_not_an_npz_file(
+    prims, demos, tmp_path, case, make, kind, match
+):
+    # before: PrimitiveSet.save("p.txt") wrote a zip archive named p.txt, silently
+    for name, save in _savers(prims, demos).items():
+        folder = tmp_path / name
+        folder.mkdir()
+        _raises(lambda save=save, folder=folder: save(make(folder)), kind, match)
+        assert list(folder.iterdir()) == [], name  # nothing written
+        save(folder / "ok.NPZ")  # the suffix in any case
+        assert (folder / "ok.NPZ").is_file(), name
+
+
 def _prims_kwargs(prims, **changes):
     names = ("centers", "widths", "weights", "initial_states", "durations", "goals", "dof_names")
     return {**{k: getattr(prims, k) for k in names}, "config": prims.config, **changes}

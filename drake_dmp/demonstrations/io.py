@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_dmp.demonstrations.recordings import Demonstration, DemonstrationSet
+from drake_dmp.model.primitives import write_npz
 
 NPZ_FORMAT = "drake-dmp-demonstrations"
 NPZ_VERSION = 1
@@ -176,7 +177,10 @@ def save_npz(demos: DemonstrationSet, path: PathLike) -> None:
 
     Args:
         demos: The set.
-        path: Output file.
+        path: Output file (``.npz``).
+
+    Raises:
+        ValueError: If ``path`` does not end in ``.npz`` or its folder does not exist.
     """
     arrays: dict[str, np.ndarray] = {
         "format": np.array(NPZ_FORMAT),
@@ -191,8 +195,7 @@ def save_npz(demos: DemonstrationSet, path: PathLike) -> None:
             arrays[f"velocities_{d}"] = demo.velocities
         if demo.accelerations is not None:
             arrays[f"accelerations_{d}"] = demo.accelerations
-    with open(path, "wb") as handle:
-        np.savez(handle, **arrays)
+    write_npz(path, arrays)
 
 
 def load_npz(path: PathLike) -> DemonstrationSet:

@@ -25,7 +25,7 @@ from drake_dmp.demonstrations.poses import (
 )
 from drake_dmp.learning.learn import learn
 from drake_dmp.model.orientation import check_quaternions, from_tangent, mean_quaternion
-from drake_dmp.model.primitives import PrimitiveSet, read_meta, read_npz
+from drake_dmp.model.primitives import PrimitiveSet, read_meta, read_npz, write_npz
 
 POSE_FORMAT_NAME = "drake-dmp-pose-primitives"
 POSE_FORMAT_VERSION = 1
@@ -130,8 +130,7 @@ class PosePrimitives:
         arrays.update(
             pose_meta=np.array(json.dumps(meta)), goal_orientations=self.goal_orientations
         )
-        with open(path, "wb") as f:
-            np.savez(f, **arrays)
+        write_npz(path, arrays)
 
     @classmethod
     def load(cls, path: str | Path) -> PosePrimitives:

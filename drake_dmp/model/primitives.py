@@ -14,6 +14,7 @@ the arrays above under their names, plus ``meta``: a JSON string with
 from __future__ import annotations
 
 import json
+import os
 import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -282,9 +283,12 @@ class PrimitiveSet:
         return {"meta": np.array(json.dumps(meta)), **{k: getattr(self, k) for k in _ARRAYS}}
 
     def save(self, path: str | Path) -> None:
-        """Write the primitives to an ``.npz`` file (see the module docstring)."""
-        with open(path, "wb") as f:
-            np.savez(f, **self.to_arrays())
+        """Write the primitives to an ``.npz`` file (see the module docstring).
+
+        Raises:
+            ValueError: If ``path`` does not end in ``.npz`` or its folder does not exist.
+        """
+        write_npz(path, self.to_arrays())
 
     @classmethod
     def load(cls, path: str | Path) -> PrimitiveSet:
@@ -346,6 +350,26 @@ class PrimitiveSet:
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"{path}: inconsistent primitives file ({exc})") from None
+
+
+def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
+    """Write named arrays to the ``.npz`` file ``path`` (no pickled objects).
+
+    Raises:
+        TypeError: If ``path`` is not a str or path.
+        ValueError: If ``path`` does not end in ``.npz`` (a file named ``x.txt`` or
+            ``x.json`` holding a zip archive would mislead whoever opens it) or its folder
+            does not exist.
+    """
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"path must be a str or path; got {type(path).__name__}")
+    target = Path(path)
+    if target.suffix.lower() != ".npz":
+        raise ValueError(f"path must end in .npz; got {str(path)!r}")
+    if not target.parent.is_dir():
+        raise ValueError(f"path's folder {str(target.parent)!r} does not exist")
+    with open(target, "wb") as f:
+        np.savez(f, **arrays)
 
 
 def read_npz(path: str | Path) -> dict[str, np.ndarray]:
