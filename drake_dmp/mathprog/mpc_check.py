@@ -168,13 +168,11 @@ def _solve_once(prob, mpc, s_aux, tol) -> ReferenceSolution:
     js = max(1.0, float(r0 @ r0))
     Q = 2.0 * M.T @ M / js
     b = (2.0 * M.T @ r0 + lin.ravel()) / js
-    rows, lo, hi = [], [], []
     simplex = np.zeros((F * (P + 1), nz))
     for i in range(F * (P + 1)):
         simplex[i, i * D1 + np.arange(D)] = 1.0
-    rows.append(simplex)
-    lo.append(np.ones(F * (P + 1)))
-    hi.append(np.ones(F * (P + 1)))
+    simplex /= np.sqrt(D)  # unit rows, = 1/√D
+    rows, lo, hi = [], [], []
     for p in range(P):
         for c in range(prob.H.shape[1]):
             h = prob.H[p, c]
@@ -188,15 +186,21 @@ def _solve_once(prob, mpc, s_aux, tol) -> ReferenceSolution:
             rows.append(Mq[f])
             lo.append(lim[f, 0] - q0[f])
             hi.append(lim[f, 1] - q0[f])
-    A = np.vstack(rows)
-    lo, hi = np.concatenate(lo), np.concatenate(hi)
-    norm = np.linalg.norm(A, axis=1)
-    A, lo, hi = A / norm[:, None], lo / norm, hi / norm
+    lam_idx = np.array([i for i in range(nz) if i % D1 != D])
     prog = MathematicalProgram()
     z = prog.NewContinuousVariables(nz, "z")
     prog.AddQuadraticCost(Q, b, float(r0 @ r0) / js, z, is_convex=True)
-    prog.AddLinearConstraint(A, lo, hi, z)
-    lam_idx = [i for i in range(nz) if i % D1 != D]
+    # the simplex as equality rows: Drake passes a LinearConstraint's l == u rows to
+    # Clarabel as two inequalities, which leaves an interior-point method no interior
+    prog.AddLinearEqualityConstraint(simplex, np.full(F * (P + 1), 1.0 / np.sqrt(D)), z)
+    if rows:
+        A = np.vstack(rows)
+        lo, hi = np.concatenate(lo), np.concatenate(hi)
+        norm = np.linalg.norm(A, axis=1)
+        A, lo, hi = A / norm[:, None], lo / norm, hi / norm
+        prog.AddLinearConstraint(A, lo, hi, z)
+    else:
+        A, lo, hi = np.zeros((0, nz)), np.zeros(0), np.zeros(0)
     prog.AddBoundingBoxConstraint(0.0, np.inf, z[lam_idx])
     opts = SolverOptions()
     sid = ClarabelSolver.id()
@@ -205,7 +209,8 @@ def _solve_once(prob, mpc, s_aux, tol) -> ReferenceSolution:
     opts.SetOption(sid, "max_iter", 500)
     result = ClarabelSolver().Solve(prog, None, opts)
     status = str(result.get_solver_details().status)
-    G = plan_of(np.asarray(result.GetSolution(z), dtype=float))
+    z_ip = np.asarray(result.GetSolution(z), dtype=float)
+    G = plan_of(z_ip)
     X = _rollout(mpc, xs, u, G)[:, 1:].copy()
     X[..., 0] += mpc.goal[:, None]
     if not np.all(np.isfinite(G)):
