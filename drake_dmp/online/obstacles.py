@@ -447,8 +447,6 @@ def ray_cast(polytope: Polytope, q: np.ndarray, qdot: np.ndarray) -> RayHit | No
     s = polytope.normals @ d
     dn = np.linalg.norm(d)
     parallel = np.abs(s) <= _PARALLEL_TOL * max(dn, 1e-300)
-    if np.any(parallel & (r > 0.0)):
-        return None
     r_max = float(np.max(r))
     if r_max <= 0.0:  # start in the closed obstacle
         face = int(np.argmax(r))
@@ -458,7 +456,7 @@ def ray_cast(polytope: Polytope, q: np.ndarray, qdot: np.ndarray) -> RayHit | No
             t = -r / s
         enter = (s < 0) & ~parallel
         leave = (s > 0) & ~parallel
-        if np.any((r > 0) & ~enter):  # outside a face and not moving towards it
+        if np.any((r > 0) & ~enter):  # outside a face, parallel to it or moving away
             return None
         t_enter = np.where(enter, t, -np.inf)
         face = int(np.argmax(t_enter))
