@@ -24,6 +24,9 @@ def _random_problem(rng, trial, F=3):
     if trial % 5 == 0:  # collinear references
         R[..., 1] = 2.0 * R[..., 0]
     H = np.diag(rng.uniform(0.1, 100.0, 2)) if trial % 2 else np.eye(2)
+    if trial % 4 == 1:  # a full SPD matrix (coupled x/v residuals)
+        L = rng.standard_normal((2, 2))
+        H = L @ L.T + 0.1 * np.eye(2)
     if trial % 11 == 0:
         H = np.diag([1.0, 0.0])  # PSD, singular
     kappa = [0.0, 1e-6, 1e-2, 1.0][trial % 4]
@@ -40,6 +43,15 @@ def test_matches_clarabel(seed, solver):
         ref = project_qp(x, R, H=H, kappa=kappa, backend="clarabel")
         np.testing.assert_allclose(ours.weights.sum(axis=1), 1.0, atol=1e-12)
         assert np.all(ours.weights >= 0)
+        for out in (ours, ref):  # the reported values, recomputed here from the weights
+            dist = np.linalg.norm(x[:, None, :] - R, axis=-1)
+            residual = x - np.einsum("fd,fdi->fi", out.weights, R)
+            J = np.einsum("fi,ij,fj->f", residual, H, residual) + kappa * np.sum(
+                out.weights * dist, axis=1
+            )
+            np.testing.assert_allclose(out.distances, dist, rtol=1e-12, atol=1e-14)
+            np.testing.assert_allclose(out.residual, residual, rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose(out.objective, J, rtol=1e-9, atol=1e-12)
         # never worse than the interior-point optimum (up to its own accuracy)
         assert np.all(ours.objective <= ref.objective + 1e-9 * (1 + np.abs(ref.objective)))
         assert np.all(ours.objective >= ref.objective - 1e-6 * (1 + np.abs(ref.objective)))
@@ -96,6 +108,37 @@ def test_qp_backends_agree_with_clarabel(backend):
 def test_option_errors(kwargs, match):
     with pytest.raises(ValueError, match=match):
         project(np.zeros((1, 2)), np.ones((1, 3, 2)), **kwargs)
+
+
+@pytest.mark.parametrize("solver", [project, project_numpy, project_qp])
+@pytest.mark.parametrize(
+    ("name", "bad"),
+    [
+        ("x", np.array([[1 + 1j, 0.0]])),
+        ("x", np.array([["1", "0"]])),
+        ("x", np.array([[True, False]])),
+        ("R", np.ones((1, 3, 2), dtype=complex)),
+        ("H", np.eye(2, dtype=complex)),
+    ],
+)
+def test_non_real_inputs_are_rejected(solver, name, bad):
+    """Before: complex values lost their imaginary part, strings were parsed, bools taken as 0/1."""
+    args = {"x": np.zeros((1, 2)), "R": np.ones((1, 3, 2))} | {name: bad}
+    H = args.pop("H", None)
+    with pytest.raises(TypeError, match=f"{name} must be an array of real numbers; got"):
+        solver(args["x"], args["R"], H=H)
+
+
+def test_weight_matrix_scale_trades_against_kappa():
+    """H and κ are weighed against each other: H → 4H is κ → κ/4 (a 1/4 of the objective)."""
+    R = np.array([[[0.0, 0.0], [1.0, 0.0], [0.3, 0.9]]])
+    x = np.array([[0.4, 0.5]])  # inside the hull, nearest to the third reference
+    H = np.array([[2.0, 0.5], [0.5, 1.0]])
+    a, b = project(x, R, H=4 * H, kappa=0.3), project(x, R, H=H, kappa=0.3 / 4)
+    np.testing.assert_allclose(a.weights, b.weights, atol=1e-12)
+    np.testing.assert_allclose(a.objective, 4 * b.objective, rtol=1e-12)
+    c = project(x, R, H=H, kappa=0.3)  # a different trade: more weight on the nearest
+    assert c.weights[0, 2] > b.weights[0, 2] + 1e-3
 
 
 def test_shape_errors():

@@ -31,6 +31,7 @@ from itertools import combinations
 import numpy as np
 import scipy.sparse as sp
 
+from drake_dmp.model import checks
 from drake_dmp.online.compiled import compiled, writable
 
 _FEAS_TOL = 1e-10  # relative tolerance on negative candidate weights
@@ -61,7 +62,7 @@ def check_weight_matrix(H: np.ndarray | None, name: str = "H") -> np.ndarray:
     """Validate a (2, 2) symmetric PSD weight matrix; ``None`` gives the identity."""
     if H is None:
         return np.eye(2)
-    H = np.asarray(H, dtype=float)
+    H = checks.real_array(name, H, finite=False)  # (the message below names the shape)
     if H.shape != (2, 2) or not np.all(np.isfinite(H)):
         raise ValueError(f"{name} must be a finite (2, 2) matrix; got shape {H.shape}")
     if not np.allclose(H, H.T, rtol=0, atol=1e-12 * max(1.0, np.abs(H).max())):
@@ -80,7 +81,7 @@ _CHECKED: dict[bytes, np.ndarray] = {}  # validated weight matrices by value (a 
 
 def _checked_weight_matrix(H: np.ndarray) -> np.ndarray:
     """:func:`check_weight_matrix`, remembered for the last few matrices (a pure cache)."""
-    H = np.asarray(H, dtype=float)
+    H = _real(H, "H")
     key = H.tobytes() if H.shape == (2, 2) else None
     out = _CHECKED.get(key) if key is not None else None
     if out is None:
@@ -100,9 +101,15 @@ def _check_kappa(kappa: float) -> float:
     return kappa
 
 
+def _real(a, name: str) -> np.ndarray:
+    """``a`` itself when it is a float64 array (the hot path), else checked to be real."""
+    if type(a) is np.ndarray and a.dtype == np.float64:
+        return a
+    return checks.real_array(name, a, finite=False)  # complex, strings, bools: TypeError
+
+
 def _as_problem(x: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-    x = np.asarray(x, dtype=float)
-    R = np.asarray(R, dtype=float)
+    x, R = _real(x, "x"), _real(R, "R")
     single = x.ndim == 1
     if single:
         x, R = x[None], R[None]
@@ -173,7 +180,7 @@ def project_timed(
     kappa = float(kappa)
     if not (kappa >= 0 and kappa < np.inf):  # NaN fails too
         _check_kappa(kappa)  # raises the error naming the argument
-    x, R = writable(x), writable(R)
+    x, R = writable(_real(x, "x")), writable(_real(R, "R"))
     if x.ndim == 1:
         x, R = x[None], R[None]
     if not (
