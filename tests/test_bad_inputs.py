@@ -20,6 +20,7 @@ from drake_dmp.demonstrations import io
 from drake_dmp.demonstrations.lasa import load_lasa
 from drake_dmp.demonstrations.synthetic import minimum_jerk_set
 from drake_dmp.model import checks
+from drake_dmp.online.obstacles import Polytope
 
 T = np.linspace(0.0, 1.0, 10)
 Q = np.column_stack([T**2, T])
@@ -603,9 +604,18 @@ def test_generalize_rejects_non_primitives():
 # --- DmpMpc and the systems (argument validation only) -------------------------------------
 
 
-def _mpc(prims, **options):
-    from drake_dmp.online.mpc import DmpMpc
+class _constraint:  # noqa: N801 (a deferred StateConstraint: built when the case runs)
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
 
+
+def _mpc(prims, **options):
+    from drake_dmp.online.mpc import DmpMpc, StateConstraint
+
+    if "constraints" in options:  # built here, so that the error is raised inside the case
+        options["constraints"] = [
+            StateConstraint(*c.args, **c.kwargs) for c in options["constraints"]
+        ]
     return DmpMpc(**{"primitives": prims, "dt": 0.01, "horizon": 5, **options})
 
 
@@ -639,7 +649,19 @@ MPC = [
         r"position_limits must have shape \(2, 2\)",
     ),
     ("formulation", {"formulation": "dense"}, ValueError, r"formulation must be one of"),
-]
+    ("goal complex", {"goal": [0.0, 1j]}, TypeError, r"goal must be an array of real numbers; got complex"),
+    ("goal strings", {"goal": ["0", "0"]}, TypeError, r"goal must be an array of real numbers; got string"),
+    ("constraint normal complex", {"constraints": [_constraint([1j, 0.0], 0.1)]}, TypeError,
+     r"normal must be an array of real numbers; got complex"),
+    ("constraint offset string", {"constraints": [_constraint([1.0, 0.0], "0.1")]}, TypeError,
+     r"offset must be a finite number; got str"),
+    ("constraint offset bool", {"constraints": [_constraint([1.0, 0.0], True)]}, TypeError,
+     r"offset must be a finite number; got bool"),
+    ("constraint t_start None", {"constraints": [_constraint([1.0, 0.0], 0.1, t_start=None)]}, TypeError,
+     r"t_start must be a finite number \(seconds\); got NoneType"),
+    ("constraint t_end string", {"constraints": [_constraint([1.0, 0.0], 0.1, t_end="1")]}, TypeError,
+     r"t_end must be a number of seconds or inf; got '1'"),
+]  # fmt: skip
 
 
 @pytest.mark.parametrize(
@@ -657,6 +679,10 @@ MPC_CALLS = [
     ("step x shape", lambda m: m.step(0, np.zeros(3)), ValueError,
      r"x must be a finite array of shape \(2, 2\); got \(3,\)"),
     ("step x nan", lambda m: m.step(0, np.full((2, 2), np.nan)), ValueError, r"x must be a finite .* got 4 NaN/inf"),
+    ("step x complex", lambda m: m.step(0, np.zeros((2, 2), dtype=complex)), TypeError,
+     r"x must be an array of real numbers; got complex entries"),
+    ("step x strings", lambda m: m.step(0, [["0", "0"], ["0", "0"]]), TypeError, r"x must be an array of real numbers; got string"),
+    ("run x0 complex", lambda m: m.run(np.zeros((2, 2), dtype=complex), 3), TypeError, r"x0 must be an array of real numbers"),
     ("run n_steps fraction", lambda m: m.run(np.zeros((2, 2)), 1.5), ValueError,
      r"n_steps must be an integer >= 0; got 1\.5"),
     ("run n_steps negative", lambda m: m.run(np.zeros((2, 2)), -3), ValueError,
@@ -795,6 +821,23 @@ OBSTACLE_CALLS = [
     ("extractor dt", lambda: _extractor([_box()], dt="0.01"), TypeError,
      r"dt must be a finite number > 0 \(seconds\); got str"),
     ("distance nan", lambda: _box().signed_distance([0.5, np.nan]), ValueError, r"q must be finite"),
+    # complex, string and boolean values (before: the imaginary part dropped, '0.1' parsed)
+    ("box complex", lambda: Polytope.box([0.0, 1j], [1.0, 1.0]), TypeError,
+     r"lower must be an array of real numbers; got complex entries"),
+    ("box strings", lambda: Polytope.box([0, 0], ["1", "1"]), TypeError, r"upper must be an array of real numbers; got string"),
+    ("velocity bool", lambda: Polytope.box([0, 0], [1, 1], velocity=[True, False]), TypeError,
+     r"velocity must be an array of real numbers; got boolean"),
+    ("velocity nan", lambda: Polytope.box([0, 0], [1, 1], velocity=[np.nan, 0.0]), ValueError,
+     r"velocity must be finite; got \[nan, 0\.0\]"),
+    ("normals complex", lambda: Polytope(np.eye(2) * (1 + 0j), np.ones(2)), TypeError, r"normals must be an array of real"),
+    ("offsets strings", lambda: Polytope(np.eye(2), ["1", "1"]), TypeError, r"offsets must be an array of real"),
+    ("vertices complex", lambda: Polytope.from_vertices_2d(np.eye(3)[:, :2] * (1 + 0j)), TypeError,
+     r"vertices must be an array of real"),
+    ("polygon center strings", lambda: Polytope.regular_polygon(["0", "0"], 1.0, 4), TypeError, r"center must be an array of real"),
+    ("oriented box rotation complex", lambda: Polytope.oriented_box([0, 0], [1, 1], rotation=np.eye(2) * (1 + 0j)),
+     TypeError, r"rotation must be an array of real"),
+    ("ray qdot complex", lambda: _ray([2.0, 0.0], [1j, 0.0]), TypeError, r"qdot must be an array of real"),
+    ("contains strings", lambda: _box().contains(["0", "0"]), TypeError, r"q must be an array of real"),
 ]  # fmt: skip
 
 

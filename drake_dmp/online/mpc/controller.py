@@ -211,7 +211,10 @@ class DmpMpc:
         self.F, self.D = F, D
         self.H = check_weight_matrix(H)
         self.kappa, self.nu = float(kappa), float(nu)
-        self.goal = primitives.goal.copy() if goal is None else np.asarray(goal, dtype=float)
+        if goal is None:
+            self.goal = primitives.goal.copy()
+        else:
+            self.goal = checks.real_array("goal", goal, finite=False)
         if self.goal.shape != (F,) or not np.all(np.isfinite(self.goal)):
             raise ValueError(f"goal must be a finite array of shape ({F},); got {self.goal.shape}")
         self.position_limits = as_limits(position_limits, F, "position_limits", symmetric=False)
@@ -334,7 +337,8 @@ class DmpMpc:
             k = checks.integer("k (the step index; call step(k, x))", k, minimum=0)
         if k < 0:
             raise ValueError(f"k must be a non-negative step index; got {k}")
-        x = np.asarray(x, dtype=float)
+        if not (type(x) is np.ndarray and x.dtype == np.float64):  # (the systems' fast path)
+            x = checks.real_array("x", x, finite=False)
         if x.shape != (self.F, 2) or not np.isfinite(x).all():
             got = x.shape if x.shape != (self.F, 2) else f"{np.sum(~np.isfinite(x))} NaN/inf"
             raise ValueError(f"x must be a finite array of shape ({self.F}, 2); got {got}")
@@ -426,7 +430,7 @@ class DmpMpc:
         n_steps = checks.integer("n_steps", n_steps, minimum=0)
         k0 = checks.integer("k0", k0, minimum=0)
         self.reset()
-        x = np.asarray(x0, dtype=float)
+        x = checks.real_array("x0", x0, finite=False)
         if x.shape != (self.F, 2):
             raise ValueError(f"x0 must have shape ({self.F}, 2); got {x.shape}")
         states = [x.copy()]

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import enum
 import math
+import numbers
 import time
 from dataclasses import dataclass, field
 
@@ -83,16 +84,20 @@ class StateConstraint:
 
     def __post_init__(self) -> None:
         """Validate and freeze the normal."""
-        h = np.asarray(self.normal, dtype=float).reshape(-1)
+        h = checks.real_array("normal", self.normal, finite=False).reshape(-1)
         if not (np.all(np.isfinite(h)) and np.any(h != 0)):
             raise ValueError(f"normal must be finite and non-zero; got {h}")
-        if not np.isfinite(self.offset):
-            raise ValueError(f"offset must be finite; got {self.offset}")
-        if not self.t_start < self.t_end:
+        offset = checks.real_number("offset", self.offset)
+        t_start = checks.real_number("t_start", self.t_start, what="seconds")
+        if isinstance(self.t_end, bool | np.bool_) or not isinstance(self.t_end, numbers.Real):
+            raise TypeError(f"t_end must be a number of seconds or inf; got {self.t_end!r}")
+        if not t_start < self.t_end:  # NaN fails too
             raise ValueError(f"t_start must be < t_end; got {self.t_start} and {self.t_end}")
         h.setflags(write=False)
         object.__setattr__(self, "normal", h)
-        object.__setattr__(self, "offset", float(self.offset))
+        object.__setattr__(self, "offset", offset)
+        object.__setattr__(self, "t_start", t_start)
+        object.__setattr__(self, "t_end", float(self.t_end))
 
 
 class MpcStatus(enum.Enum):
