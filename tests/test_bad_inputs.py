@@ -484,6 +484,28 @@ def test_savers_reject_a_path_that_is_not_an_npz_file(
         assert (folder / "ok.NPZ").is_file(), name
 
 
+PRIMITIVE_CALLS = [
+    ("forcing strings", lambda p: p.forcing(["0.1", "0.2"]), TypeError, r"s \(phases\) must be an array of real numbers; got string"),
+    ("forcing nan", lambda p: p.forcing([0.1, np.nan]), ValueError, r"s \(phases\) must be finite"),
+    ("forcing None", lambda p: p.forcing(None), TypeError, r"s \(phases\) must be an array of real numbers; got NoneType"),
+    ("reproduce d string", lambda p: p.reproduce("0"), TypeError, r"d must be an integer >= 0; got str"),
+    ("reproduce d negative", lambda p: p.reproduce(-1), ValueError, r"d must be an integer >= 0; got -1"),
+    ("reproduce d too large", lambda p: p.reproduce(2), ValueError, r"index d=2 out of range \[0, 2\)"),
+    ("reproduce n_samples 0", lambda p: p.reproduce(0, n_samples=0), ValueError, r"n_samples must be an integer >= 1"),
+    ("reproduce times complex", lambda p: p.reproduce(0, times=[0.0, 1j]), TypeError, r"times must be an array of real"),
+    ("simulate t_end 0", lambda p: p.simulate_references(0.0), ValueError, r"t_end must be a finite number > 0 \(phase\)"),
+    ("simulate step negative", lambda p: p.simulate_references(1.0, step=-1e-3), ValueError, r"step must be a finite number > 0"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("call", "kind", "match"), [c[1:] for c in PRIMITIVE_CALLS], ids=[c[0] for c in PRIMITIVE_CALLS]
+)
+def test_primitive_set_calls(prims, call, kind, match):
+    """Before: reproduce(-1) indexed from the end, forcing('0.1') parsed, forcing(NaN) gave NaN."""
+    _raises(lambda: call(prims), kind, match)
+
+
 def _prims_kwargs(prims, **changes):
     names = ("centers", "widths", "weights", "initial_states", "durations", "goals", "dof_names")
     return {**{k: getattr(prims, k) for k in names}, "config": prims.config, **changes}

@@ -205,8 +205,14 @@ class PrimitiveSet:
         )
 
     def forcing(self, s: np.ndarray) -> np.ndarray:
-        """Forcing terms u_fd(s) of all F x D systems, shape (S..., F, D)."""
-        s = np.asarray(s, dtype=float)
+        """Forcing terms u_fd(s) of all F x D systems, shape (S..., F, D).
+
+        Raises:
+            TypeError: If ``s`` holds other than real numbers.
+            ValueError: If ``s`` is not finite.
+        """
+        if not (type(s) is np.ndarray and s.dtype == np.float64 and np.all(np.isfinite(s))):
+            s = checks.real_array("s (phases)", s)
         psi = gaussian_basis(s[..., None], self.centers, self.widths)  # (S..., F, N)
         return np.einsum("...fn,fdn->...fd", psi, self.weights)
 
@@ -228,8 +234,10 @@ class PrimitiveSet:
         Returns:
             ``(s, x)``: phases (S,) and states (S, F, D', 2) in normalised time.
         """
+        t_end = checks.real_number("t_end", t_end, minimum=0.0, strict=True, what="phase")
         if step is None:
             step = min(1e-3, float(self.widths.min()) / 4)
+        step = checks.real_number("step", step, minimum=0.0, strict=True, what="phase")
         index = slice(None) if demos is None else demos
         weights = self.weights[:, index]
         x0 = self.initial_states[:, index]
@@ -255,10 +263,14 @@ class PrimitiveSet:
         Returns:
             The trajectory in the original units (goal added back) and time scale.
         """
-        if not 0 <= d < self.n_demos:
+        d = checks.integer("d", d, minimum=0)
+        if not d < self.n_demos:
             raise ValueError(f"demonstration index d={d} out of range [0, {self.n_demos})")
         T = float(self.durations[d])
-        times = np.linspace(0.0, T, n_samples) if times is None else np.asarray(times, dtype=float)
+        if times is None:
+            times = np.linspace(0.0, T, checks.integer("n_samples", n_samples, minimum=1))
+        else:
+            times = checks.real_array("times", times)
         if times.ndim != 1 or np.any(times < 0):
             raise ValueError("times must be a 1-D array of non-negative seconds")
         t_end = max(1.0, float(times.max()) / T) if times.size else 1.0
