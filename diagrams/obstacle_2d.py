@@ -33,6 +33,7 @@ from pydrake.systems.framework import Context, DiagramBuilder
 from drake_dmp.demonstrations.recordings import DemonstrationSet
 from drake_dmp.demonstrations.synthetic import minimum_jerk
 from drake_dmp.learning.learn import learn
+from drake_dmp.model import checks
 from drake_dmp.model.primitives import PrimitiveSet
 from drake_dmp.online.mpc import DmpMpc, MpcStatus, MpcStep, StateConstraint
 from drake_dmp.online.mpc.scenarios import family_primitives
@@ -184,6 +185,10 @@ def build_generalized_diagram(
     return GeneralizedDiagram(builder.Build(), canonical, bank, dmp, projector)
 
 
+def _t_end(t_end) -> float:
+    return checks.real_number("t_end", t_end, minimum=0, what="seconds")
+
+
 def _start_simulator(diagram, dmp: GeneralizedDmp, q0, qd0):
     """An initialised Simulator of ``diagram`` with ``dmp`` started at ``(q0, qd0)``.
 
@@ -194,8 +199,8 @@ def _start_simulator(diagram, dmp: GeneralizedDmp, q0, qd0):
     root = sim.get_mutable_context()
     ctx = dmp.GetMyMutableContextFromRoot(root)
     F = dmp.n_dofs
-    q0 = np.asarray(q0, dtype=float).reshape(F)
-    qd0 = np.zeros(F) if qd0 is None else np.asarray(qd0, dtype=float).reshape(F)
+    q0 = checks.real_array("q0", q0, shape=(F,))
+    qd0 = np.zeros(F) if qd0 is None else checks.real_array("qd0", qd0, shape=(F,))
     dmp.set_state(ctx, q0, qd0)
     sim.Initialize()
     return sim, root, ctx, q0, qd0
@@ -215,7 +220,7 @@ def simulate_generalized(
     F = gd.dmp.n_dofs
     pctx = gd.projector.GetMyContextFromRoot(root)
     push_at = {round(p.time / DT): p for p in pushes}
-    K = round(t_end / gd.bank.references.dt)
+    K = round(_t_end(t_end) / gd.bank.references.dt)
     X = np.empty((K + 1, F, 2))
     ms = np.empty(K + 1)
     for k in range(K + 1):
@@ -329,7 +334,10 @@ def build_mpc_diagram(
             (Table 3 defaults otherwise).
     """
     builder = DiagramBuilder()
-    tau = primitives.duration if duration is None else float(duration)
+    if duration is None:
+        tau = primitives.duration
+    else:
+        tau = checks.real_number("duration", duration, minimum=0, strict=True, what="seconds")
     canonical = builder.AddSystem(CanonicalSystem(duration=tau))
     bank = builder.AddSystem(DmpBank(primitives, dt=dt, duration=tau, horizon=horizon))
     builder.Connect(canonical.get_phase_output_port(), bank.get_phase_input_port())
@@ -341,7 +349,7 @@ def build_mpc_diagram(
         )
         core = {"n_extra_constraints": len(obstacles)}
     else:
-        core = {"obstacles": tuple(obstacles), "obstacle_margin": margin}
+        core = {"obstacles": obstacles, "obstacle_margin": margin}  # (DmpMpc checks them)
     mpc = DmpMpc(
         primitives, dt=dt, horizon=horizon, references=bank.references,
         constraints=constraints, **core, **mpc_options,
@@ -371,7 +379,7 @@ def simulate_mpc(
     cctx = md.controller.GetMyContextFromRoot(root)
     F = md.dmp.n_dofs
     dt = md.bank.references.dt
-    K = round(t_end / dt)
+    K = round(_t_end(t_end) / dt)
     snaps = {round(t / dt): t for t in snapshot_times}
     X = np.empty((K + 1, F, 2))
     ms = np.zeros(K + 1)

@@ -872,6 +872,39 @@ def test_obstacle_calls(call, kind, match):
     _raises(call, kind, match)
 
 
+def _diagram(**options):
+    from drake_dmp.diagrams.obstacle_2d import build_mpc_diagram, planar_primitives
+
+    return build_mpc_diagram(planar_primitives(), **{"horizon": 5, **options})
+
+
+def _simulate(q0, qd0=None, t_end=0.05):
+    from drake_dmp.diagrams.obstacle_2d import simulate_mpc
+
+    return simulate_mpc(_diagram(), q0, qd0, t_end=t_end)
+
+
+DIAGRAM_CALLS = [
+    ("build duration string", lambda: _diagram(duration="1"), TypeError, r"duration must be a finite number > 0 \(seconds\); got str"),
+    ("build duration 0", lambda: _diagram(duration=0.0), ValueError, r"duration must be a finite number > 0"),
+    ("build one obstacle", lambda: _diagram(obstacles=Polytope.box([0, 0], [0.1, 0.1])), TypeError,
+     r"obstacles must be a sequence of Polytope; got one Polytope"),
+    ("simulate q0 strings", lambda: _simulate(["0", "0"]), TypeError, r"q0 must be an array of real numbers; got string"),
+    ("simulate q0 shape", lambda: _simulate(np.zeros(3)), ValueError, r"q0 must have shape \(2,\); got shape \(3,\)"),
+    ("simulate qd0 nan", lambda: _simulate(np.zeros(2), [np.nan, 0.0]), ValueError, r"qd0 must be finite"),
+    ("simulate t_end string", lambda: _simulate(np.zeros(2), t_end="1"), TypeError, r"t_end must be a finite number >= 0 \(seconds\); got str"),
+    ("simulate t_end negative", lambda: _simulate(np.zeros(2), t_end=-1.0), ValueError, r"t_end must be a finite number >= 0"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("call", "kind", "match"), [c[1:] for c in DIAGRAM_CALLS], ids=[c[0] for c in DIAGRAM_CALLS]
+)
+def test_mpc_diagram_calls(call, kind, match):
+    """Before: duration '1' parsed, a lone Polytope 'not iterable', t_end '1' numpy's TypeError."""
+    _raises(call, kind, match)
+
+
 def _trajectory(T=3, positions=(3, 2), velocities=(3, 2), times=None, dof_names=()):
     from drake_dmp import Trajectory
 

@@ -60,8 +60,8 @@ class CanonicalSystem(LeafSystem):
 
     def set_duration(self, context, duration: float) -> None:
         """Store τ (s, > 0) in ``context``."""
-        duration = float(duration)
-        if not (np.isfinite(duration) and duration > 0):
+        duration = checks.real_number("duration", duration, what="seconds")  # a number at all
+        if not duration > 0:
             raise ValueError(f"duration must be a positive number of seconds; got {duration}")
         context.get_mutable_numeric_parameter(self._tau_index).SetAtIndex(0, duration)
 
