@@ -104,3 +104,87 @@ def test_ray_cast_depends_on_the_direction_not_the_speed(scale):
             assert scaled.xi * scale == pytest.approx(base.xi, rel=1e-9, abs=1e-12)
             np.testing.assert_allclose(scaled.point, base.point, atol=1e-9)
     assert hits >= 20
+
+
+def test_segment_depth_at_the_crossing_of_adjacent_faces():
+    """From (-0.1, 0.8) to (0.3, 1.2) across the unit box's top-left corner: the depth
+    min(x, 1 - y) = min(-0.1 + 0.4 s, 0.2 - 0.4 s) peaks at s = 3/8 with 0.05, where the
+    left and top faces (adjacent) cross; the samples themselves are outside."""
+    from drake_dmp.online.obstacles import sample_depths, segment_depths
+
+    box = Polytope.box([0.0, 0.0], [1.0, 1.0])
+    positions = np.array([[-0.1, 0.8], [0.3, 1.2]])
+    assert np.all(sample_depths(box, positions, np.zeros(2)) < 0)
+    np.testing.assert_allclose(segment_depths(box, positions, np.zeros(2)), [0.05], atol=1e-15)
+    # the same in a moving box's frame: the box moves up by 0.4 over the segment, so the
+    # relative motion is along x only (y stays 0.8, depth min(x, 0.2) with x to 0.3: 0.2)
+    moving = Polytope.box([0.0, 0.0], [1.0, 1.0], velocity=[0.0, 0.4])
+    np.testing.assert_allclose(segment_depths(moving, positions, np.array([0.0, 1.0])), [0.2])
+    # an asymmetric polygon (a box's opposite faces mirror each other's crossings): every
+    # corner crossed, against dense sampling of the segment (error <= slope x 1e-6)
+    ob = Polytope.from_vertices_2d([[0.0, 0.0], [1.0, 0.1], [0.8, 0.9], [0.1, 0.7]])
+    s = np.linspace(0.0, 1.0, 1_000_001)
+    corners = (([-0.2, 0.5], [0.5, -0.2]), ([0.9, -0.1], [1.1, 0.6]), ([0.6, 1.1], [1.0, 0.5]))
+    for start, end in corners:
+        seg = np.array([start, end])
+        dense = sample_depths(ob, (1 - s)[:, None] * seg[0] + s[:, None] * seg[1], np.zeros(s.size))
+        exact = segment_depths(ob, seg, np.zeros(2))[0]
+        assert dense.max() > 0  # the segment cuts the corner
+        assert exact == pytest.approx(dense.max(), abs=1e-5)
+        assert exact >= dense.max() - 1e-15
+
+
+def test_ray_along_a_face_line_touches_the_edge_as_in_lp16():
+    """Along the top edge's line y = 1 from (-1, 1): LP (16) is feasible at ξ = 1 (the edge)."""
+    box = Polytope.box([0.0, 0.0], [1.0, 1.0])
+    q, qdot = np.array([-1.0, 1.0]), np.array([1.0, 0.0])
+    assert _lp16(box, q, qdot) == pytest.approx(1.0)
+    hit = ray_cast(box, q, qdot)
+    assert hit is not None
+    assert hit.xi == pytest.approx(1.0)
+    assert not hit.start_inside
+
+
+def test_points_on_the_boundary_and_inside():
+    box = Polytope.box([0.0, 0.0], [1.0, 1.0])
+    assert box.contains([1.0, 0.5])  # closed set, tol = 0
+    assert not box.contains([1.0 + 1e-12, 0.5])
+    for q in ([0.3, 0.6], [1.0, 0.5], [0.0, 0.0]):  # inside or on it: the point itself
+        np.testing.assert_array_equal(box.closest_point(q), q)
+    np.testing.assert_allclose(box.closest_point([2.0, 3.0]), [1.0, 1.0], atol=1e-12)
+
+
+def test_polytope_arrays_are_read_only():
+    box = Polytope.box([0.0, 0.0], [1.0, 1.0], velocity=[0.1, 0.0])
+    for ob in (box, box.at_time(0.5)):
+        for a in (ob.normals, ob.offsets, ob.velocity):
+            with pytest.raises(ValueError, match="read-only"):
+                a[0] = 7.0
+
+
+def test_polytope_construction_boundaries():
+    with pytest.raises(ValueError, match="normals and offsets must be finite"):
+        Polytope(np.eye(2), [1.0, np.nan])  # only an offset is NaN
+    with pytest.raises(ValueError, match=r"normals must be non-zero; got zero rows \[1\]"):
+        Polytope(np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]]), np.ones(3))
+    with pytest.raises(ValueError, match=r"normals must have shape \(H, F\)"):
+        Polytope(np.zeros((0, 2)), np.zeros(0))
+    tri = Polytope.from_points(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]))  # F + 1 points
+    assert tri.contains([0.2, 0.2])
+    tet = Polytope.from_points(np.vstack([np.zeros(3), np.eye(3)]))
+    assert tet.contains([0.1, 0.1, 0.1])
+    assert not tet.contains([0.5, 0.5, 0.5])
+    with pytest.raises(ValueError, match=r"points must have shape \(K >= F \+ 1, F >= 2\)"):
+        Polytope.from_points(np.eye(3))  # F points only
+    with pytest.raises(ValueError, match="points must be finite"):
+        Polytope.from_points(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, np.inf]]))
+
+
+@pytest.mark.parametrize("indices", [[-1, 1], [0, 3], [1, 1], [0, 1, 2]])
+def test_embed_rejects_bad_indices(indices):
+    box = Polytope.box([0.0, 0.0], [1.0, 1.0])
+    with pytest.raises(ValueError, match=r"indices must be 2 distinct coordinates in \[0, 3\)"):
+        box.embed(3, indices)
+    lifted = box.embed(3, [2, 0])  # q[2] is the box's x, q[0] its y
+    assert lifted.contains([0.9, 100.0, 0.1])
+    assert not lifted.contains([0.1, 0.0, 1.5])
