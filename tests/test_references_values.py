@@ -83,3 +83,45 @@ def test_discrete_dynamics_are_read_only(primitives):
     for a in (table.A_d, table.B_d):
         with pytest.raises(ValueError, match="read-only"):
             a[0] = 0.0
+
+
+def test_default_window_is_one_step_and_stored_states_match_n_steps(primitives):
+    table = ReferenceTable(primitives, dt=0.01)
+    R, u = table.window(3)
+    assert R.shape == (1, 2, 3, 2)
+    assert u.shape == (1, 2, 3)
+    np.testing.assert_array_equal(R[0], table.states(3)[3])
+    assert table.states().shape[0] == table.n_steps + 1
+    assert table.inputs().shape[0] == table.n_steps
+
+
+@pytest.mark.parametrize(
+    ("call", "kind", "match"),
+    [
+        (lambda t: t.window(2.5, 3), ValueError, r"k must be an integer; got 2\.5"),
+        (lambda t: t.window("3", 3), TypeError, r"k must be an integer; got str"),
+        (lambda t: t.window(2, 1.5), ValueError, r"horizon must be an integer; got 1\.5"),
+        (lambda t: t.states(-1), ValueError, r"k_end must be a non-negative step index; got -1"),
+        (lambda t: t.inputs("5"), TypeError, r"k_end must be an integer; got str"),
+        (lambda t: t.reference_trajectory(3, 10), ValueError, r"d must be in \[0, 3\); got 3"),
+        (lambda t: t.reference_trajectory(-1, 10), ValueError, r"d must be an integer >= 0"),
+        (lambda t: t.reference_trajectory(0, 10, goal=[1j, 0.0]), TypeError, r"goal must be an"),
+        (lambda t: t.reference_trajectory(0, 10, goal=[0.0] * 3), ValueError, r"goal must have"),
+    ],
+)  # fmt: skip
+def test_index_and_goal_errors(primitives, call, kind, match):
+    """Before: window(2.5) truncated to step 2, window('3') parsed, d = -1 gave the last one."""
+    with pytest.raises(kind, match=match):
+        call(ReferenceTable(primitives, dt=0.01))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "kind", "match"),
+    [
+        ({"primitives": "p"}, TypeError, r"primitives must be a PrimitiveSet; got str"),
+        ({"duration": "1"}, TypeError, r"duration must be a finite number \(seconds\); got str"),
+    ],
+)
+def test_constructor_names_the_argument(primitives, kwargs, kind, match):
+    with pytest.raises(kind, match=match):
+        ReferenceTable(**{"primitives": primitives, "dt": 0.01, **kwargs})

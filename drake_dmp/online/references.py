@@ -139,15 +139,17 @@ class ReferenceTable:
         """Reference states for steps 0 .. k_end (default: all stored), (K+1, F, D, 2)."""
         if k_end is None:
             return self._states[: self.n_steps + 1]
-        self._extend(int(k_end))
-        return self._states[: int(k_end) + 1]
+        k_end = _index("k_end", k_end)
+        self._extend(k_end)
+        return self._states[: k_end + 1]
 
     def inputs(self, k_end: int | None = None) -> np.ndarray:
         """Forcing values for steps 0 .. k_end (default: all stored), (K+1, F, D)."""
         if k_end is None:
             return self._inputs
-        self._extend(int(k_end))
-        return self._inputs[: int(k_end) + 1]
+        k_end = _index("k_end", k_end)
+        self._extend(k_end)
+        return self._inputs[: k_end + 1]
 
     def window(self, k: int, horizon: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Reference states and forcing values for steps k .. k + horizon.
@@ -159,11 +161,12 @@ class ReferenceTable:
         Returns:
             ``(R, u)`` of shapes (P+1, F, D, 2) and (P+1, F, D) (read-only views).
         """
-        k, horizon = int(k), int(horizon)
-        if k < 0:
-            raise ValueError(f"k must be a non-negative step index; got {k}")
-        if horizon < 0:
-            raise ValueError(f"horizon must be >= 0; got {horizon}")
+        if type(k) is not int or k < 0:  # (the MPC's fast path passes plain ints)
+            k = _index("k", k)
+        if type(horizon) is not int or horizon < 0:
+            horizon = checks.integer("horizon", horizon)
+            if horizon < 0:
+                raise ValueError(f"horizon must be >= 0; got {horizon}")
         self._extend(k + horizon)
         return self._states[k : k + horizon + 1], self._inputs[k : k + horizon + 1]
 
@@ -177,16 +180,27 @@ class ReferenceTable:
         """
         from drake_dmp.model.primitives import Trajectory
 
-        if not 0 <= d < self.n_demos:
+        d = checks.integer("d", d, minimum=0)
+        if not d < self.n_demos:
             raise ValueError(f"d must be in [0, {self.n_demos}); got {d}")
+        k_end = _index("k_end", k_end)
         x = self.states(k_end)[:, :, d, :]
-        g = self.primitives.goal if goal is None else np.asarray(goal, dtype=float)
+        F = self.primitives.n_dofs
+        g = self.primitives.goal if goal is None else checks.real_array("goal", goal, shape=(F,))
         return Trajectory(
             times=np.arange(k_end + 1) * self.dt,
             positions=x[..., 0] + g,
             velocities=x[..., 1].copy(),
             dof_names=self.primitives.dof_names,
         )
+
+
+def _index(name: str, value) -> int:
+    """A step index: an integer >= 0 (an integral float too), named in the error."""
+    value = checks.integer(name, value)  # a string, a fraction, None: named TypeError/ValueError
+    if value < 0:
+        raise ValueError(f"{name} must be a non-negative step index; got {value}")
+    return value
 
 
 def reference_window(
