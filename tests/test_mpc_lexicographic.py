@@ -36,22 +36,11 @@ CASES = {
         ]
     },
 }
-# measured on 3abc881 (issue 12), the path each step took found by instrumenting solve_soft:
-# - split, condensed: stage 2 runs, but with each row relaxed by the LP's own (vertex) slack,
-#   not Σ t ≤ V*: q_x jumps between 0.2 and 0.3 at up to 30 units/s, λ̃ = -433;
-# - split, sparse backends: those relaxed rows pin q_x to a point, the sparse solve misses
-#   the 1e-6 check, and the quadratic-penalty soft QP splits by the penalty (0.79 units/s off);
-# - unique, OSQP (also under mathprog): the relaxed QP is not accurate to 1e-6 either, so
-#   the penalty QP breaks the row 9e-5 more than needed (2e-3 off in the states).
-KNOWN = {
-    ("unique", "osqp"): "OSQP's relaxed QP fails the 1e-6 check: penalty QP, 2e-3 off",
-    ("unique", "mathprog"): "OSQP's relaxed QP fails the 1e-6 check: penalty QP, 2e-3 off",
-    ("split", "condensed"): "rows relaxed by the LP's vertex slacks, not by Σ t ≤ V*",
-    **{
-        ("split", b): "relaxed rows pin q_x; the sparse solve fails, the penalty QP splits"
-        for b in BACKENDS[1:]
-    },
-}
+# Known failures (strict xfail): none. Until issue 8's fix, stage 2 relaxed each row by
+# the LP's vertex slack instead of imposing Σ t ≤ V* ('split': q_x jumped between 0.2 and
+# 0.3; the sparse backends' relaxed QP missed the 1e-6 check and the penalty QP split by
+# the penalty; 'unique' on OSQP broke the row 9e-5 more than needed).
+KNOWN: dict[tuple[str, str], str] = {}
 
 
 @pytest.fixture(scope="module")

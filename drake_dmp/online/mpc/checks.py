@@ -136,11 +136,14 @@ def clip_weights(G: np.ndarray, D: int) -> np.ndarray:
 
 
 def minimal_violation(spec: MpcSpec, xs, u, Hc, Ec, act):
-    """Least L1 violation of the rows and position limits: ``(t_rows (P, C), t_pos (F, P))``.
+    """Least L1 violation of the rows and position limits: ``(t_rows, t_pos, V*, Γ)``.
 
     An LP (HiGHS) over the plan Γ with ``1ᵀλ = 1``, ``λ ≥ 0`` and the velocity limits hard
     (always feasible: λ̃ is free) and a slack ``t ≥ 0`` on every active unit-normal row
-    and every finite position limit, minimising ``Σ t``. Returns None if the LP fails.
+    and every finite position limit (each side), minimising ``Σ t``. Returns None if the
+    LP fails; else the slacks of the rows (P, C), the larger slack of the two sides of each
+    position limit (F, P), the optimum ``V* = Σ t`` and the LP's plan Γ (F, P+1, D+1)
+    (a plan that breaks the rows by V* in total, not optimal for the MPC objective).
     """
     F, D, P = spec.F, spec.D, spec.P
     D1, ng = D + 1, (P + 1) * (D + 1)
@@ -213,7 +216,8 @@ def minimal_violation(spec: MpcSpec, xs, u, Hc, Ec, act):
     if lim is not None:
         tp = t[n_rows:].reshape(F, 2, P)
         t_pos = tp.max(axis=1)
-    return t_rows, t_pos
+    G = res.x[: F * ng].reshape(F, P + 1, D1)
+    return t_rows, t_pos, float(max(res.fun, 0.0)), G
 
 
 def goal_progress(best, k: int, xs: np.ndarray, eps: float):

@@ -101,7 +101,7 @@ from drake_dmp.model.primitives import PrimitiveSet, Trajectory
 from drake_dmp.online.mpc.checks import goal_progress, is_blocked
 from drake_dmp.online.mpc.condensed import CondensedFormulation
 from drake_dmp.online.mpc.faces import cast_faces, face_rows, recheck_faces
-from drake_dmp.online.mpc.fallbacks import fallback, verified
+from drake_dmp.online.mpc.fallbacks import RobustSolve, fallback, verified
 from drake_dmp.online.mpc.sparse import SparseFormulation
 from drake_dmp.online.mpc.types import (
     CONDENSED,
@@ -120,6 +120,9 @@ from drake_dmp.online.obstacles import Polytope, checked_obstacles
 from drake_dmp.online.projector import DEFAULT_KAPPA, check_weight_matrix
 from drake_dmp.online.qp import QpStatus
 from drake_dmp.online.references import ReferenceTable
+
+#: Backends of the robust re-solve (``robust_backend``).
+QP_BACKENDS = ("daqp", "osqp", "mathprog", "clarabel")
 
 logger = logging.getLogger(__name__)
 
@@ -162,6 +165,10 @@ class DmpMpc:
             is binding (within 1e-4) and the state is not within ``10 blocked_progress``
             of the goal.
         blocked_progress: See ``blocked_time`` (task units).
+        robust_backend: With the condensed formulation, the backend of the sparse
+            formulation that re-solves a hard QP DAQP did not solve, before any fallback
+            (:class:`~drake_dmp.online.mpc.fallbacks.RobustSolve`; default ``"clarabel"``,
+            through Drake, imported on the first such step; None: off).
     """
 
     def __init__(
@@ -191,6 +198,7 @@ class DmpMpc:
         obstacle_margin: float = 0.0,
         blocked_time: float = 0.3,
         blocked_progress: float = 1e-3,
+        robust_backend: str | None = "clarabel",
     ) -> None:
         checks.instance("primitives", primitives, PrimitiveSet)
         F, D = primitives.n_dofs, primitives.n_demos
@@ -265,8 +273,17 @@ class DmpMpc:
         options = dict(backend_options or {})
         if formulation == CONDENSED:
             self._formulation = CondensedFormulation(self.spec, **options)
+            if robust_backend is not None and robust_backend not in QP_BACKENDS:
+                raise ValueError(
+                    f"robust_backend must be None or one of {QP_BACKENDS}; got {robust_backend!r}"
+                )
+            self._robust = (
+                None if robust_backend is None else RobustSolve(self.spec, robust_backend)
+            )
         else:
+            self._robust = None
             self._formulation = SparseFormulation(self.spec, backend, options)
+        self._lex = None  # _lexicographic()
         self.reset()
 
     # -- public -----------------------------------------------------------------------
@@ -363,23 +380,13 @@ class DmpMpc:
                 for p in range(1, self.P + 1):
                     self._cast(k + p, X[:, p - 1], faces)
         Hc, Ec, act = self._constraints(k, extra, faces)
-        ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
-        clock.solved(ms, self._formulation.unpack_ms)
+        ok, qp_status, raw, G, X = self._hard(clock, k, xs, R, u, Hc, Ec, act, ws)
         breaches = ()
-        if ok:
-            ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
-            if not ok:
-                qp_status, raw = QpStatus.SOLVED_INACCURATE, why
         for _ in range(2 if self.obstacles and self.recheck else 0):  # faces.py
             if not (ok and recheck_faces(self.obstacles, self.goal, self.dt, k, x, X, faces)):
                 break
             Hc, Ec, act = self._constraints(k, extra, faces)
-            ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
-            clock.solved(ms, self._formulation.unpack_ms)
-            if ok:
-                ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
-                if not ok:
-                    qp_status, raw = QpStatus.SOLVED_INACCURATE, why
+            ok, qp_status, raw, G, X = self._hard(clock, k, xs, R, u, Hc, Ec, act, ws)
         if ok:
             status = MpcStatus.SOLVED
             plan = (k, G, X, True)
@@ -520,9 +527,39 @@ class DmpMpc:
         x[:, 0] += self.goal
         cast_faces(self.obstacles, t_index, self.dt, x, self.goal, faces)
 
+    def _hard(self, clock, k, xs, R, u, Hc, Ec, act, ws):
+        """The hard QP, verified, re-solved robustly if not solved: ``(ok, status, raw, Γ, X)``."""
+        ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
+        clock.solved(ms, self._formulation.unpack_ms)
+        if ok:
+            ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
+            if not ok:
+                qp_status, raw = QpStatus.SOLVED_INACCURATE, why
+        if not ok and self._robust is not None:  # fallbacks.RobustSolve
+            again = self._robust.solve(k, xs, R, u, Hc, Ec, act)
+            if again is not None:
+                clock.solved(again[5])
+                if again[0]:
+                    return again[:5]
+                raw = f"{raw}; {again[2]}"
+        return ok, qp_status, raw, G, X
+
     def _verified(self, k, xs, u, Hc, Ec, act, G, X):
         return verified(self.spec, self.formulation == CONDENSED, k, xs, u, Hc, Ec, act, G, X)
 
     def _fallback(self, plan, k, xs, R, u, Hc, Ec, act, why):
         exact = self.formulation == CONDENSED
-        return fallback(self.spec, self._formulation, exact, plan, k, xs, R, u, Hc, Ec, act, why)
+        return fallback(
+            self.spec, self._formulation, exact, plan, k, xs, R, u, Hc, Ec, act, why,
+            robust=self._robust, condensed=self._lexicographic(),
+        )  # fmt: skip
+
+    def _lexicographic(self):
+        """The condensed formulation for stage 2 of the fallback (made on the first use)."""
+        if self._lex is None:
+            self._lex = (
+                self._formulation
+                if self.formulation == CONDENSED
+                else CondensedFormulation(self.spec, fast_kernel=False)
+            )
+        return self._lex

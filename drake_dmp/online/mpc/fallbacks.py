@@ -6,14 +6,25 @@ not, :func:`fallback` tries, in this order:
 
 1. the previous hard-constrained plan shifted by the steps since it was made (at most P),
    if it meets this step's rows from this state;
-2. the softened QP, lexicographic: the least total violation first
-   (:func:`~drake_dmp.online.mpc.checks.minimal_violation`, an LP), then the QP with the
-   rows relaxed by exactly that much, so keeping a row is never traded against ν or κ; when
-   a position limit must be broken, or that fails, the formulation's quadratic-penalty
-   soft QP;
+2. the softened QP, lexicographic: the least total violation ``V*`` of the rows and
+   position limits first (:func:`~drake_dmp.online.mpc.checks.minimal_violation`, an LP),
+   then the MPC objective with ``Σ t ≤ V*`` (:mod:`~drake_dmp.online.mpc.lexicographic`;
+   when ``V* = 0`` first the hard QP relaxed by 1e-7), so keeping a row is never traded
+   against ν or κ; if that QP fails, the LP's own plan (it breaks the rows by V*); only
+   if the LP fails, the formulation's quadratic-penalty soft QP;
 3. the projector DS (8) (λ from (10), λ̃ = 0).
 
-Both functions are pure: they take the formulation and the step's data and return arrays.
+Before any fallback, a hard QP that the condensed formulation did not solve is re-solved
+by :class:`RobustSolve` (the sparse formulation on an interior-point backend, Clarabel by
+default): DAQP, a dual active-set method, reported feasible QPs infeasible when the plan
+needs a large λ̃ (issue 8: 15 steps of the 10k campaign, |λ̃*| 23-3,062, every one feasible
+by the minimal-violation LP and by an independent Clarabel solve), and no row scaling,
+Tikhonov value (up to 1e-3) or proximal setting of DAQP solved all of them: its working-set
+matrix ``A H⁻¹ Aᵀ`` spans more orders of magnitude (2ν on λ̃ against the 1e-7 Tikhonov
+term on λ, B̄-sized λ̃ coefficients) than its absolute tolerances allow. An interior-point
+method does not factor that matrix; its plan is verified like any other (1e-6).
+
+The functions are pure: they take the formulation and the step's data and return arrays.
 """
 
 from __future__ import annotations
@@ -31,8 +42,10 @@ from drake_dmp.online.mpc.checks import (
     plan_worst,
     rollout,
 )
+from drake_dmp.online.mpc.lexicographic import total_bound_step
 from drake_dmp.online.mpc.types import MpcSpec, MpcStatus
 from drake_dmp.online.projector import project
+from drake_dmp.online.qp import QpStatus
 
 logger = logging.getLogger(__name__)
 
@@ -68,7 +81,71 @@ def verified(spec: MpcSpec, states_exact: bool, k, xs, u, Hc, Ec, act, G, X):
     return True, clip_weights(G, spec.D), X, ""
 
 
-def fallback(spec: MpcSpec, formulation, states_exact: bool, plan, k, xs, R, u, Hc, Ec, act, why):
+#: Re-solves of :class:`RobustSolve` with the rows tightened by twice the last plan's
+#: violation, when that is at most TIGHTEN_MAX (interior-point accuracy, seen 1.6e-6 to
+#: 1.1e-5 on the campaign's ill-conditioned steps); the plan is verified on the real rows.
+TIGHTEN_TRIES = 2
+TIGHTEN_MAX = 1e-4
+
+
+class RobustSolve:
+    """The hard QP on the sparse formulation and ``backend``, for the steps DAQP failed.
+
+    Built on the first use (the backend may need pydrake: when it cannot be made, the
+    re-solve is off and :meth:`solve` returns None).
+    """
+
+    def __init__(self, spec: MpcSpec, backend: str | None) -> None:
+        self.spec, self.backend = spec, backend
+        self._formulation = None
+
+    def solve(self, k, xs, R, u, Hc, Ec, act):
+        """``(ok, status, raw, Γ, X, ms)`` of the verified re-solve, or None when off."""
+        if self.backend is None:
+            return None
+        if self._formulation is None:
+            from drake_dmp.online.mpc.sparse import SparseFormulation
+
+            try:
+                self._formulation = SparseFormulation(self.spec, self.backend, {})
+            except ImportError as err:  # e.g. no pydrake for "clarabel"
+                logger.warning(
+                    "robust re-solve off: backend %r unavailable (%s)", self.backend, err
+                )
+                self.backend = None
+                return None
+        norm = np.linalg.norm(Hc, axis=-1)
+        Et, ms = Ec, 0.0
+        for _ in range(1 + TIGHTEN_TRIES):
+            ok, st, raw, G, X, t = self._formulation.solve(xs, R, u, Hc, Et, act, {})
+            ms += t
+            if not ok:
+                break
+            worst = plan_worst(self.spec, Hc, Ec, act, G, rollout(self.spec, xs, u, G))
+            ok, G, X, why = verified(self.spec, False, k, xs, u, Hc, Ec, act, G, X)
+            if ok:
+                break
+            st, raw = QpStatus.SOLVED_INACCURATE, why
+            if not worst <= TIGHTEN_MAX:  # NaN or far off: not a matter of accuracy
+                break
+            # an interior-point plan a little off its rows: the rows tightened by twice that
+            Et = Ec + np.where(act, 2.0 * worst * norm, 0.0)
+        return ok, st, f"{self.backend}: {raw}", G, X, ms
+
+
+def _within(spec, k, Hc, Ec, act, G, X, v_star) -> bool:
+    """Whether plan G breaks only rows and position limits, by at most ``V*`` in total."""
+    breaches = plan_breaches(spec, k, Hc, Ec, act, G, X)[1]
+    if any(b.kind not in ("row", "position_limit") for b in breaches):
+        return False
+    return sum(b.amount for b in breaches) <= v_star + SOLVED_TOL
+
+
+def fallback(
+    spec: MpcSpec, formulation, states_exact: bool, plan, k, xs, R, u, Hc, Ec, act, why,
+    robust: RobustSolve | None = None,
+    condensed=None,
+):  # fmt: skip
     """Fallbacks (1)-(3) (module docstring): ``(Γ, X, status, plan to remember, ms, breaches)``.
 
     Args:
@@ -84,6 +161,10 @@ def fallback(spec: MpcSpec, formulation, states_exact: bool, plan, k, xs, R, u, 
         Ec: Slot offsets (P, C), shifted coordinates.
         act: Active slots (P, C).
         why: Why the hard QP was not solved (for the log).
+        robust: The :class:`RobustSolve` of the controller: it re-solves the relaxed QP
+            of (2) when ``formulation`` does not solve it.
+        condensed: A :class:`~drake_dmp.online.mpc.condensed.CondensedFormulation` of the
+            spec for stage 2 of (2) (:mod:`~drake_dmp.online.mpc.lexicographic`).
     """
     t0 = time.perf_counter()
     P, D = spec.P, spec.D
@@ -97,12 +178,28 @@ def fallback(spec: MpcSpec, formulation, states_exact: bool, plan, k, xs, R, u, 
             return G, X, MpcStatus.FALLBACK_SHIFTED, plan, 0.0, ()
     ok = False
     mv = minimal_violation(spec, xs, u, Hc, Ec, act)
-    if mv is not None and not np.any(mv[1] > 0.0):
-        norm = np.linalg.norm(Hc, axis=-1)
-        Ec2 = Ec - np.where(act, (mv[0] + SOLVED_TOL / 10) * norm, 0.0)
-        ok, _st, _raw, G, X, _ms = formulation.solve(xs, R, u, Hc, Ec2, act, {})
-        if ok:
-            ok, G, X, _why = verified(spec, states_exact, k, xs, u, Hc, Ec2, act, G, X)
+    if mv is not None:
+        _t_rows, _t_pos, v_star, G_lp = mv
+        if v_star <= SOLVED_TOL / 10:  # the hard QP is feasible: solve it relaxed by 1e-7
+            norm = np.linalg.norm(Hc, axis=-1)
+            Ec2 = Ec - np.where(act, SOLVED_TOL / 10 * norm, 0.0)
+            ok, _st, _raw, G, X, _ms = formulation.solve(xs, R, u, Hc, Ec2, act, {})
+            if ok:
+                ok, G, X, _why = verified(spec, states_exact, k, xs, u, Hc, Ec2, act, G, X)
+            if not ok and robust is not None:
+                again = robust.solve(k, xs, R, u, Hc, Ec2, act)
+                if again is not None and again[0]:
+                    ok, G, X = True, again[3], again[4]
+        if not ok and condensed is not None:  # stage 2: Σ t ≤ V*
+            out = total_bound_step(condensed, xs, R, u, Hc, Ec, act, v_star)
+            if out is not None:
+                G, X = out
+                X = rollout(spec, xs, u, G)
+                ok = _within(spec, k, Hc, Ec, act, G, X, v_star)
+        if not ok:  # the LP's own plan: the least violation, not the best objective
+            G = clip_weights(G_lp, D)
+            X = rollout(spec, xs, u, G)
+            ok = _within(spec, k, Hc, Ec, act, G, X, v_star)
     if not ok:
         ok, G, X, _ms = formulation.solve_soft(xs, R, u, Hc, Ec, act)
         if ok and not states_exact:
