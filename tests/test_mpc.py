@@ -195,8 +195,11 @@ def test_infeasible_rows_break_least_and_report_it(primitives):
 
 
 def test_failed_solve_uses_shifted_plan(primitives, monkeypatch):
-    """A numerical failure on a feasible QP: the previous plan, which still meets the rows."""
-    mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL)
+    """A numerical failure on a feasible QP: the previous plan, which still meets the rows.
+
+    (Without the robust re-solve, which would solve this step: see the next test.)
+    """
+    mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, robust_backend=None)
     first = mpc.step(0, start_state(primitives, 0))
     solve = mpc._formulation.solve
 
@@ -209,6 +212,29 @@ def test_failed_solve_uses_shifted_plan(primitives, monkeypatch):
     assert bad.status is MpcStatus.FALLBACK_SHIFTED
     np.testing.assert_allclose(bad.plan[0], first.plan[1])
     np.testing.assert_allclose(bad.next_state, first.predicted_states[1], atol=1e-9)
+
+
+def test_failed_condensed_solve_is_re_solved_robustly(primitives, monkeypatch):
+    """A step DAQP does not solve is re-solved on Clarabel (sparse): SOLVED, the same plan."""
+    mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL)
+    first = mpc.step(0, start_state(primitives, 0))
+    want = mpc.step_from_memory(mpc.memory, 1, first.next_state)[0]
+    solve = mpc._formulation.solve
+
+    def failing(*args):
+        _ok, _st, _raw, G, X, ms = solve(*args)
+        return False, QpStatus.INFEASIBLE, "made to fail", G, X, ms
+
+    monkeypatch.setattr(mpc._formulation, "solve", failing)
+    got = mpc.step(1, first.next_state)
+    assert got.status is MpcStatus.SOLVED
+    np.testing.assert_allclose(got.next_state, want.next_state, atol=1e-6)
+    np.testing.assert_allclose(got.predicted_states, want.predicted_states, atol=1e-5)
+
+
+def test_robust_backend_is_checked(primitives):
+    with pytest.raises(ValueError, match="robust_backend must be None or one of"):
+        DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, robust_backend="cvxopt")
 
 
 @pytest.mark.parametrize("backend", ["daqp", "osqp", "mathprog"])

@@ -5,12 +5,13 @@ and Clarabel) is compared with :func:`mpc_reference.reference_step`, the QP writ
 the paper in the test and solved by Drake's Clarabel plus an exact active-set refinement,
 over the options a user sets: a non-identity H, κ = 1e-2 (large enough for its sign to
 matter), ν, the smoothing ρ, a duration other than the primitives', constraints active
-for part of the window, joint limits, a coupling row, and the softened fallback QP.
+for part of the window, joint limits, a coupling row, and the softened fallback
+(against :func:`mpc_reference.reference_lexicographic_step`).
 """
 
 import numpy as np
 import pytest
-from mpc_reference import reference_step
+from mpc_reference import reference_lexicographic_step, reference_step
 from planar import GOAL, make_mpc
 
 from drake_dmp.online.mpc import DmpMpc, MpcStatus, StateConstraint
@@ -107,8 +108,9 @@ def test_cases_exercise_their_option(primitives, references):
     assert q[5:].max() > 0.52
 
 
-SOFT = {  # q_y <= 0.5 from q_y = 0.512 at 0.5/s: a position limit must be broken for two
-    # steps, so the fallback is the quadratic-penalty soft QP (rows only: lexicographic)
+SOFT = {  # q_y <= 0.5 from q_y = 0.512 at 0.5/s: a position limit must be broken for three
+    # steps; the fallback is lexicographic for the limits as for the rows (issue 8: before, the
+    # quadratic-penalty soft QP, which traded the limit against ν λ̃²)
     "position_limits": [[-np.inf, np.inf], [-np.inf, 0.5]],
     "velocity_limits": [3.0, 0.5],
 }
@@ -121,7 +123,9 @@ def test_softened_fallback_matches_independent_qp(primitives, state, backend):
     mpc = make_mpc(backend, primitives, **options)
     step, _ = mpc.step_from_memory(mpc.initial_memory(), K, x)
     assert step.status is MpcStatus.FALLBACK_SOFT
-    ref = reference_step(mpc, K, x, soft=True)
+    v_star, ref = reference_lexicographic_step(mpc, K, x)
+    assert all(b.kind == "position_limit" for b in step.breaches)
+    assert sum(b.amount for b in step.breaches) <= v_star + 1e-6
     q_y = step.predicted_states[:, 1, 0]
     assert q_y[0] > 0.5 + 1e-3  # the constraint cannot hold at once ...
     assert q_y[3:9].max() < 0.5 + 1e-4  # ... and holds (to its slack) once it can

@@ -50,12 +50,13 @@ def test_false_infeasible_fallback_keeps_the_constraint(monkeypatch):
     """A feasible step whose QP "fails": the softened step keeps every row (lexicographic).
 
     The old quadratic slack penalty (1e6 t²) was cheaper than ν λ̃² at the |λ̃| ≈ 1.1e3 that
-    seed 262 needs: it broke the face by 0.12.
+    seed 262 needs: it broke the face by 0.12. (The robust re-solve is off: it would solve
+    the step.)
     """
     prob = random_one_step(262)
     from drake_dmp.online.mpc.stress import problem_mpc
 
-    mpc = problem_mpc(prob)
+    mpc = problem_mpc(prob, robust_backend=None)
     solve = mpc._formulation.solve
     calls = []
 

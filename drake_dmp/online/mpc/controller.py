@@ -67,14 +67,17 @@ enters one, and the step is solved again (at most twice).
 Faults (never NaN, never an exception inside :meth:`DmpMpc.step`): a QP counts as solved
 only if its plan meets every imposed row, limit and ``1ᵀλ = 1, λ ≥ 0`` within 1e-6
 (:mod:`~drake_dmp.online.mpc.checks`, whatever the formulation or backend; otherwise
-SOLVED_INACCURATE and the fallbacks). They are, in this order, (1) the previous
-hard-constrained plan shifted by the steps since it was made (at most P), if it meets
-this step's rows from this state, (2) the softened QP, lexicographic: first the least
-total violation (an LP), then the QP with the rows relaxed by exactly that much, so
-keeping a row is never traded against ν λ̃² (velocity limits stay hard, which is always
-feasible since λ̃ is free; when a position limit must be broken, the quadratic slack
-penalty ``soft_penalty``); the step's ``breaches`` say which row it breaks by how much,
-(3) the projector DS (8) (λ from (10), λ̃ = 0). :class:`MpcStatus` reports which, and
+SOLVED_INACCURATE). A condensed QP that DAQP does not solve is first re-solved on the
+sparse formulation with ``robust_backend`` (Clarabel: DAQP called feasible QPs that need
+a large λ̃ infeasible; :mod:`~drake_dmp.online.mpc.fallbacks`). Then the fallbacks, in
+this order: (1) the previous hard-constrained plan shifted by the steps since it was made
+(at most P), if it meets this step's rows from this state, (2) the softened QP,
+lexicographic: first the least total violation ``V*`` of the rows and position limits
+(an LP), then the MPC objective with the total violation ``Σ t ≤ V*``, so keeping a row
+is never traded against ν λ̃² (velocity limits stay hard, which is always feasible since
+λ̃ is free; the quadratic slack penalty ``soft_penalty`` only if the LP fails); the step's
+``breaches`` say which row it breaks by how much, (3) the projector DS (8) (λ from (10),
+λ̃ = 0). :class:`MpcStatus` reports which, and
 BLOCKED a solved step that makes no progress toward the goal while a row binds.
 Everything a step leaves for the next that can change its result is an
 :class:`MpcMemory`.
@@ -152,7 +155,7 @@ class DmpMpc:
         n_extra_constraints: Slots per step for constraints passed to :meth:`step`.
         smoothing: ρ ≥ 0, see the module docstring.
         soft_penalty: Quadratic slack penalty of the softened fallback QP (used only when
-            a position limit must be broken; otherwise the fallback is lexicographic).
+            the minimal-violation LP fails; otherwise the fallback is lexicographic).
         references: A prebuilt table of ``primitives`` (its dt and duration are used).
         swept: Impose each obstacle face also on the sample before it (default): the
             segments between samples are clear, not only the samples (``False``: paper).

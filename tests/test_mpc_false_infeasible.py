@@ -1,0 +1,89 @@
+"""Hard MPC steps that the condensed DAQP path called infeasible although they are feasible.
+
+Recorded from the 10k 2-D campaign (``drake-dmp sweep obstacle_2d_10k``, issue 8): the
+first false-infeasible step of each trial that had one (trial id, step k), as the
+controller saw it: the state x (absolute) and the step's constraint rows (normals,
+absolute offsets, active mask; ``MpcStep.constraint_*``), in tests/data/false_infeasible.npz
+(written by replaying each trial to that step with ``robust_backend=None``). The MPC of a
+trial is rebuilt from its seed (the scenario only, no simulation); the reference window is
+the controller's table's.
+
+Each step needs a large auxiliary input (|λ̃*| 23-615): DAQP (dual active set) reports it
+infeasible or fails. The controller re-solves it (:class:`fallbacks.RobustSolve`, Clarabel
+on the sparse formulation) and must report it SOLVED, with a plan that meets every row by
+an independent roll-out, and (where the test's reference formulation, Clarabel + DAQP
+polish on the paper's equations, solves it) the same plan.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mpc_reference import reference_step
+
+from drake_dmp.campaign import example_config, load_config
+from drake_dmp.campaign.engine import trial_seed
+from drake_dmp.campaign.feasibility import hard_step_feasibility
+from drake_dmp.diagrams.obstacle_2d import build_mpc_diagram
+from drake_dmp.online.mpc.fallbacks import RobustSolve
+from drake_dmp.online.mpc.scenarios import sample_scenario
+
+DATA = np.load(Path(__file__).parent / "data" / "false_infeasible.npz")
+# (trial, k): whether tests/mpc_reference.py's reference solves it (its DAQP polish exits -2
+# on the two with |λ̃*| > 60)
+CASES = {(2046, 20): True, (5027, 41): True, (5989, 48): True, (9116, 27): False}
+# Clarabel stops with InsufficientProgress on this one (|λ̃*| = 64): still a fallback step
+RESIDUAL = {(9631, 42): "Clarabel InsufficientProgress; the fallback keeps the rows (LP plan)"}
+
+
+def _step(trial, k):
+    config = load_config(example_config("obstacle_2d_10k"))
+    scenario = sample_scenario(config.params, trial_seed(config.seed, trial))
+    mpc = build_mpc_diagram(
+        scenario.primitives, horizon=scenario.horizon, obstacles=scenario.polytopes(),
+        duration=scenario.duration,
+    ).mpc  # fmt: skip
+    x, Hc, Ec, act = (DATA[f"{trial}_{k}_{n}"] for n in ("x", "Hc", "Ec", "act"))
+    return mpc, x, Hc, Ec, act
+
+
+def _params():
+    for case, has_ref in CASES.items():
+        yield pytest.param(*case, has_ref, id=f"trial{case[0]}-k{case[1]}")
+    for case, reason in RESIDUAL.items():
+        mark = pytest.mark.xfail(strict=True, raises=AssertionError, reason=reason)
+        yield pytest.param(*case, False, marks=mark, id=f"trial{case[0]}-k{case[1]}")
+
+
+@pytest.mark.parametrize(("trial", "k", "has_ref"), list(_params()))
+def test_false_infeasible_step_is_solved(trial, k, has_ref):
+    mpc, x, Hc, Ec, act = _step(trial, k)
+    R, u = mpc.references.window(k, mpc.P)
+    ref = mpc.references
+    # precondition: feasible (independent Clarabel formulation), and not solved by DAQP
+    feas = hard_step_feasibility(ref.A_d, ref.B_d, x, R, u, mpc.goal, Hc, Ec, act)
+    assert feas.verdict == "feasible"
+    xs = x.copy()
+    xs[:, 0] -= mpc.goal
+    Es = np.where(act, Ec + Hc @ mpc.goal, 0.0)  # shifted offsets
+    assert not mpc._formulation.solve(xs, R, u, Hc, Es, act, {})[0]
+    ok, status, raw, G, X, _ms = RobustSolve(mpc.spec, "clarabel").solve(k, xs, R, u, Hc, Es, act)
+    assert ok, (status, raw)
+    # the plan rolled out independently meets every row within 1e-6 and the simplex
+    lam, aux = G[..., : mpc.D], G[..., mpc.D]
+    assert lam.min() >= -1e-9
+    assert np.abs(lam.sum(-1) - 1).max() <= 1e-9
+    q = x.copy()
+    for p in range(mpc.P):
+        drive = np.sum(u[p] * lam[:, p], axis=1) + aux[:, p]
+        q = q @ ref.A_d.T + drive[:, None] * ref.B_d
+        rows = act[p]
+        worst = Hc[p, rows] @ q[:, 0] + Ec[p, rows]
+        norm = np.linalg.norm(Hc[p, rows], axis=-1)
+        assert np.all(worst <= 1e-6 * norm), p
+    if has_ref:  # the optimum: states within 5e-5 (the reference's own DAQP-vs-Clarabel spread)
+        rows = [(p + 1, Hc[p, c], Ec[p, c]) for p, c in zip(*np.nonzero(act), strict=True)]
+        want = reference_step(mpc, k, x, constraints=[], obstacle_rows=rows)
+        got = X.transpose(1, 0, 2)[..., 0] + mpc.goal
+        np.testing.assert_allclose(got, want.predicted_states[..., 0], rtol=0, atol=5e-5)
+        np.testing.assert_allclose(aux[:, 0], want.aux, rtol=1e-6, atol=1e-5)
