@@ -142,8 +142,9 @@ def minimal_violation(spec: MpcSpec, xs, u, Hc, Ec, act):
     (always feasible: λ̃ is free) and a slack ``t ≥ 0`` on every active unit-normal row
     and every finite position limit (each side), minimising ``Σ t``. Returns None if the
     LP fails; else the slacks of the rows (P, C), the larger slack of the two sides of each
-    position limit (F, P), the optimum ``V* = Σ t`` and the LP's plan Γ (F, P+1, D+1)
-    (a plan that breaks the rows by V* in total, not optimal for the MPC objective).
+    position limit (F, P), the optimum ``V* = Σ t`` and a plan Γ (F, P+1, D+1) that breaks
+    the rows by V* in total: of those, the least ``Σ |λ̃|`` (a second LP), not the optimum
+    of the MPC objective (stage 2, :mod:`~drake_dmp.online.mpc.lexicographic`).
     """
     F, D, P = spec.F, spec.D, spec.P
     D1, ng = D + 1, (P + 1) * (D + 1)
@@ -198,17 +199,35 @@ def minimal_violation(spec: MpcSpec, xs, u, Hc, Ec, act):
     aux = (np.arange(F * ng) % D1) == D
     bounds[: F * ng][aux] = (-np.inf, np.inf)
     cost = np.r_[np.zeros(F * ng), np.ones(n_rows + n_pos)]
+    A_ub = sp.vstack(rows).tocsr() if rows else sp.csr_matrix((0, n))
+    b_ub = np.concatenate([np.ravel(r) for r in rhs]) if rhs else np.zeros(0)
     res = so.linprog(
-        cost,
-        A_ub=sp.vstack(rows).tocsr() if rows else None,
-        b_ub=np.concatenate([np.ravel(r) for r in rhs]) if rhs else None,
-        A_eq=eq.tocsr(),
-        b_eq=np.ones(F * (P + 1)),
-        bounds=bounds,
-        method="highs",
-    )
+        cost, A_ub=A_ub, b_ub=b_ub, A_eq=eq.tocsr(), b_eq=np.ones(F * (P + 1)),
+        bounds=bounds, method="highs",
+    )  # fmt: skip
     if res.status != 0:
         return None
+    v_star = float(max(res.fun, 0.0))
+    # the plan: least Σ |λ̃| among those with Σ t ≤ V* (the vertex of the first LP can
+    # take any λ̃ the rows allow, and a plan far off the DMP drives the later states away)
+    n_aux = F * (P + 1)
+    sel = sp.csr_matrix((np.ones(n_aux), (np.arange(n_aux), np.flatnonzero(aux))), shape=(n_aux, n))
+    eye = sp.identity(n_aux, format="csr")
+    A2 = sp.vstack([
+        sp.hstack([A_ub, sp.csr_matrix((A_ub.shape[0], n_aux))]),
+        sp.hstack([sp.csr_matrix(cost[None, :]), sp.csr_matrix((1, n_aux))]),
+        sp.hstack([sel, -eye]),
+        sp.hstack([-sel, -eye]),
+    ]).tocsr()  # fmt: skip
+    res2 = so.linprog(
+        np.r_[np.zeros(n), np.ones(n_aux)],
+        A_ub=A2, b_ub=np.r_[b_ub, v_star + 1e-8, np.zeros(2 * n_aux)],
+        A_eq=sp.hstack([eq, sp.csr_matrix((eq.shape[0], n_aux))]).tocsr(),
+        b_eq=np.ones(F * (P + 1)),
+        bounds=np.vstack([bounds, np.tile([0.0, np.inf], (n_aux, 1))]), method="highs",
+    )  # fmt: skip
+    if res2.status == 0:
+        res = res2
     t = res.x[F * ng :]
     t_rows = np.zeros((P, spec.C))
     t_rows[p_idx, c_idx] = t[:n_rows]
@@ -217,7 +236,7 @@ def minimal_violation(spec: MpcSpec, xs, u, Hc, Ec, act):
         tp = t[n_rows:].reshape(F, 2, P)
         t_pos = tp.max(axis=1)
     G = res.x[: F * ng].reshape(F, P + 1, D1)
-    return t_rows, t_pos, float(max(res.fun, 0.0)), G
+    return t_rows, t_pos, v_star, G
 
 
 def goal_progress(best, k: int, xs: np.ndarray, eps: float):

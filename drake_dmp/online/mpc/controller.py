@@ -384,20 +384,21 @@ class DmpMpc:
                     self._cast(k + p, X[:, p - 1], faces)
         Hc, Ec, act = self._constraints(k, extra, faces)
         ok, qp_status, raw, G, X = self._hard(clock, k, xs, R, u, Hc, Ec, act, ws)
-        breaches = ()
-        for _ in range(2 if self.obstacles and self.recheck else 0):  # faces.py
-            if not (ok and recheck_faces(self.obstacles, self.goal, self.dt, k, x, X, faces)):
+        fb = None if ok else self._fallback(clock, memory.plan, k, xs, R, u, Hc, Ec, act, raw)
+        X = X if fb is None else fb[1]
+        # the plan's segments re-checked (faces.py), a fallback plan's too: the faces they
+        # enter are attached and the step solved again (hard QP, then the fallbacks)
+        for _ in range(2 if self.obstacles and self.recheck else 0):
+            if not recheck_faces(self.obstacles, self.goal, self.dt, k, x, X, faces):
                 break
             Hc, Ec, act = self._constraints(k, extra, faces)
             ok, qp_status, raw, G, X = self._hard(clock, k, xs, R, u, Hc, Ec, act, ws)
-        if ok:
-            status = MpcStatus.SOLVED
-            plan = (k, G, X, True)
+            fb = None if ok else self._fallback(clock, memory.plan, k, xs, R, u, Hc, Ec, act, raw)
+            X = X if fb is None else fb[1]
+        if fb is None:
+            status, plan, breaches = MpcStatus.SOLVED, (k, G, X, True), ()
         else:
-            G, X, status, plan, ms, breaches = self._fallback(
-                memory.plan, k, xs, R, u, Hc, Ec, act, raw
-            )
-            clock.solved(ms)
+            G, X, status, plan, _ms, breaches = fb
         clock.unpacking()
         # applied input and exact next state
         lam0, aux0 = G[:, 0, : self.D], G[:, 0, self.D]
@@ -550,12 +551,14 @@ class DmpMpc:
     def _verified(self, k, xs, u, Hc, Ec, act, G, X):
         return verified(self.spec, self.formulation == CONDENSED, k, xs, u, Hc, Ec, act, G, X)
 
-    def _fallback(self, plan, k, xs, R, u, Hc, Ec, act, why):
+    def _fallback(self, clock, plan, k, xs, R, u, Hc, Ec, act, why):
         exact = self.formulation == CONDENSED
-        return fallback(
+        out = fallback(
             self.spec, self._formulation, exact, plan, k, xs, R, u, Hc, Ec, act, why,
             robust=self._robust, condensed=self._lexicographic(),
         )  # fmt: skip
+        clock.solved(out[4])
+        return out
 
     def _lexicographic(self):
         """The condensed formulation for stage 2 of the fallback (made on the first use)."""

@@ -176,32 +176,46 @@ def fallback(
             msg = "MPC step %d: QP not solved (%s); using the plan of step %d"
             logger.info(msg, k, why, plan[0])
             return G, X, MpcStatus.FALLBACK_SHIFTED, plan, 0.0, ()
-    ok = False
+    ok, how = False, ""
     mv = minimal_violation(spec, xs, u, Hc, Ec, act)
+
+    def relaxed(t_rows):  # the hard QP with each row relaxed by t_rows + 1e-7
+        norm = np.linalg.norm(Hc, axis=-1)
+        Ec2 = Ec - np.where(act, (t_rows + SOLVED_TOL / 10) * norm, 0.0)
+        ok, _st, _raw, G, X, _ms = formulation.solve(xs, R, u, Hc, Ec2, act, {})
+        if ok:
+            ok, G, X, _why = verified(spec, states_exact, k, xs, u, Hc, Ec2, act, G, X)
+        if not ok and robust is not None:
+            again = robust.solve(k, xs, R, u, Hc, Ec2, act)
+            if again is not None and again[0]:
+                ok, G, X = True, again[3], again[4]
+        return ok, G, X
+
     if mv is not None:
-        _t_rows, _t_pos, v_star, G_lp = mv
+        t_rows, t_pos, v_star, G_lp = mv
         if v_star <= SOLVED_TOL / 10:  # the hard QP is feasible: solve it relaxed by 1e-7
-            norm = np.linalg.norm(Hc, axis=-1)
-            Ec2 = Ec - np.where(act, SOLVED_TOL / 10 * norm, 0.0)
-            ok, _st, _raw, G, X, _ms = formulation.solve(xs, R, u, Hc, Ec2, act, {})
-            if ok:
-                ok, G, X, _why = verified(spec, states_exact, k, xs, u, Hc, Ec2, act, G, X)
-            if not ok and robust is not None:
-                again = robust.solve(k, xs, R, u, Hc, Ec2, act)
-                if again is not None and again[0]:
-                    ok, G, X = True, again[3], again[4]
+            ok, G, X = relaxed(np.zeros_like(t_rows))
+            how = "the hard QP relaxed by 1e-7"
         if not ok and condensed is not None:  # stage 2: Σ t ≤ V*
             out = total_bound_step(condensed, xs, R, u, Hc, Ec, act, v_star)
             if out is not None:
-                G, X = out
+                G = out[0]
                 X = rollout(spec, xs, u, G)
                 ok = _within(spec, k, Hc, Ec, act, G, X, v_star)
+                how = "lexicographic"
+        if not ok and v_star > SOLVED_TOL / 10 and not np.any(t_pos > 0.0):
+            # each row relaxed by the LP's own slack: V* in total, the best plan for that split
+            ok, G, X = relaxed(t_rows)
+            ok = ok and _within(spec, k, Hc, Ec, act, G, X, v_star)
+            how = "rows relaxed by the LP's slacks"
         if not ok:  # the LP's own plan: the least violation, not the best objective
             G = clip_weights(G_lp, D)
             X = rollout(spec, xs, u, G)
             ok = _within(spec, k, Hc, Ec, act, G, X, v_star)
+            how = "least violation, least |aux| (LP)"
     if not ok:
         ok, G, X, _ms = formulation.solve_soft(xs, R, u, Hc, Ec, act)
+        how = "quadratic slack penalty"
         if ok and not states_exact:
             X = rollout(spec, xs, u, G)
     ms = (time.perf_counter() - t0) * 1e3
@@ -209,8 +223,8 @@ def fallback(
         G = clip_weights(G, D)
         _worst, breaches = plan_breaches(spec, k, Hc, Ec, act, G, X)
         logger.warning(
-            "MPC step %d: QP not solved (%s); constraints softened, breaking %s",
-            k, why, ", ".join(f"{b.kind} {b.index} at step {b.step} by {b.amount:.3g}"
+            "MPC step %d: QP not solved (%s); constraints softened (%s), breaking %s",
+            k, why, how, ", ".join(f"{b.kind} {b.index} at step {b.step} by {b.amount:.3g}"
                               for b in breaches) or "none",
         )  # fmt: skip
         return G, X, MpcStatus.FALLBACK_SOFT, (k, G, X, False), ms, breaches
