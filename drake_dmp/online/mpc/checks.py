@@ -228,7 +228,7 @@ def minimal_violation(spec: MpcSpec, xs, u, Hc, Ec, act):
     )  # fmt: skip
     if res2.status == 0:
         res = res2
-    t = res.x[F * ng :]
+    t = res.x[F * ng : F * ng + n_rows + n_pos]
     t_rows = np.zeros((P, spec.C))
     t_rows[p_idx, c_idx] = t[:n_rows]
     t_pos = np.zeros((F, P))
