@@ -10,8 +10,10 @@ not, :func:`fallback` tries, in this order:
    position limits first (:func:`~drake_dmp.online.mpc.checks.minimal_violation`, an LP),
    then the MPC objective with ``Σ t ≤ V*`` (:mod:`~drake_dmp.online.mpc.lexicographic`;
    when ``V* = 0`` first the hard QP relaxed by 1e-7), so keeping a row is never traded
-   against ν or κ; if that QP fails, the LP's own plan (it breaks the rows by V*); only
-   if the LP fails, the formulation's quadratic-penalty soft QP;
+   against ν or κ; if that QP fails (DAQP on the ill-conditioned steps), the hard QP with
+   each row relaxed by the LP's own slack (no position limit broken; V* in total, the
+   best plan for the LP's split), then the LP's plan with the least ``Σ |λ̃|``; only if
+   the LP fails, the formulation's quadratic-penalty soft QP;
 3. the projector DS (8) (λ from (10), λ̃ = 0).
 
 Before any fallback, a hard QP that the condensed formulation did not solve is re-solved
