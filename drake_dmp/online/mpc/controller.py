@@ -67,14 +67,17 @@ enters one, and the step is solved again (at most twice).
 Faults (never NaN, never an exception inside :meth:`DmpMpc.step`): a QP counts as solved
 only if its plan meets every imposed row, limit and ``1ᵀλ = 1, λ ≥ 0`` within 1e-6
 (:mod:`~drake_dmp.online.mpc.checks`, whatever the formulation or backend; otherwise
-SOLVED_INACCURATE and the fallbacks). They are, in this order, (1) the previous
-hard-constrained plan shifted by the steps since it was made (at most P), if it meets
-this step's rows from this state, (2) the softened QP, lexicographic: first the least
-total violation (an LP), then the QP with the rows relaxed by exactly that much, so
-keeping a row is never traded against ν λ̃² (velocity limits stay hard, which is always
-feasible since λ̃ is free; when a position limit must be broken, the quadratic slack
-penalty ``soft_penalty``); the step's ``breaches`` say which row it breaks by how much,
-(3) the projector DS (8) (λ from (10), λ̃ = 0). :class:`MpcStatus` reports which, and
+SOLVED_INACCURATE). A condensed QP that DAQP does not solve is first re-solved on the
+sparse formulation with ``robust_backend`` (Clarabel: DAQP called feasible QPs that need
+a large λ̃ infeasible; :mod:`~drake_dmp.online.mpc.fallbacks`). Then the fallbacks, in
+this order: (1) the previous hard-constrained plan shifted by the steps since it was made
+(at most P), if it meets this step's rows from this state, (2) the softened QP,
+lexicographic: first the least total violation ``V*`` of the rows and position limits
+(an LP), then the MPC objective with the total violation ``Σ t ≤ V*``, so keeping a row
+is never traded against ν λ̃² (velocity limits stay hard, which is always feasible since
+λ̃ is free; the quadratic slack penalty ``soft_penalty`` only if the LP fails); the step's
+``breaches`` say which row it breaks by how much, (3) the projector DS (8) (λ from (10),
+λ̃ = 0). :class:`MpcStatus` reports which, and
 BLOCKED a solved step that makes no progress toward the goal while a row binds.
 Everything a step leaves for the next that can change its result is an
 :class:`MpcMemory`.
@@ -101,7 +104,7 @@ from drake_dmp.model.primitives import PrimitiveSet, Trajectory
 from drake_dmp.online.mpc.checks import goal_progress, is_blocked
 from drake_dmp.online.mpc.condensed import CondensedFormulation
 from drake_dmp.online.mpc.faces import cast_faces, face_rows, recheck_faces
-from drake_dmp.online.mpc.fallbacks import fallback, verified
+from drake_dmp.online.mpc.fallbacks import RobustSolve, fallback, verified
 from drake_dmp.online.mpc.sparse import SparseFormulation
 from drake_dmp.online.mpc.types import (
     CONDENSED,
@@ -120,6 +123,9 @@ from drake_dmp.online.obstacles import Polytope, checked_obstacles
 from drake_dmp.online.projector import DEFAULT_KAPPA, check_weight_matrix
 from drake_dmp.online.qp import QpStatus
 from drake_dmp.online.references import ReferenceTable
+
+#: Backends of the robust re-solve (``robust_backend``).
+QP_BACKENDS = ("daqp", "osqp", "mathprog", "clarabel")
 
 logger = logging.getLogger(__name__)
 
@@ -149,7 +155,7 @@ class DmpMpc:
         n_extra_constraints: Slots per step for constraints passed to :meth:`step`.
         smoothing: ρ ≥ 0, see the module docstring.
         soft_penalty: Quadratic slack penalty of the softened fallback QP (used only when
-            a position limit must be broken; otherwise the fallback is lexicographic).
+            the minimal-violation LP fails; otherwise the fallback is lexicographic).
         references: A prebuilt table of ``primitives`` (its dt and duration are used).
         swept: Impose each obstacle face also on the sample before it (default): the
             segments between samples are clear, not only the samples (``False``: paper).
@@ -162,6 +168,10 @@ class DmpMpc:
             is binding (within 1e-4) and the state is not within ``10 blocked_progress``
             of the goal.
         blocked_progress: See ``blocked_time`` (task units).
+        robust_backend: With the condensed formulation, the backend of the sparse
+            formulation that re-solves a hard QP DAQP did not solve, before any fallback
+            (:class:`~drake_dmp.online.mpc.fallbacks.RobustSolve`; default ``"clarabel"``,
+            through Drake, imported on the first such step; None: off).
     """
 
     def __init__(
@@ -191,6 +201,7 @@ class DmpMpc:
         obstacle_margin: float = 0.0,
         blocked_time: float = 0.3,
         blocked_progress: float = 1e-3,
+        robust_backend: str | None = "clarabel",
     ) -> None:
         checks.instance("primitives", primitives, PrimitiveSet)
         F, D = primitives.n_dofs, primitives.n_demos
@@ -265,8 +276,17 @@ class DmpMpc:
         options = dict(backend_options or {})
         if formulation == CONDENSED:
             self._formulation = CondensedFormulation(self.spec, **options)
+            if robust_backend is not None and robust_backend not in QP_BACKENDS:
+                raise ValueError(
+                    f"robust_backend must be None or one of {QP_BACKENDS}; got {robust_backend!r}"
+                )
+            self._robust = (
+                None if robust_backend is None else RobustSolve(self.spec, robust_backend)
+            )
         else:
+            self._robust = None
             self._formulation = SparseFormulation(self.spec, backend, options)
+        self._lex = None  # _lexicographic()
         self.reset()
 
     # -- public -----------------------------------------------------------------------
@@ -363,31 +383,22 @@ class DmpMpc:
                 for p in range(1, self.P + 1):
                     self._cast(k + p, X[:, p - 1], faces)
         Hc, Ec, act = self._constraints(k, extra, faces)
-        ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
-        clock.solved(ms, self._formulation.unpack_ms)
-        breaches = ()
-        if ok:
-            ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
-            if not ok:
-                qp_status, raw = QpStatus.SOLVED_INACCURATE, why
-        for _ in range(2 if self.obstacles and self.recheck else 0):  # faces.py
-            if not (ok and recheck_faces(self.obstacles, self.goal, self.dt, k, x, X, faces)):
+        ok, qp_status, raw, G, X = self._hard(clock, k, xs, R, u, Hc, Ec, act, ws)
+        fb = None if ok else self._fallback(clock, memory.plan, k, xs, R, u, Hc, Ec, act, raw)
+        X = X if fb is None else fb[1]
+        # the plan's segments re-checked (faces.py), a fallback plan's too: the faces they
+        # enter are attached and the step solved again (hard QP, then the fallbacks)
+        for _ in range(2 if self.obstacles and self.recheck else 0):
+            if not recheck_faces(self.obstacles, self.goal, self.dt, k, x, X, faces):
                 break
             Hc, Ec, act = self._constraints(k, extra, faces)
-            ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
-            clock.solved(ms, self._formulation.unpack_ms)
-            if ok:
-                ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
-                if not ok:
-                    qp_status, raw = QpStatus.SOLVED_INACCURATE, why
-        if ok:
-            status = MpcStatus.SOLVED
-            plan = (k, G, X, True)
+            ok, qp_status, raw, G, X = self._hard(clock, k, xs, R, u, Hc, Ec, act, ws)
+            fb = None if ok else self._fallback(clock, memory.plan, k, xs, R, u, Hc, Ec, act, raw)
+            X = X if fb is None else fb[1]
+        if fb is None:
+            status, plan, breaches = MpcStatus.SOLVED, (k, G, X, True), ()
         else:
-            G, X, status, plan, ms, breaches = self._fallback(
-                memory.plan, k, xs, R, u, Hc, Ec, act, raw
-            )
-            clock.solved(ms)
+            G, X, status, plan, _ms, breaches = fb
         clock.unpacking()
         # applied input and exact next state
         lam0, aux0 = G[:, 0, : self.D], G[:, 0, self.D]
@@ -520,9 +531,41 @@ class DmpMpc:
         x[:, 0] += self.goal
         cast_faces(self.obstacles, t_index, self.dt, x, self.goal, faces)
 
+    def _hard(self, clock, k, xs, R, u, Hc, Ec, act, ws):
+        """The hard QP, verified, re-solved robustly if not solved: ``(ok, status, raw, Γ, X)``."""
+        ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
+        clock.solved(ms, self._formulation.unpack_ms)
+        if ok:
+            ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
+            if not ok:
+                qp_status, raw = QpStatus.SOLVED_INACCURATE, why
+        if not ok and self._robust is not None:  # fallbacks.RobustSolve
+            again = self._robust.solve(k, xs, R, u, Hc, Ec, act)
+            if again is not None:
+                clock.solved(again[5])
+                if again[0]:
+                    return again[:5]
+                raw = f"{raw}; {again[2]}"
+        return ok, qp_status, raw, G, X
+
     def _verified(self, k, xs, u, Hc, Ec, act, G, X):
         return verified(self.spec, self.formulation == CONDENSED, k, xs, u, Hc, Ec, act, G, X)
 
-    def _fallback(self, plan, k, xs, R, u, Hc, Ec, act, why):
+    def _fallback(self, clock, plan, k, xs, R, u, Hc, Ec, act, why):
         exact = self.formulation == CONDENSED
-        return fallback(self.spec, self._formulation, exact, plan, k, xs, R, u, Hc, Ec, act, why)
+        out = fallback(
+            self.spec, self._formulation, exact, plan, k, xs, R, u, Hc, Ec, act, why,
+            robust=self._robust, condensed=self._lexicographic(),
+        )  # fmt: skip
+        clock.solved(out[4])
+        return out
+
+    def _lexicographic(self):
+        """The condensed formulation for stage 2 of the fallback (made on the first use)."""
+        if self._lex is None:
+            self._lex = (
+                self._formulation
+                if self.formulation == CONDENSED
+                else CondensedFormulation(self.spec, fast_kernel=False)
+            )
+        return self._lex
