@@ -110,14 +110,20 @@ def test_compiled_solve_matches_numpy_path(case):
         for i in range(rec[6].size):
             n_total += 1
             st, y, new = working_set_iterate(
-                kern.Hy[i], kern.fy[i], kern.A[i, :m], kern.lo[i, :nb], kern.hi[i, :nb], sense[i]
-            )
+                kern.Hy[i], kern.fy[i], kern.A[i, :m], kern.lo[i, :nb], kern.hi[i, :nb],
+                sense[i], layout=(kern.Dm, kern.n_sum, mpc.P),
+            )  # fmt: skip
             if st != kern.status[i]:  # a borderline acceptance, decided by rounding
                 n_differ += 1
             if st != VERIFIED or kern.status[i] != VERIFIED:
                 continue
             n_verified += 1
-            np.testing.assert_array_equal(new, kern.sense_out[i, :nb])
+            # the same working set, unless a borderline decision on the way differed: the
+            # λ of these QPs are unique only to the conditioning (module docstring), and
+            # two verified working sets then give λ apart by up to 0.26 at the same
+            # objective (measured: 2 of 800 on the hand recording, shifted starts)
+            same_set = np.array_equal(new, kern.sense_out[i, :nb])
+            n_differ += int(not same_set)
             nly = kern.nly
             # λ̃ and the state rows are well conditioned; λ (and its sums) to the conditioning
             # λ̃ reaches 300 here, the gradient terms 1e7: 1e-7 relative (measured 1.6e-8)
@@ -128,7 +134,8 @@ def test_compiled_solve_matches_numpy_path(case):
             H, fv = kern.Hy[i], kern.fy[i]
             obj, obj_k = 0.5 * y @ H @ y + fv @ y, 0.5 * kern.Y[i] @ H @ kern.Y[i] + fv @ kern.Y[i]
             assert abs(obj - obj_k) <= 1e-7 * (1.0 + abs(obj_k))  # terms up to 1e9 here
-            if aux_scale <= 10:  # λ to the conditioning: the gradient's rounding grows with λ̃
+            # λ to the conditioning: the gradient's rounding grows with λ̃
+            if same_set and aux_scale <= 10:
                 np.testing.assert_allclose(y[:nly], kern.Y[i, :nly], rtol=0, atol=1e-6)
     assert n_verified >= 0.9 * n_total  # most are verified, after at most MAX_CHANGES
     assert n_differ <= 0.01 * n_total

@@ -23,14 +23,17 @@ This module solves many of them in one call, in two steps per DoF:
    accepted only if it satisfies the KKT conditions of the whole problem: every bound
    and row within ``primal_tol`` (rows at unit norm, as DAQP sees them) and every
    multiplier of the right sign (up to rounding). The QP being strictly convex, such a
-   point *is* its unique solution, the one DAQP returns (to rounding). When the check
-   fails, the worst multiplier of the wrong sign is dropped (else the worst violated
-   constraint added) and the check repeated, up to ``MAX_CHANGES`` times; DoF still not
-   verified are reported for the caller to solve with DAQP.
+   point *is* its unique solution, the one DAQP returns (to rounding). The last working
+   set is tried as it is first (the same step solved again); when that fails, it is
+   shifted by one step along the window (the next step of a closed loop: step p takes
+   step p+1's bounds and rows), then the worst multiplier of the wrong sign is dropped
+   (else the worst violated constraint added) and the check repeated, up to
+   ``MAX_CHANGES`` times; DoF still not verified are reported for the caller to solve
+   with DAQP.
 
 :func:`~drake_dmp.online.mpc.kernel_loops.kernel_solve` holds both steps as loops
 (numba-compiled by :func:`~drake_dmp.online.compiled.compiled`); step 2 is also in numpy,
-:func:`~drake_dmp.online.mpc.working_set.working_set_solve` (the pure-numpy path the tests
+:func:`~drake_dmp.online.mpc.working_set.working_set_iterate` (the pure-numpy path the tests
 compare with).
 """
 

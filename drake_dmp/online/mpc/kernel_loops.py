@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 #: The module-level functions :func:`kernel_solve` calls (compiled along).
-KERNEL_HELPERS = ("working_set_kkt", "gradient_scale")
+KERNEL_HELPERS = ("working_set_kkt", "gradient_scale", "shift_working_set")
 
 
 def kernel_solve(
@@ -152,17 +152,24 @@ def kernel_solve(
                 lo[i, nly + r] = bl - xfree[p, kind]
                 hi[i, nly + r] = bh - xfree[p, kind]
             r0 += P
-        # ---- step 2: the working set of the last step, verified
+        # ---- step 2: the working set of the last solve as it is (the same step solved
+        # again), else shifted by one step (the next step of a closed loop), verified
         for c in range(nly + m):
             trial[c] = sense[i, c]
-        for _ in range(max_changes + 1):
-            status[i] = working_set_kkt(
-                Hf, fy[i], Af, lo[i], hi[i], nly, m, trial, primal_tol, dual_tol, inf_bound,
-                scratch[i], Y[i], sense_out[i], fix,
-            )  # fmt: skip
-            if status[i] != 0:
-                break
-            trial[fix[0]] = fix[1]
+        status[i] = working_set_kkt(
+            Hf, fy[i], Af, lo[i], hi[i], nly, m, trial, primal_tol, dual_tol, inf_bound,
+            scratch[i], Y[i], sense_out[i], fix,
+        )  # fmt: skip
+        if status[i] != 1:
+            shift_working_set(sense[i], trial, nly, Dm, n_sum, P, m)
+            for _ in range(max_changes + 1):
+                status[i] = working_set_kkt(
+                    Hf, fy[i], Af, lo[i], hi[i], nly, m, trial, primal_tol, dual_tol,
+                    inf_bound, scratch[i], Y[i], sense_out[i], fix,
+                )  # fmt: skip
+                if status[i] != 0:
+                    break
+                trial[fix[0]] = fix[1]
         for p in range(P1):
             xfree_out[i, p, 0], xfree_out[i, p, 1] = xfree[p, 0], xfree[p, 1]
         for c in range(ny):
@@ -418,3 +425,24 @@ def gradient_scale(Hf, fv, y, acc):
     for c in range(n):
         out = max(out, acc[c])
     return out
+
+
+def shift_working_set(sense, out, nly, Dm, n_sum, P, m):
+    """``sense`` moved one step earlier along the window, into ``out`` (first nly + m entries).
+
+    The layout of :mod:`~drake_dmp.online.mpc.kernel`: the bounds of λ[k+p] (Dm per step,
+    p = 0..P), the P+1 sums, then blocks of P state rows (p = 1..P). Step p gets step
+    p+1's entries and the last step keeps its own: the working set of step k's solve as a
+    start for step k+1 (plain slices: the numpy path calls it uncompiled).
+    """
+    out[: nly - Dm] = sense[Dm:nly]
+    out[nly - Dm : nly] = sense[nly - Dm : nly]
+    r = nly
+    if n_sum > 0:
+        out[r : r + n_sum - 1] = sense[r + 1 : r + n_sum]
+        out[r + n_sum - 1] = sense[r + n_sum - 1]
+        r += n_sum
+    while r + P <= nly + m:
+        out[r : r + P - 1] = sense[r + 1 : r + P]
+        out[r + P - 1] = sense[r + P - 1]
+        r += P

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from drake_dmp.online.mpc.kernel_loops import shift_working_set
 from drake_dmp.online.qp import INF_BOUND
 
 #: Primal tolerance of the verification (rows at unit norm), DAQP's ``primal_tol`` here.
@@ -27,9 +28,11 @@ DUAL_TOL = 1e-10
 
 # verification outcome per problem
 VERIFIED, NOT_VERIFIED, SINGULAR = 1, 0, -1
-#: Changes of the working set tried (one constraint dropped or added each) before the
-#: caller falls back to DAQP.
-MAX_CHANGES = 4
+#: Changes of the shifted working set tried (one constraint dropped or added each) before
+#: the caller falls back to DAQP (closed-loop benchmark steps, one-DoF problems verified:
+#: fig10 253 -> 269 of 280 and hand 4742 -> 4789 of 4800 with the shifted start and 8
+#: changes, against the unshifted start and 4).
+MAX_CHANGES = 8
 
 
 def working_set_solve(
@@ -126,12 +129,23 @@ def working_set_iterate(
     sense: np.ndarray,
     *,
     max_changes: int = MAX_CHANGES,
+    layout: tuple[int, int, int] | None = None,
 ) -> tuple[int, np.ndarray, np.ndarray]:
-    """:func:`working_set_solve` from ``sense`` with up to ``max_changes`` changes applied.
+    """The kernel's loop of :func:`working_set_solve`, in numpy: ``(status, y, new sense)``.
 
-    Returns ``(status, y, new sense)`` of the last solve (the kernel's loop, in numpy).
+    ``sense`` as it is first; when that is not verified and ``layout = (Dm, n_sum, P)``
+    (the kernel's rows, :func:`~drake_dmp.online.mpc.kernel_loops.shift_working_set`) is
+    given, ``sense`` shifted by one step, with up to ``max_changes`` changes applied (without
+    ``layout``: ``sense`` itself with the changes). Returns the last solve's result.
     """
+    status, y, new, change = working_set_solve(H, f, A, lo, hi, np.asarray(sense))
+    if status == VERIFIED:
+        return status, y, new
     trial = np.array(sense, copy=True)
+    if layout is not None:
+        Dm, n_sum, P = layout
+        nly = len(lo) - A.shape[0]
+        shift_working_set(np.asarray(sense), trial, nly, Dm, n_sum, P, A.shape[0])
     for _ in range(max_changes + 1):
         status, y, new, change = working_set_solve(H, f, A, lo, hi, trial)
         if status != NOT_VERIFIED:
