@@ -96,13 +96,13 @@ from collections.abc import Sequence
 import numpy as np
 
 from drake_dmp.model import checks
-from drake_dmp.model.dynamics import zoh_step
 from drake_dmp.model.primitives import PrimitiveSet, Trajectory
-from drake_dmp.online.mpc.checks import goal_progress, is_blocked
+from drake_dmp.online.mpc.checks import SOLVED_TOL, goal_progress, is_blocked
 from drake_dmp.online.mpc.condensed import CondensedFormulation
 from drake_dmp.online.mpc.faces import cast_faces, face_rows, recheck_faces
 from drake_dmp.online.mpc.fallbacks import fallback, verified
 from drake_dmp.online.mpc.sparse import SparseFormulation
+from drake_dmp.online.mpc.step_outputs import step_outputs, step_outputs_numpy
 from drake_dmp.online.mpc.types import (
     CONDENSED,
     DEFAULT_NU,
@@ -366,10 +366,15 @@ class DmpMpc:
         ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
         clock.solved(ms, self._formulation.unpack_ms)
         breaches = ()
+        out = None  # the step's outputs, when the compiled check has already made them
         if ok:
-            ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
-            if not ok:
-                qp_status, raw = QpStatus.SOLVED_INACCURATE, why
+            fast = self._fast_outputs(xs, u, Hc, Ec, act, G, X)
+            if fast is not None and fast[1] <= SOLVED_TOL and fast[2] >= -1e-12:
+                out = fast[0]  # solved, and no weight to clip (clip_weights)
+            else:
+                ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
+                if not ok:
+                    qp_status, raw = QpStatus.SOLVED_INACCURATE, why
         for _ in range(2 if self.obstacles and self.recheck else 0):  # faces.py
             if not (ok and recheck_faces(self.obstacles, self.goal, self.dt, k, x, X, faces)):
                 break
@@ -389,24 +394,15 @@ class DmpMpc:
             )
             clock.solved(ms)
         clock.unpacking()
-        # applied input and exact next state
-        lam0, aux0 = G[:, 0, : self.D], G[:, 0, self.D]
-        drive = (u[0] * lam0).sum(axis=1) + aux0
-        A_d, B_d = self.references.A_d, self.references.B_d
-        x_next = zoh_step(xs, drive, A_d, B_d)
-        # the planned x[k+1+P]: the ray cast (16) and the systems' prediction output use it
-        drive_end = (u[self.P] * G[:, self.P, : self.D]).sum(axis=1) + G[:, self.P, self.D]
-        x_end = zoh_step(X[:, -1], drive_end, A_d, B_d)
+        # applied input, exact next state and the planned x[k+1+P] (absolute)
+        if out is None:
+            out = step_outputs_numpy(self.spec, xs, u, G, X)
         # constraint for time k+1+P from the planned q[k+1+P]
         if self.obstacles:
-            self._cast(k + 1 + self.P, x_end, faces)
+            cast_faces(self.obstacles, k + 1 + self.P, self.dt, out.end_state, self.goal, faces)
             for fo in faces:
                 for t in [t for t in fo if t <= k + 1]:
                     del fo[t]
-        pred = X.transpose(1, 0, 2).copy()  # (P, F, 2)
-        pred[..., 0] += self.goal
-        x_next[:, 0] += self.goal
-        x_end[:, 0] += self.goal  # (a new array: zoh_step's)
         Hn, En = Hc.copy(), Ec - Hc @ self.goal  # back to absolute: hᵀq + (e_s - hᵀg)
         progress = goal_progress(memory.progress, k, xs, self.blocked_progress)
         if status is MpcStatus.SOLVED and is_blocked(
@@ -417,9 +413,8 @@ class DmpMpc:
             plan=plan, faces=tuple(faces), first=False, working_sets=ws, progress=progress
         )
         result = MpcStep(
-            weights=lam0.copy(), aux=aux0.copy(), next_state=x_next, predicted_states=pred,
-            end_state=x_end, plan=G.transpose(1, 0, 2).copy(), status=status,
-            qp_status=qp_status, **clock.times(), constraint_normals=Hn,
+            **out._asdict(), status=status, qp_status=qp_status, **clock.times(),
+            constraint_normals=Hn,
             constraint_offsets=np.where(act, En, 0.0), constraint_active=act.copy(),
             breaches=breaches,
         )  # fmt: skip
@@ -519,6 +514,12 @@ class DmpMpc:
         x = x_s.copy()
         x[:, 0] += self.goal
         cast_faces(self.obstacles, t_index, self.dt, x, self.goal, faces)
+
+    def _fast_outputs(self, xs, u, Hc, Ec, act, G, X):
+        """:func:`step_outputs` of a condensed step without obstacles (else None)."""
+        if self.obstacles or self.formulation != CONDENSED:
+            return None
+        return step_outputs(self.spec, xs, u, Hc, Ec, act, G, X)
 
     def _verified(self, k, xs, u, Hc, Ec, act, G, X):
         return verified(self.spec, self.formulation == CONDENSED, k, xs, u, Hc, Ec, act, G, X)

@@ -44,7 +44,12 @@ import time
 import numpy as np
 
 from drake_dmp.online.compiled import compiled, writable
-from drake_dmp.online.mpc.kernel_loops import KERNEL_HELPERS, kernel_solve
+from drake_dmp.online.mpc.kernel_loops import (
+    BATCH_HELPERS,
+    KERNEL_HELPERS,
+    kernel_batch,
+    kernel_solve,
+)
 from drake_dmp.online.mpc.types import MpcSpec
 from drake_dmp.online.mpc.working_set import DUAL_TOL, MAX_CHANGES, PRIMAL_TOL, VERIFIED
 from drake_dmp.online.qp import INF_BOUND
@@ -103,6 +108,8 @@ class CondensedKernel:
         self.scratch = np.zeros((F, self.ny + m_max + 3, self.ny))
         self._empty_vlim = np.zeros((F, 2))
         self._kernel = compiled(kernel_solve, KERNEL_HELPERS)
+        self._batch = compiled(kernel_batch, BATCH_HELPERS)
+        self._cold = {0: np.zeros((0, 0), dtype=np.intc)}  # no rows: all cold (solve_batch)
         self._layout_key = self._layout_val = None  # the last batches' layout (solve_batch)
         self._constants = (
             self.A_d, self.H, self.w, self.Hw, self.K, self.Hreg_y, self.freg_y,
@@ -118,6 +125,13 @@ class CondensedKernel:
             np.zeros(0, dtype=np.int64), np.zeros((F, P)), np.zeros((F, P)), None,
             self.sense_in[:0], with_pos=True, with_vel=False,
         )  # fmt: skip
+        if self._batch is not None:
+            no, cold = np.zeros(0, dtype=np.int64), self._cold[0]
+            self._batch(
+                np.zeros((F, 2)), np.zeros((P1, F, D, 2)), np.zeros((P1, F, D)), no,
+                np.zeros((F, P)), np.zeros((F, P)), self._empty_vlim, no, no, no, cold, cold,
+                *self._constants, self.sense_in[:0], *self._outputs, self.Y, self.X, cold, cold,
+            )  # fmt: skip
 
     def n_rows(self, with_pos: bool, with_vel: bool) -> int:
         """General rows of a problem: the sums, then P position and P velocity rows."""
@@ -190,58 +204,51 @@ class CondensedKernel:
     def solve_batch(self, batches, xs, R, u, qlo, qhi, vlim, ws, Y, X) -> tuple[list, float]:
         """:meth:`solve` for the condensed formulation, several kinds of DoF in one call.
 
-        ``batches``: ``(kind, S, with_pos, with_vel)`` per kind of problem. The incoming
-        working sets are the rows ``ws[("kernel", kind)][f]`` (an (F, nb) array per kind;
-        all zeros: cold; absent: all cold); a DoF whose working set is verified optimal
-        gets its ``Y[f]``, ``X[f]`` and its row of a new array ``ws[("kernel", kind)]``.
-        Returns ``([(kind, f, batch row, n_rows), ...] of the DoF left for DAQP, ms)``
+        ``batches``: ``(kind, S, with_pos, with_vel)`` per kind of problem (at most two).
+        The incoming working sets are the rows ``ws[("kernel", kind)][f]`` (an (F, nb)
+        array per kind; all zeros: cold; absent: all cold); a DoF whose working set is
+        verified optimal gets its ``Y[f]``, ``X[f]`` and its row of a new array
+        ``ws[("kernel", kind)]`` (the other rows: the incoming ones). Returns
+        ``([(kind, f, batch row, n_rows), ...] of the DoF left for DAQP, ms)``
         (:meth:`daqp_rows`, :meth:`predicted` read the kernel's data of those rows; the
         caller writes their new working sets into the kind's array).
         """
         t0 = time.perf_counter()
         F = self.spec.F
-        S_all, pos, vel, parts = self._layout(batches)
+        S_all, pos, vel, part, parts = self._layout(batches)
         n = S_all.size
-        sense = self.sense_in[:n]  # the kernel reads the first nb entries of a row
-        prevs = []
-        for kind, S, i, nb in parts:
+        prevs, news = [], []
+        for kind, _S, _i, nb in parts:
             prev = ws.get(("kernel", kind))
-            if prev is None:
-                sense[i : i + S.size, :nb] = 0
-            else:
-                sense[i : i + S.size, :nb] = prev[S]
+            if prev is None or prev.shape != (F, nb):
+                prev = self._cold[nb]
+            elif prev.dtype != np.intc or not prev.flags.c_contiguous:
+                prev = np.ascontiguousarray(prev, dtype=np.intc)
             prevs.append(prev)
-        self.solve(xs, R, u, S_all, qlo, qhi, vlim, sense, with_pos=pos, with_vel=vel)
-        ok = self.status[:n] == VERIFIED
-        all_ok = bool(ok.all())
-        if all_ok:
-            Y[S_all] = self.Y[:n]
-            X[S_all] = self.X[:n]
-        else:
-            done = S_all[ok]
-            Y[done] = self.Y[:n][ok]
-            X[done] = self.X[:n][ok]
+            news.append(np.empty((F, nb), dtype=np.intc))
+        while len(prevs) < 2:
+            prevs.append(self._cold[0])
+            news.append(self._cold[0])
+        xs, R, u, qlo, qhi = (writable(a) for a in (xs, R, u, qlo, qhi))
+        n_left = self._batch(
+            xs, R, u, S_all, qlo, qhi, self._empty_vlim if vlim is None else writable(vlim),
+            pos, vel, part, *prevs, *self._constants, self.sense_in[:n], *self._outputs, Y, X,
+            *news,
+        )  # fmt: skip
         left = []
-        for (kind, S, i, nb), prev in zip(parts, prevs, strict=True):
-            out = self.sense_out[i : i + S.size, :nb]
-            if all_ok and S.size == F:  # S = 0 .. F-1
-                new = out.copy()
-            else:
-                new = np.zeros((F, nb), dtype=np.intc) if prev is None else prev.copy()
-                okS = ok[i : i + S.size]
-                new[S[okS]] = out[okS]
-                if not all_ok:
-                    left.extend(
-                        (kind, int(S[j]), i + j, nb - self.nly) for j in np.flatnonzero(~okS)
-                    )
+        for (kind, S, i, nb), new in zip(parts, news, strict=False):
             ws[("kernel", kind)] = new
+            if n_left:
+                bad = np.flatnonzero(self.status[i : i + S.size] != VERIFIED)
+                left.extend((kind, int(S[j]), i + j, nb - self.nly) for j in bad)
         return left, (time.perf_counter() - t0) * 1e3
 
     def _layout(self, batches):
-        """``(S_all, with_pos, with_vel, [(kind, S, first row, nb), ...])`` of the batches.
+        """``(S_all, with_pos, with_vel, part, [(kind, S, first row, nb), ...])`` of the batches.
 
-        Kept while the batches are the same (the same S arrays: the caller's are cached
-        while the constraint rows are unchanged).
+        ``part``: the index into the list of each row's batch. Kept while the batches are
+        the same (the same S arrays: the caller's are cached while the constraint rows are
+        unchanged).
         """
         key = self._layout_key
         if (
@@ -253,13 +260,20 @@ class CondensedKernel:
             )
         ):
             return self._layout_val
+        if len(batches) > 2:
+            raise ValueError(f"batches must hold at most 2 kinds of problem; got {len(batches)}")
         S_all = np.concatenate([S for _k, S, _p, _v in batches]).astype(np.int64)
         pos = np.concatenate([np.full(S.size, int(p), dtype=np.int64) for _k, S, p, _v in batches])
         vel = np.concatenate([np.full(S.size, int(v), dtype=np.int64) for _k, S, _p, v in batches])
+        part = np.concatenate(
+            [np.full(b[1].size, j, dtype=np.int64) for j, b in enumerate(batches)]
+        )
         parts, i = [], 0
         for kind, S, with_pos, with_vel in batches:
-            parts.append((kind, S, i, self.nly + self.n_rows(with_pos, with_vel)))
+            nb = self.nly + self.n_rows(with_pos, with_vel)
+            parts.append((kind, S, i, nb))
+            self._cold.setdefault(nb, np.zeros((0, nb), dtype=np.intc))
             i += S.size
         self._layout_key = list(batches)
-        self._layout_val = (S_all, pos, vel, parts)
+        self._layout_val = (S_all, pos, vel, part, parts)
         return self._layout_val

@@ -13,6 +13,8 @@ import numpy as np
 
 #: The module-level functions :func:`kernel_solve` calls (compiled along).
 KERNEL_HELPERS = ("working_set_kkt", "gradient_scale", "shift_working_set")
+#: Those :func:`kernel_batch` calls.
+BATCH_HELPERS = ("kernel_solve", *KERNEL_HELPERS)
 
 
 def kernel_solve(
@@ -183,6 +185,50 @@ def kernel_solve(
                     a0 += w[p, j, 0] * mu[c] * Y[i, c]
                     a1 += w[p, j, 1] * mu[c] * Y[i, c]
             X[i, p - 1, 0], X[i, p - 1, 1] = a0, a1
+
+
+def kernel_batch(
+    xs, R, u, dofs, qlo, qhi, vlim, pos_rows, vel_rows, part, prev0, prev1, A_d, H, w, Hw, K,
+    Hreg, freg, kappa, n_sum, primal_tol, dual_tol, inf_bound, max_changes, sense, Hy, fy, A,
+    lo, hi, scratch, Y, X, xfree_out, mu_out, sense_out, status, Y_dof, X_dof, new0, new1,
+):  # fmt: skip
+    """:func:`kernel_solve` of up to two parts of a batch, staged and collected per DoF.
+
+    Row i (DoF ``dofs[i]``) belongs to part ``part[i]`` (0 or 1), whose working sets of
+    the last step are the rows of ``prev0`` / ``prev1`` (F, nb) (no rows: all cold). The
+    new working sets ``new0`` / ``new1`` (F, nb) start as copies of those (zeros when
+    cold) and get the verified DoF's rows, as ``Y_dof`` (F, ny) and ``X_dof`` (F, P, 2) get
+    their solutions. Returns the number of DoF not verified.
+    """
+    n = dofs.shape[0]
+    for i in range(n):
+        src = prev0 if part[i] == 0 else prev1
+        nb = new0.shape[1] if part[i] == 0 else new1.shape[1]
+        for c in range(nb):
+            sense[i, c] = src[dofs[i], c] if src.shape[0] > 0 else 0
+    for new, prev in ((new0, prev0), (new1, prev1)):
+        for f in range(new.shape[0]):
+            for c in range(new.shape[1]):
+                new[f, c] = prev[f, c] if prev.shape[0] > 0 else 0
+    kernel_solve(
+        xs, R, u, dofs, qlo, qhi, vlim, pos_rows, vel_rows, A_d, H, w, Hw, K, Hreg, freg,
+        kappa, n_sum, primal_tol, dual_tol, inf_bound, max_changes, sense, Hy, fy, A, lo, hi,
+        scratch, Y, X, xfree_out, mu_out, sense_out, status,
+    )  # fmt: skip
+    left = 0
+    for i in range(n):
+        if status[i] != 1:
+            left += 1
+            continue
+        f = dofs[i]
+        new = new0 if part[i] == 0 else new1
+        for c in range(new.shape[1]):
+            new[f, c] = sense_out[i, c]
+        for c in range(Y.shape[1]):
+            Y_dof[f, c] = Y[i, c]
+        for p in range(X.shape[1]):
+            X_dof[f, p, 0], X_dof[f, p, 1] = X[i, p, 0], X[i, p, 1]
+    return left
 
 
 def working_set_kkt(

@@ -66,3 +66,45 @@ def plan_worst_loops(Hc, Ec, act, G, X, goal, plim, vlim, D):
                 nan = nan or lam != lam
             worst = max(worst, max(abs(s - 1.0), -low))
     return np.inf if nan else worst
+
+
+#: The module-level functions :func:`step_outputs_loops` calls (compiled along).
+OUTPUT_HELPERS = ("plan_worst_loops",)
+
+
+def step_outputs_loops(
+    Hc, Ec, act, G, X, goal, plim, vlim, D, u0, uP, weights, aux, drives, pred, plan
+):  # fmt: skip
+    """The SOLVED check and a step's outputs from plan G in one pass: ``(worst, min λ)``.
+
+    ``worst`` as :func:`plan_worst_loops`; the outputs as
+    :func:`~drake_dmp.online.mpc.step_outputs.step_outputs_numpy` computes them: the
+    applied ``weights`` (F, D) and ``aux`` (F,), the held drives ``u[k]ᵀλ[k] + λ̃[k]`` and
+    ``u[k+P]ᵀλ[k+P] + λ̃[k+P]`` (2, F), ``pred`` (P, F, 2) (absolute positions) and
+    ``plan`` (P+1, F, D+1).
+    """
+    worst = plan_worst_loops(Hc, Ec, act, G, X, goal, plim, vlim, D)
+    F = G.shape[0]
+    P = X.shape[1]
+    low = np.inf
+    for f in range(F):
+        for p in range(P + 1):
+            for d in range(D + 1):
+                plan[p, f, d] = G[f, p, d]
+            for d in range(D):
+                low = min(low, G[f, p, d])
+        for p in range(P):
+            pred[p, f, 0] = X[f, p, 0] + goal[f]
+            pred[p, f, 1] = X[f, p, 1]
+        s = u0[f, 0] * G[f, 0, 0]
+        weights[f, 0] = G[f, 0, 0]
+        for d in range(1, D):
+            weights[f, d] = G[f, 0, d]
+            s += u0[f, d] * G[f, 0, d]
+        aux[f] = G[f, 0, D]
+        drives[0, f] = s + G[f, 0, D]
+        s = uP[f, 0] * G[f, P, 0]
+        for d in range(1, D):
+            s += uP[f, d] * G[f, P, d]
+        drives[1, f] = s + G[f, P, D]
+    return worst, low

@@ -1,0 +1,82 @@
+"""A solved step's outputs from its plan, and the SOLVED check of the plan, in one call.
+
+:func:`step_outputs` returns what :meth:`~drake_dmp.online.mpc.DmpMpc.step` reports from
+the plan Γ (F, P+1, D+1) and its predicted states X (F, P, 2) (shifted): the applied
+weights λ[k] and λ̃[k], the exact next state ``x[k+1] = Ā x[k] + B̄ (u[k]ᵀλ[k] + λ̃[k])``,
+the planned ``x[k+1+P]`` (the ray cast (16) and the systems' prediction output use it),
+the predicted states (P, F, 2) and the plan (P+1, F, D+1), positions absolute. With numba
+one compiled pass (:func:`~drake_dmp.online.mpc.plan_loops.step_outputs_loops`) also
+gives the SOLVED check's largest violation and the smallest weight, so that a plain solved
+step makes no further numpy call; :func:`step_outputs_numpy` is the same in numpy (the
+tests compare the two).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from drake_dmp.model.dynamics import zoh_step
+from drake_dmp.online.compiled import compiled, writable
+from drake_dmp.online.mpc.plan_loops import OUTPUT_HELPERS, step_outputs_loops
+from drake_dmp.online.mpc.types import MpcSpec
+
+_NO_LIMITS = np.zeros((0, 2))
+
+
+class StepOutputs(NamedTuple):
+    """Outputs of a solved step (see the module), absolute positions."""
+
+    weights: np.ndarray
+    aux: np.ndarray
+    next_state: np.ndarray
+    end_state: np.ndarray
+    predicted_states: np.ndarray
+    plan: np.ndarray
+
+
+def _outputs(spec: MpcSpec, xs, X, G, lam0, aux0, drive, drive_end, pred) -> StepOutputs:
+    """The states of the outputs (exact zero-order hold, :func:`zoh_step`), absolute."""
+    x_next = zoh_step(xs, drive, spec.A_d, spec.B_d)
+    x_end = zoh_step(X[:, -1], drive_end, spec.A_d, spec.B_d)
+    x_next[:, 0] += spec.goal
+    x_end[:, 0] += spec.goal  # (a new array: zoh_step's)
+    return StepOutputs(lam0, aux0, x_next, x_end, pred, G)
+
+
+def step_outputs_numpy(spec: MpcSpec, xs, u, G, X) -> StepOutputs:
+    """:func:`step_outputs` in numpy (the outputs only)."""
+    D, P = spec.D, spec.P
+    lam0, aux0 = G[:, 0, :D], G[:, 0, D]
+    drive = (u[0] * lam0).sum(axis=1) + aux0
+    drive_end = (u[P] * G[:, P, :D]).sum(axis=1) + G[:, P, D]
+    pred = X.transpose(1, 0, 2).copy()  # (P, F, 2)
+    pred[..., 0] += spec.goal
+    plan = G.transpose(1, 0, 2).copy()
+    return _outputs(spec, xs, X, plan, lam0.copy(), aux0.copy(), drive, drive_end, pred)
+
+
+def step_outputs(spec: MpcSpec, xs, u, Hc, Ec, act, G, X):
+    """``(outputs, worst, min λ)``, or None without numba (then use the numpy paths).
+
+    ``worst``: the largest violation of :func:`~drake_dmp.online.mpc.checks.plan_worst`
+    (inf with a NaN); ``min λ``: the smallest weight of the plan (the clip of
+    :func:`~drake_dmp.online.mpc.checks.clip_weights` applies below -1e-12). The states
+    come from :func:`zoh_step` in both paths (a compiled ``Ā x`` rounds differently from
+    numpy's matrix product in the last digit).
+    """
+    loops = compiled(step_outputs_loops, OUTPUT_HELPERS)
+    if loops is None:
+        return None
+    F, D, P = spec.F, spec.D, spec.P
+    lam0, aux0, drives = np.empty((F, D)), np.empty(F), np.empty((2, F))
+    pred, plan = np.empty((P, F, 2)), np.empty((P + 1, F, D + 1))
+    plim, vlim = spec.position_limits, spec.velocity_limits
+    worst, low = loops(
+        writable(Hc), writable(Ec), np.ascontiguousarray(act), writable(G), writable(X),
+        spec.goal, _NO_LIMITS if plim is None else plim, _NO_LIMITS if vlim is None else vlim,
+        D, writable(u[0]), writable(u[P]), lam0, aux0, drives, pred, plan,
+    )  # fmt: skip
+    out = _outputs(spec, xs, X, plan, lam0, aux0, drives[0], drives[1], pred)
+    return out, worst, low
