@@ -201,3 +201,19 @@ def test_rollouts_match_daqp_path(case, n_steps):
     # the weights agree as well as DAQP's flat directions allow (see the module)
     np.testing.assert_allclose(fast.weights.sum(axis=-1), 1.0, atol=1e-9)
     assert np.abs(fast.weights - ref.weights).max() < 1e-2
+
+
+@pytest.mark.parametrize("case", ["fig10", "hand"])
+def test_kernel_plan_equals_the_substitution(case):
+    """Γ of an all-kernel step = T y + t₀ of its y (the substitution λ_D = 1 - Σ λ_d)."""
+    mpc, recs = _recorded(case)
+    form = mpc._formulation
+    Hc, Ec, act = mpc._constraints(0, None, [])  # single-DoF rows only: no joint QP
+    n_kernel = 0
+    for xs, R, u, _qlo, _qhi, _kind, _S, ws in recs:
+        ok, _st, _raw, G, _X, _ms = form.solve(xs, R, u, Hc, Ec, act, dict(ws))
+        assert ok
+        y = G.reshape(mpc.F, -1)[:, form.col]
+        np.testing.assert_allclose(G.reshape(mpc.F, -1), y @ form.T.T + form.t0, rtol=0, atol=1e-15)
+        n_kernel += bool(np.all(form.kernel.status[: mpc.F] == VERIFIED))  # Γ by the kernel
+    assert n_kernel >= 0.5 * len(recs)

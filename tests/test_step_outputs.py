@@ -23,7 +23,10 @@ def test_compiled_outputs_equal_numpy_outputs(with_limits):
         out, worst, low = step_outputs(spec, xs, u, Hc, Ec, act, G, X)
         ref = step_outputs_numpy(spec, xs, u, G, X)
         for name, a, b in zip(out._fields, out, ref, strict=True):
-            np.testing.assert_array_equal(a, b, err_msg=name)
+            if name in ("next_state", "end_state"):  # a BLAS product in numpy: to rounding
+                np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-14, err_msg=name)
+            else:  # copies and sums in the same order
+                np.testing.assert_array_equal(a, b, err_msg=name)
         assert worst == pytest.approx(plan_worst_numpy(spec, Hc, Ec, act, G, X), rel=1e-12)
         assert low == G[..., :D].min()
         assert (clip_weights(G, D) is G) == (low >= -1e-12)

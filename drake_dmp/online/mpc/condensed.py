@@ -125,6 +125,7 @@ class CondensedFormulation:
         self._last_HA: dict[str, tuple | None] = {}  # (S, H, A) of the last batch per kind
         self._class_key = self._class_val = None  # last (Hc, Ec, act) and its row classes
         self._split_val = None  # _split of _class_val
+        self._batches_key = self._batches_val = None  # _kernel_batches of _split_val
         self._win_key = self._win_val = None  # last (R, u) and _window_data of it
         self._ver = 0  # version of _window_data (H and A of the batches follow it)
         self._S_scaled = None  # the rows S at unit norm and their scales
@@ -265,9 +266,16 @@ class CondensedFormulation:
         # solves those whose last working set is still optimal; DAQP the others.
         kinds = [(k, S) for k, S in (("free", S_free), ("bounded", S_bounded)) if S.size]
         if self.kernel is not None and kinds:
-            results, ms = self._kernel_batch(kinds, xs, R, u, qlo, qhi, ws, Y, X_fast)
+            G_fast = np.empty((self.spec.F, self.P1, self.D1))
+            left, ms = self.kernel.solve_batch(
+                self._kernel_batches(), xs, R, u, qlo, qhi, self.vlim if self.has_vel else None,
+                ws, Y, X_fast, G_fast,
+            )  # fmt: skip
             total += ms
-            kinds = [(None, results)]
+            if not (left or groups):  # every DoF by the kernel: Γ and X from the kernel
+                self.unpack_ms = 0.0
+                return True, status, raw, G_fast, X_fast, total
+            kinds = [(None, self._kernel_daqp(left, ws, X_fast))]
         for kind, Sk in kinds:
             if kind is None:
                 results = Sk
@@ -308,41 +316,44 @@ class CondensedFormulation:
         G, X = self._assemble(Y, d.Uy, d.xfree)
         return status is QpStatus.SOLVED, status, raw, G, X, total
 
-    def _kernel_batch(self, kinds, xs, R, u, qlo, qhi, ws, Y, X):
-        """The kernel on every ``(kind, S)`` (fills Y, X, ws): ``(DAQP results, kernel ms)``.
+    def _kernel_batches(self):
+        """The kernel's batches ``(kind, S, with_pos, with_vel)`` of the last :meth:`_split`.
+
+        The same list while the split is (so that the kernel keeps its layout).
+        """
+        if self._batches_key is not self._split_val:
+            self._batches_key = self._split_val
+            self._batches_val = [
+                (k, S, k == "bounded" and self.pos_rows, k == "bounded" and self.has_vel)
+                for k, S in zip(("free", "bounded"), self._split_val, strict=True)
+                if S.size
+            ]
+        return self._batches_val
+
+    def _kernel_daqp(self, left, ws, X):
+        """DAQP's results ``(f, y or None, flag, ms)`` for the DoF the kernel left (a generator).
 
         DAQP (with its retries) gets the kernel's data of each DoF left; its solutions'
         predicted states go into X as they are yielded (as by :meth:`_solve_batch`).
         """
         kern = self.kernel
-        batches = [
-            (k, S, k == "bounded" and self.pos_rows, k == "bounded" and self.has_vel)
-            for k, S in kinds
-        ]
-        left, ms = kern.solve_batch(
-            batches, xs, R, u, qlo, qhi, self.vlim if self.has_vel else None, ws, Y, X
-        )
-
-        def daqp():
-            for kind, f, i, m in left:
-                H, fv, A, lo, hi = kern.daqp_rows(i, m)
-                if np.any(lo[self.nly :] > hi[self.nly :]):
-                    yield f, None, -1, 0.0  # contradictory bounds: infeasible, not solved
-                    continue
-                A, sc = normalise_rows(A, lo, hi, self.nly)
-                # a fresh model: a kept one's factorisation history (updated from another
-                # Context's data) changed results in the last digits; these solves are rare
-                sets = ws[("kernel", kind)]  # the kind's working sets (new this step)
-                one = {(kind, f): sets[f].copy()}  # the incoming one (the kernel's start)
-                x, flag, t = DaqpProblem((f,), self.settings).solve(
-                    (kind, f), one, H, fv, A, hi, lo, scale=sc, dHf=(self.dH_y, self.df_y)
-                )
-                sets[f] = one.get((kind, f), 0)  # DAQP's working set, or cold after a failure
-                if x is not None:
-                    X[f] = kern.predicted(i, x)
-                yield f, x, flag, t
-
-        return daqp(), ms
+        for kind, f, i, m in left:
+            H, fv, A, lo, hi = kern.daqp_rows(i, m)
+            if np.any(lo[self.nly :] > hi[self.nly :]):
+                yield f, None, -1, 0.0  # contradictory bounds: infeasible, not solved
+                continue
+            A, sc = normalise_rows(A, lo, hi, self.nly)
+            # a fresh model: a kept one's factorisation history (updated from another
+            # Context's data) changed results in the last digits; these solves are rare
+            sets = ws[("kernel", kind)]  # the kind's working sets (new this step)
+            one = {(kind, f): sets[f].copy()}  # the incoming one (the kernel's start)
+            x, flag, t = DaqpProblem((f,), self.settings).solve(
+                (kind, f), one, H, fv, A, hi, lo, scale=sc, dHf=(self.dH_y, self.df_y)
+            )
+            sets[f] = one.get((kind, f), 0)  # DAQP's working set, or cold after a failure
+            if x is not None:
+                X[f] = kern.predicted(i, x)
+            yield f, x, flag, t
 
     def solve_soft(self, xs, R, u, Hc, Ec, act):
         """The softened fallback QP (2) on the same per-DoF / per-group split.

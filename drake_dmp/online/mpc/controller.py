@@ -123,6 +123,9 @@ from drake_dmp.online.references import ReferenceTable
 
 logger = logging.getLogger(__name__)
 
+#: Steps whose fixed-constraint activity :meth:`DmpMpc._activity` computes at once.
+_ACTIVITY_BLOCK = 256
+
 
 class DmpMpc:
     """Receding-horizon controller (14)/(15) over learned primitives.
@@ -227,7 +230,10 @@ class DmpMpc:
         if isinstance(n_extra_constraints, bool) or int(n_extra_constraints) < 0:
             raise ValueError(f"n_extra_constraints must be >= 0; got {n_extra_constraints!r}")
         self.n_extra = int(n_extra_constraints)
-        self._fixed_last = None  # (activity, slots) of the last _constraints (fixed only)
+        self._fixed_last = None  # (run of activity, slots) of the last _constraints (fixed only)
+        self._activity_block = None  # (k0, activity (K, P, Cf), run index (K,)): _activity
+        self._runs = 0  # run indices handed out so far (unique per object)
+        self._reported = None  # (Hc, Ec, act) of the last step and its reported rows
         self._window_steps = np.arange(P)
         self._fixed = (  # the constraints as arrays: normals, offsets, t_start, t_end - 1e-12
             np.array([c.normal for c in self.constraints]).reshape(-1, F),
@@ -403,7 +409,7 @@ class DmpMpc:
             for fo in faces:
                 for t in [t for t in fo if t <= k + 1]:
                     del fo[t]
-        Hn, En = Hc.copy(), Ec - Hc @ self.goal  # back to absolute: hᵀq + (e_s - hᵀg)
+        Hn, En, actn = self._reported_rows(Hc, Ec, act)
         progress = goal_progress(memory.progress, k, xs, self.blocked_progress)
         if status is MpcStatus.SOLVED and is_blocked(
             progress, k, xs, Hc, Ec, act, X, self.blocked_steps, self.blocked_progress
@@ -414,8 +420,7 @@ class DmpMpc:
         )
         result = MpcStep(
             **out._asdict(), status=status, qp_status=qp_status, **clock.times(),
-            constraint_normals=Hn,
-            constraint_offsets=np.where(act, En, 0.0), constraint_active=act.copy(),
+            constraint_normals=Hn, constraint_offsets=En, constraint_active=actn,
             breaches=breaches,
         )  # fmt: skip
         return result, new_memory
@@ -473,17 +478,34 @@ class DmpMpc:
             )
         return Hx, Ex
 
+    def _activity(self, k):
+        """Activity (P, Cf) of the fixed constraints over the window of step k, and its run.
+
+        Computed for blocks of steps at once (the same arithmetic per step); steps of one
+        block with the same activity as the step before share a run index.
+        """
+        blk = self._activity_block
+        if blk is None or not blk[0] <= k < blk[0] + len(blk[2]):
+            _cn, _co, cs, ce = self._fixed
+            ks = np.arange(k, k + _ACTIVITY_BLOCK)
+            t = (ks[:, None] + 1 + self._window_steps) * self.dt  # (K, P)
+            on = (t[..., None] >= cs) & (t[..., None] < ce)  # (K, P, Cf)
+            new_run = np.r_[True, np.any(on[1:] != on[:-1], axis=(1, 2))]
+            run = self._runs + np.cumsum(new_run)
+            self._runs = int(run[-1]) + 1
+            blk = self._activity_block = (k, on, run)
+        return blk[1][k - blk[0]], int(blk[2][k - blk[0]])
+
     def _constraints(self, k, extra, faces):
         """Slots (P, C, F), offsets (P, C) in shifted coordinates and the active mask."""
         P, C, F = self.P, self.C, self.F
-        t = (k + 1 + self._window_steps) * self.dt
         c = len(self.constraints)
         only_fixed = not self.obstacles and extra is None and c == C
         if c:
-            cn, co, cs, ce = self._fixed
-            on = (t[:, None] >= cs) & (t[:, None] < ce)  # (P, Cf)
+            cn, co, _cs, _ce = self._fixed
+            on, run = self._activity(k)  # (P, Cf)
             last = self._fixed_last
-            if only_fixed and last is not None and np.array_equal(last[0], on):
+            if only_fixed and last is not None and last[0] == run:
                 return last[1]  # the same slots as the last call (read-only arrays)
         Hc, Ec, act = np.zeros((P, C, F)), np.zeros((P, C)), np.zeros((P, C), dtype=bool)
         if c:
@@ -506,8 +528,25 @@ class DmpMpc:
         if only_fixed and c:
             for a in (Hc, Ec, act):
                 a.setflags(write=False)
-            self._fixed_last = (on, (Hc, Ec, act))
+            self._fixed_last = (run, (Hc, Ec, act))
         return Hc, Ec, act
+
+    def _reported_rows(self, Hc, Ec, act):
+        """The step's rows as :class:`MpcStep` reports them: normals, absolute offsets, mask.
+
+        Offsets back to absolute coordinates, ``hᵀq + (e_s - hᵀg)``, zero where inactive.
+        The read-only slots of fixed constraints (:meth:`_constraints`) give read-only
+        rows, shared by the steps with the same slots.
+        """
+        last = self._reported
+        if last is not None and last[0] is Hc and last[1] is Ec and last[2] is act:
+            return last[3]
+        rows = (Hc.copy(), np.where(act, Ec - Hc @ self.goal, 0.0), act.copy())
+        if not (Hc.flags.writeable or Ec.flags.writeable or act.flags.writeable):
+            for a in rows:
+                a.setflags(write=False)
+            self._reported = (Hc, Ec, act, rows)
+        return rows
 
     def _cast(self, t_index: int, x_s: np.ndarray, faces: list[dict[int, int]]) -> None:
         """Ray-cast LP (16) from a planned shifted state (F, 2) for absolute time t_index."""

@@ -130,7 +130,8 @@ class CondensedKernel:
             self._batch(
                 np.zeros((F, 2)), np.zeros((P1, F, D, 2)), np.zeros((P1, F, D)), no,
                 np.zeros((F, P)), np.zeros((F, P)), self._empty_vlim, no, no, no, cold, cold,
-                *self._constants, self.sense_in[:0], *self._outputs, self.Y, self.X, cold, cold,
+                *self._constants, self.sense_in[:0], *self._outputs, self.Y, self.X,
+                np.zeros((F, P1, D + 1)), cold, cold,
             )  # fmt: skip
 
     def n_rows(self, with_pos: bool, with_vel: bool) -> int:
@@ -201,13 +202,13 @@ class CondensedKernel:
             self.hi[i, :nb].copy(),
         )
 
-    def solve_batch(self, batches, xs, R, u, qlo, qhi, vlim, ws, Y, X) -> tuple[list, float]:
+    def solve_batch(self, batches, xs, R, u, qlo, qhi, vlim, ws, Y, X, G) -> tuple[list, float]:
         """:meth:`solve` for the condensed formulation, several kinds of DoF in one call.
 
         ``batches``: ``(kind, S, with_pos, with_vel)`` per kind of problem (at most two).
         The incoming working sets are the rows ``ws[("kernel", kind)][f]`` (an (F, nb)
         array per kind; all zeros: cold; absent: all cold); a DoF whose working set is
-        verified optimal gets its ``Y[f]``, ``X[f]`` and its row of a new array
+        verified optimal gets its ``Y[f]``, ``X[f]``, ``G[f]`` (Γ) and its row of a new array
         ``ws[("kernel", kind)]`` (the other rows: the incoming ones). Returns
         ``([(kind, f, batch row, n_rows), ...] of the DoF left for DAQP, ms)``
         (:meth:`daqp_rows`, :meth:`predicted` read the kernel's data of those rows; the
@@ -233,7 +234,7 @@ class CondensedKernel:
         n_left = self._batch(
             xs, R, u, S_all, qlo, qhi, self._empty_vlim if vlim is None else writable(vlim),
             pos, vel, part, *prevs, *self._constants, self.sense_in[:n], *self._outputs, Y, X,
-            *news,
+            G, *news,
         )  # fmt: skip
         left = []
         for (kind, S, i, nb), new in zip(parts, news, strict=False):
@@ -251,6 +252,8 @@ class CondensedKernel:
         unchanged).
         """
         key = self._layout_key
+        if key is batches:
+            return self._layout_val
         if (
             key is not None
             and len(key) == len(batches)
@@ -274,6 +277,6 @@ class CondensedKernel:
             parts.append((kind, S, i, nb))
             self._cold.setdefault(nb, np.zeros((0, nb), dtype=np.intc))
             i += S.size
-        self._layout_key = list(batches)
+        self._layout_key = batches
         self._layout_val = (S_all, pos, vel, part, parts)
         return self._layout_val

@@ -190,15 +190,17 @@ def kernel_solve(
 def kernel_batch(
     xs, R, u, dofs, qlo, qhi, vlim, pos_rows, vel_rows, part, prev0, prev1, A_d, H, w, Hw, K,
     Hreg, freg, kappa, n_sum, primal_tol, dual_tol, inf_bound, max_changes, sense, Hy, fy, A,
-    lo, hi, scratch, Y, X, xfree_out, mu_out, sense_out, status, Y_dof, X_dof, new0, new1,
+    lo, hi, scratch, Y, X, xfree_out, mu_out, sense_out, status, Y_dof, X_dof, G_dof, new0,
+    new1,
 ):  # fmt: skip
     """:func:`kernel_solve` of up to two parts of a batch, staged and collected per DoF.
 
     Row i (DoF ``dofs[i]``) belongs to part ``part[i]`` (0 or 1), whose working sets of
     the last step are the rows of ``prev0`` / ``prev1`` (F, nb) (no rows: all cold). The
     new working sets ``new0`` / ``new1`` (F, nb) start as copies of those (zeros when
-    cold) and get the verified DoF's rows, as ``Y_dof`` (F, ny) and ``X_dof`` (F, P, 2) get
-    their solutions. Returns the number of DoF not verified.
+    cold) and get the verified DoF's rows, as ``Y_dof`` (F, ny), ``X_dof`` (F, P, 2) and
+    ``G_dof`` (F, P+1, D+1) get their solutions: Γ = T y + t₀, i.e. y's λ_1..λ_{D-1} and
+    λ̃ of each step with ``λ_D = 1 - Σ_{d<D} λ_d``. Returns the number of DoF not verified.
     """
     n = dofs.shape[0]
     for i in range(n):
@@ -226,6 +228,16 @@ def kernel_batch(
             new[f, c] = sense_out[i, c]
         for c in range(Y.shape[1]):
             Y_dof[f, c] = Y[i, c]
+        Dm = G_dof.shape[2] - 2
+        nly = Dm * G_dof.shape[1]
+        for p in range(G_dof.shape[1]):
+            acc = 0.0
+            for d in range(Dm):
+                v = Y[i, p * Dm + d]
+                G_dof[f, p, d] = v
+                acc -= v
+            G_dof[f, p, Dm] = acc + 1.0
+            G_dof[f, p, Dm + 1] = Y[i, nly + p]
         for p in range(X.shape[1]):
             X_dof[f, p, 0], X_dof[f, p, 1] = X[i, p, 0], X[i, p, 1]
     return left

@@ -73,20 +73,23 @@ OUTPUT_HELPERS = ("plan_worst_loops",)
 
 
 def step_outputs_loops(
-    Hc, Ec, act, G, X, goal, plim, vlim, D, u0, uP, weights, aux, drives, pred, plan
+    Hc, Ec, act, G, X, goal, plim, vlim, D, xs, u0, uP, A_d, B_d,
+    weights, aux, x_next, x_end, pred, plan,
 ):  # fmt: skip
     """The SOLVED check and a step's outputs from plan G in one pass: ``(worst, min λ)``.
 
-    ``worst`` as :func:`plan_worst_loops`; the outputs as
+    ``worst`` as :func:`plan_worst_loops`; the outputs (absolute positions) as
     :func:`~drake_dmp.online.mpc.step_outputs.step_outputs_numpy` computes them: the
-    applied ``weights`` (F, D) and ``aux`` (F,), the held drives ``u[k]ᵀλ[k] + λ̃[k]`` and
-    ``u[k+P]ᵀλ[k+P] + λ̃[k+P]`` (2, F), ``pred`` (P, F, 2) (absolute positions) and
-    ``plan`` (P+1, F, D+1).
+    applied ``weights`` (F, D) and ``aux`` (F,), the next state and the planned
+    ``x[k+1+P]`` (F, 2) (exact zero-order hold with the held drives ``u[k]ᵀλ[k] + λ̃[k]``
+    and ``u[k+P]ᵀλ[k+P] + λ̃[k+P]``), ``pred`` (P, F, 2) and ``plan`` (P+1, F, D+1).
     """
     worst = plan_worst_loops(Hc, Ec, act, G, X, goal, plim, vlim, D)
     F = G.shape[0]
     P = X.shape[1]
     low = np.inf
+    a00, a01, a10, a11 = A_d[0, 0], A_d[0, 1], A_d[1, 0], A_d[1, 1]
+    b0, b1 = B_d[0], B_d[1]
     for f in range(F):
         for p in range(P + 1):
             for d in range(D + 1):
@@ -102,9 +105,15 @@ def step_outputs_loops(
             weights[f, d] = G[f, 0, d]
             s += u0[f, d] * G[f, 0, d]
         aux[f] = G[f, 0, D]
-        drives[0, f] = s + G[f, 0, D]
+        s += G[f, 0, D]
+        q, v = xs[f, 0], xs[f, 1]
+        x_next[f, 0] = (q * a00 + v * a01) + s * b0 + goal[f]
+        x_next[f, 1] = (q * a10 + v * a11) + s * b1
         s = uP[f, 0] * G[f, P, 0]
         for d in range(1, D):
             s += uP[f, d] * G[f, P, d]
-        drives[1, f] = s + G[f, P, D]
+        s += G[f, P, D]
+        q, v = X[f, P - 1, 0], X[f, P - 1, 1]
+        x_end[f, 0] = (q * a00 + v * a01) + s * b0 + goal[f]
+        x_end[f, 1] = (q * a10 + v * a11) + s * b1
     return worst, low

@@ -7,8 +7,8 @@ the planned ``x[k+1+P]`` (the ray cast (16) and the systems' prediction output u
 the predicted states (P, F, 2) and the plan (P+1, F, D+1), positions absolute. With numba
 one compiled pass (:func:`~drake_dmp.online.mpc.plan_loops.step_outputs_loops`) also
 gives the SOLVED check's largest violation and the smallest weight, so that a plain solved
-step makes no further numpy call; :func:`step_outputs_numpy` is the same in numpy (the
-tests compare the two).
+step makes no further numpy call (some twenty calls of 1-3 µs each before);
+:func:`step_outputs_numpy` is the same in numpy (the tests compare the two).
 """
 
 from __future__ import annotations
@@ -36,25 +36,19 @@ class StepOutputs(NamedTuple):
     plan: np.ndarray
 
 
-def _outputs(spec: MpcSpec, xs, X, G, lam0, aux0, drive, drive_end, pred) -> StepOutputs:
-    """The states of the outputs (exact zero-order hold, :func:`zoh_step`), absolute."""
-    x_next = zoh_step(xs, drive, spec.A_d, spec.B_d)
-    x_end = zoh_step(X[:, -1], drive_end, spec.A_d, spec.B_d)
-    x_next[:, 0] += spec.goal
-    x_end[:, 0] += spec.goal  # (a new array: zoh_step's)
-    return StepOutputs(lam0, aux0, x_next, x_end, pred, G)
-
-
 def step_outputs_numpy(spec: MpcSpec, xs, u, G, X) -> StepOutputs:
     """:func:`step_outputs` in numpy (the outputs only)."""
-    D, P = spec.D, spec.P
+    D, P, goal = spec.D, spec.P, spec.goal
     lam0, aux0 = G[:, 0, :D], G[:, 0, D]
     drive = (u[0] * lam0).sum(axis=1) + aux0
+    x_next = zoh_step(xs, drive, spec.A_d, spec.B_d)
     drive_end = (u[P] * G[:, P, :D]).sum(axis=1) + G[:, P, D]
+    x_end = zoh_step(X[:, -1], drive_end, spec.A_d, spec.B_d)
     pred = X.transpose(1, 0, 2).copy()  # (P, F, 2)
-    pred[..., 0] += spec.goal
-    plan = G.transpose(1, 0, 2).copy()
-    return _outputs(spec, xs, X, plan, lam0.copy(), aux0.copy(), drive, drive_end, pred)
+    pred[..., 0] += goal
+    x_next[:, 0] += goal
+    x_end[:, 0] += goal  # (a new array: zoh_step's)
+    return StepOutputs(lam0.copy(), aux0.copy(), x_next, x_end, pred, G.transpose(1, 0, 2).copy())
 
 
 def step_outputs(spec: MpcSpec, xs, u, Hc, Ec, act, G, X):
@@ -63,20 +57,21 @@ def step_outputs(spec: MpcSpec, xs, u, Hc, Ec, act, G, X):
     ``worst``: the largest violation of :func:`~drake_dmp.online.mpc.checks.plan_worst`
     (inf with a NaN); ``min λ``: the smallest weight of the plan (the clip of
     :func:`~drake_dmp.online.mpc.checks.clip_weights` applies below -1e-12). The states
-    come from :func:`zoh_step` in both paths (a compiled ``Ā x`` rounds differently from
-    numpy's matrix product in the last digit).
+    agree with :func:`step_outputs_numpy`'s to rounding (numpy's ``x Āᵀ`` is a BLAS
+    product, with fused multiply-adds on this machine; plain products and sums here).
     """
     loops = compiled(step_outputs_loops, OUTPUT_HELPERS)
     if loops is None:
         return None
     F, D, P = spec.F, spec.D, spec.P
-    lam0, aux0, drives = np.empty((F, D)), np.empty(F), np.empty((2, F))
-    pred, plan = np.empty((P, F, 2)), np.empty((P + 1, F, D + 1))
+    out = StepOutputs(
+        np.empty((F, D)), np.empty(F), np.empty((F, 2)), np.empty((F, 2)),
+        np.empty((P, F, 2)), np.empty((P + 1, F, D + 1)),
+    )  # fmt: skip
     plim, vlim = spec.position_limits, spec.velocity_limits
     worst, low = loops(
         writable(Hc), writable(Ec), np.ascontiguousarray(act), writable(G), writable(X),
         spec.goal, _NO_LIMITS if plim is None else plim, _NO_LIMITS if vlim is None else vlim,
-        D, writable(u[0]), writable(u[P]), lam0, aux0, drives, pred, plan,
+        D, xs, writable(u[0]), writable(u[P]), spec.A_d, spec.B_d, *out,
     )  # fmt: skip
-    out = _outputs(spec, xs, X, plan, lam0, aux0, drives[0], drives[1], pred)
     return out, worst, low
