@@ -105,7 +105,7 @@ class CondensedKernel:
         self.sense_out = np.zeros((F, nb), dtype=np.intc)
         self.sense_in = np.zeros((F, nb), dtype=np.intc)  # the caller's staging area
         self.status = np.zeros(F, dtype=np.int64)
-        self.scratch = np.zeros((F, self.ny + m_max + 3, self.ny))
+        self.scratch = np.zeros((F, self.ny + m_max + 3, self.ny + m_max + 1))
         self._empty_vlim = np.zeros((F, 2))
         self._kernel = compiled(kernel_solve, KERNEL_HELPERS)
         self._batch = compiled(kernel_batch, BATCH_HELPERS)

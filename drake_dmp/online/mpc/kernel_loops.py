@@ -276,32 +276,41 @@ def working_set_kkt(
             act[g] = r
             bval[g] = lo[nly + r]
             g += 1
-    # The factor is stored by columns, L[b, a] = L_ab (a ≥ b), and the triangular solves
-    # run column by column: every inner loop is then an update of contiguous entries
-    # (vectorised by the compiler) instead of a chain of dependent additions, with each
-    # entry receiving the same operations in the same order as the row-by-row
-    # (dot-product) form, so the results are the same to the last bit.
-    # (flat, with unsigned offsets: numba then omits the negative-index wraparound that
-    # keeps LLVM from vectorising)
-    L = scratch[:ny]
+    # The factor is stored by columns, L[b, a] = L_ab (a ≥ b; column b is row b of
+    # scratch, of width W ≥ nf + 1 + m), and the triangular solves run column by column:
+    # every inner loop is then an update of contiguous entries (vectorised by the
+    # compiler) instead of a chain of dependent additions, with each entry receiving the
+    # same operations in the same order as the row-by-row (dot-product) form, so the
+    # results are the same to the last bit. (Flat, with unsigned offsets: numba then
+    # omits the negative-index wraparound that keeps LLVM from vectorising.)
+    # r = L⁻¹(-f) and the rows of Zᵀ = (L⁻¹ A_Gᵀ)ᵀ are the border of the factor of
+    # [H_FF; -fᵀ; A_G] (rows nf, nf+1..nf+g of each column): the forward substitutions'
+    # operations in their order, done in the Cholesky's column updates (the same bits;
+    # recorded fig10 steps: the kernel 68 -> 51 µs median, hand 251 -> 234 µs).
+    W = scratch.shape[1]
+    end = nf + 1 + g
+    L = scratch
     Lf = scratch.ravel()
     for b in range(nf):
         ib = idx[b]
         for a in range(b, nf):
             L[b, a] = Hf[idx[a], ib]
+        L[b, nf] = -fv[ib]
+        for q in range(g):
+            L[b, nf + 1 + q] = Af[act[q], ib]
     # Cholesky of the free block, column by column (left-looking), four earlier columns
     # per pass over column j (fewer loops and stores; each entry still subtracts the
     # products in the order of k)
     for j in range(nf):
-        ojj = np.uint64(j * ny + j)
-        mj = np.uint64(nf - j)
+        ojj = np.uint64(j * W + j)
+        mj = np.uint64(end - j)
         k = 0
         while k + 4 <= j:
             c0, c1, c2, c3 = L[k, j], L[k + 1, j], L[k + 2, j], L[k + 3, j]
-            o0 = np.uint64(k * ny + j)
-            o1 = o0 + np.uint64(ny)
-            o2 = o1 + np.uint64(ny)
-            o3 = o2 + np.uint64(ny)
+            o0 = np.uint64(k * W + j)
+            o1 = o0 + np.uint64(W)
+            o2 = o1 + np.uint64(W)
+            o3 = o2 + np.uint64(W)
             for a in range(mj):
                 v = Lf[ojj + a]
                 v -= Lf[o0 + a] * c0
@@ -312,7 +321,7 @@ def working_set_kkt(
             k += 4
         while k < j:
             c0 = L[k, j]
-            o0 = np.uint64(k * ny + j)
+            o0 = np.uint64(k * W + j)
             for a in range(mj):
                 Lf[ojj + a] -= Lf[o0 + a] * c0
             k += 1
@@ -321,29 +330,16 @@ def working_set_kkt(
             return -1
         dj = np.sqrt(v)
         L[j, j] = dj
-        for a in range(j + 1, nf):
+        for a in range(j + 1, end):
             L[j, a] = L[j, a] / dj
-    # r = L⁻¹ (-f) and the rows q of Zᵀ = (L⁻¹ A_Gᵀ)ᵀ, by forward substitution
+    # r and the rows of Zᵀ, contiguous
     rv = scratch[ny]
-    for a in range(nf):
-        rv[a] = -fv[idx[a]]
     for q in range(g):
         Zq = scratch[ny + 2 + q]
-        for a in range(nf):
-            Zq[a] = Af[act[q], idx[a]]
+        for k in range(nf):
+            Zq[k] = L[k, nf + 1 + q]
     for k in range(nf):
-        Lk = L[k]
-        dk = Lk[k]
-        rk = rv[k] / dk
-        rv[k] = rk
-        for a in range(k + 1, nf):
-            rv[a] -= Lk[a] * rk
-        for q in range(g):
-            Zq = scratch[ny + 2 + q]
-            zk = Zq[k] / dk
-            Zq[k] = zk
-            for a in range(k + 1, nf):
-                Zq[a] -= Lk[a] * zk
+        rv[k] = L[k, nf]
     mu = np.zeros(max(g, 1))
     if g > 0:
         Sg = np.empty((g, g))
