@@ -39,7 +39,11 @@ def kernel_solve(
     trial = np.empty(sense.shape[1], dtype=sense.dtype)  # the working set being tried
     fix = np.zeros(2, dtype=np.int64)
     Mx = np.empty((P1, max(Dm, 1), 2))  # R_p[d] - R_p[D-1]
-    e = np.zeros((P1, P1, max(Dm, 1)))
+    ej = np.zeros((P1, max(nly, 1)))  # ej[j, c]: e[p, j, d] of the column c = λ_{p,d}
+    Kc = np.empty((P1, max(nly, 1)))  # Kc[j, c] = K[j, step(c)]
+    for j in range(P1):
+        for c in range(nly):
+            Kc[j, c] = K[j, c // Dm]
     MHM = np.zeros((P1, max(Dm, 1), max(Dm, 1)))
     free = np.empty((P1, 2))  # residual with y = 0
     xfree = np.empty((P1, 2))  # predicted state with y = 0
@@ -69,43 +73,46 @@ def kernel_solve(
         for p in range(P1):
             for j in range(p):
                 for d in range(Dm):
-                    e[p, j, d] = Mx[p, d, 0] * Hw[p, j, 0] + Mx[p, d, 1] * Hw[p, j, 1]
+                    ej[j, p * Dm + d] = Mx[p, d, 0] * Hw[p, j, 0] + Mx[p, d, 1] * Hw[p, j, 1]
             for d in range(Dm):
                 m0, m1 = Mx[p, d, 0], Mx[p, d, 1]
                 for d2 in range(d, Dm):
                     n0, n1 = Mx[p, d2, 0], Mx[p, d2, 1]
                     MHM[p, d, d2] = m0 * (h00 * n0 + h01 * n1) + m1 * (h10 * n0 + h11 * n1)
+        # H row by row: the entries of λ_{j,d} with the later steps' λ are one contiguous,
+        # branch-free loop over the columns (the same operations per entry as by blocks)
         Hf = Hy[i]
         for j in range(P1):
-            for j2 in range(j, P1):
-                kj = K[j, j2]
-                for d in range(Dm):  # λ_{j,d} × λ_{j2,d2}
-                    c = j * Dm + d
-                    kc = kj * mu[c]
-                    for d2 in range(d if j2 == j else 0, Dm):
-                        c2 = j2 * Dm + d2
-                        v = kc * mu[c2]
-                        if j2 > j:
-                            v -= e[j2, j, d2] * mu[c]
-                        else:
-                            v += MHM[j, d, d2]
-                        v = 2.0 * v + Hreg[c, c2]
-                        Hf[c, c2] = v
-                        Hf[c2, c] = v
-                c2 = nly + j2  # λ̃_j × λ̃_{j2}
-                v = 2.0 * kj + Hreg[nly + j, c2]
-                Hf[nly + j, c2] = v
-                Hf[c2, nly + j] = v
-            for j2 in range(P1):  # λ_{j,d} × λ̃_{j2}
-                c2 = nly + j2
-                for d in range(Dm):
-                    c = j * Dm + d
-                    v = K[j, j2] * mu[c]
-                    if j > j2:
-                        v -= e[j, j2, d]
+            for d in range(Dm):
+                c = j * Dm + d
+                muc = mu[c]
+                kc = K[j, j] * muc
+                for d2 in range(d, Dm):  # λ_{j,d} × λ_{j,d2}
+                    c2 = j * Dm + d2
+                    v = kc * mu[c2]
+                    v += MHM[j, d, d2]
                     v = 2.0 * v + Hreg[c, c2]
                     Hf[c, c2] = v
                     Hf[c2, c] = v
+                for c2 in range((j + 1) * Dm, nly):  # λ_{j,d} × λ_{j2,d2}, j2 > j
+                    v = (Kc[j, c2] * muc) * mu[c2]
+                    v -= ej[j, c2] * muc
+                    v = 2.0 * v + Hreg[c, c2]
+                    Hf[c, c2] = v
+                    Hf[c2, c] = v
+                for j2 in range(P1):  # λ_{j,d} × λ̃_{j2}
+                    c2 = nly + j2
+                    v = K[j, j2] * muc
+                    if j > j2:
+                        v -= ej[j2, c]
+                    v = 2.0 * v + Hreg[c, c2]
+                    Hf[c, c2] = v
+                    Hf[c2, c] = v
+            for j2 in range(j, P1):  # λ̃_j × λ̃_{j2}
+                c2 = nly + j2
+                v = 2.0 * K[j, j2] + Hreg[nly + j, c2]
+                Hf[nly + j, c2] = v
+                Hf[c2, nly + j] = v
         # linear term: 2 Σ_p freeᵀ H Z[p, c] + freg (+ κ on λ[k])
         for c in range(ny):
             j = step[c]
