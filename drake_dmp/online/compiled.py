@@ -88,3 +88,20 @@ def writable(a: np.ndarray) -> np.ndarray:
     ):
         return a
     return np.array(a, dtype=float, order="C")
+
+
+def read_only(a: np.ndarray, dtype: type = np.float64) -> np.ndarray:
+    """``a`` as a read-only C-contiguous array of ``dtype`` (a view when it is one already).
+
+    For the compiled kernels' inputs that are read-only views already (the reference
+    table's windows, cached constraint slots): one type per argument, and no copy.
+    """
+    if type(a) is np.ndarray and a.dtype == dtype and a.flags.c_contiguous:
+        if not a.flags.writeable:
+            return a
+        view = a.view()
+        view.setflags(write=False)
+        return view
+    out = np.array(a, dtype=dtype, order="C")
+    out.setflags(write=False)
+    return out

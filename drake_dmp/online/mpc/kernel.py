@@ -43,7 +43,7 @@ import time
 
 import numpy as np
 
-from drake_dmp.online.compiled import compiled, writable
+from drake_dmp.online.compiled import compiled, read_only, writable
 from drake_dmp.online.mpc.kernel_loops import (
     BATCH_HELPERS,
     KERNEL_HELPERS,
@@ -128,7 +128,8 @@ class CondensedKernel:
         if self._batch is not None:
             no, cold = np.zeros(0, dtype=np.int64), self._cold[0]
             self._batch(
-                np.zeros((F, 2)), np.zeros((P1, F, D, 2)), np.zeros((P1, F, D)), no,
+                np.zeros((F, 2)), read_only(np.zeros((P1, F, D, 2))),
+                read_only(np.zeros((P1, F, D))), no,
                 np.zeros((F, P)), np.zeros((F, P)), self._empty_vlim, no, no, no, cold, cold,
                 *self._constants, self.sense_in[:0], *self._outputs, self.Y, self.X,
                 np.zeros((F, P1, D + 1)), cold, cold,
@@ -230,7 +231,8 @@ class CondensedKernel:
         while len(prevs) < 2:
             prevs.append(self._cold[0])
             news.append(self._cold[0])
-        xs, R, u, qlo, qhi = (writable(a) for a in (xs, R, u, qlo, qhi))
+        xs, qlo, qhi = writable(xs), writable(qlo), writable(qhi)
+        R, u = read_only(R), read_only(u)  # (the table's windows: views, not copies)
         n_left = self._batch(
             xs, R, u, S_all, qlo, qhi, self._empty_vlim if vlim is None else writable(vlim),
             pos, vel, part, *prevs, *self._constants, self.sense_in[:n], *self._outputs, Y, X,

@@ -73,7 +73,7 @@ OUTPUT_HELPERS = ("plan_worst_loops",)
 
 
 def step_outputs_loops(
-    Hc, Ec, act, G, X, goal, plim, vlim, D, xs, u0, uP, A_d, B_d,
+    Hc, Ec, act, G, X, goal, plim, vlim, D, xs, u, A_d, B_d,
     weights, aux, x_next, x_end, pred, plan,
 ):  # fmt: skip
     """The SOLVED check and a step's outputs from plan G in one pass: ``(worst, min λ)``.
@@ -99,19 +99,19 @@ def step_outputs_loops(
         for p in range(P):
             pred[p, f, 0] = X[f, p, 0] + goal[f]
             pred[p, f, 1] = X[f, p, 1]
-        s = u0[f, 0] * G[f, 0, 0]
+        s = u[0, f, 0] * G[f, 0, 0]
         weights[f, 0] = G[f, 0, 0]
         for d in range(1, D):
             weights[f, d] = G[f, 0, d]
-            s += u0[f, d] * G[f, 0, d]
+            s += u[0, f, d] * G[f, 0, d]
         aux[f] = G[f, 0, D]
         s += G[f, 0, D]
         q, v = xs[f, 0], xs[f, 1]
         x_next[f, 0] = (q * a00 + v * a01) + s * b0 + goal[f]
         x_next[f, 1] = (q * a10 + v * a11) + s * b1
-        s = uP[f, 0] * G[f, P, 0]
+        s = u[P, f, 0] * G[f, P, 0]
         for d in range(1, D):
-            s += uP[f, d] * G[f, P, d]
+            s += u[P, f, d] * G[f, P, d]
         s += G[f, P, D]
         q, v = X[f, P - 1, 0], X[f, P - 1, 1]
         x_end[f, 0] = (q * a00 + v * a01) + s * b0 + goal[f]

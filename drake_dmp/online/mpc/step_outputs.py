@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 from drake_dmp.model.dynamics import zoh_step
-from drake_dmp.online.compiled import compiled, writable
+from drake_dmp.online.compiled import compiled, read_only, writable
 from drake_dmp.online.mpc.plan_loops import OUTPUT_HELPERS, step_outputs_loops
 from drake_dmp.online.mpc.types import MpcSpec
 
@@ -70,8 +70,8 @@ def step_outputs(spec: MpcSpec, xs, u, Hc, Ec, act, G, X):
     )  # fmt: skip
     plim, vlim = spec.position_limits, spec.velocity_limits
     worst, low = loops(
-        writable(Hc), writable(Ec), np.ascontiguousarray(act), writable(G), writable(X),
+        read_only(Hc), read_only(Ec), read_only(act, np.bool_), writable(G), writable(X),
         spec.goal, _NO_LIMITS if plim is None else plim, _NO_LIMITS if vlim is None else vlim,
-        D, xs, writable(u[0]), writable(u[P]), spec.A_d, spec.B_d, *out,
+        D, xs, read_only(u), spec.A_d, spec.B_d, *out,
     )  # fmt: skip
     return out, worst, low
