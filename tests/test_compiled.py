@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from drake_dmp.online.compiled import compiled, numba_enabled, writable
+from drake_dmp.online.compiled import compiled, numba_enabled, read_only, writable
 from drake_dmp.online.mpc.kernel_loops import KERNEL_HELPERS, kernel_solve
 
 
@@ -20,6 +20,25 @@ def test_writable_copies_only_when_needed():
     assert out is not ro
     assert out.flags.writeable
     assert writable(np.zeros((3, 2)).T).flags.c_contiguous
+
+
+def test_read_only_views_instead_of_copies():
+    ro = np.arange(6.0).reshape(2, 3)
+    ro.setflags(write=False)
+    assert read_only(ro) is ro
+    a = np.arange(6.0).reshape(2, 3)
+    view = read_only(a)
+    assert not view.flags.writeable
+    assert view.base is a  # a view: no copy
+    assert a.flags.writeable  # the caller's array keeps its flag
+    t = read_only(a.T)  # not C-contiguous: a read-only copy
+    assert t.flags.c_contiguous
+    assert not t.flags.writeable
+    np.testing.assert_array_equal(t, a.T)
+    mask = read_only(np.array([[True, False]]), np.bool_)
+    assert mask.dtype == np.bool_
+    assert not mask.flags.writeable
+    assert read_only([1, 2]).dtype == np.float64
 
 
 @pytest.mark.skipif(not numba_enabled(), reason="numba not installed or DRAKE_DMP_NUMBA=0")
