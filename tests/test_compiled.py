@@ -29,7 +29,7 @@ def test_read_only_views_instead_of_copies():
     a = np.arange(6.0).reshape(2, 3)
     view = read_only(a)
     assert not view.flags.writeable
-    assert view.base is a  # a view: no copy
+    assert np.shares_memory(view, a)  # a view: no copy
     assert a.flags.writeable  # the caller's array keeps its flag
     t = read_only(a.T)  # not C-contiguous: a read-only copy
     assert t.flags.c_contiguous
