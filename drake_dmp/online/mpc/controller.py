@@ -99,13 +99,13 @@ from collections.abc import Sequence
 import numpy as np
 
 from drake_dmp.model import checks
-from drake_dmp.model.dynamics import zoh_step
 from drake_dmp.model.primitives import PrimitiveSet, Trajectory
-from drake_dmp.online.mpc.checks import goal_progress, is_blocked
+from drake_dmp.online.mpc.checks import SOLVED_TOL, goal_progress, is_blocked
 from drake_dmp.online.mpc.condensed import CondensedFormulation
 from drake_dmp.online.mpc.faces import cast_faces, face_rows, recheck_faces
 from drake_dmp.online.mpc.fallbacks import RobustSolve, fallback, verified
 from drake_dmp.online.mpc.sparse import SparseFormulation
+from drake_dmp.online.mpc.step_outputs import step_outputs, step_outputs_numpy
 from drake_dmp.online.mpc.types import (
     CONDENSED,
     DEFAULT_NU,
@@ -128,6 +128,9 @@ from drake_dmp.online.references import ReferenceTable
 QP_BACKENDS = ("daqp", "osqp", "mathprog", "clarabel")
 
 logger = logging.getLogger(__name__)
+
+#: Steps whose fixed-constraint activity :meth:`DmpMpc._activity` computes at once.
+_ACTIVITY_BLOCK = 256
 
 
 class DmpMpc:
@@ -238,7 +241,10 @@ class DmpMpc:
         if isinstance(n_extra_constraints, bool) or int(n_extra_constraints) < 0:
             raise ValueError(f"n_extra_constraints must be >= 0; got {n_extra_constraints!r}")
         self.n_extra = int(n_extra_constraints)
-        self._fixed_last = None  # (activity, slots) of the last _constraints (fixed only)
+        self._fixed_last = None  # (run of activity, slots) of the last _constraints (fixed only)
+        self._activity_block = None  # (k0, activity (K, P, Cf), run index (K,)): _activity
+        self._runs = 0  # run indices handed out so far (unique per object)
+        self._reported = None  # (Hc, Ec, act) of the last step and its reported rows
         self._window_steps = np.arange(P)
         self._fixed = (  # the constraints as arrays: normals, offsets, t_start, t_end - 1e-12
             np.array([c.normal for c in self.constraints]).reshape(-1, F),
@@ -383,7 +389,7 @@ class DmpMpc:
                 for p in range(1, self.P + 1):
                     self._cast(k + p, X[:, p - 1], faces)
         Hc, Ec, act = self._constraints(k, extra, faces)
-        ok, qp_status, raw, G, X = self._hard(clock, k, xs, R, u, Hc, Ec, act, ws)
+        ok, qp_status, raw, G, X, out = self._hard(clock, k, xs, R, u, Hc, Ec, act, ws)
         fb = None if ok else self._fallback(clock, memory.plan, k, xs, R, u, Hc, Ec, act, raw)
         X = X if fb is None else fb[1]
         # the plan's segments re-checked (faces.py), a fallback plan's too: the faces they
@@ -392,33 +398,25 @@ class DmpMpc:
             if not recheck_faces(self.obstacles, self.goal, self.dt, k, x, X, faces):
                 break
             Hc, Ec, act = self._constraints(k, extra, faces)
-            ok, qp_status, raw, G, X = self._hard(clock, k, xs, R, u, Hc, Ec, act, ws)
+            ok, qp_status, raw, G, X, out = self._hard(clock, k, xs, R, u, Hc, Ec, act, ws)
             fb = None if ok else self._fallback(clock, memory.plan, k, xs, R, u, Hc, Ec, act, raw)
             X = X if fb is None else fb[1]
         if fb is None:
             status, plan, breaches = MpcStatus.SOLVED, (k, G, X, True), ()
         else:
             G, X, status, plan, _ms, breaches = fb
+            out = None
         clock.unpacking()
-        # applied input and exact next state
-        lam0, aux0 = G[:, 0, : self.D], G[:, 0, self.D]
-        drive = (u[0] * lam0).sum(axis=1) + aux0
-        A_d, B_d = self.references.A_d, self.references.B_d
-        x_next = zoh_step(xs, drive, A_d, B_d)
-        # the planned x[k+1+P]: the ray cast (16) and the systems' prediction output use it
-        drive_end = (u[self.P] * G[:, self.P, : self.D]).sum(axis=1) + G[:, self.P, self.D]
-        x_end = zoh_step(X[:, -1], drive_end, A_d, B_d)
+        # applied input, exact next state and the planned x[k+1+P] (absolute)
+        if out is None:
+            out = step_outputs_numpy(self.spec, xs, u, G, X)
         # constraint for time k+1+P from the planned q[k+1+P]
         if self.obstacles:
-            self._cast(k + 1 + self.P, x_end, faces)
+            cast_faces(self.obstacles, k + 1 + self.P, self.dt, out.end_state, self.goal, faces)
             for fo in faces:
                 for t in [t for t in fo if t <= k + 1]:
                     del fo[t]
-        pred = X.transpose(1, 0, 2).copy()  # (P, F, 2)
-        pred[..., 0] += self.goal
-        x_next[:, 0] += self.goal
-        x_end[:, 0] += self.goal  # (a new array: zoh_step's)
-        Hn, En = Hc.copy(), Ec - Hc @ self.goal  # back to absolute: hᵀq + (e_s - hᵀg)
+        Hn, En, actn = self._reported_rows(Hc, Ec, act)
         progress = goal_progress(memory.progress, k, xs, self.blocked_progress)
         if status is MpcStatus.SOLVED and is_blocked(
             progress, k, xs, Hc, Ec, act, X, self.blocked_steps, self.blocked_progress
@@ -428,10 +426,8 @@ class DmpMpc:
             plan=plan, faces=tuple(faces), first=False, working_sets=ws, progress=progress
         )
         result = MpcStep(
-            weights=lam0.copy(), aux=aux0.copy(), next_state=x_next, predicted_states=pred,
-            end_state=x_end, plan=G.transpose(1, 0, 2).copy(), status=status,
-            qp_status=qp_status, **clock.times(), constraint_normals=Hn,
-            constraint_offsets=np.where(act, En, 0.0), constraint_active=act.copy(),
+            **out._asdict(), status=status, qp_status=qp_status, **clock.times(),
+            constraint_normals=Hn, constraint_offsets=En, constraint_active=actn,
             breaches=breaches,
         )  # fmt: skip
         return result, new_memory
@@ -489,17 +485,34 @@ class DmpMpc:
             )
         return Hx, Ex
 
+    def _activity(self, k):
+        """Activity (P, Cf) of the fixed constraints over the window of step k, and its run.
+
+        Computed for blocks of steps at once (the same arithmetic per step); steps of one
+        block with the same activity as the step before share a run index.
+        """
+        blk = self._activity_block
+        if blk is None or not blk[0] <= k < blk[0] + len(blk[2]):
+            _cn, _co, cs, ce = self._fixed
+            ks = np.arange(k, k + _ACTIVITY_BLOCK)
+            t = (ks[:, None] + 1 + self._window_steps) * self.dt  # (K, P)
+            on = (t[..., None] >= cs) & (t[..., None] < ce)  # (K, P, Cf)
+            new_run = np.r_[True, np.any(on[1:] != on[:-1], axis=(1, 2))]
+            run = self._runs + np.cumsum(new_run)
+            self._runs = int(run[-1]) + 1
+            blk = self._activity_block = (k, on, run)
+        return blk[1][k - blk[0]], int(blk[2][k - blk[0]])
+
     def _constraints(self, k, extra, faces):
         """Slots (P, C, F), offsets (P, C) in shifted coordinates and the active mask."""
         P, C, F = self.P, self.C, self.F
-        t = (k + 1 + self._window_steps) * self.dt
         c = len(self.constraints)
         only_fixed = not self.obstacles and extra is None and c == C
         if c:
-            cn, co, cs, ce = self._fixed
-            on = (t[:, None] >= cs) & (t[:, None] < ce)  # (P, Cf)
+            cn, co, _cs, _ce = self._fixed
+            on, run = self._activity(k)  # (P, Cf)
             last = self._fixed_last
-            if only_fixed and last is not None and np.array_equal(last[0], on):
+            if only_fixed and last is not None and last[0] == run:
                 return last[1]  # the same slots as the last call (read-only arrays)
         Hc, Ec, act = np.zeros((P, C, F)), np.zeros((P, C)), np.zeros((P, C), dtype=bool)
         if c:
@@ -522,8 +535,25 @@ class DmpMpc:
         if only_fixed and c:
             for a in (Hc, Ec, act):
                 a.setflags(write=False)
-            self._fixed_last = (on, (Hc, Ec, act))
+            self._fixed_last = (run, (Hc, Ec, act))
         return Hc, Ec, act
+
+    def _reported_rows(self, Hc, Ec, act):
+        """The step's rows as :class:`MpcStep` reports them: normals, absolute offsets, mask.
+
+        Offsets back to absolute coordinates, ``hᵀq + (e_s - hᵀg)``, zero where inactive.
+        The read-only slots of fixed constraints (:meth:`_constraints`) give read-only
+        rows, shared by the steps with the same slots.
+        """
+        last = self._reported
+        if last is not None and last[0] is Hc and last[1] is Ec and last[2] is act:
+            return last[3]
+        rows = (Hc.copy(), np.where(act, Ec - Hc @ self.goal, 0.0), act.copy())
+        if not (Hc.flags.writeable or Ec.flags.writeable or act.flags.writeable):
+            for a in rows:
+                a.setflags(write=False)
+            self._reported = (Hc, Ec, act, rows)
+        return rows
 
     def _cast(self, t_index: int, x_s: np.ndarray, faces: list[dict[int, int]]) -> None:
         """Ray-cast LP (16) from a planned shifted state (F, 2) for absolute time t_index."""
@@ -532,10 +562,17 @@ class DmpMpc:
         cast_faces(self.obstacles, t_index, self.dt, x, self.goal, faces)
 
     def _hard(self, clock, k, xs, R, u, Hc, Ec, act, ws):
-        """The hard QP, verified, re-solved robustly if not solved: ``(ok, status, raw, Γ, X)``."""
+        """The hard QP, verified, re-solved robustly if not solved.
+
+        Returns ``(ok, status, raw, Γ, X, out)``; ``out`` is the step's outputs when the
+        compiled check of a condensed step without obstacles made them (else None).
+        """
         ok, qp_status, raw, G, X, ms = self._formulation.solve(xs, R, u, Hc, Ec, act, ws)
         clock.solved(ms, self._formulation.unpack_ms)
         if ok:
+            fast = self._fast_outputs(xs, u, Hc, Ec, act, G, X)
+            if fast is not None and fast[1] <= SOLVED_TOL and fast[2] >= -1e-12:
+                return True, qp_status, raw, G, X, fast[0]  # solved, no weight to clip
             ok, G, X, why = self._verified(k, xs, u, Hc, Ec, act, G, X)
             if not ok:
                 qp_status, raw = QpStatus.SOLVED_INACCURATE, why
@@ -544,9 +581,15 @@ class DmpMpc:
             if again is not None:
                 clock.solved(again[5])
                 if again[0]:
-                    return again[:5]
+                    return (*again[:5], None)
                 raw = f"{raw}; {again[2]}"
-        return ok, qp_status, raw, G, X
+        return ok, qp_status, raw, G, X, None
+
+    def _fast_outputs(self, xs, u, Hc, Ec, act, G, X):
+        """:func:`step_outputs` of a condensed step without obstacles (else None)."""
+        if self.obstacles or self.formulation != CONDENSED:
+            return None
+        return step_outputs(self.spec, xs, u, Hc, Ec, act, G, X)
 
     def _verified(self, k, xs, u, Hc, Ec, act, G, X):
         return verified(self.spec, self.formulation == CONDENSED, k, xs, u, Hc, Ec, act, G, X)

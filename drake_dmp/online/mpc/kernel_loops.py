@@ -12,7 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 #: The module-level functions :func:`kernel_solve` calls (compiled along).
-KERNEL_HELPERS = ("working_set_kkt", "gradient_scale")
+KERNEL_HELPERS = ("working_set_kkt", "gradient_scale", "shift_working_set")
+#: Those :func:`kernel_batch` calls.
+BATCH_HELPERS = ("kernel_solve", *KERNEL_HELPERS)
 
 
 def kernel_solve(
@@ -37,7 +39,11 @@ def kernel_solve(
     trial = np.empty(sense.shape[1], dtype=sense.dtype)  # the working set being tried
     fix = np.zeros(2, dtype=np.int64)
     Mx = np.empty((P1, max(Dm, 1), 2))  # R_p[d] - R_p[D-1]
-    e = np.zeros((P1, P1, max(Dm, 1)))
+    ej = np.zeros((P1, max(nly, 1)))  # ej[j, c]: e[p, j, d] of the column c = λ_{p,d}
+    Kc = np.empty((P1, max(nly, 1)))  # Kc[j, c] = K[j, step(c)]
+    for j in range(P1):
+        for c in range(nly):
+            Kc[j, c] = K[j, c // Dm]
     MHM = np.zeros((P1, max(Dm, 1), max(Dm, 1)))
     free = np.empty((P1, 2))  # residual with y = 0
     xfree = np.empty((P1, 2))  # predicted state with y = 0
@@ -67,43 +73,46 @@ def kernel_solve(
         for p in range(P1):
             for j in range(p):
                 for d in range(Dm):
-                    e[p, j, d] = Mx[p, d, 0] * Hw[p, j, 0] + Mx[p, d, 1] * Hw[p, j, 1]
+                    ej[j, p * Dm + d] = Mx[p, d, 0] * Hw[p, j, 0] + Mx[p, d, 1] * Hw[p, j, 1]
             for d in range(Dm):
                 m0, m1 = Mx[p, d, 0], Mx[p, d, 1]
                 for d2 in range(d, Dm):
                     n0, n1 = Mx[p, d2, 0], Mx[p, d2, 1]
                     MHM[p, d, d2] = m0 * (h00 * n0 + h01 * n1) + m1 * (h10 * n0 + h11 * n1)
+        # H row by row: the entries of λ_{j,d} with the later steps' λ are one contiguous,
+        # branch-free loop over the columns (the same operations per entry as by blocks)
         Hf = Hy[i]
         for j in range(P1):
-            for j2 in range(j, P1):
-                kj = K[j, j2]
-                for d in range(Dm):  # λ_{j,d} × λ_{j2,d2}
-                    c = j * Dm + d
-                    kc = kj * mu[c]
-                    for d2 in range(d if j2 == j else 0, Dm):
-                        c2 = j2 * Dm + d2
-                        v = kc * mu[c2]
-                        if j2 > j:
-                            v -= e[j2, j, d2] * mu[c]
-                        else:
-                            v += MHM[j, d, d2]
-                        v = 2.0 * v + Hreg[c, c2]
-                        Hf[c, c2] = v
-                        Hf[c2, c] = v
-                c2 = nly + j2  # λ̃_j × λ̃_{j2}
-                v = 2.0 * kj + Hreg[nly + j, c2]
-                Hf[nly + j, c2] = v
-                Hf[c2, nly + j] = v
-            for j2 in range(P1):  # λ_{j,d} × λ̃_{j2}
-                c2 = nly + j2
-                for d in range(Dm):
-                    c = j * Dm + d
-                    v = K[j, j2] * mu[c]
-                    if j > j2:
-                        v -= e[j, j2, d]
+            for d in range(Dm):
+                c = j * Dm + d
+                muc = mu[c]
+                kc = K[j, j] * muc
+                for d2 in range(d, Dm):  # λ_{j,d} × λ_{j,d2}
+                    c2 = j * Dm + d2
+                    v = kc * mu[c2]
+                    v += MHM[j, d, d2]
                     v = 2.0 * v + Hreg[c, c2]
                     Hf[c, c2] = v
                     Hf[c2, c] = v
+                for c2 in range((j + 1) * Dm, nly):  # λ_{j,d} × λ_{j2,d2}, j2 > j
+                    v = (Kc[j, c2] * muc) * mu[c2]
+                    v -= ej[j, c2] * muc
+                    v = 2.0 * v + Hreg[c, c2]
+                    Hf[c, c2] = v
+                    Hf[c2, c] = v
+                for j2 in range(P1):  # λ_{j,d} × λ̃_{j2}
+                    c2 = nly + j2
+                    v = K[j, j2] * muc
+                    if j > j2:
+                        v -= ej[j2, c]
+                    v = 2.0 * v + Hreg[c, c2]
+                    Hf[c, c2] = v
+                    Hf[c2, c] = v
+            for j2 in range(j, P1):  # λ̃_j × λ̃_{j2}
+                c2 = nly + j2
+                v = 2.0 * K[j, j2] + Hreg[nly + j, c2]
+                Hf[nly + j, c2] = v
+                Hf[c2, nly + j] = v
         # linear term: 2 Σ_p freeᵀ H Z[p, c] + freg (+ κ on λ[k])
         for c in range(ny):
             j = step[c]
@@ -152,17 +161,24 @@ def kernel_solve(
                 lo[i, nly + r] = bl - xfree[p, kind]
                 hi[i, nly + r] = bh - xfree[p, kind]
             r0 += P
-        # ---- step 2: the working set of the last step, verified
+        # ---- step 2: the working set of the last solve as it is (the same step solved
+        # again), else shifted by one step (the next step of a closed loop), verified
         for c in range(nly + m):
             trial[c] = sense[i, c]
-        for _ in range(max_changes + 1):
-            status[i] = working_set_kkt(
-                Hf, fy[i], Af, lo[i], hi[i], nly, m, trial, primal_tol, dual_tol, inf_bound,
-                scratch[i], Y[i], sense_out[i], fix,
-            )  # fmt: skip
-            if status[i] != 0:
-                break
-            trial[fix[0]] = fix[1]
+        status[i] = working_set_kkt(
+            Hf, fy[i], Af, lo[i], hi[i], nly, m, trial, primal_tol, dual_tol, inf_bound,
+            scratch[i], Y[i], sense_out[i], fix,
+        )  # fmt: skip
+        if status[i] != 1:
+            shift_working_set(sense[i], trial, nly, Dm, n_sum, P, m)
+            for _ in range(max_changes + 1):
+                status[i] = working_set_kkt(
+                    Hf, fy[i], Af, lo[i], hi[i], nly, m, trial, primal_tol, dual_tol,
+                    inf_bound, scratch[i], Y[i], sense_out[i], fix,
+                )  # fmt: skip
+                if status[i] != 0:
+                    break
+                trial[fix[0]] = fix[1]
         for p in range(P1):
             xfree_out[i, p, 0], xfree_out[i, p, 1] = xfree[p, 0], xfree[p, 1]
         for c in range(ny):
@@ -176,6 +192,62 @@ def kernel_solve(
                     a0 += w[p, j, 0] * mu[c] * Y[i, c]
                     a1 += w[p, j, 1] * mu[c] * Y[i, c]
             X[i, p - 1, 0], X[i, p - 1, 1] = a0, a1
+
+
+def kernel_batch(
+    xs, R, u, dofs, qlo, qhi, vlim, pos_rows, vel_rows, part, prev0, prev1, A_d, H, w, Hw, K,
+    Hreg, freg, kappa, n_sum, primal_tol, dual_tol, inf_bound, max_changes, sense, Hy, fy, A,
+    lo, hi, scratch, Y, X, xfree_out, mu_out, sense_out, status, Y_dof, X_dof, G_dof, new0,
+    new1,
+):  # fmt: skip
+    """:func:`kernel_solve` of up to two parts of a batch, staged and collected per DoF.
+
+    Row i (DoF ``dofs[i]``) belongs to part ``part[i]`` (0 or 1), whose working sets of
+    the last step are the rows of ``prev0`` / ``prev1`` (F, nb) (no rows: all cold). The
+    new working sets ``new0`` / ``new1`` (F, nb) start as copies of those (zeros when
+    cold) and get the verified DoF's rows, as ``Y_dof`` (F, ny), ``X_dof`` (F, P, 2) and
+    ``G_dof`` (F, P+1, D+1) get their solutions: Γ = T y + t₀, i.e. y's λ_1..λ_{D-1} and
+    λ̃ of each step with ``λ_D = 1 - Σ_{d<D} λ_d``. Returns the number of DoF not verified.
+    """
+    n = dofs.shape[0]
+    for i in range(n):
+        src = prev0 if part[i] == 0 else prev1
+        nb = new0.shape[1] if part[i] == 0 else new1.shape[1]
+        for c in range(nb):
+            sense[i, c] = src[dofs[i], c] if src.shape[0] > 0 else 0
+    for new, prev in ((new0, prev0), (new1, prev1)):
+        for f in range(new.shape[0]):
+            for c in range(new.shape[1]):
+                new[f, c] = prev[f, c] if prev.shape[0] > 0 else 0
+    kernel_solve(
+        xs, R, u, dofs, qlo, qhi, vlim, pos_rows, vel_rows, A_d, H, w, Hw, K, Hreg, freg,
+        kappa, n_sum, primal_tol, dual_tol, inf_bound, max_changes, sense, Hy, fy, A, lo, hi,
+        scratch, Y, X, xfree_out, mu_out, sense_out, status,
+    )  # fmt: skip
+    left = 0
+    for i in range(n):
+        if status[i] != 1:
+            left += 1
+            continue
+        f = dofs[i]
+        new = new0 if part[i] == 0 else new1
+        for c in range(new.shape[1]):
+            new[f, c] = sense_out[i, c]
+        for c in range(Y.shape[1]):
+            Y_dof[f, c] = Y[i, c]
+        Dm = G_dof.shape[2] - 2
+        nly = Dm * G_dof.shape[1]
+        for p in range(G_dof.shape[1]):
+            acc = 0.0
+            for d in range(Dm):
+                v = Y[i, p * Dm + d]
+                G_dof[f, p, d] = v
+                acc -= v
+            G_dof[f, p, Dm] = acc + 1.0
+            G_dof[f, p, Dm + 1] = Y[i, nly + p]
+        for p in range(X.shape[1]):
+            X_dof[f, p, 0], X_dof[f, p, 1] = X[i, p, 0], X[i, p, 1]
+    return left
 
 
 def working_set_kkt(
@@ -211,32 +283,41 @@ def working_set_kkt(
             act[g] = r
             bval[g] = lo[nly + r]
             g += 1
-    # The factor is stored by columns, L[b, a] = L_ab (a ≥ b), and the triangular solves
-    # run column by column: every inner loop is then an update of contiguous entries
-    # (vectorised by the compiler) instead of a chain of dependent additions, with each
-    # entry receiving the same operations in the same order as the row-by-row
-    # (dot-product) form, so the results are the same to the last bit.
-    # (flat, with unsigned offsets: numba then omits the negative-index wraparound that
-    # keeps LLVM from vectorising)
-    L = scratch[:ny]
+    # The factor is stored by columns, L[b, a] = L_ab (a ≥ b; column b is row b of
+    # scratch, of width W ≥ nf + 1 + m), and the triangular solves run column by column:
+    # every inner loop is then an update of contiguous entries (vectorised by the
+    # compiler) instead of a chain of dependent additions, with each entry receiving the
+    # same operations in the same order as the row-by-row (dot-product) form, so the
+    # results are the same to the last bit. (Flat, with unsigned offsets: numba then
+    # omits the negative-index wraparound that keeps LLVM from vectorising.)
+    # r = L⁻¹(-f) and the rows of Zᵀ = (L⁻¹ A_Gᵀ)ᵀ are the border of the factor of
+    # [H_FF; -fᵀ; A_G] (rows nf, nf+1..nf+g of each column): the forward substitutions'
+    # operations in their order, done in the Cholesky's column updates (the same bits;
+    # recorded fig10 steps: the kernel 68 -> 51 µs median, hand 251 -> 234 µs).
+    W = scratch.shape[1]
+    end = nf + 1 + g
+    L = scratch
     Lf = scratch.ravel()
     for b in range(nf):
         ib = idx[b]
         for a in range(b, nf):
             L[b, a] = Hf[idx[a], ib]
+        L[b, nf] = -fv[ib]
+        for q in range(g):
+            L[b, nf + 1 + q] = Af[act[q], ib]
     # Cholesky of the free block, column by column (left-looking), four earlier columns
     # per pass over column j (fewer loops and stores; each entry still subtracts the
     # products in the order of k)
     for j in range(nf):
-        ojj = np.uint64(j * ny + j)
-        mj = np.uint64(nf - j)
+        ojj = np.uint64(j * W + j)
+        mj = np.uint64(end - j)
         k = 0
         while k + 4 <= j:
             c0, c1, c2, c3 = L[k, j], L[k + 1, j], L[k + 2, j], L[k + 3, j]
-            o0 = np.uint64(k * ny + j)
-            o1 = o0 + np.uint64(ny)
-            o2 = o1 + np.uint64(ny)
-            o3 = o2 + np.uint64(ny)
+            o0 = np.uint64(k * W + j)
+            o1 = o0 + np.uint64(W)
+            o2 = o1 + np.uint64(W)
+            o3 = o2 + np.uint64(W)
             for a in range(mj):
                 v = Lf[ojj + a]
                 v -= Lf[o0 + a] * c0
@@ -247,7 +328,7 @@ def working_set_kkt(
             k += 4
         while k < j:
             c0 = L[k, j]
-            o0 = np.uint64(k * ny + j)
+            o0 = np.uint64(k * W + j)
             for a in range(mj):
                 Lf[ojj + a] -= Lf[o0 + a] * c0
             k += 1
@@ -256,29 +337,16 @@ def working_set_kkt(
             return -1
         dj = np.sqrt(v)
         L[j, j] = dj
-        for a in range(j + 1, nf):
+        for a in range(j + 1, end):
             L[j, a] = L[j, a] / dj
-    # r = L⁻¹ (-f) and the rows q of Zᵀ = (L⁻¹ A_Gᵀ)ᵀ, by forward substitution
+    # r and the rows of Zᵀ, contiguous
     rv = scratch[ny]
-    for a in range(nf):
-        rv[a] = -fv[idx[a]]
     for q in range(g):
         Zq = scratch[ny + 2 + q]
-        for a in range(nf):
-            Zq[a] = Af[act[q], idx[a]]
+        for k in range(nf):
+            Zq[k] = L[k, nf + 1 + q]
     for k in range(nf):
-        Lk = L[k]
-        dk = Lk[k]
-        rk = rv[k] / dk
-        rv[k] = rk
-        for a in range(k + 1, nf):
-            rv[a] -= Lk[a] * rk
-        for q in range(g):
-            Zq = scratch[ny + 2 + q]
-            zk = Zq[k] / dk
-            Zq[k] = zk
-            for a in range(k + 1, nf):
-                Zq[a] -= Lk[a] * zk
+        rv[k] = L[k, nf]
     mu = np.zeros(max(g, 1))
     if g > 0:
         Sg = np.empty((g, g))
@@ -418,3 +486,24 @@ def gradient_scale(Hf, fv, y, acc):
     for c in range(n):
         out = max(out, acc[c])
     return out
+
+
+def shift_working_set(sense, out, nly, Dm, n_sum, P, m):
+    """``sense`` moved one step earlier along the window, into ``out`` (first nly + m entries).
+
+    The layout of :mod:`~drake_dmp.online.mpc.kernel`: the bounds of λ[k+p] (Dm per step,
+    p = 0..P), the P+1 sums, then blocks of P state rows (p = 1..P). Step p gets step
+    p+1's entries and the last step keeps its own: the working set of step k's solve as a
+    start for step k+1 (plain slices: the numpy path calls it uncompiled).
+    """
+    out[: nly - Dm] = sense[Dm:nly]
+    out[nly - Dm : nly] = sense[nly - Dm : nly]
+    r = nly
+    if n_sum > 0:
+        out[r : r + n_sum - 1] = sense[r + 1 : r + n_sum]
+        out[r + n_sum - 1] = sense[r + n_sum - 1]
+        r += n_sum
+    while r + P <= nly + m:
+        out[r : r + P - 1] = sense[r + 1 : r + P]
+        out[r + P - 1] = sense[r + P - 1]
+        r += P

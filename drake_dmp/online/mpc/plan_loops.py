@@ -66,3 +66,54 @@ def plan_worst_loops(Hc, Ec, act, G, X, goal, plim, vlim, D):
                 nan = nan or lam != lam
             worst = max(worst, max(abs(s - 1.0), -low))
     return np.inf if nan else worst
+
+
+#: The module-level functions :func:`step_outputs_loops` calls (compiled along).
+OUTPUT_HELPERS = ("plan_worst_loops",)
+
+
+def step_outputs_loops(
+    Hc, Ec, act, G, X, goal, plim, vlim, D, xs, u, A_d, B_d,
+    weights, aux, x_next, x_end, pred, plan,
+):  # fmt: skip
+    """The SOLVED check and a step's outputs from plan G in one pass: ``(worst, min λ)``.
+
+    ``worst`` as :func:`plan_worst_loops`; the outputs (absolute positions) as
+    :func:`~drake_dmp.online.mpc.step_outputs.step_outputs_numpy` computes them: the
+    applied ``weights`` (F, D) and ``aux`` (F,), the next state and the planned
+    ``x[k+1+P]`` (F, 2) (exact zero-order hold with the held drives ``u[k]ᵀλ[k] + λ̃[k]``
+    and ``u[k+P]ᵀλ[k+P] + λ̃[k+P]``), ``pred`` (P, F, 2) and ``plan`` (P+1, F, D+1).
+    """
+    worst = plan_worst_loops(Hc, Ec, act, G, X, goal, plim, vlim, D)
+    F = G.shape[0]
+    P = X.shape[1]
+    low = np.inf
+    a00, a01, a10, a11 = A_d[0, 0], A_d[0, 1], A_d[1, 0], A_d[1, 1]
+    b0, b1 = B_d[0], B_d[1]
+    for f in range(F):
+        for p in range(P + 1):
+            for d in range(D + 1):
+                plan[p, f, d] = G[f, p, d]
+            for d in range(D):
+                low = min(low, G[f, p, d])
+        for p in range(P):
+            pred[p, f, 0] = X[f, p, 0] + goal[f]
+            pred[p, f, 1] = X[f, p, 1]
+        s = u[0, f, 0] * G[f, 0, 0]
+        weights[f, 0] = G[f, 0, 0]
+        for d in range(1, D):
+            weights[f, d] = G[f, 0, d]
+            s += u[0, f, d] * G[f, 0, d]
+        aux[f] = G[f, 0, D]
+        s += G[f, 0, D]
+        q, v = xs[f, 0], xs[f, 1]
+        x_next[f, 0] = (q * a00 + v * a01) + s * b0 + goal[f]
+        x_next[f, 1] = (q * a10 + v * a11) + s * b1
+        s = u[P, f, 0] * G[f, P, 0]
+        for d in range(1, D):
+            s += u[P, f, d] * G[f, P, d]
+        s += G[f, P, D]
+        q, v = X[f, P - 1, 0], X[f, P - 1, 1]
+        x_end[f, 0] = (q * a00 + v * a01) + s * b0 + goal[f]
+        x_end[f, 1] = (q * a10 + v * a11) + s * b1
+    return worst, low
