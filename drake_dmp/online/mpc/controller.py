@@ -102,8 +102,9 @@ from drake_dmp.model import checks
 from drake_dmp.model.primitives import PrimitiveSet, Trajectory
 from drake_dmp.online.mpc.checks import SOLVED_TOL, goal_progress, is_blocked
 from drake_dmp.online.mpc.condensed import CondensedFormulation
-from drake_dmp.online.mpc.faces import cast_faces, face_rows, recheck_faces
+from drake_dmp.online.mpc.faces import cast_faces, recheck_faces
 from drake_dmp.online.mpc.fallbacks import RobustSolve, fallback, verified
+from drake_dmp.online.mpc.slots import ConstraintSlots
 from drake_dmp.online.mpc.sparse import SparseFormulation
 from drake_dmp.online.mpc.step_outputs import step_outputs, step_outputs_numpy
 from drake_dmp.online.mpc.types import (
@@ -128,9 +129,6 @@ from drake_dmp.online.references import ReferenceTable
 QP_BACKENDS = ("daqp", "osqp", "mathprog", "clarabel")
 
 logger = logging.getLogger(__name__)
-
-#: Steps whose fixed-constraint activity :meth:`DmpMpc._activity` computes at once.
-_ACTIVITY_BLOCK = 256
 
 
 class DmpMpc:
@@ -241,17 +239,6 @@ class DmpMpc:
         if isinstance(n_extra_constraints, bool) or int(n_extra_constraints) < 0:
             raise ValueError(f"n_extra_constraints must be >= 0; got {n_extra_constraints!r}")
         self.n_extra = int(n_extra_constraints)
-        self._fixed_last = None  # (run of activity, slots) of the last _constraints (fixed only)
-        self._activity_block = None  # (k0, activity (K, P, Cf), run index (K,)): _activity
-        self._runs = 0  # run indices handed out so far (unique per object)
-        self._reported = None  # (Hc, Ec, act) of the last step and its reported rows
-        self._window_steps = np.arange(P)
-        self._fixed = (  # the constraints as arrays: normals, offsets, t_start, t_end - 1e-12
-            np.array([c.normal for c in self.constraints]).reshape(-1, F),
-            np.array([c.offset for c in self.constraints], dtype=float),
-            np.array([c.t_start for c in self.constraints], dtype=float) - 1e-12,
-            np.array([c.t_end for c in self.constraints], dtype=float) - 1e-12,
-        )
         self.swept, self.recheck = bool(swept), bool(recheck)
         checks.real_number("obstacle_margin", obstacle_margin)
         if not (np.isfinite(obstacle_margin) and obstacle_margin >= 0):
@@ -263,8 +250,11 @@ class DmpMpc:
                 raise ValueError(f"{name} must be a finite number > 0; got {value}")
         self.blocked_steps = max(1, round(blocked_time / references.dt))
         self.blocked_progress = float(blocked_progress)
-        self._per_obstacle = 2 if self.swept else 1
-        self.C = len(self.constraints) + self._per_obstacle * len(self.obstacles) + self.n_extra
+        self._slots = ConstraintSlots(
+            self.constraints, self.obstacles, self.n_extra, P=P, dt=references.dt,
+            goal=self.goal, swept=self.swept, margin=self.margin,
+        )  # fmt: skip
+        self.C = self._slots.C
         if formulation not in FORMULATIONS:
             raise ValueError(f"formulation must be one of {FORMULATIONS}; got {formulation!r}")
         if formulation == CONDENSED and backend != "daqp":
@@ -416,7 +406,7 @@ class DmpMpc:
             for fo in faces:
                 for t in [t for t in fo if t <= k + 1]:
                     del fo[t]
-        Hn, En, actn = self._reported_rows(Hc, Ec, act)
+        Hn, En, actn = self._slots.reported(Hc, Ec, act)
         progress = goal_progress(memory.progress, k, xs, self.blocked_progress)
         if status is MpcStatus.SOLVED and is_blocked(
             progress, k, xs, Hc, Ec, act, X, self.blocked_steps, self.blocked_progress
@@ -471,89 +461,11 @@ class DmpMpc:
 
     # -- internals --------------------------------------------------------------------
     def _check_extra(self, extra):
-        if extra is None:
-            return None
-        if self.n_extra == 0:
-            raise ValueError("extra_constraints given but n_extra_constraints is 0")
-        Hx, Ex = (np.asarray(a, dtype=float) for a in extra)
-        want = ((self.P, self.n_extra, self.F), (self.P, self.n_extra))
-        if (Hx.shape, Ex.shape) != want or not (
-            np.all(np.isfinite(Hx)) and np.all(np.isfinite(Ex))
-        ):
-            raise ValueError(
-                f"extra_constraints must be finite with shapes {want}; got {(Hx.shape, Ex.shape)}"
-            )
-        return Hx, Ex
-
-    def _activity(self, k):
-        """Activity (P, Cf) of the fixed constraints over the window of step k, and its run.
-
-        Computed for blocks of steps at once (the same arithmetic per step); steps of one
-        block with the same activity as the step before share a run index.
-        """
-        blk = self._activity_block
-        if blk is None or not blk[0] <= k < blk[0] + len(blk[2]):
-            _cn, _co, cs, ce = self._fixed
-            ks = np.arange(k, k + _ACTIVITY_BLOCK)
-            t = (ks[:, None] + 1 + self._window_steps) * self.dt  # (K, P)
-            on = (t[..., None] >= cs) & (t[..., None] < ce)  # (K, P, Cf)
-            new_run = np.r_[True, np.any(on[1:] != on[:-1], axis=(1, 2))]
-            run = self._runs + np.cumsum(new_run)
-            self._runs = int(run[-1]) + 1
-            blk = self._activity_block = (k, on, run)
-        return blk[1][k - blk[0]], int(blk[2][k - blk[0]])
+        return self._slots.check_extra(extra)
 
     def _constraints(self, k, extra, faces):
         """Slots (P, C, F), offsets (P, C) in shifted coordinates and the active mask."""
-        P, C, F = self.P, self.C, self.F
-        c = len(self.constraints)
-        only_fixed = not self.obstacles and extra is None and c == C
-        if c:
-            cn, co, _cs, _ce = self._fixed
-            on, run = self._activity(k)  # (P, Cf)
-            last = self._fixed_last
-            if only_fixed and last is not None and last[0] == run:
-                return last[1]  # the same slots as the last call (read-only arrays)
-        Hc, Ec, act = np.zeros((P, C, F)), np.zeros((P, C)), np.zeros((P, C), dtype=bool)
-        if c:
-            Hc[:, :c] = np.where(on[..., None], cn, 0.0)
-            Ec[:, :c] = np.where(on, co, 0.0)
-            act[:, :c] = on
-        if self.obstacles:  # per obstacle: the face of t (and, swept, the face of t+1)
-            n_o = self._per_obstacle * len(self.obstacles)
-            Hc[:, c : c + n_o], Ec[:, c : c + n_o], act[:, c : c + n_o] = face_rows(
-                self.obstacles, faces, k, P, self.dt, swept=self.swept, margin=self.margin
-            )
-            c += n_o
-        if extra is not None:
-            Hx, Ex = extra
-            on = np.any(Hx != 0, axis=-1)
-            Hc[:, c:] = Hx
-            Ec[:, c:] = np.where(on, Ex, 0.0)
-            act[:, c:] = on
-        Ec = Ec + Hc @ self.goal  # to shifted coordinates
-        if only_fixed and c:
-            for a in (Hc, Ec, act):
-                a.setflags(write=False)
-            self._fixed_last = (run, (Hc, Ec, act))
-        return Hc, Ec, act
-
-    def _reported_rows(self, Hc, Ec, act):
-        """The step's rows as :class:`MpcStep` reports them: normals, absolute offsets, mask.
-
-        Offsets back to absolute coordinates, ``hᵀq + (e_s - hᵀg)``, zero where inactive.
-        The read-only slots of fixed constraints (:meth:`_constraints`) give read-only
-        rows, shared by the steps with the same slots.
-        """
-        last = self._reported
-        if last is not None and last[0] is Hc and last[1] is Ec and last[2] is act:
-            return last[3]
-        rows = (Hc.copy(), np.where(act, Ec - Hc @ self.goal, 0.0), act.copy())
-        if not (Hc.flags.writeable or Ec.flags.writeable or act.flags.writeable):
-            for a in rows:
-                a.setflags(write=False)
-            self._reported = (Hc, Ec, act, rows)
-        return rows
+        return self._slots.rows(k, extra, faces)
 
     def _cast(self, t_index: int, x_s: np.ndarray, faces: list[dict[int, int]]) -> None:
         """Ray-cast LP (16) from a planned shifted state (F, 2) for absolute time t_index."""
