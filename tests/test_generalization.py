@@ -103,3 +103,44 @@ def test_result_repr_is_a_compact_summary(primitives):
     assert f"final |q - goal|={error:.3g}" in text
     assert "array(" not in text
     assert len(text) < 250
+
+
+def test_one_step_at_a_time_with_a_weight_matrix(primitives):
+    """generalize is (8) step by step: ZOH of u(λ) with λ from (10) with the H and κ given,
+    recomputed here from the projector and the exact discrete dynamics."""
+    from drake_dmp.online.projector import project
+
+    H, kappa = np.array([[4.0, 0.8], [0.8, 0.5]]), 0.02
+    q0 = np.array([0.9, -0.3])
+    out = generalize(primitives, q0, [0.5, 0.2], H=H, kappa=kappa, t_end=0.3)
+    assert out.trajectory.dof_names == primitives.dof_names
+    table = ReferenceTable(primitives, dt=0.01)
+    K = len(out.trajectory.times) - 1
+    x = out.states[0]
+    for k in range(K):
+        R, u = table.window(k)
+        lam = project(x, R[0], H=H, kappa=kappa).weights
+        np.testing.assert_allclose(out.weights[k], lam, atol=1e-12)
+        drive = np.sum(u[0] * lam, axis=-1)
+        x = x @ table.A_d.T + drive[:, None] * table.B_d
+        np.testing.assert_allclose(out.states[k + 1], x, rtol=1e-12, atol=1e-12)
+    # and H matters: the identity gives another motion from this start
+    plain = generalize(primitives, q0, [0.5, 0.2], kappa=kappa, t_end=0.3)
+    assert np.abs(plain.weights - out.weights).max() > 1e-3
+
+
+def test_more_argument_errors(primitives):
+    other = learn(minimum_jerk_set(STARTS[:3], GOAL, duration=1.0), 4, optimize_basis=False)
+    with pytest.raises(ValueError, match="references must be a ReferenceTable built from primi"):
+        generalize(primitives, [1.0, 1.0], references=ReferenceTable(other, dt=0.01))
+    with pytest.raises(ValueError, match=r"qd0 must have shape \(2,\); got shape \(3,\)"):
+        generalize(primitives, [1.0, 1.0], [0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match=r"goal must have shape \(2,\)"):
+        generalize(primitives, [1.0, 1.0], goal=[1.0])
+    with pytest.raises(ValueError, match=r"kappa must be a finite number >= 0; got -1"):
+        generalize(primitives, [1.0, 1.0], kappa=-1.0)
+    with pytest.raises(TypeError, match="primitives must be a PrimitiveSet"):
+        generalize("p", [1.0, 1.0])
+    for name in ("dt", "duration", "t_end"):
+        with pytest.raises(TypeError, match=f"{name} must be a finite number"):
+            generalize(primitives, [1.0, 1.0], **{name: "1"})
