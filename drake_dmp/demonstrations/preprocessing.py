@@ -411,12 +411,14 @@ def smooth_and_segment(
     if smoothing not in SMOOTHING_METHODS:
         raise ValueError(f"smoothing must be one of {SMOOTHING_METHODS}; got {smoothing!r}")
     window = default_window_length(len(times), polyorder)
+    held = _held_span(_on_uniform_grid(times, np.asarray(positions, float)))
     tried = []
     for _ in range(MAX_SEGMENT_ITERATIONS):
         q, v, a = smooth("savgol", window)
         seg = find_motion_segment(v, threshold=threshold)
         if seg is None:
             break
+        seg = _within(seg, held, v)
         if smoothing == "auto":
             following = select_window_length(
                 times, positions, polyorder=polyorder, segment=(seg.start, seg.stop)
@@ -432,7 +434,7 @@ def smooth_and_segment(
     sigma = estimate_noise(times, positions)
     floor = _velocity_noise_floor(sigma, window, polyorder, times)
     if np.max(floor[len(times) // 2]) <= threshold * seg.peak_speed:
-        seg = _refine_segment(times, positions, q, seg, window, polyorder)
+        seg = _refine_segment(times, positions, q, seg, window, polyorder, held)
         return SmoothedMotion(q, v, a, seg, window)
     # Noise above the threshold: held rest looks like motion to the speed. Trim it from
     # the raw positions, then choose the window on the motion that remains.
@@ -443,6 +445,28 @@ def smooth_and_segment(
         )
         q, v, a = smooth("savgol", window)
     return SmoothedMotion(q, v, a, seg, window)
+
+
+def _held_span(q: np.ndarray) -> tuple[int, int]:
+    """First and last sample of the record that are not inside held rest (T, F) on a grid.
+
+    Held rest is exactly repeated samples (rest padding of a clean recording): the motion
+    leaves rest at the last sample of a leading run of equal samples and reaches it at the
+    first sample of a trailing run. Records without such runs give ``(0, T - 1)``.
+    """
+    steps = np.max(np.abs(np.diff(q, axis=0)), axis=1)
+    moves = np.flatnonzero(steps > 1e-12 * (1.0 + float(np.max(np.abs(q)))))
+    if len(moves) == 0:
+        return 0, len(q) - 1
+    return int(moves[0]), int(moves[-1]) + 1
+
+
+def _within(seg: MotionSegment, held: tuple[int, int], velocities: np.ndarray) -> MotionSegment:
+    """``seg`` without the held rest outside ``held`` (the smoothed speed leaks into it)."""
+    start, stop = max(seg.start, held[0]), min(seg.stop, held[1])
+    if (start, stop) == (seg.start, seg.stop) or start >= stop:
+        return seg
+    return seg.moved(start, stop, np.max(np.abs(velocities), axis=1))
 
 
 def _trim_rest(
@@ -486,6 +510,7 @@ def _refine_segment(
     seg: MotionSegment,
     window: int,
     polyorder: int,
+    held: tuple[int, int],
 ) -> MotionSegment:
     """Sharpen the segment boundaries with the narrowest window the noise allows.
 
@@ -493,12 +518,17 @@ def _refine_segment(
     which moves the boundaries outward. The boundaries are searched again, within one
     window inward of the first estimate, in the speed of the narrowest Savitzky-Golay
     differentiator whose velocity noise (the noise level estimated from the smoothing
-    residual, times the filter's gain) stays below a third of the threshold speed.
+    residual, times the filter's gain) stays below a third of the threshold speed. The
+    search never enters held rest (``held``, :func:`_held_span`), where the filter's speed
+    is leakage from the motion, so rest padding changes neither boundary.
     """
     n = len(times)
     i0, i1 = seg.start, seg.stop
-    m = i1 - i0 + 1
-    sl = slice(i0, i1 + 1)
+    # The residual away from the segment's ends, where the filter sees the motion only
+    # (neither the record's edges nor held rest), so padding does not change it.
+    half = window // 2
+    sl = slice(i0 + half, i1 - half + 1) if i1 - i0 > 4 * half else slice(i0, i1 + 1)
+    m = sl.stop - sl.start
     q = _on_uniform_grid(times, np.asarray(positions, float))
     dof_fraction = np.sum(_savgol_leverages(n, window, polyorder)[sl]) / m
     residual = _on_uniform_grid(times, smoothed)[sl] - q[sl]
