@@ -41,7 +41,7 @@ from functools import lru_cache
 from typing import Literal
 
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline, CubicSpline, make_smoothing_spline
+from scipy.interpolate import CubicSpline, make_smoothing_spline
 
 from drake_dmp.demonstrations.savgol import (
     savgol_interior_gain,
@@ -595,11 +595,25 @@ def resample_segment(
     query = times[0] + np.linspace(0.0, 1.0, n_samples) * duration
     query[0], query[-1] = times[0], times[-1]
     F = positions.shape[1]
-    # One Hermite spline for q (slopes v) and v (slopes a): the columns are independent.
-    both = CubicHermiteSpline(
-        times, np.hstack([positions, velocities]), np.hstack([velocities, accelerations]), axis=0
-    )(query)
+    # One Hermite interpolant for q (slopes v) and v (slopes a): the columns are independent.
+    both = _hermite(
+        times, np.hstack([positions, velocities]), np.hstack([velocities, accelerations]), query
+    )
     q, v = both[:, :F], both[:, F:]
     a = CubicSpline(times, accelerations, axis=0)(query)
     q[-1] = positions[-1]
     return q, v * duration, a * duration**2
+
+
+def _hermite(x: np.ndarray, y: np.ndarray, dydx: np.ndarray, query: np.ndarray) -> np.ndarray:
+    """``CubicHermiteSpline(x, y, dydx, axis=0)(query)`` without building the spline."""
+    k = np.clip(np.searchsorted(x, query, side="right") - 1, 0, len(x) - 2)
+    h = (x[k + 1] - x[k])[:, None]
+    s = (query - x[k])[:, None] / h
+    s2, s3 = s * s, s * s * s
+    return (
+        (2 * s3 - 3 * s2 + 1) * y[k]
+        + (s3 - 2 * s2 + s) * h * dydx[k]
+        + (3 * s2 - 2 * s3) * y[k + 1]
+        + (s3 - s2) * h * dydx[k + 1]
+    )

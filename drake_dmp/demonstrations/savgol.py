@@ -6,9 +6,11 @@ or last window, evaluated there, i.e. a fixed matrix (``window // 2``, ``window`
 to that window. SciPy recomputes the coefficients and refits both edges (``polyfit``) on
 every call; the window selection of :mod:`~drake_dmp.demonstrations.preprocessing` calls
 the filter ~40 times per demonstration with recurring windows, so here the coefficients
-and the edge matrices are computed once per ``(window, polyorder, deriv, delta)`` and
-kept. The interior is the same ``convolve1d`` SciPy uses; the edges agree with SciPy's to
-rounding (checked in the tests).
+and the edge matrices are computed once per ``(window, polyorder, deriv)`` for unit
+spacing and kept (a spacing ``delta`` divides them by ``delta**deriv``). The interior
+is the same ``convolve1d`` SciPy uses; the edges agree with SciPy's to rounding (checked
+in the tests). :func:`savgol_residual_sums` scores many windows at once for the window
+choice.
 """
 
 from __future__ import annotations
@@ -20,10 +22,14 @@ from scipy.ndimage import convolve1d
 from scipy.signal import savgol_coeffs
 
 
-@lru_cache(maxsize=512)
-def _maps(window: int, polyorder: int, deriv: int, delta: float) -> tuple[np.ndarray, ...]:
-    """Convolution coefficients (window,) and the left/right edge matrices (half, window)."""
-    coeffs = savgol_coeffs(window, polyorder, deriv=deriv, delta=delta)
+@lru_cache(maxsize=1024)
+def _maps(window: int, polyorder: int, deriv: int) -> tuple[np.ndarray, ...]:
+    """Coefficients (window,) and left/right edge matrices (half, window) for unit spacing.
+
+    A spacing ``delta`` divides them by ``delta**deriv``; the cache is therefore shared by
+    records of any sample period.
+    """
+    coeffs = savgol_coeffs(window, polyorder, deriv=deriv)
     half = window // 2
     x = np.arange(window, dtype=float)
     fit = np.linalg.pinv(np.vander(x, polyorder + 1))  # polynomial coefficients, high first
@@ -35,7 +41,7 @@ def _maps(window: int, polyorder: int, deriv: int, delta: float) -> tuple[np.nda
 
     def evaluate(at: np.ndarray) -> np.ndarray:
         basis = np.where(keep, at[:, None] ** np.maximum(powers - deriv, 0), 0.0) * factor
-        return basis @ fit / delta**deriv
+        return basis @ fit
 
     left = evaluate(np.arange(half, dtype=float))
     right = evaluate(np.arange(window - half, window, dtype=float))
@@ -44,10 +50,14 @@ def _maps(window: int, polyorder: int, deriv: int, delta: float) -> tuple[np.nda
     return coeffs, left, right
 
 
-@lru_cache(maxsize=512)
-def _spectrum(window: int, polyorder: int, size: int) -> np.ndarray:
-    """``rfft`` of the smoothing coefficients, zero-padded to ``size``."""
-    out = np.fft.rfft(_maps(window, polyorder, 0, 1.0)[0], size)
+@lru_cache(maxsize=1024)
+def _circular_response(window: int, polyorder: int, size: int) -> np.ndarray:
+    """Real ``rfft`` (size // 2 + 1,) of the symmetric smoothing kernel wrapped on ``size``."""
+    coeffs = _maps(window, polyorder, 0)[0]
+    half = window // 2
+    kernel = np.zeros(size)
+    kernel[np.arange(-half, half + 1) % size] = coeffs
+    out = np.fft.rfft(kernel).real  # the kernel is even: its spectrum is real
     out.setflags(write=False)
     return out
 
@@ -81,7 +91,7 @@ def savgol_interp(
         raise ValueError(
             f"window must be odd with polyorder ({polyorder}) < window <= {n} samples; got {window}"
         )
-    coeffs, left, right = _maps(int(window), int(polyorder), int(deriv), float(delta))
+    coeffs, left, right = _maps(int(window), int(polyorder), int(deriv))
     out = convolve1d(values, coeffs, axis=0, mode="constant")
     half = window // 2
     if half:
@@ -89,6 +99,8 @@ def savgol_interp(
         res = out.reshape(n, -1)
         res[:half] = left @ flat[:window]
         res[n - half :] = right @ flat[n - window :]
+    if deriv:
+        out /= float(delta) ** deriv
     return out
 
 
@@ -96,7 +108,12 @@ def savgol_interior_gain(
     window: int, polyorder: int, *, deriv: int = 0, delta: float = 1.0
 ) -> float:
     """Noise gain (2-norm of the coefficients) of the filter away from the edges."""
-    return float(np.linalg.norm(_maps(int(window), int(polyorder), int(deriv), float(delta))[0]))
+    return _interior_gain(int(window), int(polyorder), int(deriv)) / float(delta) ** deriv
+
+
+@lru_cache(maxsize=1024)
+def _interior_gain(window: int, polyorder: int, deriv: int) -> float:
+    return float(np.linalg.norm(_maps(window, polyorder, deriv)[0]))
 
 
 def savgol_noise_gain(
@@ -111,37 +128,38 @@ def savgol_noise_gain(
     Returns:
         The gains, shape (n_samples,).
     """
-    _coeffs, left, right = _maps(int(window), int(polyorder), int(deriv), float(delta))
-    gain = np.full(n_samples, savgol_interior_gain(window, polyorder, deriv=deriv, delta=delta))
+    _coeffs, left, right = _maps(int(window), int(polyorder), int(deriv))
+    gain = np.full(n_samples, _interior_gain(int(window), int(polyorder), int(deriv)))
     half = window // 2
     if half:
         gain[:half] = np.linalg.norm(left, axis=1)
         gain[n_samples - half :] = np.linalg.norm(right, axis=1)
-    return gain
+    return gain / float(delta) ** deriv
 
 
 def savgol_smooth_many(values: np.ndarray, windows, polyorder: int):
     """Smoothed ``values`` (T, F) for each window, as :func:`savgol_interp` (``deriv=0``).
 
-    One FFT of ``values`` serves every window (the interior convolution by FFT,
-    ``O(T log T)`` per window instead of ``O(T window)``; equal to rounding of the
-    largest values); the edges are the same matrices. Yields ``(window, smoothed)``.
+    One FFT of ``values`` serves every window: the interior is the *circular* convolution
+    over the record's own length T, which wraps around only at the first and last
+    ``window // 2`` samples, the edges that the edge matrices replace (``O(T log T)`` per
+    window instead of ``O(T window)``; equal to rounding of the largest values). Yields
+    ``(window, smoothed)``.
     """
     values = np.asarray(values, dtype=float)
     n = values.shape[0]
+    flat = values.reshape(n, -1)
     windows = [int(w) for w in windows]
-    size = 1 << int(np.ceil(np.log2(n + max(windows, default=1))))
-    spectrum = np.fft.rfft(values, size, axis=0)
+    spectrum = np.fft.rfft(flat.T, axis=-1)  # (F, n // 2 + 1): contiguous transforms
     for w in windows:
         if w % 2 == 0 or not polyorder < w <= n:
             raise ValueError(
                 f"window must be odd with polyorder ({polyorder}) < window <= {n} samples; got {w}"
             )
-        _coeffs, left, right = _maps(w, int(polyorder), 0, 1.0)
-        full = np.fft.irfft(spectrum * _spectrum(w, int(polyorder), size)[:, None], size, axis=0)
+        _coeffs, left, right = _maps(w, int(polyorder), 0)
+        out = np.fft.irfft(spectrum * _circular_response(w, int(polyorder), n), n, axis=-1).T
         half = w // 2
-        out = full[half : half + n]
         if half:
-            out[:half] = left @ values[:w]
-            out[n - half :] = right @ values[n - w :]
-        yield w, out
+            out[:half] = left @ flat[:w]
+            out[n - half :] = right @ flat[n - w :]
+        yield w, out.reshape(values.shape)
