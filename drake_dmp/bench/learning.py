@@ -58,6 +58,7 @@ from drake_dmp.bench.peers import (
     run_movement_primitives,
     run_pydmps,
 )
+from drake_dmp.bench.studies import noise_levels, run_noise, run_padding
 from drake_dmp.blas import blas_threads as blas_threads_now
 from drake_dmp.blas import one_blas_thread
 from drake_dmp.demonstrations.lasa import lasa_names, load_lasa
@@ -522,29 +523,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--noise",
-        type=_noise_levels,
+        type=noise_levels,
         metavar="LEVELS",
         help="instead: learn from noisy recordings, e.g. 0,0.01,0.05 (fractions of the range); "
         "a column per level, at N = 5 or the first --n-basis",
     )
-
-
-def _noise_levels(text: str) -> list[float]:
-    try:
-        levels = [float(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected comma-separated fractions such as 0,0.01,0.05; got {text!r}"
-        ) from None
-    if not levels or not all(np.isfinite(x) and 0 <= x < 1 for x in levels):
-        raise argparse.ArgumentTypeError(f"noise levels must be fractions in [0, 1); got {text!r}")
-    return levels
+    parser.add_argument(
+        "--padding",
+        action="store_true",
+        help="instead: how 1-1.5 s of rest padding changes the detected durations, clean "
+        "and with the --noise levels (default 0.01,0.05)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark, print the table and the checks, write JSON."""
+    if getattr(args, "padding", False):
+        return run_padding(args)
     if getattr(args, "noise", None):
-        return _run_noise(args)
+        return run_noise(args, 5 if list(args.n_basis) == list(DEFAULT_N_BASIS) else None)
     for message in load_peers()[1].values():
         print(f"note: {message}", file=sys.stderr)
     result = run_benchmark(
@@ -571,20 +568,6 @@ def run(args: argparse.Namespace) -> int:
         data = to_json(result, checks, argv or _argv_from(args))
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(data, indent=1, allow_nan=True))
-        print(f"wrote {args.json}")
-    return 0
-
-
-def _run_noise(args: argparse.Namespace) -> int:
-    from drake_dmp.bench.noise import format_noise_table, noise_json, run_noise_study
-
-    n_basis = 5 if list(args.n_basis) == list(DEFAULT_N_BASIS) else args.n_basis[0]
-    study = run_noise_study(args.shapes, args.noise, n_basis=n_basis)
-    print(format_noise_table(study))
-    if args.json:
-        data = {"machine": machine_info(), "noise": noise_json(study)}
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(data, indent=1))
         print(f"wrote {args.json}")
     return 0
 

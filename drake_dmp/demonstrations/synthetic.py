@@ -309,6 +309,12 @@ def with_white_noise(
     return DemonstrationSet(noisy, dof_names=demos.dof_names, ends_at_rest=demos.ends_at_rest)
 
 
+def rest_samples(demo: Demonstration, before: float, after: float) -> tuple[int, int]:
+    """Samples :func:`with_rest` adds before and after ``demo`` (its mean sample period)."""
+    dt = demo.duration / (demo.n_samples - 1)
+    return round(before / dt), round(after / dt)
+
+
 def with_rest(demos: DemonstrationSet, before: float, after: float) -> DemonstrationSet:
     """The set with ``before``/``after`` seconds of rest (held end positions) added.
 
@@ -321,7 +327,7 @@ def with_rest(demos: DemonstrationSet, before: float, after: float) -> Demonstra
     padded = []
     for demo in demos:
         dt = demo.duration / (demo.n_samples - 1)
-        n_before, n_after = round(before / dt), round(after / dt)
+        n_before, n_after = rest_samples(demo, before, after)
         q = demo.positions
         q = np.vstack([np.repeat(q[:1], n_before, axis=0), q, np.repeat(q[-1:], n_after, axis=0)])
         t = np.concatenate(
