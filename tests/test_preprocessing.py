@@ -11,8 +11,11 @@ from drake_dmp.demonstrations.preprocessing import (
     select_window_length,
     smooth_and_differentiate,
     smooth_and_segment,
+    smooth_and_segment_many,
 )
+from drake_dmp.demonstrations.recordings import Demonstration, DemonstrationSet
 from drake_dmp.demonstrations.synthetic import minimum_jerk_set, with_rest, with_white_noise
+from drake_dmp.demonstrations.window_choice import select_window_lengths
 
 
 @pytest.mark.parametrize(("n", "expected"), [(30, 5), (101, 5), (1000, 21), (6, 5), (4, 3)])
@@ -147,3 +150,63 @@ def test_select_window_length_ignores_samples_outside_the_segment():
     noisier[340:] = 5.0
     assert select_window_length(t, noisier, segment=(100, 299)) == inside
     assert select_window_length(t, q, segment=(100, 299), min_window=11) == 11
+
+
+def _gcv_by_definition(t, q, segment, polyorder=3):
+    """GCV from scipy's filter and its smoothing matrix (diagonal: the leverages)."""
+    n, (i0, i1) = len(t), segment
+    m = i1 - i0 + 1
+    floor = default_window_length(m, polyorder)
+    cap = max(floor, min(round(m / 3), n))
+    grid = np.unique(np.clip(np.round(np.geomspace(floor, cap, 40)).astype(int) | 1, floor, n))
+    best, best_score = floor, np.inf
+    for w in grid:
+        smoothing = savgol_filter(np.eye(n), int(w), polyorder, axis=0, mode="interp")
+        r = savgol_filter(q, int(w), polyorder, axis=0, mode="interp")[i0 : i1 + 1] - q[i0 : i1 + 1]
+        dof = np.trace(smoothing[i0 : i1 + 1, i0 : i1 + 1]) / m
+        score = np.sum(r * r) / m / (1 - dof) ** 2
+        if score < best_score:
+            best, best_score = int(w), score
+    return best
+
+
+def _mixed_records():
+    rng = np.random.default_rng(3)
+    out = []
+    cases = [(200, 0.0, (0, 199)), (200, 0.03, (0, 199)), (200, 0.02, (20, 180))]
+    cases.append((151, 0.05, (0, 150)))
+    for n, level, segment in cases:  # the first two are scored together
+        t = np.linspace(0.0, 2.0, n)
+        q = np.column_stack([np.sin(2 * t), t**3 - t]) + level * rng.standard_normal((n, 2))
+        out.append((t, q, segment))
+    return out
+
+
+def test_batched_window_choice_is_gcv_by_definition():
+    records = _mixed_records()
+    expected = [_gcv_by_definition(t, q, seg) for t, q, seg in records]
+    assert select_window_lengths(records) == expected
+    assert [select_window_length(t, q, segment=seg) for t, q, seg in records] == expected
+    assert len(set(expected)) > 1  # the noisy records get wider windows
+
+
+def test_smooth_and_segment_many_equals_one_by_one():
+    demos = load_lasa("Sshape")
+    records = [(d.times, d.positions, None, None) for d in demos]
+    motion = minimum_jerk_set([[0.0, 1.0]], [1.0, 0.0], duration=1.0, n_samples=300)
+    noisy = with_white_noise(with_rest(motion, 1.0, 1.0), 0.01)
+    records += [(d.times, d.positions, None, None) for d in noisy]  # other length, noisy path
+    together = smooth_and_segment_many(records)
+    for (t, q, _v, _a), many in zip(records, together, strict=True):
+        one = smooth_and_segment(t, q)
+        assert many.segment == one.segment
+        assert many.window_length == one.window_length
+        np.testing.assert_array_equal(many.velocities, one.velocities)
+
+
+def test_preprocess_names_the_demonstration_that_fails_in_the_batch():
+    t = np.linspace(0.0, 1.0, 400)
+    long = Demonstration(t, np.column_stack([t**2, t]))
+    short = Demonstration(t[:9], np.column_stack([t[:9], t[:9]]))
+    with pytest.raises(ValueError, match=r"demonstration 1: window_length must be odd.*got 21"):
+        DemonstrationSet([long, short]).preprocess(window_length=21)

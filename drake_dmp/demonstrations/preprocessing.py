@@ -20,15 +20,22 @@ from the *motion*, not from the whole record:
   :data:`MAX_SEGMENT_ITERATIONS` rounds).
 - ``smoothing="auto"`` (the default) is a cubic Savitzky-Golay filter whose window is
   chosen by *generalized cross-validation* (Craven & Wahba 1979) on the motion segment,
-  :func:`select_window_length`: for a linear smoother ``q̂ = S q`` the score
-  ``GCV(w) = m⁻¹ ‖q̂ - q‖² / (1 - tr(S)/m)²`` over the m segment samples estimates the
-  prediction error without knowing the noise level, and is minimised over a grid of odd
-  windows from the floor (2 % of the segment's samples, :data:`DEFAULT_WINDOW_FRACTION`)
-  up to a third of the segment. On clean recordings the bias term dominates and GCV stays
-  at the floor, which is the fixed ``"savgol"`` default, so clean data are processed as
+  :func:`~drake_dmp.demonstrations.window_choice.select_window_length`: for a linear
+  smoother ``q̂ = S q`` the score ``GCV(w) = m⁻¹ ‖q̂ - q‖² / (1 - tr(S)/m)²`` over the m
+  segment samples estimates the prediction error without knowing the noise level, and is
+  minimised over a grid of odd windows from the floor (2 % of the segment's samples) up
+  to a third of the segment. On clean recordings the bias term dominates and GCV stays at
+  the floor, which is the fixed ``"savgol"`` default, so clean data are processed as
   before; white noise raises the residual, and GCV widens the window (on LASA with noise
   of 1/2/5 % of the range: about 4/6/8 times the floor).
 - ``smoothing="savgol"`` keeps the window at the floor (or at ``window_length``).
+- Clean records (velocity noise below the threshold speed) then get their boundaries
+  sharpened with a narrower differentiator, never reaching into held rest (exactly
+  repeated samples, where the smoothed speed is leakage from the motion); noisy records
+  get held rest trimmed from the raw positions.
+
+:func:`smooth_and_segment_many` runs several records side by side, so that each round's
+window choice scores all of them at once (the results are those of one by one).
 
 :meth:`~drake_dmp.demonstrations.recordings.DemonstrationSet.preprocess` chains them; they
 are public so that a caller can inspect or replace a step.
@@ -37,7 +44,6 @@ are public so that a caller can inspect or replace a step.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Literal
 
 import numpy as np
@@ -47,7 +53,6 @@ from drake_dmp.demonstrations.savgol import (
     savgol_interior_gain,
     savgol_interp,
     savgol_noise_gain,
-    savgol_smooth_many,
 )
 from drake_dmp.demonstrations.segmentation import (
     REST_FRACTION,
@@ -55,22 +60,21 @@ from drake_dmp.demonstrations.segmentation import (
     find_motion_segment,
     rest_boundary,
 )
+from drake_dmp.demonstrations.window_choice import (
+    DEFAULT_POLYORDER,
+    _is_uniform,
+    _on_uniform_grid,
+    _savgol_leverages,
+    default_window_length,
+    select_window_length,
+    select_window_lengths,
+)
 
 Smoothing = Literal["auto", "savgol", "spline", "none"]
 SMOOTHING_METHODS: tuple[str, ...] = ("auto", "savgol", "spline", "none")
 
 #: Default relative velocity threshold for segmentation (fraction of the peak speed).
 DEFAULT_VELOCITY_THRESHOLD = 0.02
-#: Savitzky-Golay polynomial order: cubic, the lowest order whose second derivative is not
-#: a constant over the window.
-DEFAULT_POLYORDER = 3
-#: Default Savitzky-Golay window (and floor of the GCV choice) as a fraction of the number
-#: of samples of the motion segment.
-DEFAULT_WINDOW_FRACTION = 0.02
-#: Largest window the GCV choice considers, as a fraction of the motion's samples.
-MAX_WINDOW_FRACTION = 1.0 / 3.0
-#: Number of candidate windows of the GCV choice (geometric grid, rounded to odd).
-N_WINDOW_CANDIDATES = 40
 #: Rounds of the smooth/segment fixed-point iteration of :func:`smooth_and_segment`.
 MAX_SEGMENT_ITERATIONS = 5
 #: A record is noisy when this many standard deviations of its velocity noise
@@ -78,32 +82,6 @@ MAX_SEGMENT_ITERATIONS = 5
 NOISE_FLOOR_SIGMAS = 5.0
 #: Held rest: block means within this many standard errors of the first block's.
 REST_SIGMAS = 4.0
-
-
-def default_window_length(n_samples: int, polyorder: int = DEFAULT_POLYORDER) -> int:
-    """Default Savitzky-Golay window: the odd number nearest to 2 % of the samples.
-
-    At least ``polyorder + 2`` (rounded up to odd) so the filter smooths at all, at most the
-    largest odd number ``<= n_samples``.
-
-    Args:
-        n_samples: Number of samples T of the record.
-        polyorder: Polynomial order of the filter.
-
-    Returns:
-        An odd window length.
-    """
-    window = round(DEFAULT_WINDOW_FRACTION * n_samples)
-    window = max(window, polyorder + 2)
-    if window % 2 == 0:
-        window += 1
-    largest = n_samples if n_samples % 2 == 1 else n_samples - 1
-    return min(window, largest)
-
-
-def _is_uniform(times: np.ndarray) -> bool:
-    dt = np.diff(times)
-    return bool(np.ptp(dt) <= 1e-6 * np.mean(dt))
 
 
 def _savgol(
@@ -126,31 +104,6 @@ def _savgol(
 
 def _spline(times: np.ndarray, values: np.ndarray, lam: float | None) -> list:
     return [make_smoothing_spline(times, values[:, f], lam=lam) for f in range(values.shape[1])]
-
-
-def _on_uniform_grid(times: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """The values on a uniform grid of the same length (cubic spline when non-uniform)."""
-    if _is_uniform(times):
-        return values
-    return CubicSpline(times, values, axis=0)(np.linspace(times[0], times[-1], len(times)))
-
-
-@lru_cache(maxsize=512)
-def _savgol_leverages(n_samples: int, window_length: int, polyorder: int) -> np.ndarray:
-    """Diagonal of the Savitzky-Golay smoothing matrix (``mode="interp"``), shape (T,).
-
-    Interior samples get the centre coefficient of the filter; the first and last
-    ``window_length // 2`` samples are values of the polynomial fitted to the first/last
-    window, whose leverages are the diagonal of that least-squares fit's hat matrix.
-    """
-    half = window_length // 2
-    x = np.vander(np.arange(window_length) - half, polyorder + 1, increasing=True)
-    hat = np.diag(x @ np.linalg.pinv(x))
-    leverages = np.full(n_samples, hat[half])
-    leverages[:half] = hat[:half]
-    leverages[n_samples - half :] = hat[window_length - half :]
-    leverages.setflags(write=False)  # cached
-    return leverages
 
 
 def estimate_noise(times: np.ndarray, positions: np.ndarray) -> np.ndarray:
@@ -187,56 +140,6 @@ def _velocity_noise_floor(
     delta = (times[-1] - times[0]) / (len(times) - 1)
     gain = savgol_noise_gain(len(times), window, polyorder, deriv=1, delta=delta)
     return NOISE_FLOOR_SIGMAS * gain[:, None] * sigma
-
-
-def select_window_length(
-    times: np.ndarray,
-    positions: np.ndarray,
-    *,
-    polyorder: int = DEFAULT_POLYORDER,
-    segment: tuple[int, int] | None = None,
-    min_window: int | None = None,
-) -> int:
-    """Savitzky-Golay window that minimises generalized cross-validation on a segment.
-
-    ``GCV(w) = m⁻¹ Σ_k ‖q̂_k(w) - q_k‖² / (1 - m⁻¹ Σ_k S_kk(w))²`` over the m samples
-    ``k`` of ``segment`` (all DoF share the window), for odd windows ``w`` on a geometric
-    grid from ``min_window`` to a third of the segment (:data:`MAX_WINDOW_FRACTION`). Only
-    the segment's samples are scored, so rest outside it does not change the choice.
-
-    Args:
-        times: Sample times (T,), strictly increasing (non-uniform times are interpolated
-            onto a uniform grid first, as the filter does).
-        positions: Positions (T, F).
-        polyorder: Polynomial order of the filter.
-        segment: Inclusive sample indices ``(start, stop)`` to score; None: all samples.
-        min_window: Smallest window; None: 2 % of the segment's samples
-            (:func:`default_window_length`).
-
-    Returns:
-        An odd window length, at least ``min_window`` and at most the number of samples.
-    """
-    n = len(times)
-    i0, i1 = (0, n - 1) if segment is None else segment
-    m = i1 - i0 + 1
-    floor = default_window_length(m, polyorder) if min_window is None else min_window
-    floor = min(floor, n if n % 2 == 1 else n - 1)
-    cap = max(floor, min(round(MAX_WINDOW_FRACTION * m), n))
-    grid = np.round(np.geomspace(floor, cap, N_WINDOW_CANDIDATES)).astype(int)
-    candidates = np.unique(np.clip(grid | 1, floor, n if n % 2 == 1 else n - 1))
-    q = _on_uniform_grid(times, np.asarray(positions, float)).reshape(n, -1)
-    sl = slice(i0, i1 + 1)
-    best, best_score = floor, np.inf
-    usable = [int(w) for w in candidates if w > polyorder]
-    for w, smoothed in savgol_smooth_many(q, usable, polyorder):
-        r = smoothed[sl] - q[sl]
-        dof_fraction = np.sum(_savgol_leverages(n, w, polyorder)[sl]) / m
-        if dof_fraction >= 1.0:
-            continue
-        score = float(np.sum(r * r)) / m / (1.0 - dof_fraction) ** 2
-        if score < best_score:
-            best, best_score = w, score
-    return best
 
 
 def smooth_and_differentiate(
@@ -391,8 +294,34 @@ def smooth_and_segment(
     Returns:
         The smoothed record, its segment and the window used.
     """
+    return smooth_and_segment_many(
+        [(times, positions, velocities, accelerations)],
+        smoothing=smoothing,
+        window_length=window_length,
+        polyorder=polyorder,
+        spline_lambda=spline_lambda,
+        threshold=threshold,
+    )[0]
 
-    def smooth(method: str, window: int | None) -> tuple[np.ndarray, ...]:
+
+def smooth_and_segment_many(
+    records: list[tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]],
+    *,
+    smoothing: Smoothing = "auto",
+    window_length: int | None = None,
+    polyorder: int = DEFAULT_POLYORDER,
+    spline_lambda: float | None = None,
+    threshold: float = DEFAULT_VELOCITY_THRESHOLD,
+) -> list[SmoothedMotion]:
+    """:func:`smooth_and_segment` of ``(times, positions, velocities, accelerations)`` records.
+
+    The records run the fixed-point iteration side by side, so that each round's window
+    choice scores all of them at once (:func:`select_window_lengths`); the results are
+    those of :func:`smooth_and_segment` record by record.
+    """
+
+    def smooth(j: int, method: str, window: int | None) -> tuple[np.ndarray, ...]:
+        times, positions, velocities, accelerations = records[j]
         return smooth_and_differentiate(
             times,
             positions,
@@ -405,30 +334,59 @@ def smooth_and_segment(
         )
 
     if smoothing in ("spline", "none") or window_length is not None:
-        q, v, a = smooth(smoothing, window_length)
         window = window_length if smoothing in ("auto", "savgol") else None
-        return SmoothedMotion(q, v, a, find_motion_segment(v, threshold=threshold), window)
+        out = []
+        for j in range(len(records)):
+            q, v, a = smooth(j, smoothing, window_length)
+            out.append(SmoothedMotion(q, v, a, find_motion_segment(v, threshold=threshold), window))
+        return out
     if smoothing not in SMOOTHING_METHODS:
         raise ValueError(f"smoothing must be one of {SMOOTHING_METHODS}; got {smoothing!r}")
-    window = default_window_length(len(times), polyorder)
-    held = _held_span(_on_uniform_grid(times, np.asarray(positions, float)))
-    tried = []
+    windows = [default_window_length(len(r[0]), polyorder) for r in records]
+    held = [_held_span(_on_uniform_grid(r[0], np.asarray(r[1], float))) for r in records]
+    tried: list[list[int]] = [[] for _ in records]
+    state: list = [None] * len(records)
+    active = list(range(len(records)))
     for _ in range(MAX_SEGMENT_ITERATIONS):
-        q, v, a = smooth("savgol", window)
-        seg = find_motion_segment(v, threshold=threshold)
-        if seg is None:
-            break
-        seg = _within(seg, held, v)
+        scored = []
+        for j in active:
+            q, v, a = smooth(j, "savgol", windows[j])
+            seg = find_motion_segment(v, threshold=threshold)
+            state[j] = (q, v, a, None if seg is None else _within(seg, held[j], v))
+            if seg is not None:
+                scored.append(j)
         if smoothing == "auto":
-            following = select_window_length(
-                times, positions, polyorder=polyorder, segment=(seg.start, seg.stop)
-            )
+            chosen = select_window_lengths(
+                [(records[j][0], records[j][1], (state[j][3].start, state[j][3].stop))
+                 for j in scored],
+                polyorder=polyorder,
+            )  # fmt: skip
         else:
-            following = default_window_length(seg.stop - seg.start + 1, polyorder)
-        if following == window or following in tried:
+            chosen = [
+                default_window_length(state[j][3].stop - state[j][3].start + 1, polyorder)
+                for j in scored
+            ]
+        active = []
+        for j, following in zip(scored, chosen, strict=True):
+            if following != windows[j] and following not in tried[j]:
+                tried[j].append(windows[j])
+                windows[j] = following
+                active.append(j)
+        if not active:
             break
-        tried.append(window)
-        window = following
+    return [
+        _finish(j, records[j], state[j], windows[j], held[j], smooth, smoothing, polyorder,
+                threshold)
+        for j in range(len(records))
+    ]  # fmt: skip
+
+
+def _finish(
+    j: int, record, state, window: int, held, smooth, smoothing, polyorder, threshold
+) -> SmoothedMotion:
+    """After the iteration: sharpen a clean record's segment, or trim a noisy one's rest."""
+    times, positions, velocities, _accelerations = record
+    q, v, a, seg = state
     if seg is None or velocities is not None:
         return SmoothedMotion(q, v, a, seg, window)
     sigma = estimate_noise(times, positions)
@@ -443,7 +401,7 @@ def smooth_and_segment(
         window = select_window_length(
             times, positions, polyorder=polyorder, segment=(seg.start, seg.stop)
         )
-        q, v, a = smooth("savgol", window)
+        q, v, a = smooth(j, "savgol", window)
     return SmoothedMotion(q, v, a, seg, window)
 
 

@@ -372,21 +372,24 @@ class DemonstrationSet:
         goals = np.empty((D, F))
         start_times = np.empty(D)
         raw_times, raw_positions, moving_at_end = [], [], []
-        for d, demo in enumerate(self._demos):
-            try:
-                smoothed = preprocessing.smooth_and_segment(
-                    demo.times,
-                    demo.positions,
-                    velocities=demo.velocities,
-                    accelerations=demo.accelerations,
-                    smoothing=smoothing,
-                    window_length=window_length,
-                    polyorder=polyorder,
-                    spline_lambda=spline_lambda,
-                    threshold=threshold,
-                )
-            except ValueError as err:
-                raise ValueError(f"demonstration {d}: {err}") from err
+        options = {
+            "smoothing": smoothing,
+            "window_length": window_length,
+            "polyorder": polyorder,
+            "spline_lambda": spline_lambda,
+            "threshold": threshold,
+        }
+        records = [(d.times, d.positions, d.velocities, d.accelerations) for d in self._demos]
+        try:  # all demonstrations side by side (one window choice for all per round)
+            all_smoothed = preprocessing.smooth_and_segment_many(records, **options)
+        except ValueError:  # find the demonstration that fails, to name it
+            for d, record in enumerate(records):
+                try:
+                    preprocessing.smooth_and_segment_many([record], **options)
+                except ValueError as err:
+                    raise ValueError(f"demonstration {d}: {err}") from err
+            raise
+        for d, (demo, smoothed) in enumerate(zip(self._demos, all_smoothed, strict=True)):
             q, v, a = smoothed.positions, smoothed.velocities, smoothed.accelerations
             seg = smoothed.segment
             scale = 1.0 + float(np.max(np.abs(q)))
