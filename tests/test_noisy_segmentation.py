@@ -3,7 +3,9 @@
 import numpy as np
 import pytest
 
+from drake_dmp.demonstrations.lasa import load_lasa
 from drake_dmp.demonstrations.preprocessing import estimate_noise, smooth_and_segment
+from drake_dmp.demonstrations.recordings import DemonstrationSet, DemonstrationWarning
 from drake_dmp.demonstrations.savgol import (
     savgol_interior_gain,
     savgol_interp,
@@ -88,3 +90,17 @@ def test_noisy_padded_rest_to_rest_motions_keep_their_duration():
             seg = smoothed.segment
             duration = demo.times[seg.stop] - demo.times[seg.start]
             assert 0.75 <= duration / reference.duration <= 1.01
+
+
+def test_a_record_that_ends_in_motion_keeps_its_end_under_noise():
+    # LASA ends in motion by design (ends_at_rest=False). Line's last ~190 samples move
+    # less than 1 % noise; trimmed as held rest they shortened demonstration 4 by 19 %.
+    # Measured with the end kept: worst demonstration 4.4 % (its start), before 19.2 %.
+    clean = load_lasa("Line")
+    noisy = with_white_noise(clean, 0.01, seed=0)
+    durations = noisy.preprocess().durations / clean.preprocess().durations
+    assert np.max(np.abs(durations - 1)) <= 0.06
+    as_if_at_rest = DemonstrationSet(list(noisy), dof_names=noisy.dof_names, ends_at_rest=True)
+    with pytest.warns(DemonstrationWarning, match="do not come to rest at the end"):
+        trimmed = as_if_at_rest.preprocess().durations
+    assert trimmed[4] / clean.preprocess().durations[4] < 0.9

@@ -272,6 +272,7 @@ def smooth_and_segment(
     polyorder: int = DEFAULT_POLYORDER,
     spline_lambda: float | None = None,
     threshold: float = DEFAULT_VELOCITY_THRESHOLD,
+    ends_at_rest: bool = True,
 ) -> SmoothedMotion:
     """Smooth, differentiate and segment one record, with a window chosen on the motion.
 
@@ -290,6 +291,10 @@ def smooth_and_segment(
         polyorder: Savitzky-Golay polynomial order.
         spline_lambda: Smoothing-spline regularisation; None: generalised cross-validation.
         threshold: Relative velocity threshold of the segmentation, in (0, 1).
+        ends_at_rest: False for a record that ends in motion by design (LASA; a
+            :class:`~drake_dmp.demonstrations.recordings.DemonstrationSet` built with
+            ``ends_at_rest=False``): its end is then never cut as held rest, even where a
+            noisy record's last samples move less than the noise.
 
     Returns:
         The smoothed record, its segment and the window used.
@@ -301,6 +306,7 @@ def smooth_and_segment(
         polyorder=polyorder,
         spline_lambda=spline_lambda,
         threshold=threshold,
+        ends_at_rest=ends_at_rest,
     )[0]
 
 
@@ -312,6 +318,7 @@ def smooth_and_segment_many(
     polyorder: int = DEFAULT_POLYORDER,
     spline_lambda: float | None = None,
     threshold: float = DEFAULT_VELOCITY_THRESHOLD,
+    ends_at_rest: bool = True,
 ) -> list[SmoothedMotion]:
     """:func:`smooth_and_segment` of ``(times, positions, velocities, accelerations)`` records.
 
@@ -376,13 +383,13 @@ def smooth_and_segment_many(
             break
     return [
         _finish(j, records[j], state[j], windows[j], held[j], smooth, smoothing, polyorder,
-                threshold)
+                threshold, ends_at_rest)
         for j in range(len(records))
     ]  # fmt: skip
 
 
 def _finish(
-    j: int, record, state, window: int, held, smooth, smoothing, polyorder, threshold
+    j: int, record, state, window: int, held, smooth, smoothing, polyorder, threshold, ends_at_rest
 ) -> SmoothedMotion:
     """After the iteration: sharpen a clean record's segment, or trim a noisy one's rest."""
     times, positions, velocities, _accelerations = record
@@ -396,7 +403,8 @@ def _finish(
         return SmoothedMotion(q, v, a, seg, window)
     # Noise above the threshold: held rest looks like motion to the speed. Trim it from
     # the raw positions, then choose the window on the motion that remains.
-    seg = _trim_rest(_on_uniform_grid(times, np.asarray(positions, float)), sigma, seg, v, window)
+    q_grid = _on_uniform_grid(times, np.asarray(positions, float))
+    seg = _trim_rest(q_grid, sigma, seg, v, window, trim_stop=ends_at_rest)
     if smoothing == "auto":
         window = select_window_length(
             times, positions, polyorder=polyorder, segment=(seg.start, seg.stop)
@@ -428,7 +436,13 @@ def _within(seg: MotionSegment, held: tuple[int, int], velocities: np.ndarray) -
 
 
 def _trim_rest(
-    q: np.ndarray, sigma: np.ndarray, seg: MotionSegment, velocities: np.ndarray, window: int
+    q: np.ndarray,
+    sigma: np.ndarray,
+    seg: MotionSegment,
+    velocities: np.ndarray,
+    window: int,
+    *,
+    trim_stop: bool = True,
 ) -> MotionSegment:
     """Cut held rest (constant positions plus noise) off both ends of a noisy segment.
 
@@ -440,6 +454,7 @@ def _trim_rest(
     (:func:`~drake_dmp.demonstrations.segmentation.rest_boundary`). The segment only
     shrinks: a record without held rest at an end keeps that end. Motion slower than the
     tolerance per block (the slow onset of a minimum-jerk motion under noise) counts as rest.
+    ``trim_stop=False`` (a record that ends in motion by design) keeps the end.
     """
     block = max(10, window // 2)
     tolerance = REST_SIGMAS * np.maximum(sigma, 1e-300) * np.sqrt(2.0 / block)
@@ -455,7 +470,7 @@ def _trim_rest(
     k = rest_blocks(q[start : stop + 1])
     if k >= 2:  # the motion starts after the first block, by the first one that moved
         start = rest_boundary(q, start, min(start + (k + 1) * block, stop), side="start")
-    k = rest_blocks(q[start : stop + 1][::-1])
+    k = rest_blocks(q[start : stop + 1][::-1]) if trim_stop else 0
     if k >= 2:
         stop = rest_boundary(q, max(stop - (k + 1) * block, start), stop, side="stop")
     return seg.moved(start, stop, speed)

@@ -378,6 +378,7 @@ class DemonstrationSet:
             "polyorder": polyorder,
             "spline_lambda": spline_lambda,
             "threshold": threshold,
+            "ends_at_rest": self._ends_at_rest,
         }
         records = [(d.times, d.positions, d.velocities, d.accelerations) for d in self._demos]
         try:  # all demonstrations side by side (one window choice for all per round)
