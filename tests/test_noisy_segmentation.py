@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from drake_dmp.bench.padding import synthetic_set
 from drake_dmp.demonstrations.lasa import load_lasa
 from drake_dmp.demonstrations.preprocessing import estimate_noise, smooth_and_segment
 from drake_dmp.demonstrations.recordings import DemonstrationSet, DemonstrationWarning
@@ -12,7 +13,7 @@ from drake_dmp.demonstrations.savgol import (
     savgol_noise_gain,
 )
 from drake_dmp.demonstrations.segmentation import find_motion_segment, rest_boundary
-from drake_dmp.demonstrations.synthetic import minimum_jerk_set, with_rest, with_white_noise
+from drake_dmp.demonstrations.synthetic import with_rest, with_white_noise
 
 
 @pytest.mark.parametrize("deriv", [0, 1])
@@ -67,22 +68,12 @@ def test_noise_floor_keeps_noise_in_rest_out_of_the_segment():
     assert 185 <= seg.stop <= 210
 
 
-def _synthetic():
-    return minimum_jerk_set(
-        [[0.0, 1.0], [0.3, 0.8], [-0.2, 1.2]],
-        [1.0, 0.0],
-        duration=[1.0, 1.5, 2.0],
-        n_samples=500,
-        via_points=[[0.8, 0.9]],
-    )
-
-
 def test_noisy_padded_rest_to_rest_motions_keep_their_duration():
     # Before: the noisy rest counted as motion and the whole record was the segment
     # (durations x2-3). Measured worst change against the clean motion at 1 % noise:
     # 18.6/18.0/16.4 % (seeds 0/1/2), all shorter: the minimum-jerk tails, 10 τ³ of the
     # range, stay below the noise for τ < 0.1 at each end and cannot be told from rest.
-    clean = _synthetic()
+    clean = synthetic_set()
     for before, after in ((1.0, 1.0), (1.5, 1.5), (1.0, 1.5)):
         padded = with_white_noise(with_rest(clean, before, after), 0.01, seed=0)
         for demo, reference in zip(padded, clean, strict=True):

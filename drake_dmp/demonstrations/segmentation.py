@@ -110,11 +110,14 @@ def rest_boundary(
 
     Two-phase regression (a change-point estimate) on the raw positions of the samples
     ``lo..hi``: for every candidate index k the positions are fitted, per DoF, by a
-    constant on the rest side of k and by the constant plus a cubic in the time from k on
-    the motion side (position continuous at k; velocity, acceleration and jerk may jump, so
-    both an abrupt start and a minimum-jerk one fit); k with the smallest residual sum of
-    squares over all DoF is returned. White noise leaves the estimate unbiased, where the
-    smoothed speed of a wide filter spreads the boundary over half its window.
+    constant on the rest side of k and by the constant plus a polynomial of degree
+    :data:`BOUNDARY_DEGREE` (1: a line) in the time from k on the motion side (position
+    continuous at k, the velocity may jump); k with the smallest residual sum of squares
+    over all DoF is returned. An abrupt start is located to a few samples under noise; a
+    smooth onset (minimum jerk) is placed where the line through the motion meets the
+    rest, later than the true onset (degrees 2 and 3 measured no better on padded noisy
+    LASA: less bias, more variance). The smoothed speed of a wide filter instead spreads
+    the boundary over half its window.
 
     Args:
         positions: Raw positions (T, F) on a uniform time grid.
