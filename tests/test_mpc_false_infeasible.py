@@ -87,3 +87,24 @@ def test_false_infeasible_step_is_solved(trial, k, has_ref):
         got = X.transpose(1, 0, 2)[..., 0] + mpc.goal
         np.testing.assert_allclose(got, want.predicted_states[..., 0], rtol=0, atol=5e-5)
         np.testing.assert_allclose(aux[:, 0], want.aux, rtol=1e-6, atol=1e-5)
+
+
+def test_robust_resolve_keeps_drake_info_lines_out(caplog):
+    """Clarabel's InsufficientProgress on (9631, 42) is reported by the step's status, not by
+    Drake's INFO line per attempt (printed by every campaign worker before: 211 lines in the
+    first 20 minutes of a 10k campaign)."""
+    import logging
+
+    mpc, x, Hc, Ec, act = _step(9631, 42)
+    R, u = mpc.references.window(42, mpc.P)
+    xs = x.copy()
+    xs[:, 0] -= mpc.goal
+    Es = np.where(act, Ec + Hc @ mpc.goal, 0.0)
+    drake_log = logging.getLogger("drake")
+    with caplog.at_level(logging.INFO, logger="drake"):
+        level = drake_log.level
+        ok, _status, raw, *_ = RobustSolve(mpc.spec, "clarabel").solve(42, xs, R, u, Hc, Es, act)
+        assert drake_log.level == level  # restored
+    assert not ok
+    assert "InsufficientProgress" in raw  # the solver's word, in the step's raw status
+    assert not [r for r in caplog.records if r.name == "drake" and r.levelno < logging.WARNING]

@@ -12,6 +12,8 @@ primal residual stalls at ~1e-4 and Clarabel stops with ``InsufficientProgress``
 
 from __future__ import annotations
 
+import contextlib
+import logging
 from typing import Any
 
 import numpy as np
@@ -20,6 +22,23 @@ import scipy.sparse as sp
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, SolverOptions
 
 from drake_dmp.online.qp import QpBackend, QpResult, QpStatus
+
+
+@contextlib.contextmanager
+def _solver_quiet():
+    """Drake's INFO log of a solve (``Clarabel returns InsufficientProgress``) kept out.
+
+    The status is reported by the :class:`QpResult` (``raw_status``); at INFO, Drake's
+    default handler printed one line per failed attempt, e.g. in every campaign worker.
+    """
+    log = logging.getLogger("drake")
+    previous = log.level
+    if log.getEffectiveLevel() < logging.WARNING:
+        log.setLevel(logging.WARNING)
+    try:
+        yield
+    finally:
+        log.setLevel(previous)
 
 
 class _DrakeBackend(QpBackend):
@@ -80,7 +99,8 @@ class _DrakeBackend(QpBackend):
 
     def _solve_backend(self, t0: float) -> QpResult:
         guess = self._x_good if self._x_good is not None else np.zeros(self._n)
-        result = self._drake_solver.Solve(self._prog, guess, self._drake_options)
+        with _solver_quiet():
+            result = self._drake_solver.Solve(self._prog, guess, self._drake_options)
         status, raw, iters = self._map_status(result)
         return self._result(result.GetSolution(self._z), status, iters, t0, raw)
 
@@ -192,7 +212,8 @@ class ClarabelBackend(_DrakeBackend):
                     self._cost.evaluator().UpdateCoefficients(
                         Q / scale, self._q / scale, 0.0, is_convex=True
                     )
-                result = self._drake_solver.Solve(self._prog, None, self._drake_options)
+                with _solver_quiet():
+                    result = self._drake_solver.Solve(self._prog, None, self._drake_options)
                 status, raw, n_it = self._map_status(result)
                 iters += n_it
                 x = np.asarray(result.GetSolution(self._z), dtype=float)
