@@ -172,6 +172,10 @@ def test_summary_and_plot(pool_run, small_config, tmp_path):
         r["steps_solved"] for r in table.to_pylist() if r["outcome"] == "ok"
     )
     assert "success_rate:" in format_summary(s)
+    rows = [r for r in table.to_pylist() if r["outcome"] == "ok"]
+    assert all(r["final_speed"] >= 0 and not (r["arriving"] and r["reached"]) for r in rows)
+    arriving = sum(r["unreported_block"] and r["arriving"] for r in rows)
+    assert s["missed_without_blocked_arriving"] == arriving <= s["missed_without_blocked"]
     plot_summary(table, s, str(tmp_path / "s.png"))
     assert (tmp_path / "s.png").stat().st_size > 10_000
 

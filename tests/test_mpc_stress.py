@@ -10,8 +10,15 @@ import pytest
 
 from drake_dmp.mathprog.mpc_check import check_step, solve_reference, violation
 from drake_dmp.online.mpc import DmpMpc, MpcStatus
-from drake_dmp.online.mpc.checks import clip_weights
-from drake_dmp.online.mpc.faces import choose_face, segments_to_guard
+from drake_dmp.online.mpc.checks import clip_weights, goal_progress
+from drake_dmp.online.mpc.faces import (
+    PUSH,
+    Support,
+    choose_face,
+    detour_distance,
+    segments_to_guard,
+    silhouette,
+)
 from drake_dmp.online.mpc.stress import (
     family_primitives,
     random_one_step,
@@ -132,12 +139,97 @@ def test_swept_faces_clear_the_segments(seed):
 
 
 def test_resting_against_a_face_is_blocked():
-    """Seed 47: comes to rest 15 % of the extent from the goal (before BLOCKED existed,
-    every such step said SOLVED)."""
-    fig = run_scenario(random_scenario(47))
+    """Seed 47 with faces only: comes to rest 15 % of the extent from the goal (before
+    BLOCKED existed, every such step said SOLVED)."""
+    fig = run_scenario(random_scenario(47), face_choice="goal_aware")
     assert fig.final_goal_distance > 0.05 * fig.extent
     assert fig.blocked_steps > 0
     assert fig.penetration_at_samples <= TOL
+
+
+@pytest.mark.parametrize("choice", ["release", "silhouette"])
+def test_silhouette_lines_leave_the_face_that_holds_the_state(choice):
+    """Seed 47 (resting 15 % of the extent away with faces only): the released face gives
+    way to the silhouette line and the run reaches the goal, never BLOCKED, clear at and
+    between samples."""
+    fig = run_scenario(random_scenario(47), face_choice=choice)
+    assert fig.final_goal_distance <= 0.01 * fig.extent
+    assert fig.blocked_steps == 0
+    assert fig.penetration_at_samples <= TOL
+    assert fig.penetration_between_samples <= TOL
+    assert not fig.fallback_steps
+
+
+def _line_residuals(line, points):
+    n, b = line[0], line[1]
+    return np.asarray(points) @ n - b
+
+
+def test_silhouette_line_is_a_supporting_line_through_a_vertex():
+    box = Polytope.box([0.0, 0.0], [1.0, 1.0])
+    V = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    goal = np.array([2.0, 0.6])  # behind the box seen from the left
+    # far: the tangent from q (the goal already projects past the vertex): q on the line
+    q = np.array([-0.5, 0.6])
+    line = silhouette(box, q, goal)
+    assert np.all(_line_residuals(line, V) <= 1e-12)  # the box on the -n side
+    assert np.min(np.abs(_line_residuals(line, V))) <= 1e-12  # through a vertex
+    assert abs(_line_residuals(line, q)) <= 1e-12
+    assert np.allclose(line[3], [0.0, 1.0])  # the top way is shorter from y = 0.6
+    assert _line_residuals(line, goal) < 0  # the goal is behind the line: a detour
+    # at rest on the left face: the tangent is the face's line, turned by at most PUSH
+    q = np.array([-1e-9, 0.6])
+    first = silhouette(box, q, goal)
+    assert np.all(_line_residuals(first, V) <= 1e-12)
+    assert -PUSH - 1e-12 <= _line_residuals(first, q) < -0.5 * PUSH
+    # the next time's line (side and push kept) is turned further
+    second = silhouette(box, q, goal, first[:3])
+    assert second[2] == first[2]
+    assert -2 * PUSH - 1e-12 <= _line_residuals(second, q) < _line_residuals(first, q)
+    assert abs(_line_residuals(silhouette(box, q, goal, turn=False), q)) <= 1e-9
+
+
+def test_silhouette_avoids_a_way_shut_by_another_obstacle():
+    box = Polytope.box([0.0, 0.0], [1.0, 1.0])
+    q, goal = np.array([-0.5, 0.6]), np.array([2.0, 0.6])
+    lid = Polytope.box([-0.2, 0.9], [0.6, 1.6])  # overlaps the top-left corner
+    line = silhouette(box, q, goal, others=[lid])
+    assert np.allclose(line[3], [0.0, 0.0])  # the bottom way
+    floor = Polytope.box([-0.2, -0.6], [0.6, 0.1])
+    assert silhouette(box, q, goal, others=[lid, floor]) is None  # both shut
+    # choose_face then keeps the goal-aware face; with a free way it gives the line
+    qdot = np.array([1.0, 0.0])
+    row = choose_face(box, q, qdot, goal, choice="silhouette")
+    n, b, side, a = silhouette(box, q, goal)
+    assert isinstance(row, Support)
+    assert (row.normal, row.offset, row.side, row.vertex) == (tuple(n), b, side, tuple(a))
+    assert choose_face(box, q, qdot, goal, choice="goal_aware") == 2
+    assert choose_face(box, q, qdot, goal, choice="paper") == 2
+
+
+def test_progress_is_measured_along_the_detour():
+    box = Polytope.box([0.0, 0.0], [1.0, 1.0])
+    goal = np.array([2.0, 0.6])
+    line = Support((-1.0, 0.0), 0.0, 1, (0.0, 1.0))
+    faces = [{5: line}]
+    length, key = detour_distance([box], faces, 5, 0.01, np.array([-0.5, 0.6]), goal)
+    assert length == pytest.approx(np.hypot(0.5, 0.4) + np.hypot(2.0, 0.4))
+    assert key == ((0, 1),)
+    assert detour_distance([box], faces, 6, 0.01, np.array([-0.5, 0.6]), goal) == (2.5, ())
+    first = goal_progress(None, 3, np.array([[1.0, 0.0], [0.0, 0.0]]), 1e-3)
+    assert first == (1.0, 3, (((), 1.0),), (1.0, 3))
+    closer = goal_progress(first, 9, np.array([[0.5, 0.0], [0.0, 0.0]]), 1e-3)
+    assert (closer[1], closer[3]) == (9, (0.5, 9))
+    stalled = goal_progress(first, 9, np.array([[0.9995, 0.0], [0, 0]]), 1e-3)
+    assert stalled[1:] == first[1:]  # closer by less than eps
+    # a detour starts: a new key makes progress (the plain best stays where it was) ...
+    detour = goal_progress(first, 9, np.array([[1.0, 0.0], [0, 0]]), 1e-3, (3.0, key))
+    assert (detour[1], detour[3]) == (9, (1.0, 3))
+    # ... the same key again without getting shorter does not, nor the old key again
+    again = goal_progress(detour, 12, np.array([[1.0, 0.0], [0, 0]]), 1e-3, (3.0, key))
+    assert again[1] == 9
+    back = goal_progress(again, 14, np.array([[1.0, 0.0], [0, 0]]), 1e-3)
+    assert back[1] == 9
 
 
 def test_free_runs_are_not_blocked():
@@ -153,6 +245,8 @@ def test_free_runs_are_not_blocked():
     [
         ({"blocked_time": 0.0}, "blocked_time must be a finite number > 0"),
         ({"blocked_progress": -1.0}, "blocked_progress must be a finite number > 0"),
+        ({"face_choice": "nearest"}, "face_choice must be one of"),
+        ({"release_time": -0.1}, "release_time must be a finite number > 0"),
     ],
 )
 def test_blocked_option_errors(kwargs, match):

@@ -14,7 +14,10 @@ ray cast (16) in the core MPC) runs from that start and :func:`run` measures the
 - every fallback step re-solved by :func:`~drake_dmp.campaign.feasibility.hard_step_feasibility`
   (a feasible one is a *false infeasible*);
 - whether the goal was reached, whether a free path existed (occupancy grid with the
-  obstacles where they are at the end), and whether a ``BLOCKED`` status was reported.
+  obstacles where they are at the end), and whether a ``BLOCKED`` status was reported;
+  the final speed, and whether a run that missed was still arriving (its distance to the
+  goal fell by more than the controller's ``blocked_progress`` over its last
+  ``blocked_time``: not stuck, too slow for ``t_end``, so not BLOCKED either).
 """
 
 from __future__ import annotations
@@ -88,6 +91,8 @@ COLUMNS: dict[str, pa.DataType] = {
     "blocked_reported": _B,
     "missed_free_path": _B,
     "unreported_block": _B,
+    "final_speed": _F,
+    "arriving": _B,
     "success": _B,
 }
 
@@ -122,12 +127,16 @@ def run(params: Obstacle2dParams, seed: int) -> dict:
         scenario.start, ps.goal, list(scenario.polygons), scenario.t_end, cell=params.grid
     )
     blocked = any(row[f"steps_{n}"] > 0 for n in STATUS_NAMES.values() if "blocked" in n)
+    d = np.linalg.norm(motion.positions - ps.goal, axis=1)
+    back = min(md.mpc.blocked_steps, len(d) - 1)
     row.update(
         reached=bool(reached),
         free_path=free,
         blocked_reported=blocked,
         missed_free_path=bool(free and not reached),
         unreported_block=bool(free and not reached and not blocked),
+        final_speed=float(np.linalg.norm(motion.velocities[-1])),
+        arriving=bool(not reached and d[-1 - back] - d[-1] > md.mpc.blocked_progress),
         success=bool(reached and not row["has_nan"] and row["n_penetrating_samples"] == 0),
     )
     return row

@@ -4,7 +4,8 @@ Counts are over the trials in the table; ``worst`` lists the trial ids and seeds
 ``--replay`` reruns. For ``obstacle_2d``: success rate, NaN, exceptions, penetrations at
 samples (starts are outside by construction) and between samples, fallback steps and how
 many of them an independent Clarabel re-solve found feasible (false infeasible), runs that
-missed the goal although a free path existed and whether they reported BLOCKED. For
+missed the goal although a free path existed and whether they reported BLOCKED (and, of
+those that did not, how many were still arriving at the end). For
 ``grasp``: success rate overall and per grasp, object and mode, worst final errors.
 """
 
@@ -108,6 +109,11 @@ def _obstacle(table: pa.Table, ok: np.ndarray) -> dict:
         "missed_goal_with_free_path_rate": _rate(missed, ok),
         "blocked_reported_trials": int((_flag(table, "blocked_reported") & ok).sum()),
         "missed_without_blocked": int(unreported.sum()),
+        "missed_without_blocked_arriving": (
+            int((unreported & _flag(table, "arriving")).sum())
+            if "arriving" in table.column_names  # tables before the column: unknown
+            else None
+        ),
         "worst": {
             "penetration_at_samples": _worst(
                 table, np.where(ok, depth, np.nan), "depth", floor=PENETRATION_TOL

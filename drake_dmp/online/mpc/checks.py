@@ -239,13 +239,30 @@ def minimal_violation(spec: MpcSpec, xs, u, Hc, Ec, act):
     return t_rows, t_pos, v_star, G
 
 
-def goal_progress(best, k: int, xs: np.ndarray, eps: float):
-    """The best distance to the goal so far and its step, ``(distance, k)`` (shifted xs)."""
+def goal_progress(progress, k: int, xs: np.ndarray, eps: float, way=None):
+    """Progress toward the goal so far: ``(distance, last step of progress, bests, plain)``.
+
+    ``plain`` is ``(best |q - goal|, its step)`` (shifted xs). The measured distance is
+    ``|q - goal|``, or ``way = (length, key)`` when given (the way around the obstacles
+    being detoured, :func:`~drake_dmp.online.mpc.faces.detour_distance`); ``bests`` keeps
+    the best distance per key (``()``: no detour), and a step makes progress when its
+    key's best falls by more than ``eps`` or its key is new (a detour starts: at most
+    one new start per obstacle and side, so a detour that flickers on and off cannot
+    keep a resting state from being BLOCKED).
+    """
     q = xs[:, 0].copy()
-    d = math.sqrt(q.dot(q))  # np.linalg.norm's arithmetic, without its overhead
-    if best is None or d < best[0] - eps:
-        return (d, k)
-    return best
+    plain = math.sqrt(q.dot(q))  # np.linalg.norm's arithmetic, without its overhead
+    d, key = (plain, ()) if way is None else way
+    if progress is None:
+        return (d, k, ((key, d),), (plain, k))
+    _, last, bests, best_plain = progress
+    if plain < best_plain[0] - eps:
+        best_plain = (plain, k)
+    known = dict(bests)
+    if key not in known or d < known[key] - eps:
+        known[key] = d
+        return (d, k, tuple(known.items()), best_plain)
+    return (d, last, bests, best_plain)
 
 
 def is_blocked(progress, k, xs, Hc, Ec, act, X, n_steps: int, eps: float) -> bool:

@@ -58,11 +58,15 @@ time index as the window slides (one face per obstacle and time; a miss leaves t
 unconstrained). On the first step the faces are cast from every predicted state of an
 unconstrained first plan, so obstacles close to the start are covered too. Beyond the
 paper (:mod:`~drake_dmp.online.mpc.faces`): a face that cuts the goal off is replaced by
-another separating face when one exists; with ``swept=True`` (the default) each face is
-also imposed on the sample before its time, so the straight segment between two samples
-is clear, not only the samples (two slots per obstacle); and after the solve the plan's
-segments are re-checked against every obstacle, faces are attached where a segment
-enters one, and the step is solved again (at most twice).
+another separating face when one exists, and (``face_choice="release"``, the default;
+2-D) once no progress has been made for ``release_time`` (0.1 s) an obstacle between the
+state and the goal gets its silhouette line instead of a face, which draws the state
+around it (progress, for BLOCKED, is then measured along that way); with
+``swept=True`` (the default) each face is also imposed on the sample before its time, so
+the straight segment between two samples is clear, not only the samples (two slots per
+obstacle); and after the solve the plan's segments are re-checked against every
+obstacle, faces are attached where a segment enters one, and the step is solved again
+(at most twice).
 
 Faults (never NaN, never an exception inside :meth:`DmpMpc.step`): a QP counts as solved
 only if its plan meets every imposed row, limit and ``1ᵀλ = 1, λ ≥ 0`` within 1e-6
@@ -102,7 +106,7 @@ from drake_dmp.model import checks
 from drake_dmp.model.primitives import PrimitiveSet, Trajectory
 from drake_dmp.online.mpc.checks import SOLVED_TOL, goal_progress, is_blocked
 from drake_dmp.online.mpc.condensed import CondensedFormulation
-from drake_dmp.online.mpc.faces import cast_faces, recheck_faces
+from drake_dmp.online.mpc.faces import FACE_CHOICES, cast_faces, detour_distance, recheck_faces
 from drake_dmp.online.mpc.fallbacks import RobustSolve, fallback, verified
 from drake_dmp.online.mpc.slots import ConstraintSlots
 from drake_dmp.online.mpc.sparse import SparseFormulation
@@ -173,6 +177,13 @@ class DmpMpc:
             formulation that re-solves a hard QP DAQP did not solve, before any fallback
             (:class:`~drake_dmp.online.mpc.fallbacks.RobustSolve`; default ``"clarabel"``,
             through Drake, imported on the first such step; None: off).
+        face_choice: Which row an obstacle's ray hit gives (:mod:`~drake_dmp.online.mpc.faces`):
+            ``"release"`` (default: the goal-aware face; once the distance to the goal has
+            not decreased by ``blocked_progress`` for ``release_time``, a face that cuts
+            the goal off gives way to the obstacle's silhouette line, 2-D, kept while
+            consecutive), ``"silhouette"`` (those lines from the start), ``"goal_aware"``
+            (faces only) or ``"paper"`` (the hit face).
+        release_time: See ``face_choice`` (s).
     """
 
     def __init__(
@@ -203,6 +214,8 @@ class DmpMpc:
         blocked_time: float = 0.3,
         blocked_progress: float = 1e-3,
         robust_backend: str | None = "clarabel",
+        face_choice: str = "release",
+        release_time: float = 0.1,
     ) -> None:
         checks.instance("primitives", primitives, PrimitiveSet)
         F, D = primitives.n_dofs, primitives.n_demos
@@ -240,6 +253,13 @@ class DmpMpc:
             raise ValueError(f"n_extra_constraints must be >= 0; got {n_extra_constraints!r}")
         self.n_extra = int(n_extra_constraints)
         self.swept, self.recheck = bool(swept), bool(recheck)
+        if face_choice not in FACE_CHOICES:
+            raise ValueError(f"face_choice must be one of {FACE_CHOICES}; got {face_choice!r}")
+        self.face_choice = face_choice
+        checks.real_number("release_time", release_time)
+        if not (np.isfinite(release_time) and release_time > 0):
+            raise ValueError(f"release_time must be a finite number > 0; got {release_time}")
+        self.release_steps = max(1, round(release_time / references.dt))
         checks.real_number("obstacle_margin", obstacle_margin)
         if not (np.isfinite(obstacle_margin) and obstacle_margin >= 0):
             raise ValueError(f"obstacle_margin must be a finite number >= 0; got {obstacle_margin}")
@@ -370,6 +390,13 @@ class DmpMpc:
         extra = self._check_extra(extra_constraints)
         faces = [dict(f) for f in memory.faces] or [{} for _ in self.obstacles]
         ws = dict(memory.working_sets)
+        way = None
+        if self.face_choice in ("release", "silhouette") and self.obstacles:
+            way = detour_distance(self.obstacles, faces, k + 1, self.dt, x[:, 0], self.goal)
+        progress = goal_progress(memory.progress, k, xs, self.blocked_progress, way)
+        choice = self.face_choice  # "release": lines once no progress for release_time
+        if choice == "release" and k - progress[3][1] >= self.release_steps:
+            choice = "silhouette"
         if memory.first and self.obstacles:
             # first plan without obstacle faces, then cast from every predicted state
             Hc, Ec, act = self._constraints(k, extra, faces)
@@ -377,7 +404,7 @@ class DmpMpc:
             clock.solved(ms, self._formulation.unpack_ms)
             if ok:
                 for p in range(1, self.P + 1):
-                    self._cast(k + p, X[:, p - 1], faces)
+                    self._cast(k + p, X[:, p - 1], faces, choice)
         Hc, Ec, act = self._constraints(k, extra, faces)
         ok, qp_status, raw, G, X, out = self._hard(clock, k, xs, R, u, Hc, Ec, act, ws)
         fb = None if ok else self._fallback(clock, memory.plan, k, xs, R, u, Hc, Ec, act, raw)
@@ -385,7 +412,7 @@ class DmpMpc:
         # the plan's segments re-checked (faces.py), a fallback plan's too: the faces they
         # enter are attached and the step solved again (hard QP, then the fallbacks)
         for _ in range(2 if self.obstacles and self.recheck else 0):
-            if not recheck_faces(self.obstacles, self.goal, self.dt, k, x, X, faces):
+            if not recheck_faces(self.obstacles, self.goal, self.dt, k, x, X, faces, choice):
                 break
             Hc, Ec, act = self._constraints(k, extra, faces)
             ok, qp_status, raw, G, X, out = self._hard(clock, k, xs, R, u, Hc, Ec, act, ws)
@@ -402,12 +429,13 @@ class DmpMpc:
             out = step_outputs_numpy(self.spec, xs, u, G, X)
         # constraint for time k+1+P from the planned q[k+1+P]
         if self.obstacles:
-            cast_faces(self.obstacles, k + 1 + self.P, self.dt, out.end_state, self.goal, faces)
+            cast_faces(
+                self.obstacles, k + 1 + self.P, self.dt, out.end_state, self.goal, faces, choice
+            )
             for fo in faces:
                 for t in [t for t in fo if t <= k + 1]:
                     del fo[t]
         Hn, En, actn = self._slots.reported(Hc, Ec, act)
-        progress = goal_progress(memory.progress, k, xs, self.blocked_progress)
         if status is MpcStatus.SOLVED and is_blocked(
             progress, k, xs, Hc, Ec, act, X, self.blocked_steps, self.blocked_progress
         ):
@@ -467,11 +495,11 @@ class DmpMpc:
         """Slots (P, C, F), offsets (P, C) in shifted coordinates and the active mask."""
         return self._slots.rows(k, extra, faces)
 
-    def _cast(self, t_index: int, x_s: np.ndarray, faces: list[dict[int, int]]) -> None:
+    def _cast(self, t_index: int, x_s: np.ndarray, faces: list, choice: str) -> None:
         """Ray-cast LP (16) from a planned shifted state (F, 2) for absolute time t_index."""
         x = x_s.copy()
         x[:, 0] += self.goal
-        cast_faces(self.obstacles, t_index, self.dt, x, self.goal, faces)
+        cast_faces(self.obstacles, t_index, self.dt, x, self.goal, faces, choice)
 
     def _hard(self, clock, k, xs, R, u, Hc, Ec, act, ws):
         """The hard QP, verified, re-solved robustly if not solved.

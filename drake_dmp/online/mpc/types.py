@@ -131,14 +131,17 @@ class MpcMemory:
             λ̃ whether it succeeds can depend on where it starts (measured: cold starts
             on the hand benchmark failed 32 of 480 steps that warm starts solve), so the
             working set is state too.
-        progress: ``(best distance to the goal, its step index)`` so far (BLOCKED).
+        progress: What :func:`~drake_dmp.online.mpc.checks.goal_progress` keeps: the
+            last step that made progress toward the goal (BLOCKED; along the way around
+            the obstacles being detoured) and the best plain distance (the release of
+            ``face_choice="release"``).
     """
 
     plan: tuple[int, np.ndarray, np.ndarray, bool] | None = None
     faces: tuple[dict[int, int], ...] = ()
     first: bool = True
     working_sets: dict[tuple, np.ndarray] = field(default_factory=dict)
-    progress: tuple[float, int] | None = None
+    progress: tuple | None = None
 
     def __deepcopy__(self, memo: dict) -> MpcMemory:
         """The memory itself: nothing in it is ever modified (each step makes a new one).
