@@ -185,19 +185,25 @@ def test_rollouts_match_daqp_path(case, n_steps):
     """Closed loops with and without the kernel: same statuses, states and aux inputs.
 
     Measured: fig10 positions 6e-9, velocities 5e-8, aux 2e-6 of 47 (4e-8 relative); hand
-    3e-13. The kernel's solutions are the exact ones to rounding (the 30-digit test);
-    the DAQP path's are this far from them on fig10, hence 1e-7 relative.
+    (main f5133b0) aux 3.4e-5 of 495 at step 0 (6.8e-8 relative), which moves x[1]'s
+    velocity by B̄ Δλ̃ = 3.0e-7. The kernel's solutions are the exact ones to rounding (the
+    30-digit test); the DAQP path's λ̃ are this far from them, hence 1e-7 relative of λ̃,
+    and for the states 1e-7 of the larger of their own scale and what that λ̃ error moves
+    them by in one step (|B̄| max |λ̃|).
     """
     start = _problem(case)[2][1]
-    fast = _mpc(case).run(start, n_steps)
+    mpc = _mpc(case)
+    fast = mpc.run(start, n_steps)
     ref = _mpc(case, fast_kernel=False).run(start, n_steps)
     assert fast.statuses == ref.statuses
+    moved = np.abs(mpc.references.B_d).max() * np.abs(ref.aux).max()
     for a, b in (
         (fast.trajectory.positions, ref.trajectory.positions),
         (fast.trajectory.velocities, ref.trajectory.velocities),
         (fast.aux, ref.aux),
     ):
-        np.testing.assert_allclose(a, b, rtol=0, atol=1e-7 * max(1.0, np.abs(b).max()))
+        scale = max(1.0, np.abs(b).max(), moved if b is not ref.aux else 0.0)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-7 * scale)
     # the weights agree as well as DAQP's flat directions allow (see the module)
     np.testing.assert_allclose(fast.weights.sum(axis=-1), 1.0, atol=1e-9)
     assert np.abs(fast.weights - ref.weights).max() < 1e-2
