@@ -104,3 +104,14 @@ def test_real_number_bounds_and_messages(kwargs, bad, good, expected):
     assert message == f"x must be {expected}; got {bad!r}"
     message = _message(TypeError, lambda: checks.real_number("x", "1", **kwargs))
     assert re.fullmatch(rf"x must be {re.escape(expected)}; got str '1'", message)
+
+
+def test_floats_passes_float64_arrays_through_and_checks_the_rest():
+    a = np.array([1.0, np.nan])
+    assert checks.floats("a", a) is a  # no copy, and finiteness is the caller's
+    np.testing.assert_array_equal(checks.floats("a", [1, 2]), [1.0, 2.0])
+    assert checks.floats("a", np.arange(3)).dtype == np.float64
+    with pytest.raises(TypeError, match="a must be an array of real numbers; got complex"):
+        checks.floats("a", np.array([1j]))
+    with pytest.raises(TypeError, match="a must be an array of real numbers; got boolean"):
+        checks.floats("a", [True])

@@ -90,6 +90,21 @@ def real_array(
     return array
 
 
+def floats(name: str, value: Any) -> np.ndarray:
+    """``value`` itself if it is a float64 ndarray, else :func:`real_array` of it.
+
+    For hot paths: their own float64 arrays pass without a copy. Not checked for
+    finiteness (callers give their own message).
+
+    Raises:
+        TypeError: For complex, string, boolean or object entries, ``None`` or a string.
+        ValueError: For a ragged nested sequence.
+    """
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        return value
+    return real_array(name, value, finite=False)
+
+
 def integer(name: str, value: Any, *, minimum: int | None = None) -> int:
     """``value`` as an int (a Python or numpy integer, or an integral float).
 

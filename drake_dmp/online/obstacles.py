@@ -35,17 +35,6 @@ logger = logging.getLogger(__name__)
 _PARALLEL_TOL = 1e-12  # |n·d| / |d| below this is treated as a ray parallel to the face
 
 
-def _floats(name: str, value) -> np.ndarray:
-    """``value`` itself if it is a float64 array (the hot path), else checked to be real.
-
-    Raises:
-        TypeError: For complex, string, boolean or object entries (named ``name``).
-    """
-    if type(value) is np.ndarray and value.dtype == np.float64:
-        return value
-    return checks.real_array(name, value, finite=False)  # (callers check finiteness)
-
-
 @dataclass(frozen=True)
 class Polytope:
     """Convex polytope ``{q : normals @ q <= offsets}`` (optionally moving).
@@ -66,8 +55,8 @@ class Polytope:
 
     def __post_init__(self) -> None:
         """Validate shapes, normalise the normals and check that the set is not empty."""
-        N = np.atleast_2d(_floats("normals", self.normals))
-        b = _floats("offsets", self.offsets).reshape(-1)
+        N = np.atleast_2d(checks.floats("normals", self.normals))
+        b = checks.floats("offsets", self.offsets).reshape(-1)
         if N.ndim != 2 or N.shape[0] == 0 or N.shape[0] != b.shape[0]:
             raise ValueError(
                 f"normals must have shape (H, F) and offsets (H,); got {N.shape} and {b.shape}"
@@ -79,7 +68,8 @@ class Polytope:
             raise ValueError(
                 f"normals must be non-zero; got zero rows {np.flatnonzero(norms < 1e-12)}"
             )
-        v = np.zeros(N.shape[1]) if self.velocity is None else _floats("velocity", self.velocity)
+        v = self.velocity
+        v = np.zeros(N.shape[1]) if v is None else checks.floats("velocity", v)
         if v.shape != (N.shape[1],):
             raise ValueError(f"velocity must have shape ({N.shape[1]},); got {v.shape}")
         if not np.all(np.isfinite(v)):
@@ -103,7 +93,7 @@ class Polytope:
             vertices: (K, 2) points, K ≥ 3, not all collinear. Interior points are dropped.
             velocity: Optional (2,) constant velocity.
         """
-        V = _floats("vertices", vertices)
+        V = checks.floats("vertices", vertices)
         if V.ndim != 2 or V.shape[1] != 2 or V.shape[0] < 3:
             raise ValueError(f"vertices must have shape (K >= 3, 2); got {V.shape}")
         try:
@@ -133,7 +123,7 @@ class Polytope:
             ValueError: For a wrong shape, non-finite points, or points in a lower-dimensional
                 subspace.
         """
-        V = _floats("points", points)
+        V = checks.floats("points", points)
         if V.ndim != 2 or V.shape[1] < 2 or V.shape[0] < V.shape[1] + 1:
             raise ValueError(f"points must have shape (K >= F + 1, F >= 2); got {V.shape}")
         if not np.all(np.isfinite(V)):
@@ -172,13 +162,13 @@ class Polytope:
             rotation: (F, F) rotation R whose columns are the box axes (default identity).
             velocity: Optional (F,) constant velocity.
         """
-        c = _floats("center", center).reshape(-1)
-        a = _floats("half_extents", half_extents).reshape(-1)
+        c = checks.floats("center", center).reshape(-1)
+        a = checks.floats("half_extents", half_extents).reshape(-1)
         if a.shape != c.shape or not np.all(a > 0):
             raise ValueError(
                 f"half_extents must be {c.shape[0]} positive numbers; got {a.tolist()}"
             )
-        R = np.eye(c.size) if rotation is None else _floats("rotation", rotation)
+        R = np.eye(c.size) if rotation is None else checks.floats("rotation", rotation)
         if R.shape != (c.size, c.size) or not np.allclose(R.T @ R, np.eye(c.size), atol=1e-9):
             raise ValueError(f"rotation must be an orthonormal ({c.size}, {c.size}) matrix")
         N = np.vstack([R.T, -R.T])
@@ -189,8 +179,8 @@ class Polytope:
         cls, lower: np.ndarray, upper: np.ndarray, *, velocity: np.ndarray | None = None
     ) -> Polytope:
         """Axis-aligned box ``lower ≤ q ≤ upper`` in any dimension; faces ``[+e_i..., -e_i...]``."""
-        lo = _floats("lower", lower).reshape(-1)
-        hi = _floats("upper", upper).reshape(-1)
+        lo = checks.floats("lower", lower).reshape(-1)
+        hi = checks.floats("upper", upper).reshape(-1)
         if lo.shape != hi.shape or np.any(lo >= hi):
             raise ValueError(f"box needs lower < upper elementwise; got lower={lo}, upper={hi}")
         eye = np.eye(lo.size)
@@ -211,7 +201,7 @@ class Polytope:
             raise ValueError(
                 f"regular_polygon needs n >= 3 and radius > 0; got n={n}, radius={radius}"
             )
-        c = _floats("center", center).reshape(2)
+        c = checks.floats("center", center).reshape(2)
         th = rotation + 2 * np.pi * np.arange(n) / n
         return cls.from_vertices_2d(
             c + radius * np.column_stack([np.cos(th), np.sin(th)]), velocity=velocity
@@ -310,7 +300,7 @@ class Polytope:
 
     def face_residuals(self, q: np.ndarray) -> np.ndarray:
         """``n_hᵀ q - b_h`` for (F,) or (K, F) points; > 0 on the free side of face h."""
-        q = _floats("q", q)
+        q = checks.floats("q", q)
         if q.ndim not in (1, 2) or q.shape[-1] != self.dim:
             raise ValueError(f"q must have shape ({self.dim},) or (K, {self.dim}); got {q.shape}")
         return q @ self.normals.T - self.offsets
@@ -332,7 +322,7 @@ class Polytope:
         Outside: the distance to the set (projection by least-distance programming, exact
         active-set NNLS). Inside: ``-(distance to the boundary) = max_h r_h(q) ≤ 0``.
         """
-        Q = _floats("q", q)
+        Q = checks.floats("q", q)
         if Q.ndim == 2:
             return np.array([self.signed_distance(row) for row in Q])
         q = self._point(Q)
@@ -342,7 +332,7 @@ class Polytope:
         return float(np.linalg.norm(self.closest_point(q) - q))
 
     def _point(self, q) -> np.ndarray:
-        q = _floats("q", q).reshape(-1)
+        q = checks.floats("q", q).reshape(-1)
         if q.shape != (self.dim,):
             raise ValueError(f"q must have shape ({self.dim},); got {q.shape}")
         if not np.all(np.isfinite(q)):
@@ -453,7 +443,7 @@ def ray_cast(polytope: Polytope, q: np.ndarray, qdot: np.ndarray) -> RayHit | No
         The hit, or None when the ray misses (the LP is infeasible).
     """
     q = polytope._point(q)
-    d = _floats("qdot", qdot).reshape(-1)
+    d = checks.floats("qdot", qdot).reshape(-1)
     if d.shape != q.shape:
         raise ValueError(f"qdot must have shape {q.shape}; got {d.shape}")
     if not np.all(np.isfinite(d)):

@@ -81,7 +81,7 @@ _CHECKED: dict[bytes, np.ndarray] = {}  # validated weight matrices by value (a 
 
 def _checked_weight_matrix(H: np.ndarray) -> np.ndarray:
     """:func:`check_weight_matrix`, remembered for the last few matrices (a pure cache)."""
-    H = _real(H, "H")
+    H = checks.floats("H", H)
     key = H.tobytes() if H.shape == (2, 2) else None
     out = _CHECKED.get(key) if key is not None else None
     if out is None:
@@ -101,15 +101,8 @@ def _check_kappa(kappa: float) -> float:
     return kappa
 
 
-def _real(a, name: str) -> np.ndarray:
-    """``a`` itself when it is a float64 array (the hot path), else checked to be real."""
-    if type(a) is np.ndarray and a.dtype == np.float64:
-        return a
-    return checks.real_array(name, a, finite=False)  # complex, strings, bools: TypeError
-
-
 def _as_problem(x: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-    x, R = _real(x, "x"), _real(R, "R")
+    x, R = checks.floats("x", x), checks.floats("R", R)
     single = x.ndim == 1
     if single:
         x, R = x[None], R[None]
@@ -180,7 +173,7 @@ def project_timed(
     kappa = float(kappa)
     if not (kappa >= 0 and kappa < np.inf):  # NaN fails too
         _check_kappa(kappa)  # raises the error naming the argument
-    x, R = writable(_real(x, "x")), writable(_real(R, "R"))
+    x, R = writable(checks.floats("x", x)), writable(checks.floats("R", R))
     if x.ndim == 1:
         x, R = x[None], R[None]
     if not (

@@ -373,8 +373,7 @@ class DmpMpc:
             k = checks.integer("k (the step index; call step(k, x))", k, minimum=0)
         if k < 0:
             raise ValueError(f"k must be a non-negative step index; got {k}")
-        if not (type(x) is np.ndarray and x.dtype == np.float64):  # (the systems' fast path)
-            x = checks.real_array("x", x, finite=False)
+        x = checks.floats("x", x)  # (the systems' float64 arrays: no copy)
         if x.shape != (self.F, 2) or not np.isfinite(x).all():
             got = x.shape if x.shape != (self.F, 2) else f"{np.sum(~np.isfinite(x))} NaN/inf"
             raise ValueError(f"x must be a finite array of shape ({self.F}, 2); got {got}")
