@@ -123,11 +123,12 @@ class RobustSolve:
             ms += t
             if not ok:
                 break
-            worst = plan_worst(self.spec, Hc, Ec, act, G, rollout(self.spec, xs, u, G))
-            ok, G, X, why = verified(self.spec, False, k, xs, u, Hc, Ec, act, G, X)
+            X = rollout(self.spec, xs, u, G)  # (the sparse states are solver variables)
+            ok, G, X, why = verified(self.spec, True, k, xs, u, Hc, Ec, act, G, X)
             if ok:
                 break
             st, raw = QpStatus.SOLVED_INACCURATE, why
+            worst = plan_worst(self.spec, Hc, Ec, act, G, X)
             if not worst <= TIGHTEN_MAX:  # NaN or far off: not a matter of accuracy
                 break
             # an interior-point plan a little off its rows: the rows tightened by twice that
