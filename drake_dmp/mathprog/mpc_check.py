@@ -199,8 +199,6 @@ def _solve_once(prob, mpc, s_aux, tol) -> ReferenceSolution:
         norm = np.linalg.norm(A, axis=1)
         A, lo, hi = A / norm[:, None], lo / norm, hi / norm
         prog.AddLinearConstraint(A, lo, hi, z)
-    else:
-        A, lo, hi = np.zeros((0, nz)), np.zeros(0), np.zeros(0)
     prog.AddBoundingBoxConstraint(0.0, np.inf, z[lam_idx])
     opts = SolverOptions()
     sid = ClarabelSolver.id()
@@ -209,8 +207,7 @@ def _solve_once(prob, mpc, s_aux, tol) -> ReferenceSolution:
     opts.SetOption(sid, "max_iter", 500)
     result = ClarabelSolver().Solve(prog, None, opts)
     status = str(result.get_solver_details().status)
-    z_ip = np.asarray(result.GetSolution(z), dtype=float)
-    G = plan_of(z_ip)
+    G = plan_of(np.asarray(result.GetSolution(z), dtype=float))
     X = _rollout(mpc, xs, u, G)[:, 1:].copy()
     X[..., 0] += mpc.goal[:, None]
     if not np.all(np.isfinite(G)):
