@@ -96,7 +96,7 @@ def test_false_infeasible_step_is_solved(trial, k, has_ref):
 def test_robust_resolve_keeps_drake_info_lines_out(caplog):
     """Clarabel's InsufficientProgress on (9631, 42) is reported by the step's status, not by
     Drake's INFO line per attempt (printed by every campaign worker before: 211 lines in the
-    first 20 minutes of a 10k campaign)."""
+    first 11 minutes of a 10k campaign)."""
     import logging
 
     mpc, x, Hc, Ec, act = _step(9631, 42)
