@@ -1,9 +1,9 @@
-"""Tests for drake_dmp.online.compiled: the optional numba compilation helper."""
+"""Tests for drake_dmp.compiled: the optional numba compilation helper."""
 
 import numpy as np
 import pytest
 
-from drake_dmp.online.compiled import compiled, numba_enabled, read_only, writable
+from drake_dmp.compiled import compiled, numba_enabled, read_only, writable
 from drake_dmp.online.mpc.kernel_loops import KERNEL_HELPERS, kernel_solve
 
 
@@ -44,6 +44,6 @@ def test_read_only_views_instead_of_copies():
 @pytest.mark.skipif(not numba_enabled(), reason="numba not installed or DRAKE_DMP_NUMBA=0")
 def test_helpers_must_share_the_kernel_file():
     assert compiled(kernel_solve, KERNEL_HELPERS) is not None
-    globals()["outside"] = writable  # defined in drake_dmp/online/compiled.py
+    globals()["outside"] = writable  # defined in drake_dmp/compiled.py
     with pytest.raises(ValueError, match="helpers must be defined in the kernel's file"):
         compiled(_uses_outside_helper, ("outside",))

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from drake_dmp.bench import mpc as bench_mpc
-from drake_dmp.online.compiled import numba_enabled
+from drake_dmp.compiled import numba_enabled
 from drake_dmp.online.mpc import DmpMpc
 from drake_dmp.online.mpc.daqp_kernel import row_classes
 from drake_dmp.online.mpc.working_set import VERIFIED, working_set_iterate

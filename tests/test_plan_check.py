@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from drake_dmp.online.compiled import compiled, numba_enabled
+from drake_dmp.compiled import compiled, numba_enabled
 from drake_dmp.online.mpc.checks import plan_breaches, plan_worst, plan_worst_numpy
 from drake_dmp.online.mpc.plan_loops import plan_worst_loops
 from drake_dmp.online.mpc.types import MpcSpec

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from drake_dmp.online.compiled import compiled, numba_enabled
+from drake_dmp.compiled import compiled, numba_enabled
 from drake_dmp.online.projector import (
     project,
     project_numpy,

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from test_plan_check import D, F, P, _plan, _spec
 
-from drake_dmp.online.compiled import numba_enabled
+from drake_dmp.compiled import numba_enabled
 from drake_dmp.online.mpc.checks import clip_weights, plan_worst_numpy
 from drake_dmp.online.mpc.step_outputs import step_outputs, step_outputs_numpy
 

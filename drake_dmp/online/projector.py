@@ -31,8 +31,8 @@ from itertools import combinations
 import numpy as np
 import scipy.sparse as sp
 
+from drake_dmp.compiled import compiled, writable
 from drake_dmp.model import checks
-from drake_dmp.online.compiled import compiled, writable
 
 _FEAS_TOL = 1e-10  # relative tolerance on negative candidate weights
 

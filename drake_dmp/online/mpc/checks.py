@@ -24,8 +24,8 @@ import numpy as np
 import scipy.optimize as so
 import scipy.sparse as sp
 
+from drake_dmp.compiled import compiled, writable
 from drake_dmp.model.dynamics import zoh_step
-from drake_dmp.online.compiled import compiled, writable
 from drake_dmp.online.mpc.plan_loops import plan_worst_loops
 from drake_dmp.online.mpc.prediction import prediction_upsilon, state_powers
 from drake_dmp.online.mpc.types import MpcSpec

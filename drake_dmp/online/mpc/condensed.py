@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from drake_dmp.online.compiled import compiled
+from drake_dmp.compiled import compiled
 from drake_dmp.online.mpc.daqp_kernel import DaqpProblem, normalise_rows, row_classes, soften_rows
 from drake_dmp.online.mpc.kernel import CondensedKernel
 from drake_dmp.online.mpc.kernel_loops import KERNEL_HELPERS, kernel_solve

@@ -32,7 +32,7 @@ This module solves many of them in one call, in two steps per DoF:
    with DAQP.
 
 :func:`~drake_dmp.online.mpc.kernel_loops.kernel_solve` holds both steps as loops
-(numba-compiled by :func:`~drake_dmp.online.compiled.compiled`); step 2 is also in numpy,
+(numba-compiled by :func:`~drake_dmp.compiled.compiled`); step 2 is also in numpy,
 :func:`~drake_dmp.online.mpc.working_set.working_set_iterate` (the pure-numpy path the tests
 compare with).
 """
@@ -43,7 +43,7 @@ import time
 
 import numpy as np
 
-from drake_dmp.online.compiled import compiled, read_only, writable
+from drake_dmp.compiled import compiled, read_only, writable
 from drake_dmp.online.mpc.kernel_loops import (
     BATCH_HELPERS,
     KERNEL_HELPERS,

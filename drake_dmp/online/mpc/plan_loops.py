@@ -2,7 +2,7 @@
 
 One pass over the plan instead of some twenty numpy calls on arrays of a few dozen
 entries (the check runs on every solved step). Numba compiles :func:`plan_worst_loops`
-(:func:`~drake_dmp.online.compiled.compiled`); without numba the same quantity is computed
+(:func:`~drake_dmp.compiled.compiled`); without numba the same quantity is computed
 in numpy (:func:`~drake_dmp.online.mpc.checks.plan_worst_numpy`), and the tests compare
 the two. Shapes as in :mod:`drake_dmp.online.mpc.controller` (shifted positions).
 """

@@ -17,8 +17,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from drake_dmp.compiled import compiled, read_only, writable
 from drake_dmp.model.dynamics import zoh_step
-from drake_dmp.online.compiled import compiled, read_only, writable
 from drake_dmp.online.mpc.plan_loops import OUTPUT_HELPERS, step_outputs_loops
 from drake_dmp.online.mpc.types import MpcSpec
 
