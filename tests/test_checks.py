@@ -37,6 +37,16 @@ def test_instance_names_every_accepted_type():
     assert message == "x must be a int or bytes; got str 'a'"
 
 
+def test_integer_with_a_maximum_names_both_bounds():
+    assert checks.integer("n", 7.0, minimum=1, maximum=7) == 7
+    assert _message(ValueError, lambda: checks.integer("n", 8, minimum=1, maximum=7)) == (
+        "n must be an integer >= 1 and <= 7; got 8"
+    )
+    assert _message(ValueError, lambda: checks.integer("n", 8, maximum=7)) == (
+        "n must be an integer <= 7; got 8"
+    )
+
+
 def test_integer_without_a_minimum_names_no_bound():
     assert checks.integer("n", 4.0) == 4
     assert _message(ValueError, lambda: checks.integer("n", 2.5)) == "n must be an integer; got 2.5"

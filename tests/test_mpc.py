@@ -274,7 +274,7 @@ def test_references_override_and_shapes(primitives):
     ("kwargs", "match"),
     [
         ({"horizon": 0}, "horizon must be an integer >= 1"),
-        ({"nu": 0.0}, "nu must be > 0"),
+        ({"nu": 0.0}, "nu must be a finite number > 0"),
         ({"kappa": -1.0}, "kappa must be a finite number >= 0"),
         ({"position_limits": [[1.0, 0.0], [0.0, 1.0]]}, "position_limits must have shape"),
         ({"velocity_limits": [-1.0, 1.0]}, "velocity_limits must be positive"),

@@ -19,6 +19,10 @@ from drake_dmp.model.primitives import PrimitiveSet
 logger = logging.getLogger(__name__)
 
 
+#: Largest ``max_iter``: SciPy's SLSQP keeps its iteration count in a C int.
+MAX_ITER = 2**31 - 1
+
+
 def learn(
     demos: DemonstrationSet | ProcessedDemonstrations,
     n_basis: int = 5,
@@ -56,7 +60,7 @@ def learn(
     """
     config = DmpConfig() if config is None else checks.instance("config", config, DmpConfig)
     n_basis = checks.integer("n_basis", n_basis, minimum=1)
-    max_iter = checks.integer("max_iter", max_iter, minimum=1)
+    max_iter = checks.integer("max_iter", max_iter, minimum=1, maximum=MAX_ITER)
     for name, flag in (("optimize_basis", optimize_basis), ("refine", refine)):
         checks.instance(name, flag, bool | np.bool_)
     if progress is not None:

@@ -105,19 +105,26 @@ def floats(name: str, value: Any) -> np.ndarray:
     return real_array(name, value, finite=False)
 
 
-def integer(name: str, value: Any, *, minimum: int | None = None) -> int:
+def integer(
+    name: str, value: Any, *, minimum: int | None = None, maximum: int | None = None
+) -> int:
     """``value`` as an int (a Python or numpy integer, or an integral float).
 
     Raises:
         TypeError: For ``None``, a bool, a string or another non-number.
-        ValueError: For NaN, infinity, a fraction or a value below ``minimum``.
+        ValueError: For NaN, infinity, a fraction or a value outside ``[minimum, maximum]``.
     """
-    bound = "" if minimum is None else f" >= {minimum}"
+    parts = []
+    if minimum is not None:
+        parts.append(f">= {minimum}")
+    if maximum is not None:
+        parts.append(f"<= {maximum}")
+    bound = "" if not parts else " " + " and ".join(parts)
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be an integer{bound}; got {_describe(value)}")
     if not np.isfinite(value) or int(value) != value:
         raise ValueError(f"{name} must be an integer{bound}; got {value!r}")
-    if minimum is not None and value < minimum:
+    if (minimum is not None and value < minimum) or (maximum is not None and value > maximum):
         raise ValueError(f"{name} must be an integer{bound}; got {value!r}")
     return int(value)
 

@@ -25,8 +25,15 @@ def system_matrices(config: DmpConfig, tau: float = 1.0) -> tuple[np.ndarray, np
     """Return the continuous ``A`` (2, 2) and ``B`` (2,) of (2) for the duration ``tau``."""
     if not tau > 0:
         raise ValueError(f"tau must be positive; got {tau}")
-    A = np.array([[0.0, 1.0], [config.alpha / tau**2, config.beta / tau]])
-    B = np.array([0.0, 1.0 / tau**2])
+    with np.errstate(over="ignore", under="ignore"):
+        tau2 = float(np.float64(tau) ** 2)  # (no OverflowError: inf, caught below)
+    if not (np.isfinite(tau2) and tau2 > 0 and np.isfinite(config.alpha / tau2)):
+        raise ValueError(
+            f"tau (the motion duration) must be a positive number whose square and 1/square"
+            f" are finite floats; got {tau}"
+        )
+    A = np.array([[0.0, 1.0], [config.alpha / tau2, config.beta / tau]])
+    B = np.array([0.0, 1.0 / tau2])
     return A, B
 
 
@@ -48,7 +55,13 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     block = np.zeros((n + m, n + m))
     block[:n, :n] = A
     block[:n, n:] = B2
-    E = scipy.linalg.expm(block * dt)
+    with np.errstate(all="ignore"):
+        E = scipy.linalg.expm(block * dt)
+    if not np.all(np.isfinite(E)):
+        raise ValueError(
+            f"dt = {dt} s is too long for these dynamics: the discretised system overflows"
+            " (use a control period shorter than the motion duration)"
+        )
     return E[:n, :n], E[:n, n:].reshape(B.shape)
 
 

@@ -220,12 +220,13 @@ class DmpMpc:
         checks.instance("primitives", primitives, PrimitiveSet)
         F, D = primitives.n_dofs, primitives.n_demos
         self.P = P = checks.integer("horizon", horizon, minimum=1)
-        for name, value in (("kappa", kappa), ("nu", nu), ("smoothing", smoothing)):
-            checks.real_number(name, value)
-            if not (np.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0; got {value}")
-        if not nu > 0:
-            raise ValueError(f"nu must be > 0 (λ̃ is otherwise free); got {nu}")
+        for name, value in (("kappa", kappa), ("smoothing", smoothing)):
+            checks.real_number(name, value, minimum=0.0)
+        checks.real_number("nu", nu, minimum=0.0, strict=True, what="λ̃ is otherwise free")
+        checks.real_number(
+            "soft_penalty", soft_penalty, minimum=0.0, strict=True,
+            what="breaking a row must cost more than keeping it",
+        )  # fmt: skip
         if references is None:
             references = ReferenceTable(primitives, dt=dt, duration=duration)
         elif references.primitives is not primitives:
@@ -249,9 +250,7 @@ class DmpMpc:
         for i, c in enumerate(self.constraints):
             if not isinstance(c, StateConstraint) or c.normal.shape != (F,):
                 raise ValueError(f"constraints[{i}] must be a StateConstraint with a ({F},) normal")
-        if isinstance(n_extra_constraints, bool) or int(n_extra_constraints) < 0:
-            raise ValueError(f"n_extra_constraints must be >= 0; got {n_extra_constraints!r}")
-        self.n_extra = int(n_extra_constraints)
+        self.n_extra = checks.integer("n_extra_constraints", n_extra_constraints, minimum=0)
         self.swept, self.recheck = bool(swept), bool(recheck)
         if face_choice not in FACE_CHOICES:
             raise ValueError(f"face_choice must be one of {FACE_CHOICES}; got {face_choice!r}")

@@ -9,13 +9,43 @@ from __future__ import annotations
 
 import logging
 import time
+from functools import cache
 
 import daqp
 import numpy as np
 
+from drake_dmp.model import checks
 from drake_dmp.online.qp import INF_BOUND
 
 logger = logging.getLogger(__name__)
+
+
+@cache
+def daqp_setting_names() -> tuple[str, ...]:
+    """The names of DAQP's settings (``daqp.Model().settings``; DAQP ignores other names)."""
+    model = daqp.Model()
+    H, f = np.eye(1), np.zeros(1)
+    model.setup(H, f, np.zeros((0, 1)), np.ones(1), -np.ones(1), np.zeros(1, dtype=np.intc))
+    return tuple(model.settings)
+
+
+def checked_settings(settings: dict) -> dict:
+    """``settings`` for DAQP, each a known name with a finite real value; else an error.
+
+    Raises:
+        ValueError: For a name DAQP does not have (it would be ignored silently) or a
+            non-finite value.
+        TypeError: For a value that is not a real number.
+    """
+    names = daqp_setting_names()
+    for name, value in settings.items():
+        if name not in names:
+            raise ValueError(
+                f"backend_options: DAQP has no setting {name!r}; its settings are {list(names)}"
+                " (and tikhonov, retry_tikhonov, fast_kernel of the condensed formulation)"
+            )
+        checks.real_number(f"backend_options[{name!r}]", value)
+    return dict(settings)
 
 
 def normalise_rows(A, lo, hi, n_bounds):
