@@ -63,6 +63,61 @@ def test_extends_beyond_end_and_stays_settled(primitives):
     np.testing.assert_allclose(R, R2, atol=1e-15)
 
 
+def _recurrence(table, k_end):
+    """States 0 .. k_end and inputs 0 .. k_end - 1 by the plain recurrence (no table)."""
+    x, u = [table.window(0, 0)[0][0]], []
+    for j in range(k_end):
+        u.append(table.forcing_at(j))
+        x.append(x[-1] @ table.A_d.T + u[-1][..., None] * table.B_d)
+    return np.array(x), np.array(u)
+
+
+@pytest.mark.parametrize(("dt", "tau"), [(0.01, 1.0), (0.02, 0.5)])
+def test_at_rest_the_table_stops_growing_and_stays_exact(primitives, dt, tau):
+    """A controller that runs on (any k) gets the exact references in bounded memory.
+
+    Before: every window beyond the table grew it by doubling, so step 4e6 of a 1 s motion
+    at 100 Hz held 1.3 GB and stalled for 37 s; step 1e15 could not be served at all.
+    """
+    table = ReferenceTable(primitives, dt=dt, duration=tau)
+    R, u = table.window(10**15, 4)  # far beyond the motion: served from the rest
+    rest = table.rest_step
+    assert rest is not None
+    assert table.n_steps <= 2 * rest + 2  # stopped near the rest
+    n_stored = table.n_steps
+    X, U = _recurrence(table, rest + 50)
+    np.testing.assert_array_equal(R, np.broadcast_to(X[rest], R.shape))
+    assert not np.any(u)
+    # windows across the end of the table equal the recurrence bit for bit
+    for k in (rest - 3, n_stored - 2, n_stored + 7):
+        Rk, uk = table.window(k, 6)
+        for i in range(7):
+            j = k + i
+            np.testing.assert_array_equal(Rk[i], X[min(j, rest + 50)])
+            np.testing.assert_array_equal(uk[i], U[min(j, rest + 49)])
+        assert not Rk.flags.writeable
+        assert not uk.flags.writeable
+    assert table.states(n_stored + 10).shape[0] == n_stored + 11
+    assert table.inputs(n_stored + 10).shape[0] == n_stored + 11
+    assert table.n_steps == n_stored  # nothing more was stored
+
+
+def test_a_step_long_after_the_motion_is_served_from_the_rest(primitives):
+    from drake_dmp.online.mpc import DmpMpc, MpcStatus
+
+    mpc = DmpMpc(primitives, dt=0.01, horizon=5)
+    x = np.array([[0.9, 0.1], [1.05, -0.2]])  # near the goal
+    step = mpc.step(10**12, x)
+    assert step.status is MpcStatus.SOLVED
+    rest = mpc.references.rest_step
+    assert mpc.references.n_steps <= 2 * rest + 2
+    # the same step as at the first step of the rest, computed from the stored table
+    fresh = DmpMpc(primitives, dt=0.01, horizon=5)
+    same = fresh.step(rest, x)
+    np.testing.assert_array_equal(step.next_state, same.next_state)
+    np.testing.assert_array_equal(step.weights, same.weights)
+
+
 def test_start_sampling_option(primitives):
     table = ReferenceTable(primitives, dt=0.02, input_phase="start")
     np.testing.assert_allclose(

@@ -31,6 +31,7 @@ from typing import Literal
 import numpy as np
 
 from drake_dmp.model import checks
+from drake_dmp.model.basis import gaussian_basis
 from drake_dmp.model.dynamics import system_matrices, zoh
 from drake_dmp.model.primitives import PrimitiveSet
 
@@ -85,6 +86,9 @@ class ReferenceTable:
         x0[..., 1] /= tau  # normalised-time velocity -> per second
         self._states = x0[None]  # (1, F, D, 2)
         self._inputs = np.empty((0, primitives.n_dofs, primitives.n_demos))
+        self._zero_input = np.zeros((primitives.n_dofs, primitives.n_demos))
+        self._zero_input.setflags(write=False)
+        self._rest: int | None = None
         t_end = 2.0 * tau if t_end is None else float(t_end)
         self._extend(int(np.ceil(t_end / self.dt)))
 
@@ -117,23 +121,69 @@ class ReferenceTable:
         return self.primitives.forcing(self.input_phases(k))
 
     def _extend(self, n: int) -> None:
-        """Make states and inputs 0 .. n available (grows geometrically)."""
-        have = self.n_steps
-        if n + 1 <= have:
-            return
-        new = max(n + 1, 2 * have) - have
-        u = self.forcing_at(np.arange(have, have + new))  # (new, F, D)
-        x = np.empty((new, *self._states.shape[1:]))
-        prev = self._states[-1]
-        A_T = self.A_d.T
-        for i in range(new):
-            prev = prev @ A_T + u[i][..., None] * self.B_d
-            x[i] = prev
-        # states[j] is defined for j <= have + new; inputs for j < have + new
-        self._states = np.concatenate([self._states, x])
-        self._inputs = np.concatenate([self._inputs, u])
-        for arr in (self._states, self._inputs):
-            arr.setflags(write=False)
+        """Make states and inputs 0 .. n available (grows geometrically, until at rest).
+
+        Once the table is at rest (:attr:`rest_step`), nothing more is stored: the later
+        steps are the last state and zero inputs, exactly, and are served from them.
+        """
+        target = max(n + 1, 2 * self.n_steps)  # geometric growth
+        while self.n_steps < target and self._rest is None:
+            have = self.n_steps
+            new = min(target - have, max(have, 256))  # in chunks, to stop at rest
+            u = self.forcing_at(np.arange(have, have + new))  # (new, F, D)
+            x = np.empty((new, *self._states.shape[1:]))
+            prev = self._states[-1]
+            A_T = self.A_d.T
+            for i in range(new):
+                prev = prev @ A_T + u[i][..., None] * self.B_d
+                x[i] = prev
+            # states[j] is defined for j <= have + new; inputs for j < have + new
+            self._states = np.concatenate([self._states, x])
+            self._inputs = np.concatenate([self._inputs, u])
+            for arr in (self._states, self._inputs):
+                arr.setflags(write=False)
+            self._rest = self._at_rest()
+
+    def _at_rest(self) -> int | None:
+        """The last stored step if the table is at an exact fixed point there, else None.
+
+        At rest: the last state equals the one before it bit for bit, and every basis
+        function is exactly zero at the last input's phase and past all centres (so it
+        stays zero: a Gaussian falls monotonically beyond its centre). Then
+        ``x[j+1] = Ā x[j] + B̄ 0 = x[j]`` for every later j, computed exactly as here.
+        """
+        last = self.n_steps - 1
+        if last < 1 or not np.array_equal(self._states[-1], self._states[-2]):
+            return None
+        if np.any(self._inputs[-1] != 0.0):
+            return None
+        s = self.input_phases(last)
+        prims = self.primitives
+        if not s > prims.centers.max():
+            return None
+        psi = gaussian_basis(np.asarray(s)[..., None], prims.centers, prims.widths)
+        return last if not np.any(psi) else None
+
+    @property
+    def rest_step(self) -> int | None:
+        """Step from which the references are at rest (an exact fixed point), if reached.
+
+        From this step on every state is the last stored state and every forcing value is
+        zero, so the table stops growing: a controller can run for any number of steps in
+        bounded memory (without it, 4e6 steps of a 1 s motion at 100 Hz took 1.3 GB).
+        """
+        return self._rest
+
+    def _rows(self, table: np.ndarray, fill: np.ndarray, start: int, stop: int) -> np.ndarray:
+        """Rows start .. stop - 1 of a table at rest, beyond its end from ``fill``."""
+        have = table.shape[0]
+        if stop <= have:
+            return table[start:stop]
+        if start >= have:
+            return np.broadcast_to(fill, (stop - start, *fill.shape))
+        rows = np.concatenate([table[start:], np.broadcast_to(fill, (stop - have, *fill.shape))])
+        rows.setflags(write=False)
+        return rows
 
     def states(self, k_end: int | None = None) -> np.ndarray:
         """Reference states for steps 0 .. k_end (default: all stored), (K+1, F, D, 2)."""
@@ -141,7 +191,7 @@ class ReferenceTable:
             return self._states[: self.n_steps + 1]
         k_end = _index("k_end", k_end)
         self._extend(k_end)
-        return self._states[: k_end + 1]
+        return self._rows(self._states, self._states[-1], 0, k_end + 1)
 
     def inputs(self, k_end: int | None = None) -> np.ndarray:
         """Forcing values for steps 0 .. k_end (default: all stored), (K+1, F, D)."""
@@ -149,7 +199,7 @@ class ReferenceTable:
             return self._inputs
         k_end = _index("k_end", k_end)
         self._extend(k_end)
-        return self._inputs[: k_end + 1]
+        return self._rows(self._inputs, self._zero_input, 0, k_end + 1)
 
     def window(self, k: int, horizon: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Reference states and forcing values for steps k .. k + horizon.
@@ -167,8 +217,14 @@ class ReferenceTable:
             horizon = checks.integer("horizon", horizon)
             if horizon < 0:
                 raise ValueError(f"horizon must be >= 0; got {horizon}")
+        end = k + horizon + 1
+        if end <= self._inputs.shape[0]:
+            return self._states[k:end], self._inputs[k:end]
         self._extend(k + horizon)
-        return self._states[k : k + horizon + 1], self._inputs[k : k + horizon + 1]
+        return (
+            self._rows(self._states, self._states[-1], k, end),
+            self._rows(self._inputs, self._zero_input, k, end),
+        )
 
     def reference_trajectory(self, d: int, k_end: int, *, goal: np.ndarray | None = None):
         """Demonstration d's reference as a :class:`~drake_dmp.model.primitives.Trajectory`.
