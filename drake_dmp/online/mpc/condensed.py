@@ -13,14 +13,7 @@ import time
 import numpy as np
 
 from drake_dmp.compiled import compiled
-from drake_dmp.model import checks
-from drake_dmp.online.mpc.daqp_kernel import (
-    DaqpProblem,
-    checked_settings,
-    normalise_rows,
-    row_classes,
-    soften_rows,
-)
+from drake_dmp.online.mpc.daqp_kernel import DaqpProblem, normalise_rows, row_classes, soften_rows
 from drake_dmp.online.mpc.kernel import CondensedKernel
 from drake_dmp.online.mpc.kernel_loops import KERNEL_HELPERS, kernel_solve
 from drake_dmp.online.mpc.prediction import state_powers
@@ -78,9 +71,9 @@ class CondensedFormulation:
         self.has_pos = spec.position_limits is not None
         self.has_vel = spec.velocity_limits is not None
         self.pos_rows = self.has_pos or spec.C > 0  # single-DoF rows tighten these
-        self.tikhonov = checks.real_number("backend_options['tikhonov']", tikhonov, minimum=0.0)
-        checks.real_number("backend_options['retry_tikhonov']", retry_tikhonov, minimum=0.0)
-        self.settings = {"primal_tol": 1e-9, "iter_limit": 10000, **checked_settings(settings)}
+        settings = DaqpProblem.checked_settings(settings, tikhonov, retry_tikhonov)
+        self.tikhonov = float(tikhonov)
+        self.settings = {"primal_tol": 1e-9, "iter_limit": 10000, **settings}
         g = np.arange(self.ng).reshape(P1, D1)
         self.col = np.r_[g[:, :Dm].ravel(), g[:, D]].astype(np.intp)  # Γ index of y
         self.lastc = g[:, Dm].copy()  # Γ index of the eliminated λ_D[k+p]

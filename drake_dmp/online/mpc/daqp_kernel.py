@@ -29,25 +29,6 @@ def daqp_setting_names() -> tuple[str, ...]:
     return tuple(model.settings)
 
 
-def checked_settings(settings: dict) -> dict:
-    """``settings`` for DAQP, each a known name with a finite real value; else an error.
-
-    Raises:
-        ValueError: For a name DAQP does not have (it would be ignored silently) or a
-            non-finite value.
-        TypeError: For a value that is not a real number.
-    """
-    names = daqp_setting_names()
-    for name, value in settings.items():
-        if name not in names:
-            raise ValueError(
-                f"backend_options: DAQP has no setting {name!r}; its settings are {list(names)}"
-                " (and tikhonov, retry_tikhonov, fast_kernel of the condensed formulation)"
-            )
-        checks.real_number(f"backend_options[{name!r}]", value)
-    return dict(settings)
-
-
 def normalise_rows(A, lo, hi, n_bounds):
     """Scale the general rows ``lo ≤ A y ≤ hi`` to unit norm (batched over leading axes).
 
@@ -73,6 +54,31 @@ class DaqpProblem:
         self.settings = settings
         self.model = None
         self.H = self.A = None  # last matrices passed (skip unchanged refactorisations)
+
+    @staticmethod
+    def checked_settings(settings: dict, tikhonov: float, retry_tikhonov: float) -> dict:
+        """DAQP ``settings``, each a known name with a finite real value; else an error.
+
+        Also checks the condensed formulation's own ``tikhonov`` and ``retry_tikhonov``
+        (finite, >= 0).
+
+        Raises:
+            ValueError: For a name DAQP does not have (DAQP would ignore it silently) or a
+                non-finite or negative value.
+            TypeError: For a value that is not a real number.
+        """
+        for name, value in (("tikhonov", tikhonov), ("retry_tikhonov", retry_tikhonov)):
+            checks.real_number(f"backend_options[{name!r}]", value, minimum=0.0)
+        names = daqp_setting_names()
+        for name, value in settings.items():
+            if name not in names:
+                raise ValueError(
+                    f"backend_options: DAQP has no setting {name!r}; its settings are"
+                    f" {list(names)} (and tikhonov, retry_tikhonov, fast_kernel of the"
+                    " condensed formulation)"
+                )
+            checks.real_number(f"backend_options[{name!r}]", value)
+        return dict(settings)
 
     def solve(
         self, key, ws, H, f, A, hi, lo, *, new_H=None, new_A=None,
