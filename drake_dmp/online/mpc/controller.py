@@ -286,7 +286,7 @@ class DmpMpc:
             F=F, D=D, P=P, C=self.C, H=self.H, kappa=self.kappa, nu=self.nu,
             smoothing=float(smoothing), soft_penalty=float(soft_penalty), goal=self.goal,
             position_limits=self.position_limits, velocity_limits=self.velocity_limits,
-            A_d=references.A_d, B_d=references.B_d,
+            A_d=references.A_d, B_d=references.B_d, segment_slots=self._slots.segment_slots,
         )  # fmt: skip
         options = dict(backend_options or {})
         if formulation == CONDENSED:

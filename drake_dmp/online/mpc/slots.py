@@ -66,6 +66,14 @@ class ConstraintSlots:
         self._runs = 0  # run indices handed out so far (unique per object)
         self._reported = None  # (Hc, Ec, act) of the last step and its reported rows
 
+    @property
+    def segment_slots(self) -> tuple[int, ...]:
+        """The slots of the swept faces (the face of t+1 on the sample at t), if swept."""
+        if not self.swept:
+            return ()
+        c = len(self.constraints)
+        return tuple(c + 2 * o + 1 for o in range(len(self.obstacles)))
+
     def check_extra(self, extra):
         """The extra rows ``(H (P, n_extra, F), E (P, n_extra))`` checked, or None."""
         if extra is None:

@@ -48,6 +48,10 @@ class MpcSpec:
         velocity_limits: (F, 2) velocity limits, or None.
         A_d: Ā (2, 2) of the exact zero-order-hold step.
         B_d: B̄ (2,).
+        segment_slots: The slots of the swept obstacle faces (the face of t+1 on the
+            sample at t: they keep the segment between samples clear); the softened
+            fallback breaks them before the others
+            (:mod:`~drake_dmp.online.mpc.violation`).
     """
 
     F: int
@@ -64,6 +68,7 @@ class MpcSpec:
     velocity_limits: np.ndarray | None
     A_d: np.ndarray
     B_d: np.ndarray
+    segment_slots: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
