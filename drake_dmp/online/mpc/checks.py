@@ -1,4 +1,4 @@
-"""What a plan promises, checked: row violations (breaches), weights, minimal violations.
+"""What a plan promises, checked: row violations (breaches), weights, goal progress.
 
 A step reports SOLVED only if its plan meets every imposed row within :data:`SOLVED_TOL`
 (task units): the coupling rows ``Hᵀq + E ≤ 0`` (normalised to unit normals, so the
@@ -7,10 +7,8 @@ amount is a distance), the position and velocity limits, ``1ᵀλ = 1`` and ``λ
 them from the plan for formulations whose states are solver variables). Weights that are
 negative within the tolerance are clipped and renormalised (:func:`clip_weights`).
 
-:func:`minimal_violation` is the first stage of the softened fallback: the least total
-violation (L1, distance units) with which the rows can be met, by an exact LP (HiGHS),
-before the objective is minimised with the rows relaxed by exactly that much. Keeping a
-row is then always preferred to breaking it, whatever the weights ν and κ.
+The first stage of the softened fallback, the least violation with which the rows can be
+met, is :func:`~drake_dmp.online.mpc.violation.minimal_violation`.
 
 Shapes as in :mod:`drake_dmp.online.mpc.controller` (shifted positions).
 """
@@ -21,13 +19,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize as so
-import scipy.sparse as sp
 
 from drake_dmp.compiled import compiled, writable
 from drake_dmp.model.dynamics import zoh_step
 from drake_dmp.online.mpc.plan_loops import plan_worst_loops
-from drake_dmp.online.mpc.prediction import prediction_upsilon, state_powers
 from drake_dmp.online.mpc.types import MpcSpec
 
 #: Largest violation of an imposed row, limit or simplex condition of a SOLVED plan.
@@ -133,110 +128,6 @@ def clip_weights(G: np.ndarray, D: int) -> np.ndarray:
     lam = np.maximum(G[..., :D], 0.0)
     G[..., :D] = lam / lam.sum(-1, keepdims=True)
     return G
-
-
-def minimal_violation(spec: MpcSpec, xs, u, Hc, Ec, act):
-    """Least L1 violation of the rows and position limits: ``(t_rows, t_pos, V*, Γ)``.
-
-    An LP (HiGHS) over the plan Γ with ``1ᵀλ = 1``, ``λ ≥ 0`` and the velocity limits hard
-    (always feasible: λ̃ is free) and a slack ``t ≥ 0`` on every active unit-normal row
-    and every finite position limit (each side), minimising ``Σ t``. Returns None if the
-    LP fails; else the slacks of the rows (P, C), the larger slack of the two sides of each
-    position limit (F, P), the optimum ``V* = Σ t`` and a plan Γ (F, P+1, D+1) that breaks
-    the rows by V* in total: of those, the least ``Σ |λ̃|`` (a second LP), not the optimum
-    of the MPC objective (stage 2, :mod:`~drake_dmp.online.mpc.lexicographic`).
-    """
-    F, D, P = spec.F, spec.D, spec.P
-    D1, ng = D + 1, (P + 1) * (D + 1)
-    PhiQ = state_powers(spec.A_d, P, start=1)  # (2P, 2)
-    free = (xs @ PhiQ.T).reshape(F, P, 2)
-    U = np.stack([prediction_upsilon(u[:, f], spec.A_d, spec.B_d) for f in range(F)])
-    Uq, Uv = U[:, 0::2], U[:, 1::2]  # (F, P, ng)
-    p_idx, c_idx = np.nonzero(act)
-    n_rows = len(p_idx)
-    lim = spec.position_limits
-    n_pos = 0 if lim is None else 2 * F * P
-    n = F * ng + n_rows + n_pos
-    rows, rhs = [], []
-
-    def block(f, M):  # M (m, ng) on DoF f's Γ
-        out = sp.lil_matrix((M.shape[0], n))
-        out[:, f * ng : (f + 1) * ng] = M
-        return out
-
-    for i, (p, c) in enumerate(zip(p_idx, c_idx, strict=True)):
-        h = Hc[p, c] / np.linalg.norm(Hc[p, c])
-        r = sp.lil_matrix((1, n))
-        for f in range(F):
-            if h[f] != 0:
-                r[0, f * ng : (f + 1) * ng] = h[f] * Uq[f, p]
-        r[0, F * ng + i] = -1.0
-        rows.append(r)
-        rhs.append([-Ec[p, c] / np.linalg.norm(Hc[p, c]) - h @ free[:, p, 0]])
-    if lim is not None:
-        qlo = lim[:, 0] - spec.goal
-        qhi = lim[:, 1] - spec.goal
-        for f in range(F):
-            for side, sign, b in ((0, 1.0, qhi[f]), (1, -1.0, -qlo[f])):
-                r = block(f, sign * Uq[f])
-                j0 = F * ng + n_rows + (2 * f + side) * P
-                r[np.arange(P), j0 + np.arange(P)] = -1.0
-                rows.append(r)
-                rhs.append(np.where(np.isfinite(b), b - sign * free[f, :, 0], 1e30))
-    if spec.velocity_limits is not None:
-        vl = spec.velocity_limits
-        for f in range(F):
-            rows.append(block(f, Uv[f]))
-            rhs.append(vl[f, 1] - free[f, :, 1])
-            rows.append(block(f, -Uv[f]))
-            rhs.append(free[f, :, 1] - vl[f, 0])
-    eq = sp.lil_matrix((F * (P + 1), n))
-    for f in range(F):
-        for p in range(P + 1):
-            eq[f * (P + 1) + p, f * ng + p * D1 + np.arange(D)] = 1.0
-    bounds = np.zeros((n, 2))
-    bounds[:, 1] = np.inf
-    aux = (np.arange(F * ng) % D1) == D
-    bounds[: F * ng][aux] = (-np.inf, np.inf)
-    cost = np.r_[np.zeros(F * ng), np.ones(n_rows + n_pos)]
-    A_ub = sp.vstack(rows).tocsr() if rows else sp.csr_matrix((0, n))
-    b_ub = np.concatenate([np.ravel(r) for r in rhs]) if rhs else np.zeros(0)
-    res = so.linprog(
-        cost, A_ub=A_ub, b_ub=b_ub, A_eq=eq.tocsr(), b_eq=np.ones(F * (P + 1)),
-        bounds=bounds, method="highs",
-    )  # fmt: skip
-    if res.status != 0:
-        return None
-    v_star = float(max(res.fun, 0.0))
-    # the plan: least Σ |λ̃| among those with Σ t ≤ V* (the vertex of the first LP can
-    # take any λ̃ the rows allow, and a plan far off the DMP drives the later states away)
-    n_aux = F * (P + 1)
-    sel = sp.csr_matrix((np.ones(n_aux), (np.arange(n_aux), np.flatnonzero(aux))), shape=(n_aux, n))
-    eye = sp.identity(n_aux, format="csr")
-    A2 = sp.vstack([
-        sp.hstack([A_ub, sp.csr_matrix((A_ub.shape[0], n_aux))]),
-        sp.hstack([sp.csr_matrix(cost[None, :]), sp.csr_matrix((1, n_aux))]),
-        sp.hstack([sel, -eye]),
-        sp.hstack([-sel, -eye]),
-    ]).tocsr()  # fmt: skip
-    res2 = so.linprog(
-        np.r_[np.zeros(n), np.ones(n_aux)],
-        A_ub=A2, b_ub=np.r_[b_ub, v_star + 1e-8, np.zeros(2 * n_aux)],
-        A_eq=sp.hstack([eq, sp.csr_matrix((eq.shape[0], n_aux))]).tocsr(),
-        b_eq=np.ones(F * (P + 1)),
-        bounds=np.vstack([bounds, np.tile([0.0, np.inf], (n_aux, 1))]), method="highs",
-    )  # fmt: skip
-    if res2.status == 0:
-        res = res2
-    t = res.x[F * ng : F * ng + n_rows + n_pos]
-    t_rows = np.zeros((P, spec.C))
-    t_rows[p_idx, c_idx] = t[:n_rows]
-    t_pos = np.zeros((F, P))
-    if lim is not None:
-        tp = t[n_rows:].reshape(F, 2, P)
-        t_pos = tp.max(axis=1)
-    G = res.x[: F * ng].reshape(F, P + 1, D1)
-    return t_rows, t_pos, v_star, G
 
 
 def goal_progress(progress, k: int, xs: np.ndarray, eps: float, way=None):

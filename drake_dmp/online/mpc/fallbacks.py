@@ -6,14 +6,17 @@ not, :func:`fallback` tries, in this order:
 
 1. the previous hard-constrained plan shifted by the steps since it was made (at most P),
    if it meets this step's rows from this state;
-2. the softened QP, lexicographic: the least total violation ``V*`` of the rows and
-   position limits first (:func:`~drake_dmp.online.mpc.checks.minimal_violation`, an LP),
-   then the MPC objective with ``Σ t ≤ V*`` (:mod:`~drake_dmp.online.mpc.lexicographic`;
+2. the softened QP, lexicographic: the least violation of the rows and position limits
+   first (:func:`~drake_dmp.online.mpc.violation.minimal_violation`, LPs: ``V_s*`` of the
+   sample rows, then ``V*`` in total, so a sample is never put inside an obstacle to keep
+   a segment clear), then the MPC objective with ``Σ t ≤ V*`` and ``Σ t_sample ≤ V_s*``
+   (:mod:`~drake_dmp.online.mpc.lexicographic`;
    when ``V* = 0`` first the hard QP relaxed by 1e-7), so keeping a row is never traded
    against ν or κ; if that QP fails (DAQP on the ill-conditioned steps), the hard QP with
    each row relaxed by the LP's own slack (no position limit broken; V* in total, the
-   best plan for the LP's split), then the LP's plan with the least ``Σ |λ̃|``; only if
-   the LP fails, the formulation's quadratic-penalty soft QP;
+   best plan for the LP's split), then the LP's plan with the least ``Σ |λ̃|`` (each
+   plan accepted only within both bounds, :func:`_within`); only if the LP fails, the
+   formulation's quadratic-penalty soft QP;
 3. the projector DS (8) (λ from (10), λ̃ = 0).
 
 Before any fallback, a hard QP that the condensed formulation did not solve is re-solved
@@ -39,13 +42,13 @@ import numpy as np
 from drake_dmp.online.mpc.checks import (
     SOLVED_TOL,
     clip_weights,
-    minimal_violation,
     plan_breaches,
     plan_worst,
     rollout,
 )
 from drake_dmp.online.mpc.lexicographic import total_bound_step
 from drake_dmp.online.mpc.types import MpcSpec, MpcStatus
+from drake_dmp.online.mpc.violation import Violation, minimal_violation
 from drake_dmp.online.projector import project
 from drake_dmp.online.qp import QpStatus
 
@@ -136,12 +139,23 @@ class RobustSolve:
         return ok, st, f"{self.backend}: {raw}", G, X, ms
 
 
-def _within(spec, k, Hc, Ec, act, G, X, v_star) -> bool:
-    """Whether plan G breaks only rows and position limits, by at most ``V*`` in total."""
+def _within(spec, k, Hc, Ec, act, G, X, mv: Violation):
+    """The breaches of plan G, or None if it breaks more than the least violation.
+
+    Only rows and position limits may be broken: by at most ``V*`` in total and ``V_s*``
+    on the sample rows (and position limits), within :data:`SOLVED_TOL` each.
+    """
     breaches = plan_breaches(spec, k, Hc, Ec, act, G, X)[1]
     if any(b.kind not in ("row", "position_limit") for b in breaches):
-        return False
-    return sum(b.amount for b in breaches) <= v_star + SOLVED_TOL
+        return None
+    on_sample = sum(
+        b.amount for b in breaches if b.kind != "row" or mv.sample_rows[b.step - k - 1, b.index]
+    )
+    if on_sample > mv.sample_total + SOLVED_TOL:
+        return None
+    if sum(b.amount for b in breaches) > mv.total + SOLVED_TOL:
+        return None
+    return breaches
 
 
 def fallback(
@@ -194,37 +208,42 @@ def fallback(
                 ok, G, X = True, again[3], again[4]
         return ok, G, X
 
+    breaches = None
     if mv is not None:
-        t_rows, t_pos, v_star, G_lp = mv
+        v_star = mv.total
         if v_star <= SOLVED_TOL / 10:  # the hard QP is feasible: solve it relaxed by 1e-7
-            ok, G, X = relaxed(np.zeros_like(t_rows))
+            ok, G, X = relaxed(np.zeros_like(mv.t_rows))
             how = "the hard QP relaxed by 1e-7"
-        if not ok and condensed is not None:  # stage 2: Σ t ≤ V*
-            out = total_bound_step(condensed, xs, R, u, Hc, Ec, act, v_star)
+            breaches = plan_breaches(spec, k, Hc, Ec, act, G, X)[1] if ok else None
+        if breaches is None and condensed is not None:  # stage 2: Σ t ≤ V*, Σ t_s ≤ V_s*
+            sample = (mv.sample_rows, mv.sample_total)
+            out = total_bound_step(condensed, xs, R, u, Hc, Ec, act, v_star, sample)
             if out is not None:
-                G = out[0]
+                G = clip_weights(out[0], D)
                 X = rollout(spec, xs, u, G)
-                ok = _within(spec, k, Hc, Ec, act, G, X, v_star)
+                breaches = _within(spec, k, Hc, Ec, act, G, X, mv)
                 how = "lexicographic"
-        if not ok and v_star > SOLVED_TOL / 10 and not np.any(t_pos > 0.0):
+        if breaches is None and v_star > SOLVED_TOL / 10 and not np.any(mv.t_pos > 0.0):
             # each row relaxed by the LP's own slack: V* in total, the best plan for that split
-            ok, G, X = relaxed(t_rows)
-            ok = ok and _within(spec, k, Hc, Ec, act, G, X, v_star)
+            ok, G, X = relaxed(mv.t_rows)
+            breaches = _within(spec, k, Hc, Ec, act, G, X, mv) if ok else None
             how = "rows relaxed by the LP's slacks"
-        if not ok:  # the LP's own plan: the least violation, not the best objective
-            G = clip_weights(G_lp, D)
+        if breaches is None:  # the LP's own plan: the least violation, not the best objective
+            G = clip_weights(mv.plan, D)
             X = rollout(spec, xs, u, G)
-            ok = _within(spec, k, Hc, Ec, act, G, X, v_star)
+            breaches = _within(spec, k, Hc, Ec, act, G, X, mv)
             how = "least violation, least |aux| (LP)"
+    ok = breaches is not None
     if not ok:
         ok, G, X, _ms = formulation.solve_soft(xs, R, u, Hc, Ec, act)
         how = "quadratic slack penalty"
-        if ok and not states_exact:
-            X = rollout(spec, xs, u, G)
+        if ok:
+            G = clip_weights(G, D)
+            if not states_exact:
+                X = rollout(spec, xs, u, G)
+            breaches = plan_breaches(spec, k, Hc, Ec, act, G, X)[1]
     ms = (time.perf_counter() - t0) * 1e3
     if ok:
-        G = clip_weights(G, D)
-        _worst, breaches = plan_breaches(spec, k, Hc, Ec, act, G, X)
         logger.warning(
             "MPC step %d: QP not solved (%s); constraints softened (%s), breaking %s",
             k, why, how, ", ".join(f"{b.kind} {b.index} at step {b.step} by {b.amount:.3g}"

@@ -1,10 +1,11 @@
 """Stage 2 of the softened fallback: the MPC objective with the total violation bounded.
 
-Stage 1 (:func:`~drake_dmp.online.mpc.checks.minimal_violation`, an LP) gives the least
+Stage 1 (:func:`~drake_dmp.online.mpc.violation.minimal_violation`, LPs) gives the least
 total violation ``V* = min Σ t`` of the rows (unit normals, distance units) and the finite
-position limits. Stage 2 (:func:`total_bound_step`) minimises the MPC objective (14) over
-the plan and the slacks with every row ``a_i q - t_i ≤ b_i``, ``t ≥ 0`` and
-``Σ t ≤ V* + TOTAL_TOL``: the violation is kept at its optimum however it is split among
+position limits, the sample rows first (their least violation ``V_s*``). Stage 2
+(:func:`total_bound_step`) minimises the MPC objective (14) over the plan and the slacks
+with every row ``a_i q - t_i ≤ b_i``, ``t ≥ 0``, ``Σ t ≤ V* + TOTAL_TOL`` and
+``Σ t_sample ≤ V_s* + TOTAL_TOL``: the violation is kept at its optimum however it is split among
 the rows (relaxing each row by the LP's own vertex slack instead pins the plan to the
 LP's arbitrary split: issue 8, 'split' case of tests/test_mpc_lexicographic.py). The
 simplex and the velocity limits stay hard.
@@ -29,7 +30,7 @@ TOTAL_TOL = 1e-8
 SLACK_TIKHONOV = 1e-7
 
 
-def total_bound_step(cf, xs, R, u, Hc, Ec, act, v_star: float):
+def total_bound_step(cf, xs, R, u, Hc, Ec, act, v_star: float, sample=None):
     """Stage 2 (module docstring): ``(Γ (F, P+1, D+1), X (F, P, 2))`` or None if not solved.
 
     Args:
@@ -41,6 +42,9 @@ def total_bound_step(cf, xs, R, u, Hc, Ec, act, v_star: float):
         Ec: Slot offsets (P, C), shifted coordinates.
         act: Active slots (P, C).
         v_star: The least total violation (stage 1).
+        sample: ``(mask (P, C), V_s*)``: the sample rows (with every position limit) and
+            their least violation, bounded too (``Σ t_sample ≤ V_s* + TOTAL_TOL``); None:
+            one tier (:mod:`~drake_dmp.online.mpc.violation`).
     """
     spec = cf.spec
     F, P = spec.F, spec.P
@@ -107,6 +111,12 @@ def total_bound_step(cf, xs, R, u, Hc, Ec, act, v_star: float):
     rows.append(total)
     lo.append([-INF_BOUND])
     hi.append([v_star + TOTAL_TOL])
+    if sample is not None and not np.all(sample[0][p_idx, c_idx]):
+        on_sample = np.zeros((1, n))
+        on_sample[0, F * ny :] = np.r_[sample[0][p_idx, c_idx], np.ones(len(pos))]
+        rows.append(on_sample)
+        lo.append([-INF_BOUND])
+        hi.append([sample[1] + TOTAL_TOL])
     A = np.concatenate(rows)
     lo_all = np.concatenate([lo_b, *map(np.ravel, lo)])
     hi_all = np.concatenate([hi_b, *map(np.ravel, hi)])
