@@ -4,13 +4,15 @@ Recorded from the 10k 2-D campaign (``drake-dmp sweep obstacle_2d_10k``, issue 8
 first false-infeasible step of each trial that had one (trial id, step k), as the
 controller saw it: the state x (absolute) and the step's constraint rows (normals,
 absolute offsets, active mask; ``MpcStep.constraint_*``), in tests/data/false_infeasible.npz
-(written by replaying each trial to that step with ``robust_backend=None``). The MPC of a
+(written by replaying each trial to that step with ``robust_backend=None``; (2184, 42)
+with the default controller). The MPC of a
 trial is rebuilt from its seed (the scenario only, no simulation); the reference window is
 the controller's table's.
 
-Each step needs a large auxiliary input (|λ̃*| 23-615): DAQP (dual active set) reports it
-infeasible or fails. The controller re-solves it (:class:`fallbacks.RobustSolve`, Clarabel
-on the sparse formulation) and must report it SOLVED, with a plan that meets every row by
+Each step but one needs a large auxiliary input (|λ̃*| 23-615; 5.8 on (2184, 42)): DAQP
+(dual active set) reports it infeasible or fails. The controller re-solves it
+(:class:`fallbacks.RobustSolve`, Clarabel on the sparse formulation, without equilibration
+when that fails) and must report it SOLVED, with a plan that meets every row by
 an independent roll-out, and (where the test's reference formulation, Clarabel + DAQP
 polish on the paper's equations, solves it) the same plan.
 """
@@ -30,10 +32,23 @@ from drake_dmp.online.mpc.scenarios import sample_scenario
 
 DATA = np.load(Path(__file__).parent / "data" / "false_infeasible.npz")
 # (trial, k): whether tests/mpc_reference.py's reference solves it (its DAQP polish exits -2
-# on the two with |λ̃*| > 60)
-CASES = {(2046, 20): True, (5027, 41): True, (5989, 48): True, (9116, 27): False}
-# Clarabel stops with InsufficientProgress on this one (|λ̃*| = 64): still a fallback step
-RESIDUAL = {(9631, 42): "Clarabel InsufficientProgress; the fallback keeps the rows (LP plan)"}
+# on the two with |λ̃*| > 60; on (2184, 42) its DAQP and Clarabel plans differ by
+# 2.1e-4). The last two need RobustSolve's second attempt (Clarabel
+# without equilibration): with it, Clarabel stops InsufficientProgress on (9631, 42)
+# (|λ̃*| = 64, a strict xfail until session 5) and AlmostSolved with the plan 1.1e-4 off a
+# row on (2184, 42) (|λ̃*| = 5.8: the first state between two nearly opposite faces of
+# one obstacle, the face of t and the swept face of t+1; recorded from the final 10k
+# campaign of session 4 with the default controller, main f5133b0).
+CASES = {
+    (2046, 20): True,
+    (5027, 41): True,
+    (5989, 48): True,
+    (9116, 27): False,
+    (9631, 42): False,
+    (2184, 42): False,
+}
+# Known failures (strict xfail): none.
+RESIDUAL: dict[tuple[int, int], str] = {}
 
 
 def _step(trial, k):
@@ -94,9 +109,9 @@ def test_false_infeasible_step_is_solved(trial, k, has_ref):
 
 
 def test_robust_resolve_keeps_drake_info_lines_out(caplog):
-    """Clarabel's InsufficientProgress on (9631, 42) is reported by the step's status, not by
-    Drake's INFO line per attempt (printed by every campaign worker before: 211 lines in the
-    first 11 minutes of a 10k campaign)."""
+    """Clarabel's InsufficientProgress on (9631, 42) (its first attempt) is reported by the
+    step's raw status, not by Drake's INFO line per attempt (printed by every campaign
+    worker before: 211 lines in the first 11 minutes of a 10k campaign)."""
     import logging
 
     mpc, x, Hc, Ec, act = _step(9631, 42)
@@ -109,6 +124,6 @@ def test_robust_resolve_keeps_drake_info_lines_out(caplog):
         level = drake_log.level
         ok, _status, raw, *_ = RobustSolve(mpc.spec, "clarabel").solve(42, xs, R, u, Hc, Es, act)
         assert drake_log.level == level  # restored
-    assert not ok
+    assert ok  # by the second attempt (FURTHER_ATTEMPTS)
     assert "InsufficientProgress" in raw  # the solver's word, in the step's raw status
     assert not [r for r in caplog.records if r.name == "drake" and r.levelno < logging.WARNING]

@@ -93,36 +93,62 @@ TIGHTEN_TRIES = 2
 TIGHTEN_MAX = 1e-4
 
 
+#: Backend options of the further attempts of :class:`RobustSolve` when the first (the
+#: backend's defaults) is not verified. Clarabel without its Ruiz equilibration solved all
+#: 6 recorded false-infeasible steps of issue 8 (tests/data/false_infeasible.npz), with
+#: the least-norm λ̃ of the campaign's independent check (|λ̃| 64.08 on trial 9631 step
+#: 42, 5.82 on trial 2184 step 42); with it, those two stop InsufficientProgress or
+#: AlmostSolved with the plan 1.1e-4 off a row. It stays the second attempt: the first
+#: solved the other 4 as well.
+FURTHER_ATTEMPTS: dict[str, tuple[dict, ...]] = {"clarabel": ({"equilibrate_enable": False},)}
+
+
 class RobustSolve:
     """The hard QP on the sparse formulation and ``backend``, for the steps DAQP failed.
 
-    Built on the first use (the backend may need pydrake: when it cannot be made, the
-    re-solve is off and :meth:`solve` returns None).
+    Attempts: the backend with its defaults, then with each of
+    :data:`FURTHER_ATTEMPTS` until one plan is verified. Built on the first use (the
+    backend may need pydrake: when it cannot be made, the re-solve is off and
+    :meth:`solve` returns None).
     """
 
     def __init__(self, spec: MpcSpec, backend: str | None) -> None:
         self.spec, self.backend = spec, backend
-        self._formulation = None
+        self._formulations = None
 
     def solve(self, k, xs, R, u, Hc, Ec, act):
         """``(ok, status, raw, Γ, X, ms)`` of the verified re-solve, or None when off."""
         if self.backend is None:
             return None
-        if self._formulation is None:
+        if self._formulations is None:
             from drake_dmp.online.mpc.sparse import SparseFormulation
 
+            options = ({}, *FURTHER_ATTEMPTS.get(self.backend, ()))
             try:
-                self._formulation = SparseFormulation(self.spec, self.backend, {})
+                self._formulations = [
+                    SparseFormulation(self.spec, self.backend, o) for o in options
+                ]
             except ImportError as err:  # e.g. no pydrake for "clarabel"
                 logger.warning(
                     "robust re-solve off: backend %r unavailable (%s)", self.backend, err
                 )
                 self.backend = None
                 return None
+        ms, raws = 0.0, []
+        for formulation in self._formulations:
+            ok, st, raw, G, X, t = self._attempt(formulation, k, xs, R, u, Hc, Ec, act)
+            ms += t
+            raws.append(raw)
+            if ok:
+                break
+        return ok, st, f"{self.backend}: {'; then '.join(raws)}", G, X, ms
+
+    def _attempt(self, formulation, k, xs, R, u, Hc, Ec, act):
+        """One attempt, with the rows tightened when its plan is a little off them."""
         norm = np.linalg.norm(Hc, axis=-1)
         Et, ms = Ec, 0.0
         for _ in range(1 + TIGHTEN_TRIES):
-            ok, st, raw, G, X, t = self._formulation.solve(xs, R, u, Hc, Et, act, {})
+            ok, st, raw, G, X, t = formulation.solve(xs, R, u, Hc, Et, act, {})
             ms += t
             if not ok:
                 break
@@ -136,7 +162,7 @@ class RobustSolve:
                 break
             # an interior-point plan a little off its rows: the rows tightened by twice that
             Et = Ec + np.where(act, 2.0 * worst * norm, 0.0)
-        return ok, st, f"{self.backend}: {raw}", G, X, ms
+        return ok, st, raw, G, X, ms
 
 
 def _within(spec, k, Hc, Ec, act, G, X, mv: Violation):
