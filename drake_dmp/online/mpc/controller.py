@@ -71,7 +71,7 @@ obstacle, faces are attached where a segment enters one, and the step is solved 
 Faults (never NaN, never an exception inside :meth:`DmpMpc.step`): a QP counts as solved
 only if its plan meets every imposed row, limit and ``1ᵀλ = 1, λ ≥ 0`` within 1e-6
 (:mod:`~drake_dmp.online.mpc.checks`, whatever the formulation or backend; otherwise
-SOLVED_INACCURATE). A condensed QP that DAQP does not solve is first re-solved on the
+SOLVED_INACCURATE). A QP that the formulation does not solve is first re-solved on the
 sparse formulation with ``robust_backend`` (Clarabel: DAQP called feasible QPs that need
 a large λ̃ infeasible; :mod:`~drake_dmp.online.mpc.fallbacks`). Then the fallbacks, in
 this order: (1) the previous hard-constrained plan shifted by the steps since it was made
@@ -173,10 +173,13 @@ class DmpMpc:
             is binding (within 1e-4) and the state is not within ``10 blocked_progress``
             of the goal.
         blocked_progress: See ``blocked_time`` (task units).
-        robust_backend: With the condensed formulation, the backend of the sparse
-            formulation that re-solves a hard QP DAQP did not solve, before any fallback
+        robust_backend: The backend of the sparse formulation that re-solves a hard QP
+            the formulation did not solve, before any fallback
             (:class:`~drake_dmp.online.mpc.fallbacks.RobustSolve`; default ``"clarabel"``,
-            through Drake, imported on the first such step; None: off).
+            through Drake, imported on the first such step; None: off). With the sparse
+            formulation on the same backend, only the further attempts of
+            :data:`~drake_dmp.online.mpc.fallbacks.FURTHER_ATTEMPTS` are made (Clarabel
+            without equilibration; none for the other backends: off).
         face_choice: Which row an obstacle's ray hit gives (:mod:`~drake_dmp.online.mpc.faces`):
             ``"release"`` (default: the goal-aware face; once the distance to the goal has
             not decreased by ``blocked_progress`` for ``release_time``, a face that cuts
@@ -289,18 +292,18 @@ class DmpMpc:
             A_d=references.A_d, B_d=references.B_d, segment_slots=self._slots.segment_slots,
         )  # fmt: skip
         options = dict(backend_options or {})
+        if robust_backend is not None and robust_backend not in QP_BACKENDS:
+            raise ValueError(
+                f"robust_backend must be None or one of {QP_BACKENDS}; got {robust_backend!r}"
+            )
         if formulation == CONDENSED:
             self._formulation = CondensedFormulation(self.spec, **options)
-            if robust_backend is not None and robust_backend not in QP_BACKENDS:
-                raise ValueError(
-                    f"robust_backend must be None or one of {QP_BACKENDS}; got {robust_backend!r}"
-                )
-            self._robust = (
-                None if robust_backend is None else RobustSolve(self.spec, robust_backend)
-            )
         else:
-            self._robust = None
             self._formulation = SparseFormulation(self.spec, backend, options)
+        self._robust = None
+        if robust_backend is not None:
+            repeat = formulation != CONDENSED and robust_backend == backend
+            self._robust = RobustSolve(self.spec, robust_backend, further_only=repeat)
         self._lex = None  # _lexicographic()
         self.reset()
 

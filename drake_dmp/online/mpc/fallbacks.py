@@ -106,14 +106,18 @@ FURTHER_ATTEMPTS: dict[str, tuple[dict, ...]] = {"clarabel": ({"equilibrate_enab
 class RobustSolve:
     """The hard QP on the sparse formulation and ``backend``, for the steps DAQP failed.
 
-    Attempts: the backend with its defaults, then with each of
-    :data:`FURTHER_ATTEMPTS` until one plan is verified. Built on the first use (the
-    backend may need pydrake: when it cannot be made, the re-solve is off and
-    :meth:`solve` returns None).
+    Attempts: the backend with its defaults (not with ``further_only``: the controller's
+    own sparse formulation on that backend has just failed), then with each of
+    :data:`FURTHER_ATTEMPTS` until one plan is verified; no attempt left: off. Built on
+    the first use (the backend may need pydrake: when it cannot be made, the re-solve is
+    off and :meth:`solve` returns None).
     """
 
-    def __init__(self, spec: MpcSpec, backend: str | None) -> None:
+    def __init__(self, spec: MpcSpec, backend: str | None, *, further_only: bool = False):
         self.spec, self.backend = spec, backend
+        self._first = not further_only
+        if further_only and not FURTHER_ATTEMPTS.get(backend):
+            self.backend = None
         self._formulations = None
 
     def solve(self, k, xs, R, u, Hc, Ec, act):
@@ -123,7 +127,8 @@ class RobustSolve:
         if self._formulations is None:
             from drake_dmp.online.mpc.sparse import SparseFormulation
 
-            options = ({}, *FURTHER_ATTEMPTS.get(self.backend, ()))
+            options = ({},) if self._first else ()
+            options += FURTHER_ATTEMPTS.get(self.backend, ())
             try:
                 self._formulations = [
                     SparseFormulation(self.spec, self.backend, o) for o in options
