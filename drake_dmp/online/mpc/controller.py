@@ -76,8 +76,9 @@ sparse formulation with ``robust_backend`` (Clarabel: DAQP called feasible QPs t
 a large λ̃ infeasible; :mod:`~drake_dmp.online.mpc.fallbacks`). Then the fallbacks, in
 this order: (1) the previous hard-constrained plan shifted by the steps since it was made
 (at most P), if it meets this step's rows from this state, (2) the softened QP,
-lexicographic: first the least total violation ``V*`` of the rows and position limits
-(an LP), then the MPC objective with the total violation ``Σ t ≤ V*``, so keeping a row
+lexicographic: first the least violation of the rows and position limits (LPs, the
+sample rows before the swept faces: :mod:`~drake_dmp.online.mpc.violation`), then the MPC
+objective with the violation bounded by that (``Σ t ≤ V*``), so keeping a row
 is never traded against ν λ̃² (velocity limits stay hard, which is always feasible since
 λ̃ is free; the quadratic slack penalty ``soft_penalty`` only if the LP fails); the step's
 ``breaches`` say which row it breaks by how much, (3) the projector DS (8) (λ from (10),
