@@ -23,16 +23,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.optimize as so
+from campaign_steps import recorded_step
 from planar import GOAL, start_state
 
-from drake_dmp.campaign import example_config, load_config
-from drake_dmp.campaign.engine import trial_seed
 from drake_dmp.campaign.feasibility import hard_step_feasibility
-from drake_dmp.diagrams.obstacle_2d import build_mpc_diagram
 from drake_dmp.online.mpc import DmpMpc, MpcStatus
 from drake_dmp.online.mpc.condensed import CondensedFormulation
 from drake_dmp.online.mpc.fallbacks import RobustSolve, fallback
-from drake_dmp.online.mpc.scenarios import sample_scenario
 from drake_dmp.online.mpc.violation import minimal_violation
 
 DATA = np.load(Path(__file__).parent / "data" / "unavoidable_breach.npz")
@@ -40,14 +37,7 @@ RECORDED = [(2785, 52), (3136, 77)]
 
 
 def _recorded(trial, k):
-    config = load_config(example_config("obstacle_2d_10k"))
-    scenario = sample_scenario(config.params, trial_seed(config.seed, trial))
-    mpc = build_mpc_diagram(
-        scenario.primitives, horizon=scenario.horizon, obstacles=scenario.polytopes(),
-        duration=scenario.duration,
-    ).mpc  # fmt: skip
-    x, Hc, Ec, act = (DATA[f"{trial}_{k}_{n}"] for n in ("x", "Hc", "Ec", "act"))
-    return mpc, x, Hc, Ec, act
+    return recorded_step(DATA, trial, k)
 
 
 def _rows_rolled_out(mpc, x, u, G, Hc, Ec, act):

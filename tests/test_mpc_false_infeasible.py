@@ -21,14 +21,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from campaign_steps import recorded_step
 from mpc_reference import reference_step
 
-from drake_dmp.campaign import example_config, load_config
-from drake_dmp.campaign.engine import trial_seed
 from drake_dmp.campaign.feasibility import hard_step_feasibility
-from drake_dmp.diagrams.obstacle_2d import build_mpc_diagram
 from drake_dmp.online.mpc.fallbacks import RobustSolve
-from drake_dmp.online.mpc.scenarios import sample_scenario
 
 DATA = np.load(Path(__file__).parent / "data" / "false_infeasible.npz")
 # (trial, k): whether tests/mpc_reference.py's reference solves it (its DAQP polish exits -2
@@ -52,14 +49,7 @@ RESIDUAL: dict[tuple[int, int], str] = {}
 
 
 def _step(trial, k):
-    config = load_config(example_config("obstacle_2d_10k"))
-    scenario = sample_scenario(config.params, trial_seed(config.seed, trial))
-    mpc = build_mpc_diagram(
-        scenario.primitives, horizon=scenario.horizon, obstacles=scenario.polytopes(),
-        duration=scenario.duration,
-    ).mpc  # fmt: skip
-    x, Hc, Ec, act = (DATA[f"{trial}_{k}_{n}"] for n in ("x", "Hc", "Ec", "act"))
-    return mpc, x, Hc, Ec, act
+    return recorded_step(DATA, trial, k)
 
 
 def _params():
