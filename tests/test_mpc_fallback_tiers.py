@@ -18,6 +18,7 @@ segment violation.
 """
 
 import dataclasses
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -107,8 +108,12 @@ def _least_segment_violation(mpc, x, u, Hc, Ec, act, segment):
 
 
 @pytest.mark.parametrize(("trial", "k"), RECORDED, ids=[f"trial{t}-k{k}" for t, k in RECORDED])
-def test_recorded_step_keeps_the_samples_out(trial, k):
-    """The breach goes to the segment rows, by the least amount, and no sample enters."""
+def test_recorded_step_keeps_the_samples_out(trial, k, caplog):
+    """The breach goes to the segment rows, by the least amount, and no sample enters.
+
+    The plan is stage 2's (the best for (14) among those), solved by Clarabel without
+    equilibration where DAQP fails (``lexicographic.STAGE2_BACKEND``; both steps).
+    """
     mpc, x, Hc, Ec, act = _recorded(trial, k)
     spec, ref = mpc.spec, mpc.references
     R, u = ref.window(k, mpc.P)
@@ -132,11 +137,13 @@ def test_recorded_step_keeps_the_samples_out(trial, k):
     np.testing.assert_allclose(mv.total, v_ref, rtol=1e-6, atol=1e-9)
 
     cf = CondensedFormulation(spec)
+    caplog.set_level(logging.WARNING, logger="drake_dmp.online.mpc.fallbacks")
     G, _X, status, _plan, _ms, breaches = fallback(
         spec, cf, True, None, k, xs, R, u, Hc, Es, act, "test",
         robust=RobustSolve(spec, "clarabel"), condensed=cf,
     )  # fmt: skip
     assert status is MpcStatus.FALLBACK_SOFT
+    assert "constraints softened (lexicographic)" in caplog.text
     g = _rows_rolled_out(mpc, x, u, G, Hc, Ec, act)
     assert g[samples].max() <= 1e-6  # every sample on the free side of its faces
     broken = np.maximum(g[act & ~samples], 0.0).sum()

@@ -12,22 +12,30 @@ simplex and the velocity limits stay hard.
 
 It is one dense QP over every DoF in the condensed variables of
 :class:`~drake_dmp.online.mpc.condensed.CondensedFormulation` (``y_f``, λ_D eliminated)
-and the slacks, solved by DAQP; the slacks get the curvature ``SLACK_TIKHONOV`` so the
-Hessian is positive definite (they enter the objective only through ``Σ t ≤ V*``).
+and the slacks, solved by DAQP (on Clarabel when DAQP fails: :data:`STAGE2_BACKEND`; the
+caller checks the plan against both bounds either way); the slacks get the curvature
+``SLACK_TIKHONOV`` so the Hessian is positive definite (they enter the objective only
+through ``Σ t ≤ V*``).
 """
 
 from __future__ import annotations
 
 import daqp
 import numpy as np
+import scipy.sparse as sp
 
 from drake_dmp.online.mpc.daqp_kernel import normalise_rows
-from drake_dmp.online.qp import INF_BOUND
+from drake_dmp.online.qp import INF_BOUND, make_qp_solver
 
 #: Allowance on ``Σ t ≤ V*`` (distance units): the LP's accuracy, far below the 1e-6 check.
 TOTAL_TOL = 1e-8
 #: Curvature of the slacks in stage 2 (as the formulation's Tikhonov term on λ).
 SLACK_TIKHONOV = 1e-7
+#: Backend and options of stage 2 when DAQP fails: Clarabel without equilibration (on
+#: trial 2785 step 52 and trial 3136 step 77 of the 10k campaign DAQP fails; Clarabel with
+#: its defaults stops InsufficientProgress on the first, without equilibration it solves
+#: both, as in :data:`~drake_dmp.online.mpc.fallbacks.FURTHER_ATTEMPTS`).
+STAGE2_BACKEND = ("clarabel", {"equilibrate_enable": False})
 
 
 def total_bound_step(cf, xs, R, u, Hc, Ec, act, v_star: float, sample=None):
@@ -128,6 +136,25 @@ def total_bound_step(cf, xs, R, u, Hc, Ec, act, v_star: float, sample=None):
         H * s, f_lin * s, A, hi_all, lo_all, sense, primal_tol=1e-9, iter_limit=10000
     )
     if flag not in (1, 2) or not np.all(np.isfinite(x)):
-        return None
+        x = _interior_point(H * s, f_lin * s, A, lo_all, hi_all, n)
+        if x is None:
+            return None
     Y = x[: F * ny].reshape(F, ny)
     return cf._assemble(Y, d.Uy, d.xfree)
+
+
+def _interior_point(H, f, A, lo, hi, n):
+    """The stage-2 QP (DAQP's data) on :data:`STAGE2_BACKEND` when DAQP fails: x or None."""
+    name, options = STAGE2_BACKEND
+    try:
+        solver = make_qp_solver(name, **options)
+    except ImportError:  # no pydrake
+        return None
+    lo = np.where(lo <= -INF_BOUND, -np.inf, lo)
+    hi = np.where(hi >= INF_BOUND, np.inf, hi)
+    A_full = sp.vstack([sp.identity(n, format="csc"), sp.csc_matrix(A)]).tocsc()
+    solver.setup(sp.csc_matrix(np.triu(H)), f, A_full, lo, hi)
+    res = solver.solve()
+    if not res.ok or not np.all(np.isfinite(res.x)):
+        return None
+    return res.x
