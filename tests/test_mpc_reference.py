@@ -76,8 +76,15 @@ def test_reference_solves_every_step_and_agrees_with_condensed(name, start, step
 
 
 def test_without_the_normalised_retry_the_pushed_hand_step_is_not_solved():
-    """The retry is what solves the λ̃ ~ 300 step (Clarabel stalls at J ~ 1e9)."""
+    """The retry is what solves the λ̃ ~ 300 step (Clarabel stalls at J ~ 1e9).
+
+    (The robust re-solve, which now also runs after a failed sparse solve, is off here: it
+    would solve the step by its own second attempt and hide what the retry does.)
+    """
     prims, kw, starts = _case("hand")
-    ref = _mpc(prims, kw, formulation="sparse", backend="clarabel", backend_options={"retries": 0})
+    ref = _mpc(
+        prims, kw, formulation="sparse", backend="clarabel", backend_options={"retries": 0},
+        robust_backend=None,
+    )  # fmt: skip
     step = ref.step(0, starts[0])
     assert step.status is not MpcStatus.SOLVED
