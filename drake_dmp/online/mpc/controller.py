@@ -59,8 +59,8 @@ unconstrained). On the first step the faces are cast from every predicted state 
 unconstrained first plan, so obstacles close to the start are covered too. Beyond the
 paper (:mod:`~drake_dmp.online.mpc.faces`): a face that cuts the goal off is replaced by
 another separating face when one exists, and (``face_choice="release"``, the default;
-2-D) once no progress has been made for ``release_time`` (0.1 s) an obstacle between the
-state and the goal gets its silhouette line instead of a face, which draws the state
+2-D) where such a face holds the predicted state, or once no progress has been made for
+``release_time`` (0.1 s), an obstacle between the state and the goal gets its silhouette line instead of a face, which draws the state
 around it (progress, for BLOCKED, is then measured along that way); with
 ``swept=True`` (the default) each face is also imposed on the sample before its time, so
 the straight segment between two samples is clear, not only the samples (two slots per
@@ -182,10 +182,11 @@ class DmpMpc:
             :data:`~drake_dmp.online.mpc.fallbacks.FURTHER_ATTEMPTS` are made (Clarabel
             without equilibration; none for the other backends: off).
         face_choice: Which row an obstacle's ray hit gives (:mod:`~drake_dmp.online.mpc.faces`):
-            ``"release"`` (default: the goal-aware face; once the distance to the goal has
-            not decreased by ``blocked_progress`` for ``release_time``, a face that cuts
-            the goal off gives way to the obstacle's silhouette line, 2-D, kept while
-            consecutive), ``"silhouette"`` (those lines from the start), ``"goal_aware"``
+            ``"release"`` (default: the goal-aware face; a face that cuts the goal off
+            gives way to the obstacle's silhouette line, 2-D, kept while consecutive,
+            where it holds the predicted state (within ``faces.HOLD``) or once the
+            distance to the goal has not decreased by ``blocked_progress`` for
+            ``release_time``), ``"silhouette"`` (those lines from the start), ``"goal_aware"``
             (faces only) or ``"paper"`` (the hit face).
         release_time: See ``face_choice`` (s).
     """

@@ -20,9 +20,13 @@ k+1+P. Three repairs (used by :class:`~drake_dmp.online.mpc.DmpMpc`):
   off holds the state at rest where the goal projects onto it (246 of the 324 misses of
   the 10k campaign came to rest against a face); on the turned line the state is drawn
   around the obstacle instead. ``"silhouette"`` gives these lines from the first cast;
-  ``"release"`` only once the controller has made no progress for its ``release_time``
-  (0.1 s; then they continue while consecutive), so runs that a face does not hold keep
-  the goal-aware faces. While lines are imposed, progress (BLOCKED) is measured along the
+  ``"release"`` only where the face holds the state (q within :data:`HOLD` of it: the
+  plan rests on a face that cuts the goal off, so sliding on along it cannot reach the
+  goal) or once the controller has made no progress for its ``release_time`` (0.1 s);
+  then they continue while consecutive. Runs that no such face holds keep the goal-aware
+  faces. (Releasing on the stall alone came late: in 29 of 30 sampled misses of the 10k
+  campaign that were still arriving at t_end, the state slid along the face at a median
+  0.47 /s for 0.2-0.67 s, making progress, until the reference stopped at τ.) While lines are imposed, progress (BLOCKED) is measured along the
   way around (:func:`detour_distance`). In more dimensions the goal-aware face is kept.
 - **Swept segments**: the face attached to time t is imposed on q[t-1] too (with the
   obstacle where it is at t-1), so both ends of the straight segment q[t-1]→q[t] are on
@@ -114,6 +118,8 @@ PASS = 0.03
 ON_FACE = 1e-6
 #: At most this far (task units) beyond q is a turned silhouette line (one cast's push).
 PUSH = 5e-3
+#: A state within this of a face that cuts the goal off is held by it (``"release"``: its line).
+HOLD = 1e-3
 #: Rotations (rad) tried about the silhouette vertex, 0..180 degrees by 0.25 degree.
 _ROTATIONS = np.deg2rad(np.arange(721.0) / 4.0)
 
@@ -330,8 +336,8 @@ def _silhouette_row(
     """``face``, or its :func:`silhouette` line when the choice says so and it cuts the goal off."""
     if choice not in _LINES or poly.dim != 2 or poly.face_residuals(goal)[face] >= 0.0:
         return face
-    if choice == "release" and previous is None:  # lines only where they continue
-        return face
+    if choice == "release" and previous is None and poly.face_residuals(q)[face] > HOLD:
+        return face  # lines only where they continue, or where the face holds q
     if previous is not None:  # to the obstacle at t
         n = np.array(previous.normal)
         previous = (n, previous.offset + float(n @ poly.velocity) * t, previous.side)
