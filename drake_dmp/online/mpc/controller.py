@@ -60,13 +60,13 @@ unconstrained first plan, so obstacles close to the start are covered too. Beyon
 paper (:mod:`~drake_dmp.online.mpc.faces`): a face that cuts the goal off is replaced by
 another separating face when one exists, and (``face_choice="release"``, the default;
 2-D) where such a face holds the predicted state, or once no progress has been made for
-``release_time`` (0.1 s), an obstacle between the state and the goal gets its silhouette line instead of a face, which draws the state
-around it (progress, for BLOCKED, is then measured along that way); with
-``swept=True`` (the default) each face is also imposed on the sample before its time, so
-the straight segment between two samples is clear, not only the samples (two slots per
-obstacle); and after the solve the plan's segments are re-checked against every
-obstacle, faces are attached where a segment enters one, and the step is solved again
-(at most twice).
+``release_time`` (0.1 s), an obstacle between the state and the goal gets its silhouette
+line instead of a face, which draws the state around it (progress, for BLOCKED, is then
+measured along that way); with ``swept=True`` (the default) each face is also imposed on
+the sample before its time, so the straight segment between two samples is clear, not
+only the samples (two slots per obstacle); and after the solve the plan's segments are
+re-checked against every obstacle, faces are attached where a segment enters one, and
+the step is solved again (at most twice).
 
 Faults (never NaN, never an exception inside :meth:`DmpMpc.step`): a QP counts as solved
 only if its plan meets every imposed row, limit and ``1ᵀλ = 1, λ ≥ 0`` within 1e-6

@@ -26,8 +26,9 @@ k+1+P. Three repairs (used by :class:`~drake_dmp.online.mpc.DmpMpc`):
   then they continue while consecutive. Runs that no such face holds keep the goal-aware
   faces. (Releasing on the stall alone came late: in 29 of 30 sampled misses of the 10k
   campaign that were still arriving at t_end, the state slid along the face at a median
-  0.47 /s for 0.2-0.67 s, making progress, until the reference stopped at τ.) While lines are imposed, progress (BLOCKED) is measured along the
-  way around (:func:`detour_distance`). In more dimensions the goal-aware face is kept.
+  0.47 /s for 0.2-0.67 s, making progress, until the reference stopped at τ.) While lines
+  are imposed, progress (BLOCKED) is measured along the way around (:func:`detour_distance`).
+  In more dimensions the goal-aware face is kept.
 - **Swept segments**: the face attached to time t is imposed on q[t-1] too (with the
   obstacle where it is at t-1), so both ends of the straight segment q[t-1]→q[t] are on
   the free side of one face line, and so is the whole segment (in the obstacle's frame,
