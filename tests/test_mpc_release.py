@@ -10,6 +10,7 @@ import pytest
 
 from drake_dmp.campaign import example_config, load_config
 from drake_dmp.campaign.engine import run_trial
+from drake_dmp.online.mpc.checks import is_blocked
 from drake_dmp.online.mpc.faces import HOLD, Support, choose_face
 
 BOX = ((0.0, 0.0), (1.0, 1.0))  # faces +x, +y, -x, -y
@@ -43,6 +44,20 @@ def test_a_face_that_holds_the_state_gives_its_line_at_once():
     assert choose_face(box, np.array([-0.5 * HOLD, 0.4]), qdot, GOAL, choice="goal_aware") == 2
 
 
+def test_a_face_that_sliding_passes_or_that_moves_does_not_hold():
+    """The goal (2, 1.5) projects onto the left face's line at (0, 1.5), past the top-left
+    vertex: sliding up the face takes the state round, so the face is kept. A moving box's
+    face is kept too (measured on the 600 other trials: lines around moving obstacles lost
+    2 runs that the faces had brought to the goal, 4090 and 8575)."""
+    from drake_dmp.online.obstacles import Polytope
+
+    q, qdot = np.array([-0.5 * HOLD, 0.4]), np.array([1.0, 0.0])
+    assert choose_face(_box(), q, qdot, np.array([2.0, 1.5]), choice="release") == 2
+    moving = Polytope.box(*BOX, velocity=np.array([0.0, 0.1]))
+    assert choose_face(moving, q, qdot, GOAL, choice="release") == 2
+    assert isinstance(choose_face(moving, q, qdot, GOAL, choice="silhouette"), Support)
+
+
 @pytest.mark.parametrize("trial", [11, 514])
 def test_held_detours_finish_in_time(campaign, trial):
     """Trials still arriving at t_end with the stall release: 11 was 0.338 from the goal,
@@ -55,3 +70,24 @@ def test_held_detours_finish_in_time(campaign, trial):
     assert row["n_penetrating_samples"] == 0
     assert row["n_clipping_segments"] == 0
     assert row["fallback_steps"] == 0
+
+
+def _binding_row(P=3):
+    """One row ``-q_x ≤ 0`` on every predicted state, binding at the plan X (q_x = 0)."""
+    Hc = np.zeros((P, 1, 2))
+    Hc[:, 0, 0] = -1.0
+    return Hc, np.zeros((P, 1)), np.ones((P, 1), dtype=bool), np.zeros((2, P, 2))
+
+
+def test_closing_in_on_the_goal_is_not_blocked():
+    """A detour whose measured length stalls while the plain distance keeps falling (trial
+    1962 with the hold release: BLOCKED for 12 steps at 0.6 /s, then reached the goal)."""
+    xs = np.array([[0.5, 0.0], [0.0, 0.0]])
+    key = ((0, 1),)
+    # detour progress last at step 10, a new best plain distance at step 38
+    progress = (0.9, 10, ((key, 0.9),), (0.5, 38))
+    assert not is_blocked(progress, 40, xs, *_binding_row(), n_steps=30, eps=1e-3)
+    stalled = (0.9, 10, ((key, 0.9),), (0.5, 5))  # neither since step 10
+    assert is_blocked(stalled, 40, xs, *_binding_row(), n_steps=30, eps=1e-3)
+    Hc, Ec, act, X = _binding_row()
+    assert not is_blocked(stalled, 40, xs, Hc, Ec - 1.0, act, X, n_steps=30, eps=1e-3)  # slack

@@ -157,8 +157,14 @@ def goal_progress(progress, k: int, xs: np.ndarray, eps: float, way=None):
 
 
 def is_blocked(progress, k, xs, Hc, Ec, act, X, n_steps: int, eps: float) -> bool:
-    """No progress (by ``eps``) for ``n_steps`` while a row binds (1e-4), away from the goal."""
-    if k - progress[1] < n_steps or not act.any():
+    """No progress (by ``eps``) for ``n_steps`` while a row binds (1e-4), away from the goal.
+
+    Progress is along the detour (:func:`goal_progress`) or a new best plain distance to
+    the goal: a state that gets closer to the goal is not blocked whatever way it takes
+    (a detour whose measured length stalls while the state closes in on the goal reported
+    BLOCKED on the way in runs that reached the goal).
+    """
+    if k - max(progress[1], progress[3][1]) < n_steps or not act.any():
         return False
     if np.linalg.norm(xs[:, 0]) <= 10 * eps:
         return False

@@ -293,6 +293,22 @@ def _goal_aware(poly: Polytope, q: np.ndarray, goal: np.ndarray, face: int) -> i
     return int(np.argmax(np.where(ok, rq, -np.inf)))
 
 
+def _holds(poly: Polytope, q: np.ndarray, goal: np.ndarray, face: int) -> bool:
+    """Whether q rests on ``face`` (within :data:`HOLD`) where sliding cannot pass it.
+
+    The face's pull toward the goal ends where the goal projects onto its line; when that
+    point lies on the face itself (every other face's residual ≤ 0 there), the state comes
+    to rest against the face; when it lies past a vertex, sliding takes the state round.
+    A moving obstacle's face never holds (it may hold the state only while it passes).
+    """
+    if np.any(poly.velocity != 0.0) or poly.face_residuals(q)[face] > HOLD:
+        return False
+    n = poly.normals[face]
+    foot = goal - (float(n @ goal) - poly.offsets[face]) * n
+    others = np.delete(poly.face_residuals(foot), face)
+    return bool(np.all(others <= 0.0))
+
+
 def segments_to_guard(poly: Polytope, Q: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     """Which straight segments Q[i]→Q[i+1] (obstacle frame, Q (n, F)) enter the obstacle.
 
@@ -337,7 +353,7 @@ def _silhouette_row(
     """``face``, or its :func:`silhouette` line when the choice says so and it cuts the goal off."""
     if choice not in _LINES or poly.dim != 2 or poly.face_residuals(goal)[face] >= 0.0:
         return face
-    if choice == "release" and previous is None and poly.face_residuals(q)[face] > HOLD:
+    if choice == "release" and previous is None and not _holds(poly, q, goal, face):
         return face  # lines only where they continue, or where the face holds q
     if previous is not None:  # to the obstacle at t
         n = np.array(previous.normal)
