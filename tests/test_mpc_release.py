@@ -11,7 +11,7 @@ import pytest
 from drake_dmp.campaign import example_config, load_config
 from drake_dmp.campaign.engine import run_trial
 from drake_dmp.online.mpc.checks import is_blocked
-from drake_dmp.online.mpc.faces import HOLD, Support, choose_face
+from drake_dmp.online.mpc.faces import HOLD, LEAD, Support, choose_face, silhouette
 
 BOX = ((0.0, 0.0), (1.0, 1.0))  # faces +x, +y, -x, -y
 GOAL = np.array([2.0, 0.5])  # behind the box seen from the left: no face has q and goal free
@@ -91,3 +91,29 @@ def test_closing_in_on_the_goal_is_not_blocked():
     assert is_blocked(stalled, 40, xs, *_binding_row(), n_steps=30, eps=1e-3)
     Hc, Ec, act, X = _binding_row()
     assert not is_blocked(stalled, 40, xs, Hc, Ec - 1.0, act, X, n_steps=30, eps=1e-3)  # slack
+
+
+def test_turned_line_puts_the_goal_lead_past_the_vertex(monkeypatch):
+    """With room to turn (a previous push of 1), the line through the top-left vertex is
+    turned until the goal's foot on it is LEAD past the vertex (not just past it), and it
+    stays a supporting line."""
+    import drake_dmp.online.mpc.faces as faces
+
+    box = _box()
+    q, goal = np.array([-1e-9, 0.6]), GOAL
+    V = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+
+    def foot(line):
+        n, b, _, a = line
+        d = np.array([n[1], -n[0]])
+        d = d if d @ (a - q) > 0 else -d
+        return float(d @ (goal - a)), V @ n - b
+
+    first = silhouette(box, q, goal)
+    roomy = (first[0], float(first[0] @ q) + 1.0, first[2])
+    lead, residuals = foot(silhouette(box, q, goal, roomy))
+    assert LEAD <= lead <= LEAD + 0.01  # the least 0.25-degree step that reaches LEAD
+    assert np.all(residuals <= 1e-12)
+    monkeypatch.setattr(faces, "LEAD", 0.0)
+    just, _ = foot(silhouette(box, q, goal, roomy))
+    assert 0.0 < just < 0.01
