@@ -10,7 +10,7 @@ import pytest
 
 from drake_dmp.campaign import example_config, load_config
 from drake_dmp.campaign.engine import run_trial
-from drake_dmp.online.mpc.checks import is_blocked
+from drake_dmp.online.mpc.checks import goal_progress, is_blocked
 from drake_dmp.online.mpc.faces import HOLD, LEAD, Support, choose_face, silhouette
 
 BOX = ((0.0, 0.0), (1.0, 1.0))  # faces +x, +y, -x, -y
@@ -44,18 +44,22 @@ def test_a_face_that_holds_the_state_gives_its_line_at_once():
     assert choose_face(box, np.array([-0.5 * HOLD, 0.4]), qdot, GOAL, choice="goal_aware") == 2
 
 
-def test_a_face_that_sliding_passes_or_that_moves_does_not_hold():
+def test_a_face_that_sliding_passes_or_that_pushes_does_not_hold():
     """The goal (2, 1.5) projects onto the left face's line at (0, 1.5), past the top-left
-    vertex: sliding up the face takes the state round, so the face is kept. A moving box's
-    face is kept too (measured on the 600 other trials: lines around moving obstacles lost
-    2 runs that the faces had brought to the goal, 4090 and 8575)."""
+    vertex: sliding up the face takes the state round, so the face is kept. A face that
+    moves toward the state (pushes it) is kept too (measured on the 600 other trials:
+    lines at pushing faces lost 2 runs that the faces had brought to the goal, 4090 and
+    8575); one that moves along itself or away holds."""
     from drake_dmp.online.obstacles import Polytope
 
     q, qdot = np.array([-0.5 * HOLD, 0.4]), np.array([1.0, 0.0])
     assert choose_face(_box(), q, qdot, np.array([2.0, 1.5]), choice="release") == 2
-    moving = Polytope.box(*BOX, velocity=np.array([0.0, 0.1]))
-    assert choose_face(moving, q, qdot, GOAL, choice="release") == 2
-    assert isinstance(choose_face(moving, q, qdot, GOAL, choice="silhouette"), Support)
+    pushing = Polytope.box(*BOX, velocity=np.array([-0.1, 0.0]))
+    assert choose_face(pushing, q, qdot, GOAL, choice="release") == 2
+    assert isinstance(choose_face(pushing, q, qdot, GOAL, choice="silhouette"), Support)
+    for v in ([0.0, 0.1], [0.1, 0.0]):
+        moving = Polytope.box(*BOX, velocity=np.array(v))
+        assert isinstance(choose_face(moving, q, qdot, GOAL, choice="release"), Support)
 
 
 @pytest.mark.parametrize("trial", [11, 514])
@@ -85,9 +89,9 @@ def test_closing_in_on_the_goal_is_not_blocked():
     xs = np.array([[0.5, 0.0], [0.0, 0.0]])
     key = ((0, 1),)
     # detour progress last at step 10, a new best plain distance at step 38
-    progress = (0.9, 10, ((key, 0.9),), (0.5, 38))
+    progress = (0.9, 10, ((key, 0.9),), (0.5, 38), (0.5, 0.0))
     assert not is_blocked(progress, 40, xs, *_binding_row(), n_steps=30, eps=1e-3)
-    stalled = (0.9, 10, ((key, 0.9),), (0.5, 5))  # neither since step 10
+    stalled = (0.9, 10, ((key, 0.9),), (0.5, 5), (0.5, 0.0))  # neither since step 10
     assert is_blocked(stalled, 40, xs, *_binding_row(), n_steps=30, eps=1e-3)
     Hc, Ec, act, X = _binding_row()
     assert not is_blocked(stalled, 40, xs, Hc, Ec - 1.0, act, X, n_steps=30, eps=1e-3)  # slack
@@ -117,3 +121,18 @@ def test_turned_line_puts_the_goal_lead_past_the_vertex(monkeypatch):
     monkeypatch.setattr(faces, "LEAD", 0.0)
     just, _ = foot(silhouette(box, q, goal, roomy))
     assert 0.0 < just < 0.01
+
+
+def test_a_shorter_way_without_motion_is_not_progress():
+    """Along one way its length falls by no more than the state moves: a detour length
+    that falls by 5 mm while q moves 0.1 mm (the way changed) is not progress; the same
+    fall with q moving 5 mm is (trial 3761 rested 0.15 from the goal, not BLOCKED, while
+    its measured detour kept shortening)."""
+    key = ((0, 1),)
+    xs = np.array([[0.3, 0.0], [0.4, 0.0]])
+    start = goal_progress(None, 0, xs, 1e-3, (1.0, key))
+    crept = goal_progress(start, 5, xs + np.array([[1e-4, 0.0], [0.0, 0.0]]), 1e-3, (0.995, key))
+    assert crept[1] == 0
+    moved = goal_progress(start, 5, xs + np.array([[-3e-3, 0.0], [-4e-3, 0.0]]), 1e-3, (0.995, key))
+    assert moved[1] == 5
+    assert moved[4] == pytest.approx((0.297, 0.396))

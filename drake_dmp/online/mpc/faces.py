@@ -113,12 +113,16 @@ def polygon_vertices(poly: Polytope, tol: float = 1e-9) -> np.ndarray:
     return V[inside]
 
 
+#: A face whose obstacle moves toward its free side faster than this (per s) never holds.
+RECEDE = 0.0
 #: How far past the silhouette vertex a way must be clear of the other obstacles.
 PASS = 0.03
 #: A state this deep inside is still on the face (the rows are met within 1e-6).
 ON_FACE = 1e-6
 #: At most this far (task units) beyond q is a turned silhouette line (one cast's push).
 PUSH = 5e-3
+#: A face whose obstacle moves toward its free side faster than this (per s) never holds.
+RECEDE = 0.0
 #: How far past the silhouette vertex a turned line puts the goal's foot (task units).
 LEAD = 0.1
 #: A state within this of a face that cuts the goal off is held by it (``"release"``: its line).
@@ -304,9 +308,10 @@ def _holds(poly: Polytope, q: np.ndarray, goal: np.ndarray, face: int) -> bool:
     The face's pull toward the goal ends where the goal projects onto its line; when that
     point lies on the face itself (every other face's residual ≤ 0 there), the state comes
     to rest against the face; when it lies past a vertex, sliding takes the state round.
-    A moving obstacle's face never holds (it may hold the state only while it passes).
+    A face that moves toward its free side (the obstacle pushes the state) never holds:
+    it holds the state only while it passes, and lines around it lost runs.
     """
-    if np.any(poly.velocity != 0.0) or poly.face_residuals(q)[face] > HOLD:
+    if poly.normals[face] @ poly.velocity > RECEDE or poly.face_residuals(q)[face] > HOLD:
         return False
     n = poly.normals[face]
     foot = goal - (float(n @ goal) - poly.offsets[face]) * n
