@@ -217,7 +217,7 @@ def test_progress_is_measured_along_the_detour():
     assert key == ((0, 1),)
     assert detour_distance([box], faces, 6, 0.01, np.array([-0.5, 0.6]), goal) == (2.5, ())
     first = goal_progress(None, 3, np.array([[1.0, 0.0], [0.0, 0.0]]), 1e-3)
-    assert first == (1.0, 3, (((), 1.0),), (1.0, 3), (1.0, 0.0))
+    assert first == (1.0, 3, (((), 1.0),), (1.0, 3))
     closer = goal_progress(first, 9, np.array([[0.5, 0.0], [0.0, 0.0]]), 1e-3)
     assert (closer[1], closer[3]) == (9, (0.5, 9))
     stalled = goal_progress(first, 9, np.array([[0.9995, 0.0], [0, 0]]), 1e-3)

@@ -131,33 +131,29 @@ def clip_weights(G: np.ndarray, D: int) -> np.ndarray:
 
 
 def goal_progress(progress, k: int, xs: np.ndarray, eps: float, way=None):
-    """Progress toward the goal so far: ``(distance, last step, bests, plain, where)``.
+    """Progress toward the goal so far: ``(distance, last step of progress, bests, plain)``.
 
     ``plain`` is ``(best |q - goal|, its step)`` (shifted xs). The measured distance is
     ``|q - goal|``, or ``way = (length, key)`` when given (the way around the obstacles
     being detoured, :func:`~drake_dmp.online.mpc.faces.detour_distance`); ``bests`` keeps
     the best distance per key (``()``: no detour), and a step makes progress when its
-    key's best falls by more than ``eps`` and q has moved by ``eps`` since the last
-    progress (``where``, that q; along one way the length falls by no more than q moves,
-    so a fall without the motion is the way changing, e.g. another vertex: a resting
-    state kept from BLOCKED by it crept 1 mm in 0.14 s), or its key is new (a detour
-    starts: at most one new start per obstacle and side, so a detour that flickers on
-    and off cannot keep a resting state from being BLOCKED).
+    key's best falls by more than ``eps`` or its key is new (a detour starts: at most
+    one new start per obstacle and side, so a detour that flickers on and off cannot
+    keep a resting state from being BLOCKED).
     """
     q = xs[:, 0].copy()
     plain = math.sqrt(q.dot(q))  # np.linalg.norm's arithmetic, without its overhead
     d, key = (plain, ()) if way is None else way
     if progress is None:
-        return (d, k, ((key, d),), (plain, k), tuple(q))
-    _, last, bests, best_plain, where = progress
+        return (d, k, ((key, d),), (plain, k))
+    _, last, bests, best_plain = progress
     if plain < best_plain[0] - eps:
         best_plain = (plain, k)
     known = dict(bests)
-    step = q - np.asarray(where)
-    if key not in known or (d < known[key] - eps and math.sqrt(step.dot(step)) >= eps):
+    if key not in known or d < known[key] - eps:
         known[key] = d
-        return (d, k, tuple(known.items()), best_plain, tuple(q))
-    return (d, last, bests, best_plain, where)
+        return (d, k, tuple(known.items()), best_plain)
+    return (d, last, bests, best_plain)
 
 
 def is_blocked(progress, k, xs, Hc, Ec, act, X, n_steps: int, eps: float) -> bool:

@@ -138,8 +138,8 @@ class MpcMemory:
             working set is state too.
         progress: What :func:`~drake_dmp.online.mpc.checks.goal_progress` keeps: the
             last step that made progress toward the goal (BLOCKED; along the way around
-            the obstacles being detoured) and where the state was then, and the best
-            plain distance (the release of ``face_choice="release"``).
+            the obstacles being detoured) and the best plain distance (the release of
+            ``face_choice="release"``).
     """
 
     plan: tuple[int, np.ndarray, np.ndarray, bool] | None = None
