@@ -10,7 +10,7 @@ import pytest
 
 from drake_dmp.campaign import example_config, load_config
 from drake_dmp.campaign.engine import run_trial
-from drake_dmp.online.mpc.checks import goal_progress, is_blocked
+from drake_dmp.online.mpc.checks import is_blocked
 from drake_dmp.online.mpc.faces import HOLD, LEAD, Support, choose_face, silhouette
 
 BOX = ((0.0, 0.0), (1.0, 1.0))  # faces +x, +y, -x, -y
@@ -89,9 +89,9 @@ def test_closing_in_on_the_goal_is_not_blocked():
     xs = np.array([[0.5, 0.0], [0.0, 0.0]])
     key = ((0, 1),)
     # detour progress last at step 10, a new best plain distance at step 38
-    progress = (0.9, 10, ((key, 0.9),), (0.5, 38), (0.5, 0.0))
+    progress = (0.9, 10, ((key, 0.9),), (0.5, 38))
     assert not is_blocked(progress, 40, xs, *_binding_row(), n_steps=30, eps=1e-3)
-    stalled = (0.9, 10, ((key, 0.9),), (0.5, 5), (0.5, 0.0))  # neither since step 10
+    stalled = (0.9, 10, ((key, 0.9),), (0.5, 5))  # neither since step 10
     assert is_blocked(stalled, 40, xs, *_binding_row(), n_steps=30, eps=1e-3)
     Hc, Ec, act, X = _binding_row()
     assert not is_blocked(stalled, 40, xs, Hc, Ec - 1.0, act, X, n_steps=30, eps=1e-3)  # slack
@@ -121,18 +121,3 @@ def test_turned_line_puts_the_goal_lead_past_the_vertex(monkeypatch):
     monkeypatch.setattr(faces, "LEAD", 0.0)
     just, _ = foot(silhouette(box, q, goal, roomy))
     assert 0.0 < just < 0.01
-
-
-def test_a_shorter_way_without_motion_is_not_progress():
-    """Along one way its length falls by no more than the state moves: a detour length
-    that falls by 5 mm while q moves 0.1 mm (the way changed) is not progress; the same
-    fall with q moving 5 mm is (trial 3761 rested 0.15 from the goal, not BLOCKED, while
-    its measured detour kept shortening)."""
-    key = ((0, 1),)
-    xs = np.array([[0.3, 0.0], [0.4, 0.0]])
-    start = goal_progress(None, 0, xs, 1e-3, (1.0, key))
-    crept = goal_progress(start, 5, xs + np.array([[1e-4, 0.0], [0.0, 0.0]]), 1e-3, (0.995, key))
-    assert crept[1] == 0
-    moved = goal_progress(start, 5, xs + np.array([[-3e-3, 0.0], [-4e-3, 0.0]]), 1e-3, (0.995, key))
-    assert moved[1] == 5
-    assert moved[4] == pytest.approx((0.297, 0.396))
