@@ -20,10 +20,15 @@ k+1+P. Three repairs (used by :class:`~drake_dmp.online.mpc.DmpMpc`):
   off holds the state at rest where the goal projects onto it (246 of the 324 misses of
   the 10k campaign came to rest against a face); on the turned line the state is drawn
   around the obstacle instead. ``"silhouette"`` gives these lines from the first cast;
-  ``"release"`` only once the controller has made no progress for its ``release_time``
-  (0.1 s; then they continue while consecutive), so runs that a face does not hold keep
-  the goal-aware faces. While lines are imposed, progress (BLOCKED) is measured along the
-  way around (:func:`detour_distance`). In more dimensions the goal-aware face is kept.
+  ``"release"`` only where the face holds the state (q within :data:`HOLD` of it: the
+  plan rests on a face that cuts the goal off, so sliding on along it cannot reach the
+  goal) or once the controller has made no progress for its ``release_time`` (0.1 s);
+  then they continue while consecutive. Runs that no such face holds keep the goal-aware
+  faces. (Releasing on the stall alone came late: in 29 of 30 sampled misses of the 10k
+  campaign that were still arriving at t_end, the state slid along the face at a median
+  0.47 /s for 0.2-0.67 s, making progress, until the reference stopped at τ.) While lines
+  are imposed, progress (BLOCKED) is measured along the way around (:func:`detour_distance`).
+  In more dimensions the goal-aware face is kept.
 - **Swept segments**: the face attached to time t is imposed on q[t-1] too (with the
   obstacle where it is at t-1), so both ends of the straight segment q[t-1]→q[t] are on
   the free side of one face line, and so is the whole segment (in the obstacle's frame,
@@ -108,12 +113,20 @@ def polygon_vertices(poly: Polytope, tol: float = 1e-9) -> np.ndarray:
     return V[inside]
 
 
+#: A face whose obstacle moves toward its free side faster than this (per s) never holds.
+RECEDE = 0.0
 #: How far past the silhouette vertex a way must be clear of the other obstacles.
 PASS = 0.03
 #: A state this deep inside is still on the face (the rows are met within 1e-6).
 ON_FACE = 1e-6
 #: At most this far (task units) beyond q is a turned silhouette line (one cast's push).
 PUSH = 5e-3
+#: A face whose obstacle moves toward its free side faster than this (per s) never holds.
+RECEDE = 0.0
+#: How far past the silhouette vertex a turned line puts the goal's foot (task units).
+LEAD = 0.1
+#: A state within this of a face that cuts the goal off is held by it (``"release"``: its line).
+HOLD = 1e-3
 #: Rotations (rad) tried about the silhouette vertex, 0..180 degrees by 0.25 degree.
 _ROTATIONS = np.deg2rad(np.arange(721.0) / 4.0)
 
@@ -138,9 +151,12 @@ def silhouette(
     (overlapping obstacles close it); with both shut, None (the face is kept). The line is the
     tangent from q through a, turned about a towards the obstacle (it stays a supporting
     line) by the least angle (steps of 0.25 degree) that puts the goal's projection onto
-    it past a, but no further beyond q than :data:`PUSH` more than ``previous`` is (so
-    the push grows by PUSH per time while the goal needs it). The goal then projects past a,
-    so a state drawn to the goal is drawn around the obstacle; a turned line has q on
+    it :data:`LEAD` past a, but no further beyond q than :data:`PUSH` more than
+    ``previous`` is (so the push grows by PUSH per time while the goal needs it). The goal
+    then projects past a, so a state drawn to the goal is drawn around the obstacle, and
+    by LEAD past it, so the pull along the line does not fade at the vertex (with the
+    foot just past a, 0 of 121 remaining misses of the campaign replays reached the goal;
+    62 with LEAD); a turned line has q on
     its obstacle side, and the hard row moves the state out to it (the auxiliary input
     pays; a larger push needed λ̃ that the QP reported infeasible, and the softened
     fallback then cut the vertex).
@@ -188,7 +204,7 @@ def silhouette(
     allowed = np.all((V - a) @ normals.T <= 1e-9, axis=0)  # supporting
     allowed &= reach * np.sin(_ROTATIONS) <= push if turn else _ROTATIONS == 0.0
     allowed[0] = True
-    past = allowed & (dirs @ (goal - a) > 0.0)
+    past = allowed & (dirs @ (goal - a) > LEAD)
     i = int(np.argmax(past)) if past.any() else int(np.flatnonzero(allowed).max())
     normal = normals[i]
     return normal, float(normal @ a), sd, a
@@ -286,6 +302,23 @@ def _goal_aware(poly: Polytope, q: np.ndarray, goal: np.ndarray, face: int) -> i
     return int(np.argmax(np.where(ok, rq, -np.inf)))
 
 
+def _holds(poly: Polytope, q: np.ndarray, goal: np.ndarray, face: int) -> bool:
+    """Whether q rests on ``face`` (within :data:`HOLD`) where sliding cannot pass it.
+
+    The face's pull toward the goal ends where the goal projects onto its line; when that
+    point lies on the face itself (every other face's residual ≤ 0 there), the state comes
+    to rest against the face; when it lies past a vertex, sliding takes the state round.
+    A face that moves toward its free side (the obstacle pushes the state) never holds:
+    it holds the state only while it passes, and lines around it lost runs.
+    """
+    if poly.normals[face] @ poly.velocity > RECEDE or poly.face_residuals(q)[face] > HOLD:
+        return False
+    n = poly.normals[face]
+    foot = goal - (float(n @ goal) - poly.offsets[face]) * n
+    others = np.delete(poly.face_residuals(foot), face)
+    return bool(np.all(others <= 0.0))
+
+
 def segments_to_guard(poly: Polytope, Q: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     """Which straight segments Q[i]→Q[i+1] (obstacle frame, Q (n, F)) enter the obstacle.
 
@@ -330,8 +363,8 @@ def _silhouette_row(
     """``face``, or its :func:`silhouette` line when the choice says so and it cuts the goal off."""
     if choice not in _LINES or poly.dim != 2 or poly.face_residuals(goal)[face] >= 0.0:
         return face
-    if choice == "release" and previous is None:  # lines only where they continue
-        return face
+    if choice == "release" and previous is None and not _holds(poly, q, goal, face):
+        return face  # lines only where they continue, or where the face holds q
     if previous is not None:  # to the obstacle at t
         n = np.array(previous.normal)
         previous = (n, previous.offset + float(n @ poly.velocity) * t, previous.side)
