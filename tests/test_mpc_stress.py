@@ -240,6 +240,34 @@ def test_free_runs_are_not_blocked():
     assert set(roll.statuses) == {MpcStatus.SOLVED}
 
 
+def test_held_at_a_position_limit_short_of_the_goal_is_blocked():
+    """A goal outside the position limits: the state comes to rest at the limit. Before,
+    every step said SOLVED (only rows counted as binding, not limits)."""
+    prims = family_primitives(0)
+    goal = prims.goal
+    x0 = prims.initial_states[:, 0].copy()
+    x0[:, 0] += goal
+    lo = np.minimum(x0[:, 0], goal) - 1.0
+    hi = np.maximum(x0[:, 0], goal) + 1.0
+    d = int(np.argmax(np.abs(x0[:, 0] - goal)))  # the DoF that moves most
+    cut = goal[d] + 0.3 * (x0[d, 0] - goal[d])  # its limit cuts the goal off
+    if x0[d, 0] > goal[d]:
+        lo[d] = cut
+    else:
+        hi[d] = cut
+    mpc = DmpMpc(prims, dt=0.01, horizon=5, position_limits=np.c_[lo, hi])
+    roll = mpc.run(x0, 200)
+    q = roll.trajectory.positions
+    assert np.all(q >= lo - 1e-6)
+    assert np.all(q <= hi + 1e-6)
+    assert abs(q[-1, d] - cut) < 0.1 * abs(x0[d, 0] - goal[d])  # held near the limit
+    assert roll.statuses[-1] is MpcStatus.BLOCKED
+    assert MpcStatus.SOLVED in roll.statuses[:50]  # not before the state is held
+    # limits that do not cut the goal off: never BLOCKED
+    wide = DmpMpc(prims, dt=0.01, horizon=5, position_limits=np.c_[lo - 5.0, hi + 5.0])
+    assert MpcStatus.BLOCKED not in wide.run(x0, 200).statuses
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [

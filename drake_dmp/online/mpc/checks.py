@@ -156,17 +156,27 @@ def goal_progress(progress, k: int, xs: np.ndarray, eps: float, way=None):
     return (d, last, bests, best_plain)
 
 
-def is_blocked(progress, k, xs, Hc, Ec, act, X, n_steps: int, eps: float) -> bool:
-    """No progress (by ``eps``) for ``n_steps`` while a row binds (1e-4), away from the goal.
+def is_blocked(progress, k, xs, Hc, Ec, act, X, n_steps: int, eps: float, limits=None) -> bool:
+    """No progress (by ``eps``) for ``n_steps`` while a row or a position limit binds (1e-4).
+
+    Never at the goal (within ``10 eps``). ``limits`` are the position limits shifted by
+    the goal, (F, 2), or None: a state held at a limit that keeps it from the goal (a goal
+    outside the limits, or a limit in the way) is blocked as much as one held by a face.
 
     Progress is along the detour (:func:`goal_progress`) or a new best plain distance to
     the goal: a state that gets closer to the goal is not blocked whatever way it takes
     (a detour whose measured length stalls while the state closes in on the goal reported
     BLOCKED on the way in runs that reached the goal).
     """
-    if k - max(progress[1], progress[3][1]) < n_steps or not act.any():
+    if k - max(progress[1], progress[3][1]) < n_steps:
         return False
     if np.linalg.norm(xs[:, 0]) <= 10 * eps:
+        return False
+    if limits is not None:
+        q = X[..., 0]  # (F, P) shifted predicted positions
+        if np.any((q <= limits[:, :1] + 1e-4) | (q >= limits[:, 1:] - 1e-4)):
+            return True
+    if not act.any():
         return False
     norm = np.linalg.norm(Hc, axis=-1)
     g = (np.einsum("pcf,fp->pc", Hc, X[..., 0]) + Ec) / np.where(norm > 0, norm, 1.0)

@@ -83,7 +83,8 @@ is never traded against ν λ̃² (velocity limits stay hard, which is always fe
 λ̃ is free; the quadratic slack penalty ``soft_penalty`` only if the LP fails); the step's
 ``breaches`` say which row it breaks by how much, (3) the projector DS (8) (λ from (10),
 λ̃ = 0). :class:`MpcStatus` reports which, and
-BLOCKED a solved step that makes no progress toward the goal while a row binds.
+BLOCKED a solved step that makes no progress toward the goal while a row or a position
+limit binds.
 Everything a step leaves for the next that can change its result is an
 :class:`MpcMemory`.
 
@@ -171,8 +172,8 @@ class DmpMpc:
             swept faces keep the segments clear with no margin).
         blocked_time: A SOLVED step is reported BLOCKED when the distance to the goal has
             not decreased by ``blocked_progress`` for this long (s) while an imposed row
-            is binding (within 1e-4) and the state is not within ``10 blocked_progress``
-            of the goal.
+            or a position limit is binding (within 1e-4) and the state is not within
+            ``10 blocked_progress`` of the goal.
         blocked_progress: See ``blocked_time`` (task units).
         robust_backend: The backend of the sparse formulation that re-solves a hard QP
             the formulation did not solve, before any fallback
@@ -249,6 +250,9 @@ class DmpMpc:
         if self.goal.shape != (F,) or not np.all(np.isfinite(self.goal)):
             raise ValueError(f"goal must be a finite array of shape ({F},); got {self.goal.shape}")
         self.position_limits = as_limits(position_limits, F, "position_limits", symmetric=False)
+        self._shifted_limits = (
+            None if self.position_limits is None else self.position_limits - self.goal[:, None]
+        )
         self.velocity_limits = as_limits(velocity_limits, F, "velocity_limits", symmetric=True)
         self.obstacles = checked_obstacles(obstacles, F)
         self.constraints = tuple(constraints)
@@ -440,8 +444,9 @@ class DmpMpc:
                     del fo[t]
         Hn, En, actn = self._slots.reported(Hc, Ec, act)
         if status is MpcStatus.SOLVED and is_blocked(
-            progress, k, xs, Hc, Ec, act, X, self.blocked_steps, self.blocked_progress
-        ):
+            progress, k, xs, Hc, Ec, act, X, self.blocked_steps, self.blocked_progress,
+            self._shifted_limits,
+        ):  # fmt: skip
             status = MpcStatus.BLOCKED
         new_memory = MpcMemory(
             plan=plan, faces=tuple(faces), first=False, working_sets=ws, progress=progress

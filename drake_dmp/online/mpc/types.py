@@ -112,7 +112,7 @@ class MpcStatus(enum.Enum):
     FALLBACK_SHIFTED = "fallback_shifted"  # previous plan, shifted
     FALLBACK_SOFT = "fallback_soft"  # constraints softened with penalised slacks
     FALLBACK_PROJECTOR = "fallback_projector"  # the projector DS (8)
-    BLOCKED = "blocked"  # solved, but no progress toward the goal while a row binds
+    BLOCKED = "blocked"  # solved, but no progress toward the goal while a row/limit binds
 
 
 @dataclass(frozen=True)
