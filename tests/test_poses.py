@@ -191,7 +191,7 @@ def test_demonstration_errors():
 
 
 def test_generalize_pose_argument_errors(learned):
-    with pytest.raises(ValueError, match=r"goal_orientation\[\] is \[0.0, 0.0, 0.0, 0.0\]"):
+    with pytest.raises(ValueError, match=r"goal_orientation is \[0.0, 0.0, 0.0, 0.0\]"):
         generalize_pose(learned, GOAL_P, GOAL_Q, goal_orientation=np.zeros(4))
     with pytest.raises(ValueError, match=r"position must be a finite array of shape \(3,\)"):
         generalize_pose(learned, [0.0, 0.0], GOAL_Q)

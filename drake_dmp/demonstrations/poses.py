@@ -36,12 +36,14 @@ from drake_dmp.demonstrations.recordings import (
     ProcessedDemonstrations,
 )
 from drake_dmp.model.orientation import (
+    check_quaternion,
     check_quaternions,
     exp_map,
     from_tangent,
     make_continuous,
     multiply,
     to_tangent,
+    unwrap_tangent,
 )
 
 #: Names of the six DoF of a pose in tangent form.
@@ -91,8 +93,14 @@ class PoseDemonstration:
         return len(self.times)
 
     def tangent(self, center: np.ndarray) -> Demonstration:
-        """The six DoF ``[x, y, z, log(center⁻¹ ⊗ q)]`` as a :class:`Demonstration`."""
-        r = to_tangent(self.quaternions, np.asarray(center, dtype=float))
+        """The six DoF ``[x, y, z, log(center⁻¹ ⊗ q)]`` as a :class:`Demonstration`.
+
+        The tangent coordinates are continuous (:func:`unwrap_tangent`, from the last
+        sample backwards): a motion that turns through π relative to ``center`` keeps
+        going smoothly, with |r| > π before the crossing, instead of jumping to -r.
+        """
+        center = check_quaternion(center, name="center")
+        r = unwrap_tangent(to_tangent(self.quaternions, center))
         return Demonstration(self.times, np.column_stack([self.positions, r]))
 
 

@@ -11,7 +11,9 @@ product, active rotation; ``q`` and ``-q`` are the same rotation. A rotation vec
   mapped back by ``q = g ⊗ exp(r)``. At the goal ``r = 0``, so a DMP in tangent coordinates
   has its attractor at the goal, and the three tangent coordinates are learned, blended (10)
   and predicted (11)-(15) exactly like joint positions. The chart is one-to-one for rotations
-  of less than π away from the goal.
+  of less than π away from the goal; a recorded motion that turns through π relative to its
+  goal is kept continuous by :func:`unwrap_tangent` (its |r| then exceeds π before the
+  crossing), while a single new start is taken on the shortest arc, |r| ≤ π.
 
 Pure numpy; no pydrake.
 """
@@ -20,12 +22,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from drake_dmp.model import checks
+
 #: Rotation angles below this (rad) use the Taylor series of sin(θ/2)/θ.
 _SMALL_ANGLE = 1e-8
 
 
 def check_quaternions(quaternions: np.ndarray, *, name: str = "quaternions") -> np.ndarray:
     """Validate quaternions and return them normalised to unit length.
+
+    Lengths from 1e-12 up to the largest finite floats are accepted (the norm is taken
+    after scaling by the largest component, so 1e200 does not overflow).
 
     Args:
         quaternions: Shape (..., 4), ``[w, x, y, z]``; any non-zero length.
@@ -35,28 +42,43 @@ def check_quaternions(quaternions: np.ndarray, *, name: str = "quaternions") -> 
         The unit quaternions (a new float array).
 
     Raises:
-        ValueError: For a wrong shape, non-finite entries, or a (numerically) zero quaternion;
-            the message names the first offending index.
+        TypeError: For non-real entries (strings, complex numbers, None).
+        ValueError: For a wrong shape, non-finite entries, or a (numerically) zero quaternion
+            (norm below 1e-12); the message names the first offending index.
     """
-    q = np.asarray(quaternions, dtype=float)
+    q = checks.real_array(name, quaternions, finite=False)
     if q.ndim == 0 or q.shape[-1] != 4:
         raise ValueError(f"{name} must have shape (..., 4) = [w, x, y, z]; got {q.shape}")
     bad = ~np.all(np.isfinite(q), axis=-1)
     if np.any(bad):
         index = tuple(int(i) for i in np.argwhere(bad)[0])
         raise ValueError(
-            f"{name}{list(index)} is {q[index].tolist()}; expected finite numbers "
+            f"{_indexed(name, index)} is {q[index].tolist()}; expected finite numbers "
             f"({int(bad.sum())} non-finite quaternion(s))"
         )
-    norm = np.linalg.norm(q, axis=-1)
+    big = np.max(np.abs(q), axis=-1, keepdims=True)
+    scaled = q / np.where(big > 0, big, 1.0)
+    norm = big[..., 0] * np.linalg.norm(scaled, axis=-1)
     zero = norm < 1e-12
     if np.any(zero):
         index = tuple(int(i) for i in np.argwhere(zero)[0])
         raise ValueError(
-            f"{name}{list(index)} is {q[index].tolist()} (norm {norm[index]:.3g}); expected a "
-            "non-zero quaternion"
+            f"{_indexed(name, index)} is {q[index].tolist()} (norm {norm[index]:.3g}); expected "
+            "a non-zero quaternion"
         )
-    return q / norm[..., None]
+    return scaled / np.linalg.norm(scaled, axis=-1, keepdims=True)
+
+
+def check_quaternion(quaternion: np.ndarray, *, name: str = "quaternion") -> np.ndarray:
+    """One quaternion of shape exactly (4,) ``[w, x, y, z]``, normalised (see check_quaternions)."""
+    q = check_quaternions(quaternion, name=name)
+    if q.shape != (4,):
+        raise ValueError(f"{name} must have shape (4,) = [w, x, y, z]; got {q.shape}")
+    return q
+
+
+def _indexed(name: str, index: tuple[int, ...]) -> str:
+    return f"{name}{list(index)}" if index else name
 
 
 def make_continuous(quaternions: np.ndarray) -> np.ndarray:
@@ -113,17 +135,67 @@ def exp_map(r: np.ndarray) -> np.ndarray:
 
 
 def log_map(q: np.ndarray) -> np.ndarray:
-    """Rotation vector (..., 3) of unit quaternions (..., 4), on the shortest arc (``|r| ≤ π``)."""
+    """Rotation vector (..., 3) of quaternions (..., 4), on the shortest arc (``|r| ≤ π``).
+
+    The branch: ``w ≥ 0`` is chosen first, so ``log(q) = log(-q)`` for every q. At a half
+    turn (``w = 0`` exactly) r and -r are the same rotation; the one whose first non-zero
+    component of ``[x, y, z]`` is positive is returned (again the same for q and -q). Near a
+    half turn the map is discontinuous (r jumps to about -r as w changes sign), as any
+    logarithm of SO(3) must be; :func:`unwrap_tangent` makes a sequence continuous.
+
+    The result does not depend on the length of q (any positive multiple gives the same r,
+    from 1e-300 to 1e300); the zero quaternion gives r = 0.
+    """
     q = np.asarray(q, dtype=float)
     if q.ndim == 0 or q.shape[-1] != 4:
         raise ValueError(f"q must have shape (..., 4); got {q.shape}")
-    q = np.where(q[..., :1] < 0, -q, q)  # w >= 0: the shortest arc, log(q) = log(-q)
+    big = np.max(np.abs(q), axis=-1, keepdims=True)
+    q = q / np.where(big > 0, big, 1.0)  # scale-free: no overflow or underflow in the norms
     v = q[..., 1:]
+    first = np.take_along_axis(v, np.argmax(v != 0, axis=-1)[..., None], axis=-1)
+    flip = (q[..., :1] < 0) | ((q[..., :1] == 0) & (first < 0))
+    q = np.where(flip, -q, q)  # w >= 0: the shortest arc, log(q) = log(-q)
+    w, v = q[..., :1], q[..., 1:]
     s = np.linalg.norm(v, axis=-1, keepdims=True)
-    theta = 2.0 * np.arctan2(s, q[..., :1])
-    small = s < _SMALL_ANGLE
-    factor = np.where(small, 2.0 / np.maximum(q[..., :1], 1e-300), theta / np.where(small, 1, s))
+    theta = 2.0 * np.arctan2(s, w)
+    small = s < _SMALL_ANGLE * w  # θ/2 = atan(s/w) = (s/w)(1 - (s/w)²/3 + ...): error < 1e-16
+    factor = np.where(small, 2.0 / np.where(small, w, 1.0), theta / np.where(small, 1.0, s))
     return factor * v
+
+
+def unwrap_tangent(r: np.ndarray) -> np.ndarray:
+    """Make a sequence of rotation vectors (T, 3) continuous, keeping the last one.
+
+    A rotation vector r with angle θ = |r| and axis a describes the same rotation as
+    ``(θ + 2πn) a`` for every integer n. Going backwards from the last sample, each sample
+    takes the n that puts it nearest to its successor, so a motion that passes through a
+    half turn relative to the chart's centre is not cut at π (where :func:`log_map` jumps):
+    its tangent coordinates then exceed π in norm before the crossing. ``exp_map`` of the
+    result gives the same rotations. Consecutive samples must be less than a half turn
+    apart (as for :func:`make_continuous`; a recording's are much closer).
+
+    Args:
+        r: Rotation vectors (T, 3), e.g. ``to_tangent(quaternions, goal)``.
+
+    Returns:
+        The continuous sequence (T, 3) (a new array; the last row unchanged).
+    """
+    r = np.array(r, dtype=float)
+    if r.ndim != 2 or r.shape[1] != 3:
+        raise ValueError(f"r must have shape (T, 3); got {r.shape}")
+    theta = np.linalg.norm(r, axis=1)
+    for k in range(len(r) - 2, -1, -1):
+        nxt = r[k + 1]
+        if theta[k] > _SMALL_ANGLE:
+            axis = r[k] / theta[k]
+        elif np.linalg.norm(nxt) > 0:
+            axis = nxt / np.linalg.norm(nxt)
+        else:
+            continue
+        n = np.round((axis @ nxt - theta[k]) / (2.0 * np.pi))
+        if n != 0:
+            r[k] = r[k] + 2.0 * np.pi * n * axis
+    return r
 
 
 def to_tangent(quaternions: np.ndarray, goal: np.ndarray) -> np.ndarray:
