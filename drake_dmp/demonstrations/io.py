@@ -17,7 +17,7 @@ from __future__ import annotations
 import csv
 import os
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +31,18 @@ NPZ_VERSION = 1
 PathLike = str | os.PathLike
 
 
-def _read_csv(path: Path, time_column: str, delimiter: str) -> tuple[list[str], np.ndarray]:
+def read_csv_table(
+    path: Path, time_column: str, delimiter: str = ","
+) -> tuple[list[str], np.ndarray]:
+    """The header (stripped names) and the data rows (N, columns) of one CSV file.
+
+    Blank rows are skipped; a UTF-8 byte-order mark (spreadsheet exports) is ignored.
+
+    Raises:
+        ValueError: Naming the file (and line): unreadable or non-text file, no header, no
+            ``time_column``, a row with another number of values than the header, a
+            non-numeric value, duplicate column names.
+    """
     try:
         return _parse_csv(path, time_column, delimiter)
     except UnicodeDecodeError as err:
@@ -41,7 +52,7 @@ def _read_csv(path: Path, time_column: str, delimiter: str) -> tuple[list[str], 
 
 
 def _parse_csv(path: Path, time_column: str, delimiter: str) -> tuple[list[str], np.ndarray]:
-    with path.open(newline="") as handle:
+    with path.open(newline="", encoding="utf-8-sig") as handle:
         reader = csv.reader(handle, delimiter=delimiter)
         try:
             header = [name.strip() for name in next(reader)]
@@ -75,6 +86,7 @@ def csv_paths(path_or_paths: PathLike | Sequence[PathLike]) -> list[Path]:
     """The CSV files meant by a file, a sequence of files, or a directory (its ``*.csv``, sorted).
 
     Raises:
+        TypeError: For something that is not a path or a sequence of paths.
         ValueError: For an empty directory or sequence.
     """
     if isinstance(path_or_paths, str | os.PathLike):
@@ -83,7 +95,18 @@ def csv_paths(path_or_paths: PathLike | Sequence[PathLike]) -> list[Path]:
         if not paths:
             raise ValueError(f"{root}: directory holds no *.csv files")
         return paths
-    paths = [Path(p) for p in path_or_paths]
+    if not isinstance(path_or_paths, Iterable) or isinstance(path_or_paths, bytes):
+        raise TypeError(
+            "path_or_paths must be a path (str or os.PathLike) or a sequence of paths; got "
+            f"{type(path_or_paths).__name__}"
+        )
+    items = list(path_or_paths)
+    for i, p in enumerate(items):
+        if not isinstance(p, str | os.PathLike):
+            raise TypeError(
+                f"path_or_paths[{i}] must be a path (str or os.PathLike); got {type(p).__name__}"
+            )
+    paths = [Path(p) for p in items]
     if not paths:
         raise ValueError("path_or_paths is empty; expected at least one CSV file")
     return paths
@@ -119,7 +142,7 @@ def load_csv(
     for d, path in enumerate(paths):
         if not path.is_file():
             raise ValueError(f"{path}: no such file")
-        header, data = _read_csv(path, time_column, delimiter)
+        header, data = read_csv_table(path, time_column, delimiter)
         k = header.index(time_column)
         dofs = header[:k] + header[k + 1 :]
         if names is None:

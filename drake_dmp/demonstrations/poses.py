@@ -14,12 +14,12 @@ starts from the chart at the last sample and re-centres it on the goal it finds 
 tangent goal is zero (to 1e-12 rad; the error shrinks quadratically, 2-3 rounds).
 
 CSV layout: one file per demonstration, header ``t,x,y,z,qw,qx,qy,qz`` (any column order,
-these names), one row per sample.
+these names; other columns ignored), one row per sample (see :func:`load_pose_csv` on the
+quaternion order).
 """
 
 from __future__ import annotations
 
-import csv
 import os
 import warnings
 from collections.abc import Iterator, Sequence
@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_dmp.demonstrations.io import csv_paths
+from drake_dmp.demonstrations.io import csv_paths, read_csv_table
 from drake_dmp.demonstrations.recordings import (
     Demonstration,
     DemonstrationSet,
@@ -233,6 +233,12 @@ def pose_from_tangent(values: np.ndarray, goal_orientation: np.ndarray) -> tuple
 def load_pose_csv(path_or_paths: str | os.PathLike | Sequence[str | os.PathLike]):
     """Load pose demonstrations from CSV files (header ``t,x,y,z,qw,qx,qy,qz``), one per file.
 
+    Columns are found by name, in any order; other columns are ignored. The quaternion
+    columns must hold the scalar-first convention ``qw, qx, qy, qz`` *under those names*: a
+    file written scalar-last (ROS, SciPy ``as_quat``) but labelled ``qw,qx,qy,qz`` cannot be
+    detected, since every non-zero 4-vector is some rotation; it loads as other rotations.
+    Name the columns as they are (``t,x,y,z,qx,qy,qz,qw`` reads such a file correctly).
+
     Args:
         path_or_paths: A file, a sequence of files, or a directory (its ``*.csv``, sorted).
 
@@ -240,30 +246,23 @@ def load_pose_csv(path_or_paths: str | os.PathLike | Sequence[str | os.PathLike]
         A :class:`PoseDemonstrationSet`.
 
     Raises:
-        ValueError: On a missing file or column, a non-numeric value, or an invalid
-            demonstration; the message names the file.
+        TypeError: If ``path_or_paths`` is not a path or a sequence of paths.
+        ValueError: On a missing file or column, a duplicate column name, a row of another
+            length than the header or with a non-numeric value (naming the line), or an
+            invalid demonstration (NaN, times not strictly increasing, a zero quaternion,
+            too few samples); the message names the file.
     """
     paths = csv_paths(path_or_paths)
     demos = []
     for path in paths:
         if not path.is_file():
             raise ValueError(f"{path}: no such file")
-        with path.open(newline="") as handle:
-            rows = [row for row in csv.reader(handle) if row and any(c.strip() for c in row)]
-        if not rows:
-            raise ValueError(f"{path}: file is empty; expected the header {','.join(CSV_COLUMNS)}")
-        header = [name.strip() for name in rows[0]]
+        header, data = read_csv_table(path, "t")
         missing = [c for c in CSV_COLUMNS if c not in header]
         if missing:
             raise ValueError(
                 f"{path}: header {header} lacks columns {missing}; expected {','.join(CSV_COLUMNS)}"
             )
-        try:
-            data = np.array([[float(c) for c in row] for row in rows[1:]], dtype=float)
-        except ValueError:
-            raise ValueError(f"{path}: non-numeric value in the data rows") from None
-        if data.ndim != 2 or data.shape[1] != len(header):
-            raise ValueError(f"{path}: every row must have {len(header)} values (the header)")
         col = {c: header.index(c) for c in CSV_COLUMNS}
         try:
             demos.append(

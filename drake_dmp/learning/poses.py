@@ -24,6 +24,7 @@ from drake_dmp.demonstrations.poses import (
     preprocess_poses,
 )
 from drake_dmp.learning.learn import learn
+from drake_dmp.model import checks
 from drake_dmp.model.orientation import check_quaternions, from_tangent, mean_quaternion
 from drake_dmp.model.primitives import PrimitiveSet, read_meta, read_npz, write_npz
 
@@ -102,7 +103,8 @@ class PosePrimitives:
         initial state) and ``goal_position``, ``goal_orientation``: from them the blend (8)
         reproduces demonstration d's learned motion (Proposition 1).
         """
-        if not 0 <= d < self.n_demos:
+        d = checks.integer("d", d, minimum=0)
+        if d >= self.n_demos:
             raise ValueError(f"demonstration index d={d} out of range [0, {self.n_demos})")
         P, g = self.primitives, self.goal_orientations[d]
         x0, T = P.initial_states[:, d], float(P.durations[d])
@@ -172,6 +174,13 @@ def learn_poses(
     Returns:
         The pose primitives.
     """
-    processed = preprocess_poses(demos, n_samples=n_samples, **(preprocess_options or {}))
+    options_ = {} if preprocess_options is None else preprocess_options
+    if not isinstance(options_, dict):
+        raise TypeError(
+            f"preprocess_options must be a dict of keyword options; got {type(options_).__name__}"
+        )
+    if "n_samples" in options_:
+        raise TypeError("preprocess_options must not hold 'n_samples'; pass n_samples=... itself")
+    processed = preprocess_poses(demos, n_samples=n_samples, **options_)
     primitives = learn(processed.demonstrations, n_basis, **options)
     return PosePrimitives(primitives, processed.goal_orientations)

@@ -56,9 +56,13 @@ def check_quaternions(quaternions: np.ndarray, *, name: str = "quaternions") -> 
             f"{_indexed(name, index)} is {q[index].tolist()}; expected finite numbers "
             f"({int(bad.sum())} non-finite quaternion(s))"
         )
-    big = np.max(np.abs(q), axis=-1, keepdims=True)
-    scaled = q / np.where(big > 0, big, 1.0)
-    norm = big[..., 0] * np.linalg.norm(scaled, axis=-1)
+    with np.errstate(over="ignore", under="ignore"):
+        norm = np.asarray(np.linalg.norm(q, axis=-1))
+    extreme = ~((norm > 1e-150) & (norm < 1e150))  # the squares over- or underflow
+    if np.any(extreme):
+        big = np.max(np.abs(q[extreme]), axis=-1, keepdims=True)
+        scaled = q[extreme] / np.where(big > 0, big, 1.0)
+        norm[extreme] = big[..., 0] * np.linalg.norm(scaled, axis=-1)
     zero = norm < 1e-12
     if np.any(zero):
         index = tuple(int(i) for i in np.argwhere(zero)[0])
@@ -66,7 +70,7 @@ def check_quaternions(quaternions: np.ndarray, *, name: str = "quaternions") -> 
             f"{_indexed(name, index)} is {q[index].tolist()} (norm {norm[index]:.3g}); expected "
             "a non-zero quaternion"
         )
-    return scaled / np.linalg.norm(scaled, axis=-1, keepdims=True)
+    return q / norm[..., None]
 
 
 def check_quaternion(quaternion: np.ndarray, *, name: str = "quaternion") -> np.ndarray:

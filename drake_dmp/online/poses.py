@@ -14,22 +14,34 @@ import numpy as np
 
 from drake_dmp.demonstrations.poses import pose_from_tangent
 from drake_dmp.learning.poses import PosePrimitives, PoseTrajectory
-from drake_dmp.model.orientation import check_quaternions, to_tangent
+from drake_dmp.model import checks
+from drake_dmp.model.orientation import check_quaternion, to_tangent
 from drake_dmp.online.generalization import GeneralizationResult, generalize
 
 
 def tangent_start(
     position: np.ndarray, quaternion: np.ndarray, goal_position: np.ndarray, goal_orientation
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The six-DoF start ``[p, log(G⁻¹ ⊗ q)]`` and goal ``[p_goal, 0]`` of a pose motion."""
-    p = np.asarray(position, dtype=float)
-    g = np.asarray(goal_position, dtype=float)
-    for name, value in (("position", p), ("goal_position", g)):
-        if value.shape != (3,) or not np.all(np.isfinite(value)):
-            raise ValueError(f"{name} must be a finite array of shape (3,); got {value.shape}")
-    q = check_quaternions(quaternion, name="quaternion").reshape(4)
-    G = check_quaternions(goal_orientation, name="goal_orientation").reshape(4)
+    """The six-DoF start ``[p, log(G⁻¹ ⊗ q)]`` and goal ``[p_goal, 0]`` of a pose motion.
+
+    The start's tangent coordinates are on the shortest arc (``|r| ≤ π``): from a start a
+    half turn or more from G the motion turns the short way.
+
+    Raises:
+        TypeError: For non-numeric arguments (named).
+        ValueError: For a wrong shape, non-finite values or a zero quaternion (named).
+    """
+    p, g = _point("position", position), _point("goal_position", goal_position)
+    q = check_quaternion(quaternion, name="quaternion")
+    G = check_quaternion(goal_orientation, name="goal_orientation")
     return np.r_[p, to_tangent(q, G)], np.r_[g, 0.0, 0.0, 0.0]
+
+
+def _point(name: str, value) -> np.ndarray:
+    p = checks.real_array(name, value, finite=False)  # TypeError for non-numbers
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        raise ValueError(f"{name} must be a finite array of shape (3,); got {p.shape}")
+    return p
 
 
 def generalize_pose(
@@ -64,13 +76,15 @@ def generalize_pose(
         raise TypeError(f"primitives must be PosePrimitives; got {type(primitives).__name__}")
     gp = primitives.goal_position if goal_position is None else goal_position
     G = primitives.goal_orientation if goal_orientation is None else goal_orientation
-    G = check_quaternions(G, name="goal_orientation").reshape(4)
+    G = check_quaternion(G, name="goal_orientation")
     x0, goal = tangent_start(position, quaternion, gp, G)
     velocities = []
     for name, value in (("velocity", velocity), ("tangent_velocity", tangent_velocity)):
-        v = np.zeros(3) if value is None else np.asarray(value, dtype=float)
+        v = np.zeros(3) if value is None else checks.real_array(name, value, finite=False)
         if v.shape != (3,):
             raise ValueError(f"{name} must have shape (3,); got {v.shape}")
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"{name} must be finite; got {v.tolist()}")
         velocities.append(v)
     result = generalize(primitives.primitives, x0, np.concatenate(velocities), goal=goal, **options)
     traj = result.trajectory
