@@ -163,7 +163,9 @@ def log_map(q: np.ndarray) -> np.ndarray:
     s = np.linalg.norm(v, axis=-1, keepdims=True)
     theta = 2.0 * np.arctan2(s, w)
     small = s < _SMALL_ANGLE * w  # θ/2 = atan(s/w) = (s/w)(1 - (s/w)²/3 + ...): error < 1e-16
-    factor = np.where(small, 2.0 / np.where(small, w, 1.0), theta / np.where(small, 1.0, s))
+    large = ~small & (s > 0)  # neither: the zero quaternion, r = 0
+    factor = np.where(small, 2.0 / np.where(small, w, 1.0), 0.0)
+    factor = np.where(large, theta / np.where(large, s, 1.0), factor)
     return factor * v
 
 
