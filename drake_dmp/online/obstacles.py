@@ -111,39 +111,61 @@ class Polytope:
         """Convex hull of points in any dimension F ≥ 2 (Qhull); coplanar facets are merged.
 
         Qhull triangulates the hull's facets (a cube's 6 faces come out as 12 triangles);
-        facets with the same plane (normals within 1e-9, offsets within 1e-9 of the point
-        cloud's size) become one face, so every face of the result is a distinct plane.
+        facets with the same plane become one face, so every face of the result is a
+        distinct plane. The hull is computed on the points centred and scaled to unit size
+        (so the result does not depend on the units or on a far-away origin). Facets merge
+        when their normals agree within 1e-9 and every vertex of one lies within 1e-9 (of
+        the point cloud's size) of the other's plane. Duplicate and interior points are
+        dropped.
+
+        A set flatter than that (e.g. points on a plane in 3-D up to 1e-10 of their size)
+        has no reliable hull: merging its nearly parallel facets would change its shape by
+        far more than the tolerance, so the result is checked (its vertices must lie on the
+        hull and every point in it, within 1e-7 of the size) and such a set is an error.
 
         Args:
-            points: (K, F) points spanning F dimensions (K ≥ F + 1); interior points are
-                dropped.
+            points: (K, F) points spanning F dimensions (K ≥ F + 1 distinct points, not all
+                on one hyperplane); interior points are dropped.
             velocity: Optional (F,) constant velocity.
 
         Raises:
-            ValueError: For a wrong shape, non-finite points, or points in a lower-dimensional
-                subspace.
+            TypeError: For non-numeric points.
+            ValueError: For a wrong shape, non-finite points, or points on (or numerically
+                on) a lower-dimensional subspace.
         """
         V = checks.floats("points", points)
         if V.ndim != 2 or V.shape[1] < 2 or V.shape[0] < V.shape[1] + 1:
             raise ValueError(f"points must have shape (K >= F + 1, F >= 2); got {V.shape}")
         if not np.all(np.isfinite(V)):
-            raise ValueError("points must be finite")
+            bad = np.argwhere(~np.isfinite(V))[0]
+            raise ValueError(f"points must be finite; got {V[bad[0]].tolist()} at row {bad[0]}")
+        flat = ValueError(
+            f"points must span {V.shape[1]} dimensions; got {len(V)} points on (or within "
+            "1e-9 of their size of) a lower-dimensional subspace"
+        )
+        center = 0.5 * (V.min(axis=0) + V.max(axis=0))
+        size = float(np.max(V.max(axis=0) - V.min(axis=0)))
+        if size == 0.0:
+            raise flat
+        X = (V - center) / size
         try:
-            hull = ConvexHull(V)
+            hull = ConvexHull(X)
         except Exception as exc:  # QhullError: flat or degenerate point set
-            raise ValueError(
-                f"points must span {V.shape[1]} dimensions; got a degenerate set of {len(V)}"
-            ) from exc
-        scale = 1.0 + float(np.max(np.abs(V)))
-        faces: list[np.ndarray] = []
-        for eq in hull.equations:  # [n, c] with n·x + c ≤ 0 inside, |n| = 1
-            if not any(
-                np.abs(f[:-1] - eq[:-1]).max() < 1e-9 and abs(f[-1] - eq[-1]) < 1e-9 * scale
-                for f in faces
-            ):
-                faces.append(eq)
-        E = np.array(faces)
-        return cls(E[:, :-1], -E[:, -1], velocity)
+            raise flat from exc
+        E = _merged_facets(hull)
+        try:  # the merged faces must still describe the hull
+            inner = np.mean(X[hull.vertices], axis=0)
+            corners = HalfspaceIntersection(E, inner).intersections
+        except Exception as exc:  # QhullError: the merge left an unbounded or flat set
+            raise flat from exc
+        outside = max(
+            float(np.max(corners @ hull.equations[:, :-1].T + hull.equations[:, -1])),
+            float(np.max(X @ E[:, :-1].T + E[:, -1])),
+        )
+        if outside > 1e-7:
+            raise flat
+        # n·x + c ≤ 0 with x = (v - center) / size  ⇔  n·v ≤ n·center - c·size
+        return cls(E[:, :-1], E[:, :-1] @ center - E[:, -1] * size, velocity)
 
     @classmethod
     def oriented_box(
@@ -156,21 +178,38 @@ class Polytope:
     ) -> Polytope:
         """Box ``{c + R y : |y_i| ≤ a_i}`` in any dimension; faces ``[+R e_i..., -R e_i...]``.
 
+        R may be any orthonormal matrix: an improper one (det R = -1, a reflection) gives
+        the same box as the rotation with one column negated, since the box is symmetric
+        in every axis; only the order of the faces (``+R e_i`` first) follows R.
+
         Args:
             center: (F,) centre c.
-            half_extents: (F,) positive half side lengths a.
-            rotation: (F, F) rotation R whose columns are the box axes (default identity).
+            half_extents: (F,) finite positive half side lengths a.
+            rotation: (F, F) orthonormal R whose columns are the box axes (default
+                identity); ``max |RᵀR - I| ≤ 1e-9``.
             velocity: Optional (F,) constant velocity.
+
+        Raises:
+            TypeError: For non-numeric arguments.
+            ValueError: For non-finite or mismatched centre and half extents, non-positive
+                half extents, or a rotation of another shape or not orthonormal.
         """
-        c = checks.floats("center", center).reshape(-1)
-        a = checks.floats("half_extents", half_extents).reshape(-1)
-        if a.shape != c.shape or not np.all(a > 0):
+        c = checks.real_array("center", center, ndim=1)
+        a = checks.real_array("half_extents", half_extents, finite=False)
+        if a.shape != c.shape or not np.all(np.isfinite(a) & (a > 0)):
             raise ValueError(
-                f"half_extents must be {c.shape[0]} positive numbers; got {a.tolist()}"
+                f"half_extents must be {c.shape[0]} positive numbers (finite); got {a.tolist()}"
             )
-        R = np.eye(c.size) if rotation is None else checks.floats("rotation", rotation)
-        if R.shape != (c.size, c.size) or not np.allclose(R.T @ R, np.eye(c.size), atol=1e-9):
-            raise ValueError(f"rotation must be an orthonormal ({c.size}, {c.size}) matrix")
+        if rotation is None:
+            R = np.eye(c.size)
+        else:
+            R = checks.real_array("rotation", rotation, shape=(c.size, c.size))
+            error = float(np.max(np.abs(R.T @ R - np.eye(c.size))))
+            if error > 1e-9:
+                raise ValueError(
+                    f"rotation must be an orthonormal ({c.size}, {c.size}) matrix "
+                    f"(max |RᵀR - I| <= 1e-9); got max |RᵀR - I| = {error:.3g}"
+                )
         N = np.vstack([R.T, -R.T])
         return cls(N, N @ c + np.r_[a, a], velocity)
 
@@ -245,13 +284,24 @@ class Polytope:
         x0 = _chebyshev_center(self.normals, self.offsets)
         if x0 is None:
             raise ValueError("vertices need a bounded polytope with an interior")
-        hs = HalfspaceIntersection(np.column_stack([self.normals, -self.offsets]), x0)
-        V = hs.intersections
+        try:  # about the centre x0, where Qhull's "clearly inside" test is best conditioned
+            hs = HalfspaceIntersection(
+                np.column_stack([self.normals, self.normals @ x0 - self.offsets]), np.zeros(self.dim)
+            )
+        except Exception as exc:  # QhullError: an interior too thin for Qhull
+            raise ValueError(
+                "vertices need a polytope with an interior Qhull can resolve; this one is too "
+                f"thin (largest inscribed ball radius {self._inradius(x0):.3g})"
+            ) from exc
+        V = hs.intersections + x0
         keep = np.ones(len(V), dtype=bool)
         for i in range(len(V)):  # a vertex where more than F faces meet appears repeatedly
             if keep[i]:
                 keep[i + 1 :] &= np.linalg.norm(V[i + 1 :] - V[i], axis=1) > 1e-9
         return V[keep]
+
+    def _inradius(self, x0: np.ndarray) -> float:
+        return float(np.min(self.offsets - self.normals @ x0))
 
     def inflated(self, distance: float) -> Polytope:
         """Every face moved out by ``distance`` ≥ 0 (offsets ``b + distance``).
@@ -274,20 +324,29 @@ class Polytope:
         original obstacle; the constraint normals are zero on the other coordinates.
 
         Args:
-            dim: Dimension of the new space (≥ F).
-            indices: F distinct coordinates in ``range(dim)``, in the obstacle's order.
+            dim: Dimension of the new space (an integer ≥ F).
+            indices: F distinct integer coordinates in ``range(dim)``, in the obstacle's
+                order (a sequence of shape (F,); floats such as 0.5 are not rounded).
+
+        Raises:
+            TypeError: For a non-integer ``dim`` or non-integer entries of ``indices``.
+            ValueError: For ``dim < F``, or indices of another count, repeated or out of
+                range.
         """
-        idx = np.asarray(indices, dtype=int).reshape(-1)
+        dim = checks.integer("dim", dim, minimum=self.dim)
+        expected = f"indices must be {self.dim} distinct coordinates in [0, {dim}) (integers)"
+        raw = np.asarray(indices, dtype=object if indices is None else None)
+        if raw.dtype.kind not in "iuf":  # bools, strings, None, objects
+            raise TypeError(f"{expected}; got {raw.tolist()!r}")
         if (
-            idx.shape != (self.dim,)
-            or len(set(idx.tolist())) != self.dim
-            or np.any(idx < 0)
-            or np.any(idx >= dim)
+            raw.shape != (self.dim,)
+            or not np.all(np.isfinite(raw) & (raw == np.round(raw)))
+            or len(set(raw.tolist())) != self.dim
+            or np.any(raw < 0)
+            or np.any(raw >= dim)
         ):
-            raise ValueError(
-                f"indices must be {self.dim} distinct coordinates in [0, {dim}); "
-                f"got {np.asarray(indices).tolist()}"
-            )
+            raise ValueError(f"{expected}; got {raw.tolist()}")
+        idx = raw.astype(int)
         N = np.zeros((self.n_faces, dim))
         N[:, idx] = self.normals
         v = np.zeros(dim)
@@ -379,6 +438,20 @@ def _chebyshev_center(N: np.ndarray, b: np.ndarray) -> np.ndarray | None:
     if res.status != 0 or res.x[-1] <= 1e-12:
         return None
     return res.x[:F]
+
+
+def _merged_facets(hull: ConvexHull, tol: float = 1e-9) -> np.ndarray:
+    """Qhull's facet equations ``[n, c]`` (n·x + c ≤ 0 inside) with coplanar facets merged."""
+    faces: list[int] = []
+    for i, eq in enumerate(hull.equations):
+        if not any(
+            np.abs(hull.equations[f, :-1] - eq[:-1]).max() < tol
+            and np.abs(hull.points[hull.simplices[i]] @ hull.equations[f, :-1]
+                       + hull.equations[f, -1]).max() < tol
+            for f in faces
+        ):  # fmt: skip
+            faces.append(i)
+    return hull.equations[faces]
 
 
 @dataclass(frozen=True)
