@@ -285,9 +285,8 @@ class Polytope:
         if x0 is None:
             raise ValueError("vertices need a bounded polytope with an interior")
         try:  # about the centre x0, where Qhull's "clearly inside" test is best conditioned
-            hs = HalfspaceIntersection(
-                np.column_stack([self.normals, self.normals @ x0 - self.offsets]), np.zeros(self.dim)
-            )
+            shifted = np.column_stack([self.normals, self.normals @ x0 - self.offsets])
+            hs = HalfspaceIntersection(shifted, np.zeros(self.dim))
         except Exception as exc:  # QhullError: an interior too thin for Qhull
             raise ValueError(
                 "vertices need a polytope with an interior Qhull can resolve; this one is too "
