@@ -145,7 +145,7 @@ def test_diff_ik_holds_on_invalid_input(arm):
     assert statuses[-1, 0] == INVALID_INPUT
     with pytest.raises(ValueError, match="initial_positions must be 7 finite joint positions"):
         DifferentialIk(arm, dt=0.01, initial_positions=np.full(7, 5.0))
-    with pytest.raises(ValueError, match="dt must be a positive number of seconds"):
+    with pytest.raises(ValueError, match=r"dt must be a finite number > 0 \(seconds\)"):
         DifferentialIk(arm, dt=0.0)
 
 

@@ -20,7 +20,9 @@ code  name               meaning
                          or velocity limit scaled the step down, α < 1)
 2     STUCK              Drake's kStuck (α below its threshold): the command barely moves
 3     NO_SOLUTION        kNoSolutionFound: the command is held (v = 0)
-4     INVALID_INPUT      non-finite pose command: the command is held
+4     INVALID_INPUT      non-finite pose command, a zero quaternion (norm below
+                         1e-12), or a position so far that the step's velocity
+                         overflows: the command is held
 ====  =================  ==========================================================
 
 Elements 1 and 2 are the position error (m) and the orientation error (rad) between the
@@ -41,6 +43,7 @@ from pydrake.multibody.inverse_kinematics import (
 from pydrake.systems.framework import EventStatus, LeafSystem
 
 from drake_dmp.arm.plant import HOME_POSITIONS, PandaArm
+from drake_dmp.model import checks
 from drake_dmp.model.orientation import angle_between, check_quaternions
 
 FOLLOWING, LAGGING, STUCK, NO_SOLUTION, INVALID_INPUT = range(5)
@@ -87,20 +90,29 @@ class DifferentialIk(LeafSystem):
         tolerance: float = 1e-3,
     ) -> None:
         super().__init__()
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a positive number of seconds; got {dt}")
-        self.arm, self.dt, self.tolerance = arm, float(dt), float(tolerance)
+        checks.instance("arm", arm, PandaArm)
+        dt = checks.real_number("dt", dt, minimum=0.0, strict=True, what="seconds")
+        tolerance = checks.real_number("tolerance", tolerance, minimum=0.0, strict=True)
+        gain = checks.real_number("centering_gain", centering_gain, minimum=0.0, what="1/s")
+        lo, hi = arm.position_limits[:, 0], arm.position_limits[:, 1]
+        half_range = 0.5 * float(np.min(hi - lo))
+        margin = checks.real_number("position_margin", position_margin, minimum=0.0, what="rad")
+        if margin >= half_range:  # Drake aborts the process on crossed limits
+            raise ValueError(
+                f"position_margin must be below half the narrowest joint range ({half_range:.4g}"
+                f" rad); got {position_margin!r}"
+            )
+        self.arm, self.dt, self.tolerance = arm, dt, tolerance
         self._plant_context = arm.plant.CreateDefaultContext()
         nominal = HOME_POSITIONS if nominal_positions is None else nominal_positions
         q0 = HOME_POSITIONS if initial_positions is None else initial_positions
         self.initial_positions = self._check_positions("initial_positions", q0)
         self.params = params = DifferentialInverseKinematicsParameters(7, 7)
         params.set_time_step(self.dt)
-        lo, hi = arm.position_limits[:, 0], arm.position_limits[:, 1]
-        params.set_joint_position_limits((lo + position_margin, hi - position_margin))
+        params.set_joint_position_limits((lo + margin, hi - margin))
         params.set_joint_velocity_limits((-arm.velocity_limits, arm.velocity_limits))
         params.set_nominal_joint_position(self._check_positions("nominal_positions", nominal))
-        params.set_joint_centering_gain(float(centering_gain) * np.eye(7))
+        params.set_joint_centering_gain(gain * np.eye(7))
         self._pose_input = self.DeclareVectorInputPort("pose", 7)
         self._state_index = self.DeclareDiscreteState(np.r_[self.initial_positions, np.zeros(7)])
         self._status_index = self.DeclareDiscreteState(np.zeros(3))
@@ -109,7 +121,7 @@ class DifferentialIk(LeafSystem):
         self._status_output = self.DeclareStateOutputPort("status", self._status_index)
 
     def _check_positions(self, name: str, q) -> np.ndarray:
-        q = np.asarray(q, dtype=float)
+        q = checks.real_array(name, q, finite=False)
         lo, hi = self.arm.position_limits[:, 0], self.arm.position_limits[:, 1]
         if q.shape != (7,) or not np.all(np.isfinite(q)) or np.any(q < lo) or np.any(q > hi):
             raise ValueError(
@@ -133,13 +145,18 @@ class DifferentialIk(LeafSystem):
         x = context.get_discrete_state(self._state_index).get_value()
         q, v = x[:7].copy(), x[7:]
         pose = self._pose_input.Eval(context)
-        if not np.all(np.isfinite(pose)) or np.linalg.norm(pose[3:]) < 1e-12:
+        try:  # non-finite entries, a zero quaternion
+            quat = check_quaternions(pose[3:])
+            checks.real_array("pose", pose)
+        except ValueError:
             return self._store(discrete_state, q, np.zeros(7), INVALID_INPUT, np.nan, np.nan)
-        quat = check_quaternions(pose[3:])
         X = self.pose_of(q)
         R_err = RotationMatrix(Quaternion(quat)) @ X.rotation().inverse()
         angle_axis = R_err.ToAngleAxis()
-        V = np.r_[angle_axis.angle() * angle_axis.axis(), pose[:3] - X.translation()] / self.dt
+        with np.errstate(over="ignore"):
+            V = np.r_[angle_axis.angle() * angle_axis.axis(), pose[:3] - X.translation()] / self.dt
+        if not np.all(np.isfinite(V)):  # a position beyond the floats' range per dt
+            return self._store(discrete_state, q, np.zeros(7), INVALID_INPUT, np.nan, np.nan)
         self.arm.plant.SetVelocities(self._plant_context, self.arm.model_instance, v)
         result = DoDifferentialInverseKinematics(
             self.arm.plant, self._plant_context, V, self.arm.end_effector, self.params
@@ -158,7 +175,7 @@ class DifferentialIk(LeafSystem):
     def _store(self, discrete_state, q, v, code, pose, quat) -> EventStatus:
         if isinstance(pose, np.ndarray):
             X = self.pose_of(q)
-            e_p = float(np.linalg.norm(X.translation() - pose[:3]))
+            e_p = _norm(X.translation() - pose[:3])
             e_r = float(angle_between(X.rotation().ToQuaternion().wxyz(), quat))
             if code == FOLLOWING and max(e_p, e_r) > self.tolerance:
                 code = LAGGING
@@ -168,3 +185,9 @@ class DifferentialIk(LeafSystem):
         discrete_state.get_mutable_vector(self._state_index).SetFromVector(np.r_[q, v])
         discrete_state.get_mutable_vector(self._status_index).SetFromVector([code, e_p, e_r])
         return EventStatus.Succeeded()
+
+
+def _norm(d: np.ndarray) -> float:
+    """Euclidean norm without overflow of the squares (finite for every finite d)."""
+    big = float(np.max(np.abs(d)))
+    return big * float(np.linalg.norm(d / big)) if big > 0 else 0.0

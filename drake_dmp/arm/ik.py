@@ -9,7 +9,8 @@ from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import Solve
 
 from drake_dmp.arm.plant import HOME_POSITIONS, PandaArm
-from drake_dmp.model.orientation import check_quaternions
+from drake_dmp.model import checks
+from drake_dmp.model.orientation import check_quaternion
 
 
 def solve_pose_ik(
@@ -33,13 +34,17 @@ def solve_pose_ik(
         tolerance: Pose tolerance.
 
     Raises:
-        ValueError: If the pose is not reachable within the joint limits (the solver fails).
+        TypeError: For non-numeric arguments or an ``arm`` that is not a PandaArm.
+        ValueError: For a wrong shape or non-finite values (named), or if the pose is not
+            reachable within the joint limits (the solver fails).
     """
-    p = np.asarray(position, dtype=float)
+    checks.instance("arm", arm, PandaArm)
+    p = checks.real_array("position", position, finite=False)
     if p.shape != (3,) or not np.all(np.isfinite(p)):
         raise ValueError(f"position must be a finite array of shape (3,); got {p.shape}")
-    R = RotationMatrix(Quaternion(check_quaternions(quaternion, name="quaternion").reshape(4)))
-    q_seed = HOME_POSITIONS if seed is None else np.asarray(seed, dtype=float)
+    R = RotationMatrix(Quaternion(check_quaternion(quaternion, name="quaternion")))
+    q_seed = HOME_POSITIONS if seed is None else checks.real_array("seed", seed, shape=(7,))
+    tolerance = checks.real_number("tolerance", tolerance, minimum=0.0, strict=True, what="m, rad")
     plant = arm.plant
     ik = InverseKinematics(plant)
     ik.AddPositionConstraint(

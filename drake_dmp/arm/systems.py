@@ -15,7 +15,8 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_dmp.arm.plant import PandaArm
-from drake_dmp.model.orientation import check_quaternions, from_tangent
+from drake_dmp.model import checks
+from drake_dmp.model.orientation import check_quaternion, from_tangent
 
 
 class PoseCommand(LeafSystem):
@@ -40,14 +41,14 @@ class PoseCommand(LeafSystem):
 
     def __init__(self, goal_orientation: np.ndarray) -> None:
         super().__init__()
-        G = check_quaternions(goal_orientation, name="goal_orientation").reshape(4)
+        G = check_quaternion(goal_orientation, name="goal_orientation")
         self._goal_index = self.DeclareNumericParameter(BasicVector(G))
         self._state_input = self.DeclareVectorInputPort("task_state", 12)
         self._pose_output = self.DeclareVectorOutputPort("pose", 7, self._calc_pose)
 
     def set_goal_orientation(self, context, goal_orientation: np.ndarray) -> None:
         """Set G (4,) in a Context."""
-        G = check_quaternions(goal_orientation, name="goal_orientation").reshape(4)
+        G = check_quaternion(goal_orientation, name="goal_orientation")
         context.get_mutable_numeric_parameter(self._goal_index).SetFromVector(G)
 
     def goal_orientation(self, context) -> np.ndarray:
@@ -88,14 +89,14 @@ class JointFeedforward(LeafSystem):
 
     def __init__(self, arm: PandaArm, *, dt: float) -> None:
         super().__init__()
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a positive number of seconds; got {dt}")
+        checks.instance("arm", arm, PandaArm)
+        dt = checks.real_number("dt", dt, minimum=0.0, strict=True, what="seconds")
         self.arm = arm
         self._plant_context = arm.plant.CreateDefaultContext()
         self._state_input = self.DeclareVectorInputPort("state", 14)
         self._desired_input = self.DeclareVectorInputPort("desired_state", 14)
         self._force_index = self.DeclareDiscreteState(7)
-        self.DeclarePeriodicDiscreteUpdateEvent(float(dt), 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(dt, 0.0, self._update)
         self.DeclareInitializationDiscreteUpdateEvent(self._update)
         self.DeclareStateOutputPort("generalized_force", self._force_index)
 
@@ -134,10 +135,12 @@ class StatusCounter(LeafSystem):
 
     def __init__(self, n_codes: int, size: int, *, dt: float) -> None:
         super().__init__()
-        self.n_codes = int(n_codes)
-        self._status_input = self.DeclareVectorInputPort("status", int(size))
+        self.n_codes = checks.integer("n_codes", n_codes, minimum=1)
+        size = checks.integer("size", size, minimum=1)
+        dt = checks.real_number("dt", dt, minimum=0.0, strict=True, what="seconds")
+        self._status_input = self.DeclareVectorInputPort("status", size)
         self._counts_index = self.DeclareDiscreteState(np.zeros(self.n_codes + 1))
-        self.DeclarePeriodicDiscreteUpdateEvent(float(dt), 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(dt, 0.0, self._update)
         self.DeclareStateOutputPort("counts", self._counts_index)
 
     def counts(self, context) -> np.ndarray:
