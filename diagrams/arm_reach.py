@@ -38,8 +38,10 @@ from drake_dmp.arm.plant import PandaArm, add_panda
 from drake_dmp.arm.systems import JointFeedforward, ObstacleGeometry, PoseCommand, StatusCounter
 from drake_dmp.hand.scene import set_camera
 from drake_dmp.learning.poses import PosePrimitives, learn_poses
+from drake_dmp.model import checks
+from drake_dmp.model.orientation import check_quaternion
 from drake_dmp.online.mpc import DmpMpc
-from drake_dmp.online.obstacles import Polytope
+from drake_dmp.online.obstacles import Polytope, checked_obstacles
 from drake_dmp.online.references import ReferenceTable
 from drake_dmp.systems import (
     CanonicalSystem,
@@ -83,6 +85,27 @@ class ArmSettings:
     settle: float = 1.5
     n_basis: int = 7
 
+    def __post_init__(self) -> None:
+        """Validate every field (the message names it)."""
+        checks.integer("horizon", self.horizon, minimum=1)
+        checks.integer("n_basis", self.n_basis, minimum=1)
+        # the PD position actuators need a discrete plant
+        checks.real_number("time_step", self.time_step, minimum=0.0, strict=True, what="s")
+        for name in ("clearance", "margin"):
+            checks.real_number(name, getattr(self, name), minimum=0.0, what="m")
+        checks.real_number("settle", self.settle, minimum=0.0, what="s")
+        if not isinstance(self.workspace, tuple | list) or len(self.workspace) != 2:
+            raise TypeError(
+                f"workspace must be a pair (lower (3,), upper (3,)); got {self.workspace!r}"
+            )
+        lower = checks.real_array("workspace lower", self.workspace[0], shape=(3,))
+        upper = checks.real_array("workspace upper", self.workspace[1], shape=(3,))
+        if np.any(lower >= upper):
+            raise ValueError(
+                f"workspace must have lower < upper elementwise; got lower={lower.tolist()}, "
+                f"upper={upper.tolist()}"
+            )
+
 
 @functools.cache
 def arm_primitives(shape: str = "Sshape", n_basis: int = 7, seed: int = 0) -> PosePrimitives:
@@ -101,6 +124,9 @@ def box_across_path(
     behind it, so the end effector (on the plane) must go around it while the hand, which
     is behind the end effector along the tool axis, stays in front of it.
     """
+    checks.instance("primitives", primitives, PosePrimitives)
+    fraction = checks.real_number("fraction", fraction, minimum=0.0, maximum=1.0)
+    size = checks.real_number("size", size, minimum=0.0, strict=True, what="m")
     points = []
     for d in range(primitives.n_demos):
         T = float(primitives.primitives.durations[d])
@@ -115,6 +141,7 @@ def moving_box(primitives: PosePrimitives, *, speed: float = 0.03) -> Polytope:
     At ``speed`` m/s along -y it passes its static place at 0.08 / speed s (2.7 s of the
     ~4.7 s motion), sweeping across the demonstrated path.
     """
+    speed = checks.real_number("speed", speed, what="m/s")
     box = box_across_path(primitives)
     start = Polytope(box.normals, box.offsets + box.normals @ np.array([0.0, 0.08, 0.0]))
     return Polytope(start.normals, start.offsets, [0.0, -speed, 0.0])
@@ -166,15 +193,35 @@ def build_arm_diagram(
 
     Args:
         primitives: Learned pose primitives.
-        obstacles: 3-D box obstacles (static or moving) for the end effector.
+        obstacles: 3-D bounded polytopes (static or moving) for the end effector, a
+            sequence (drawn as their bounding boxes).
         goal_position: Goal position (3,) (default: the demonstrations' mean).
         goal_orientation: Goal orientation (4,) (default: the demonstrations' average).
         settings: Parameters (default :class:`ArmSettings`).
         meshcat: Add a MeshcatVisualizer on it.
+
+    Raises:
+        TypeError: For arguments of the wrong kind (named; a single Polytope as
+            ``obstacles``).
+        ValueError: For wrong shapes or values (named), or an unbounded obstacle.
     """
-    settings = settings or ArmSettings()
-    gp = primitives.goal_position if goal_position is None else np.asarray(goal_position, float)
-    G = primitives.goal_orientation if goal_orientation is None else np.asarray(goal_orientation)
+    checks.instance("primitives", primitives, PosePrimitives)
+    settings = ArmSettings() if settings is None else settings
+    checks.instance("settings", settings, ArmSettings)
+    if meshcat is not None:
+        checks.instance("meshcat", meshcat, Meshcat)
+    obstacles = checked_obstacles(obstacles, 3)
+    for i, ob in enumerate(obstacles):  # drawn as their bounding boxes
+        try:
+            ob.vertices()
+        except ValueError as err:
+            raise ValueError(f"obstacles[{i}] must be a bounded 3-D polytope ({err})") from None
+    if goal_position is None:
+        gp = primitives.goal_position
+    else:
+        gp = checks.real_array("goal_position", goal_position, shape=(3,))
+    G = primitives.goal_orientation if goal_orientation is None else goal_orientation
+    G = check_quaternion(G, name="goal_orientation")
     prims = primitives.primitives
     goal = np.r_[gp, 0.0, 0.0, 0.0]
     builder = DiagramBuilder()

@@ -28,8 +28,15 @@ from drake_dmp.arm.ik import solve_pose_ik
 from drake_dmp.arm.plant import add_panda
 from drake_dmp.diagrams.arm_reach import MPC_STATUS_NAMES, ArmDiagram
 from drake_dmp.learning.poses import PosePrimitives
-from drake_dmp.model.orientation import angle_between, exp_map, from_tangent, multiply
-from drake_dmp.online.obstacles import Polytope
+from drake_dmp.model import checks
+from drake_dmp.model.orientation import (
+    angle_between,
+    check_quaternion,
+    exp_map,
+    from_tangent,
+    multiply,
+)
+from drake_dmp.online.obstacles import Polytope, checked_obstacles
 from drake_dmp.online.poses import tangent_start
 
 
@@ -49,9 +56,25 @@ class StartPose:
     quaternion: np.ndarray
     inside: bool
 
+    def __post_init__(self) -> None:
+        """Check the pose (the message names the field); store it as float arrays."""
+        p = checks.real_array("position", self.position, shape=(3,))
+        object.__setattr__(self, "position", p)
+        object.__setattr__(self, "quaternion", check_quaternion(self.quaternion))
+
 
 def start_poses(primitives: PosePrimitives) -> list[StartPose]:
-    """Eight starts: four demonstrations' own starts, four 5-8 cm / 0.2-0.3 rad outside them."""
+    """Eight starts: four demonstrations' own starts, four 5-8 cm / 0.2-0.3 rad outside them.
+
+    Raises:
+        ValueError: For primitives of fewer than 7 demonstrations (it uses 0, 2, 4, 6, 3).
+    """
+    checks.instance("primitives", primitives, PosePrimitives)
+    if primitives.n_demos < 7:
+        raise ValueError(
+            f"primitives must have at least 7 demonstrations (the LASA shapes' count); got "
+            f"{primitives.n_demos}"
+        )
     prims, G_d = primitives.primitives, primitives.goal_orientations
     demo_starts = []
     for d in range(prims.n_demos):
@@ -82,6 +105,7 @@ class LinkClearance:
     """
 
     def __init__(self, obstacles: tuple[Polytope, ...]) -> None:
+        obstacles = checked_obstacles(obstacles, 3)
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
         self._boxes = []
@@ -189,6 +213,12 @@ def run_arm(
         clearance: Measure link clearances with it (obstacle runs).
         record: Record into the diagram's Meshcat visualizer (if any).
     """
+    checks.instance("ad", ad, ArmDiagram)
+    checks.instance("start", start, StartPose)
+    if t_end is not None:  # Drake aborts the process on a time before the start
+        t_end = checks.real_number("t_end", t_end, minimum=0.0, strict=True, what="s")
+    if clearance is not None:
+        checks.instance("clearance", clearance, LinkClearance)
     arm, plant = ad.arm, ad.arm.plant
     simulator = Simulator(ad.diagram)
     context = simulator.get_mutable_context()
