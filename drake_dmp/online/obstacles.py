@@ -118,10 +118,11 @@ class Polytope:
         the point cloud's size) of the other's plane. Duplicate and interior points are
         dropped.
 
-        A set flatter than that (e.g. points on a plane in 3-D up to 1e-10 of their size)
+        A set flatter than that (e.g. points on a plane in 3-D up to 1e-9 of their size)
         has no reliable hull: merging its nearly parallel facets would change its shape by
-        far more than the tolerance, so the result is checked (its vertices must lie on the
-        hull and every point in it, within 1e-7 of the size) and such a set is an error.
+        far more than the tolerance, and Qhull cannot find its vertices. So the result is
+        checked (:meth:`vertices` must succeed, they must lie on the hull and every point
+        in the result, within 1e-7 of the size) and such a set is an error.
 
         Args:
             points: (K, F) points spanning F dimensions (K ≥ F + 1 distinct points, not all
@@ -140,8 +141,8 @@ class Polytope:
             bad = np.argwhere(~np.isfinite(V))[0]
             raise ValueError(f"points must be finite; got {V[bad[0]].tolist()} at row {bad[0]}")
         flat = ValueError(
-            f"points must span {V.shape[1]} dimensions; got {len(V)} points on (or within "
-            "1e-9 of their size of) a lower-dimensional subspace"
+            f"points must span {V.shape[1]} dimensions; got {len(V)} points on (or too close "
+            "to resolve to) a lower-dimensional subspace"
         )
         center = 0.5 * (V.min(axis=0) + V.max(axis=0))
         size = float(np.max(V.max(axis=0) - V.min(axis=0)))
@@ -153,10 +154,11 @@ class Polytope:
         except Exception as exc:  # QhullError: flat or degenerate point set
             raise flat from exc
         E = _merged_facets(hull)
-        try:  # the merged faces must still describe the hull
-            inner = np.mean(X[hull.vertices], axis=0)
-            corners = HalfspaceIntersection(E, inner).intersections
-        except Exception as exc:  # QhullError: the merge left an unbounded or flat set
+        # n·x + c ≤ 0 with x = (v - center) / size  ⇔  n·v ≤ n·center - c·size
+        result = cls(E[:, :-1], E[:, :-1] @ center - E[:, -1] * size, velocity)
+        try:  # the merged faces must still describe the hull, with vertices Qhull resolves
+            corners = (result.vertices() - center) / size
+        except ValueError as exc:  # the merge left an unbounded or flat set, or too thin
             raise flat from exc
         outside = max(
             float(np.max(corners @ hull.equations[:, :-1].T + hull.equations[:, -1])),
@@ -164,8 +166,7 @@ class Polytope:
         )
         if outside > 1e-7:
             raise flat
-        # n·x + c ≤ 0 with x = (v - center) / size  ⇔  n·v ≤ n·center - c·size
-        return cls(E[:, :-1], E[:, :-1] @ center - E[:, -1] * size, velocity)
+        return result
 
     @classmethod
     def oriented_box(
@@ -290,7 +291,7 @@ class Polytope:
         except Exception as exc:  # QhullError: an interior too thin for Qhull
             raise ValueError(
                 "vertices need a polytope with an interior Qhull can resolve; this one is too "
-                f"thin (largest inscribed ball radius {self._inradius(x0):.3g})"
+                "thin (its largest inscribed ball is at the LP's tolerance)"
             ) from exc
         V = hs.intersections + x0
         keep = np.ones(len(V), dtype=bool)
@@ -298,9 +299,6 @@ class Polytope:
             if keep[i]:
                 keep[i + 1 :] &= np.linalg.norm(V[i + 1 :] - V[i], axis=1) > 1e-9
         return V[keep]
-
-    def _inradius(self, x0: np.ndarray) -> float:
-        return float(np.min(self.offsets - self.normals @ x0))
 
     def inflated(self, distance: float) -> Polytope:
         """Every face moved out by ``distance`` ≥ 0 (offsets ``b + distance``).
