@@ -13,6 +13,7 @@ from drake_dmp.demonstrations.poses import (
 from drake_dmp.demonstrations.synthetic import minimum_jerk_pose_set
 from drake_dmp.learning.poses import PosePrimitives, learn_poses
 from drake_dmp.model.orientation import angle_between, exp_map, multiply
+from drake_dmp.online.mpc import DmpMpc
 from drake_dmp.online.poses import generalize_pose, tangent_start
 
 GOAL_Q = exp_map(np.array([0.0, 2.0, 0.3]))
@@ -75,6 +76,26 @@ def test_far_goal_orientation_is_reached_the_short_way(poses, demos, degrees):
     assert np.degrees(angle_between(traj.quaternions[-1], G)) < 0.01
     flipped, _ = generalize_pose(poses, [0.2, 0.1, 0.5], -q0, goal_orientation=-G)
     assert np.max(angle_between(flipped.quaternions, traj.quaternions)) < 1e-12
+
+
+@pytest.mark.parametrize(
+    ("q", "G"),
+    [
+        (multiply(GOAL_Q, exp_map([0.0, 0.42, 0.56])), GOAL_Q),
+        (np.array([0.0, 0.0, 0.6, 0.8]), np.array([1.0, 0.0, 0.0, 0.0])),  # w = 0: a half turn
+    ],
+)
+def test_mpc_sees_the_same_start_for_q_and_minus_q(poses, q, G):
+    x0, goal = tangent_start([0.3, 0.1, 0.5], q, GOAL_P, G)
+    for qq, GG in ((-q, G), (q, -G), (-q, -G), (2.5 * q, G)):
+        x, _ = tangent_start([0.3, 0.1, 0.5], qq, GOAL_P, GG)
+        np.testing.assert_allclose(x, x0, rtol=0, atol=1e-15)  # before: [0, ∓π·0.6, ∓π·0.8]
+    x_minus = tangent_start([0.3, 0.1, 0.5], -q, GOAL_P, G)[0]
+    mpc = DmpMpc(poses.primitives, dt=0.01, horizon=5, goal=goal)
+    a = mpc.run(np.column_stack([x0, np.zeros(6)]), 20).trajectory.positions
+    b = mpc.run(np.column_stack([x_minus, np.zeros(6)]), 20).trajectory.positions
+    np.testing.assert_array_equal(a, b)
+    assert np.all(np.isfinite(a))
 
 
 def test_start_at_the_goal_stays_there(poses):
