@@ -1,5 +1,7 @@
 """Pose demonstrations at their edges: half-turn motions, far goals, bad files and arguments."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -10,6 +12,7 @@ from drake_dmp.demonstrations.poses import (
     load_pose_csv,
     save_pose_csv,
 )
+from drake_dmp.demonstrations.recordings import DemonstrationWarning
 from drake_dmp.demonstrations.synthetic import minimum_jerk_pose_set
 from drake_dmp.learning.poses import PosePrimitives, learn_poses
 from drake_dmp.model.orientation import angle_between, exp_map, multiply
@@ -239,3 +242,14 @@ def test_scalar_last_columns_read_by_name(tmp_path, demos):
                fmt="%.17g")  # fmt: skip
     wrong = load_pose_csv(mislabelled)[0].quaternions
     assert np.max(angle_between(wrong, demos[0].quaternions)) > 0.5
+
+
+def test_undersampled_rotation_warns():
+    t = np.linspace(0.0, 1.0, 5)
+    fast = exp_map(np.outer(np.linspace(0.0, 7.0, 5), [0.0, 0.0, 1.0]))  # 100 deg per sample
+    with pytest.warns(DemonstrationWarning, match=r"quaternions\[0\] and quaternions\[1\] are 100"):
+        PoseDemonstration(t, np.zeros((5, 3)), fast)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DemonstrationWarning)
+        slow = exp_map(np.outer(np.linspace(0.0, 5.0, 5), [0.0, 0.0, 1.0]))  # 72 deg: fine
+        PoseDemonstration(t, np.zeros((5, 3)), slow)

@@ -3,7 +3,9 @@
 A pose demonstration has T samples: ``times`` (T,) in seconds, ``positions`` (T, 3) and
 ``quaternions`` (T, 4) ``[w, x, y, z]``. On construction the quaternions are normalised and
 made sign-continuous (:func:`~drake_dmp.model.orientation.make_continuous`); a zero or
-non-finite quaternion is an error naming the sample.
+non-finite quaternion is an error naming the sample, and consecutive samples more than 90°
+apart give a :class:`DemonstrationWarning` (sign continuity takes the short way between
+samples, so a recording that turns more than 180° between two samples is silently aliased).
 
 Tangent form (see :mod:`drake_dmp.model.orientation`). The orientation of demonstration d is
 written in the chart centred on its goal orientation g_d, ``r = log(g_d⁻¹ ⊗ q)`` (3
@@ -52,6 +54,7 @@ POSE_DOF_NAMES = ("x", "y", "z", "rx", "ry", "rz")
 CSV_COLUMNS = ("t", "x", "y", "z", "qw", "qx", "qy", "qz")
 
 _CHART_TOL = 1e-12  # rad: tangent goal accepted as zero
+_MAX_STEP = np.pi / 2  # rad between consecutive samples above which a recording is suspect
 _CHART_ROUNDS = 8
 
 
@@ -82,6 +85,17 @@ class PoseDemonstration:
             )
         demo = Demonstration(self.times, p)  # validates times and positions
         q = make_continuous(check_quaternions(q, name="quaternions"))
+        steps = 2.0 * np.arccos(np.clip(np.einsum("ij,ij->i", q[1:], q[:-1]), -1.0, 1.0))
+        if len(steps) and steps.max() > _MAX_STEP:
+            k = int(np.argmax(steps))
+            warnings.warn(
+                f"quaternions[{k}] and quaternions[{k + 1}] are {np.degrees(steps[k]):.0f} deg "
+                f"apart; expected consecutive samples under {np.degrees(_MAX_STEP):.0f} deg (a "
+                "rotation of more than 180 deg between samples cannot be told from the short "
+                "way back, so this recording may be undersampled)",
+                DemonstrationWarning,
+                stacklevel=3,
+            )
         q.setflags(write=False)
         object.__setattr__(self, "times", demo.times)
         object.__setattr__(self, "positions", demo.positions)
