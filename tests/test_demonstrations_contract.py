@@ -565,10 +565,10 @@ def test_pose_csv_errors_name_the_file(tmp_path):
     header = "t,x,y,z,qw,qx,qy,qz"
     cases = {
         "missing.csv": (None, r": no such file$"),
-        "empty.csv": ("", r": file is empty; expected the header t,x,y,z,qw,qx,qy,qz$"),
+        "empty.csv": ("", r": file is empty; expected a header row$"),
         "columns.csv": ("t,x,y,z,qw\n", r": header \['t', 'x', 'y', 'z', 'qw'\] lacks columns "
                         r"\['qx', 'qy', 'qz'\]; expected t,x,y,z,qw,qx,qy,qz$"),
-        "no_rows.csv": (header + "\n", r": every row must have 8 values \(the header\)$"),
+        "no_rows.csv": (header + "\n", r": has 0 samples; expected at least 4$"),
     }  # fmt: skip
     for name, (text, match) in cases.items():
         path = tmp_path / name

@@ -10,12 +10,13 @@ from drake_dmp.demonstrations.poses import (
     PoseDemonstration,
     PoseDemonstrationSet,
     load_pose_csv,
+    pose_from_tangent,
     save_pose_csv,
 )
 from drake_dmp.demonstrations.recordings import DemonstrationWarning
-from drake_dmp.demonstrations.synthetic import minimum_jerk_pose_set
+from drake_dmp.demonstrations.synthetic import minimum_jerk_pose_set, minimum_jerk_slerp
 from drake_dmp.learning.poses import PosePrimitives, learn_poses
-from drake_dmp.model.orientation import angle_between, exp_map, multiply
+from drake_dmp.model.orientation import angle_between, exp_map, mean_quaternion, multiply
 from drake_dmp.online.mpc import DmpMpc
 from drake_dmp.online.poses import generalize_pose, tangent_start
 
@@ -253,3 +254,36 @@ def test_undersampled_rotation_warns():
         warnings.simplefilter("error", DemonstrationWarning)
         slow = exp_map(np.outer(np.linspace(0.0, 5.0, 5), [0.0, 0.0, 1.0]))  # 72 deg: fine
         PoseDemonstration(t, np.zeros((5, 3)), slow)
+
+
+T10 = np.linspace(0.0, 1.0, 10)
+Q10 = np.tile([1.0, 0.0, 0.0, 0.0], (10, 1))
+
+
+@pytest.mark.parametrize(
+    ("call", "error", "match"),
+    [
+        (lambda: PoseDemonstration(T10, np.zeros((10, 3)), "abc"), TypeError,
+         "quaternions must be an array of real numbers; got str"),
+        (lambda: PoseDemonstration(T10, np.zeros((10, 3)), Q10 + 1e-3j), TypeError,
+         "quaternions must be an array of real numbers; got complex"),  # was: imaginary dropped
+        (lambda: PoseDemonstration(T10, "abc", Q10), TypeError, "positions must be an array"),
+        (lambda: PoseDemonstrationSet.from_arrays([T10], [np.zeros((10, 3))], [None]), TypeError,
+         "demonstration 0: quaternions must be an array of real numbers; got NoneType"),
+        (lambda: PoseDemonstrationSet(5), TypeError,
+         "demonstrations must be a sequence of PoseDemonstration; got int"),
+        (lambda: pose_from_tangent(np.zeros(6), np.zeros(4)), ValueError,
+         "goal_orientation is .* expected a non-zero quaternion"),  # was: zero quaternions out
+        (lambda: pose_from_tangent(np.zeros(5), GOAL_Q), ValueError,
+         r"values must have shape \(\.\.\., 6\)"),
+        (lambda: save_pose_csv([], "out"), TypeError, "demos must be a PoseDemonstrationSet"),
+        (lambda: minimum_jerk_slerp(T10, np.ones((2, 4)), GOAL_Q, duration=1.0), ValueError,
+         r"start must have shape \(4,\)"),
+        (lambda: minimum_jerk_slerp("abc", GOAL_Q, GOAL_Q, duration=1.0), TypeError,
+         "times must be an array of real numbers"),
+        (lambda: mean_quaternion(np.zeros((0, 4))), ValueError, "quaternions is empty"),
+    ],
+)  # fmt: skip
+def test_pose_constructors_name_bad_arguments(call, error, match):
+    with pytest.raises(error, match=match):
+        call()

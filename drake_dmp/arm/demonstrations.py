@@ -20,6 +20,7 @@ import numpy as np
 from drake_dmp.demonstrations.lasa import load_lasa
 from drake_dmp.demonstrations.poses import PoseDemonstration, PoseDemonstrationSet
 from drake_dmp.demonstrations.synthetic import minimum_jerk_slerp
+from drake_dmp.model import checks
 from drake_dmp.model.orientation import exp_map, multiply
 
 #: The drawing plane x = PLANE_X (m).
@@ -59,8 +60,10 @@ def arm_demonstrations(shape: str, *, max_tilt: float = 0.4, seed: int = 0) -> P
     Returns:
         7 pose demonstrations (positions on the plane, constructed orientations).
     """
-    if not (np.isfinite(max_tilt) and 0 <= max_tilt < np.pi):
+    max_tilt = checks.real_number("max_tilt", max_tilt, minimum=0.0, what="rad")
+    if max_tilt >= np.pi:
         raise ValueError(f"max_tilt must be in [0, π) rad; got {max_tilt}")
+    seed = checks.integer("seed", seed, minimum=0)
     demos = load_lasa(shape)
     scale, center = _placement(demos)
     rng = np.random.default_rng(seed)

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import os
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,6 +37,7 @@ from drake_dmp.demonstrations.recordings import (
     DemonstrationWarning,
     ProcessedDemonstrations,
 )
+from drake_dmp.model import checks
 from drake_dmp.model.orientation import (
     check_quaternion,
     check_quaternions,
@@ -74,10 +75,10 @@ class PoseDemonstration:
     quaternions: np.ndarray
 
     def __post_init__(self) -> None:
-        p = np.asarray(self.positions, dtype=float)
+        p = checks.real_array("positions", self.positions, finite=False)
         if p.ndim != 2 or p.shape[1] != 3:
             raise ValueError(f"positions must have shape (T, 3); got {p.shape}")
-        q = np.asarray(self.quaternions, dtype=float)
+        q = checks.real_array("quaternions", self.quaternions, finite=False)
         if q.ndim != 2 or q.shape != (len(p), 4):
             raise ValueError(
                 f"quaternions must have shape (T, 4) = ({len(p)}, 4) to match positions; "
@@ -133,6 +134,13 @@ class PoseDemonstrationSet:
         if not isinstance(ends_at_rest, bool | np.bool_):
             raise TypeError(f"ends_at_rest must be a bool; got {type(ends_at_rest).__name__}")
         self.ends_at_rest = bool(ends_at_rest)
+        if isinstance(demonstrations, PoseDemonstration) or not isinstance(
+            demonstrations, Iterable
+        ):
+            raise TypeError(
+                "demonstrations must be a sequence of PoseDemonstration; got "
+                f"{type(demonstrations).__name__}"
+            )
         demos = tuple(demonstrations)
         if not demos:
             raise ValueError("demonstrations is empty; expected at least one PoseDemonstration")
@@ -167,8 +175,8 @@ class PoseDemonstrationSet:
         for d, (t, p, q) in enumerate(zip(*lists, strict=True)):
             try:
                 demos.append(PoseDemonstration(t, p, q))
-            except ValueError as err:
-                raise ValueError(f"demonstration {d}: {err}") from err
+            except (TypeError, ValueError) as err:
+                raise type(err)(f"demonstration {d}: {err}") from err
         return cls(demos, ends_at_rest=ends_at_rest)
 
     @property
@@ -240,8 +248,11 @@ def preprocess_poses(demos: PoseDemonstrationSet, **options) -> ProcessedPoses:
 
 def pose_from_tangent(values: np.ndarray, goal_orientation: np.ndarray) -> tuple[np.ndarray, ...]:
     """Split six-DoF tangent values (..., 6) into positions (..., 3) and quaternions (..., 4)."""
-    values = np.asarray(values, dtype=float)
-    return values[..., :3], from_tangent(values[..., 3:], goal_orientation)
+    values = checks.real_array("values", values, finite=False)
+    if values.ndim == 0 or values.shape[-1] != 6:
+        raise ValueError(f"values must have shape (..., 6) = [x, y, z, r]; got {values.shape}")
+    G = check_quaternion(goal_orientation, name="goal_orientation")
+    return values[..., :3], from_tangent(values[..., 3:], G)
 
 
 def load_pose_csv(path_or_paths: str | os.PathLike | Sequence[str | os.PathLike]):
@@ -297,6 +308,8 @@ def save_pose_csv(demos: PoseDemonstrationSet, directory: str | os.PathLike) -> 
     Returns:
         The written paths, in demonstration order.
     """
+    checks.instance("demos", demos, PoseDemonstrationSet)
+    checks.instance("directory", directory, str | os.PathLike)
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     width = len(str(demos.n_demos - 1))

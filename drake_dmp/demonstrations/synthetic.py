@@ -24,7 +24,8 @@ import numpy as np
 
 from drake_dmp.demonstrations.poses import PoseDemonstration, PoseDemonstrationSet
 from drake_dmp.demonstrations.recordings import Demonstration, DemonstrationSet
-from drake_dmp.model.orientation import check_quaternions, slerp
+from drake_dmp.model import checks
+from drake_dmp.model.orientation import check_quaternion, check_quaternions, slerp
 
 
 def _as_point(name: str, value, n_dofs: int | None = None) -> np.ndarray:
@@ -358,9 +359,9 @@ def minimum_jerk_slerp(times: np.ndarray, start, goal, *, duration: float) -> np
     """
     if not np.isfinite(duration) or duration <= 0:
         raise ValueError(f"duration must be a positive number of seconds; got {duration}")
-    q0 = check_quaternions(start, name="start").reshape(4)
-    g = check_quaternions(goal, name="goal").reshape(4)
-    tau = np.clip(np.asarray(times, dtype=float) / duration, 0.0, 1.0)
+    q0 = check_quaternion(start, name="start")
+    g = check_quaternion(goal, name="goal")
+    tau = np.clip(checks.real_array("times", times, ndim=1) / duration, 0.0, 1.0)
     return slerp(q0, g, 10 * tau**3 - 15 * tau**4 + 6 * tau**5)
 
 

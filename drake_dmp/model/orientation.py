@@ -231,7 +231,7 @@ def slerp(q0: np.ndarray, q1: np.ndarray, s: np.ndarray) -> np.ndarray:
     Returns:
         Unit quaternions (S, 4).
     """
-    s = np.asarray(s, dtype=float)
+    s = checks.real_array("s", s)
     return from_tangent(np.multiply.outer(s, to_tangent(q1, q0)), q0)
 
 
@@ -242,6 +242,8 @@ def mean_quaternion(quaternions: np.ndarray) -> np.ndarray:
     squared chordal distances on SO(3)); returned with ``w ≥ 0``.
     """
     q = check_quaternions(quaternions).reshape(-1, 4)
+    if len(q) == 0:
+        raise ValueError("quaternions is empty; expected at least one quaternion to average")
     _, vectors = np.linalg.eigh(q.T @ q)
     mean = vectors[:, -1]
     return mean if mean[0] >= 0 else -mean
