@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import os
 import warnings
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,6 +36,7 @@ from drake_dmp.demonstrations.recordings import (
     DemonstrationSet,
     DemonstrationWarning,
     ProcessedDemonstrations,
+    demonstration_tuple,
 )
 from drake_dmp.model import checks
 from drake_dmp.model.orientation import (
@@ -134,22 +135,7 @@ class PoseDemonstrationSet:
         if not isinstance(ends_at_rest, bool | np.bool_):
             raise TypeError(f"ends_at_rest must be a bool; got {type(ends_at_rest).__name__}")
         self.ends_at_rest = bool(ends_at_rest)
-        if isinstance(demonstrations, PoseDemonstration) or not isinstance(
-            demonstrations, Iterable
-        ):
-            raise TypeError(
-                "demonstrations must be a sequence of PoseDemonstration; got "
-                f"{type(demonstrations).__name__}"
-            )
-        demos = tuple(demonstrations)
-        if not demos:
-            raise ValueError("demonstrations is empty; expected at least one PoseDemonstration")
-        for d, demo in enumerate(demos):
-            if not isinstance(demo, PoseDemonstration):
-                raise TypeError(
-                    f"demonstration {d} must be a PoseDemonstration; got {type(demo).__name__}"
-                )
-        self._demos = demos
+        self._demos = demonstration_tuple(demonstrations, PoseDemonstration)
 
     @classmethod
     def from_arrays(

@@ -39,6 +39,28 @@ class DemonstrationWarning(UserWarning):
     """A demonstration is usable but suspicious (e.g. it does not come to rest)."""
 
 
+def demonstration_tuple(demonstrations, kind: type) -> tuple:
+    """``demonstrations`` as a non-empty tuple of ``kind`` instances.
+
+    Raises:
+        TypeError: For a single demonstration, a string or a non-iterable, or an entry of
+            another type (named ``demonstration d``).
+        ValueError: For an empty sequence.
+    """
+    name = kind.__name__
+    if isinstance(demonstrations, kind | str) or not hasattr(demonstrations, "__iter__"):
+        raise TypeError(
+            f"demonstrations must be a sequence of {name}; got {type(demonstrations).__name__}"
+        )
+    demos = tuple(demonstrations)
+    if not demos:
+        raise ValueError(f"demonstrations is empty; expected at least one {name}")
+    for d, demo in enumerate(demos):
+        if not isinstance(demo, kind):
+            raise TypeError(f"demonstration {d} must be a {name}; got {type(demo).__name__}")
+    return demos
+
+
 def _frozen(array: np.ndarray) -> np.ndarray:
     out = np.array(array, dtype=float, copy=True)
     out.setflags(write=False)
@@ -187,21 +209,7 @@ class DemonstrationSet:
     ) -> None:
         if not isinstance(ends_at_rest, bool | np.bool_):
             raise TypeError(f"ends_at_rest must be a bool; got {type(ends_at_rest).__name__}")
-        if isinstance(demonstrations, Demonstration | str) or not hasattr(
-            demonstrations, "__iter__"
-        ):
-            raise TypeError(
-                "demonstrations must be a sequence of Demonstration; got "
-                f"{type(demonstrations).__name__}"
-            )
-        demos = tuple(demonstrations)
-        if not demos:
-            raise ValueError("demonstrations is empty; expected at least one Demonstration")
-        for d, demo in enumerate(demos):
-            if not isinstance(demo, Demonstration):
-                raise TypeError(
-                    f"demonstration {d} must be a Demonstration; got {type(demo).__name__}"
-                )
+        demos = demonstration_tuple(demonstrations, Demonstration)
         n_dofs = demos[0].n_dofs
         for d, demo in enumerate(demos):
             if demo.n_dofs != n_dofs:
