@@ -25,13 +25,6 @@ from drake_dmp.meshes import read_stl
 from drake_dmp.model.orientation import angle_between, exp_map, from_tangent, multiply
 
 
-@pytest.fixture(scope="module")
-def arm():
-    builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 2e-3)
-    return add_panda(plant, scene_graph)
-
-
 def _quaternion(X):
     return X.rotation().ToQuaternion().wxyz()
 

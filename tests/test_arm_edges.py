@@ -7,8 +7,6 @@ these inputs aborted the whole process inside Drake before they were checked).
 
 import numpy as np
 import pytest
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-from pydrake.systems.framework import DiagramBuilder
 
 from drake_dmp.arm.demonstrations import TOOL_ORIENTATION
 from drake_dmp.arm.diff_ik import (
@@ -20,7 +18,7 @@ from drake_dmp.arm.diff_ik import (
     DifferentialIk,
 )
 from drake_dmp.arm.ik import solve_pose_ik
-from drake_dmp.arm.plant import HOME_POSITIONS, add_panda
+from drake_dmp.arm.plant import HOME_POSITIONS
 from drake_dmp.arm.systems import JointFeedforward, PoseCommand, StatusCounter
 from drake_dmp.demonstrations.synthetic import minimum_jerk_pose_set
 from drake_dmp.diagrams.arm_reach import (
@@ -33,13 +31,6 @@ from drake_dmp.diagrams.arm_runs import LinkClearance, StartPose, run_arm, start
 from drake_dmp.learning.poses import learn_poses
 from drake_dmp.model.orientation import exp_map, multiply
 from drake_dmp.online.obstacles import Polytope
-
-
-@pytest.fixture(scope="module")
-def arm():
-    builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 2e-3)
-    return add_panda(plant, scene_graph)
 
 
 @pytest.fixture(scope="module")
