@@ -177,3 +177,19 @@ def test_unwrap_leaves_short_motions_alone_and_checks_shape():
     np.testing.assert_allclose(r, angles[:, None] * AXES[1], atol=1e-7)  # the axis near 2π
     with pytest.raises(ValueError, match=r"r must have shape \(T, 3\); got \(3,\)"):
         unwrap_tangent(np.zeros(3))
+
+
+def test_product_and_exp_match_drake():
+    from pydrake.common.eigen_geometry import AngleAxis
+
+    from drake_dmp.model.orientation import multiply
+
+    for _ in range(200):
+        a, b = check_quaternions(RNG.normal(size=(2, 4)))
+        ref = (Quaternion(a).multiply(Quaternion(b))).wxyz()
+        np.testing.assert_allclose(multiply(a, b), ref, rtol=0, atol=1e-15)
+        r = RNG.normal(size=3) * RNG.uniform(0.0, 10.0)
+        theta = np.linalg.norm(r)
+        drake = Quaternion(AngleAxis(theta, r / theta).rotation()).wxyz()
+        p = exp_map(r)
+        assert min(np.abs(p - drake).max(), np.abs(p + drake).max()) < 1e-12
