@@ -170,3 +170,12 @@ def test_embed_places_the_coordinates_it_is_given():
 def test_embed_errors(dim, indices, error, match):
     with pytest.raises(error, match=match):
         BOX.embed(dim, indices)
+
+
+@pytest.mark.parametrize(
+    ("distance", "error"), [("a", TypeError), (None, TypeError), (True, TypeError),
+                            ([1.0, 2.0], TypeError), (np.nan, ValueError), (-1.0, ValueError)]
+)  # fmt: skip
+def test_inflated_checks_its_distance(distance, error):
+    with pytest.raises(error, match="distance must be a finite number >= 0"):
+        BOX.inflated(distance)

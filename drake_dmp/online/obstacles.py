@@ -308,9 +308,8 @@ class Polytope:
         outside it keeps the point at least ``distance`` from the obstacle: a clearance for
         a robot body around the controlled point, for every face the ray cast (16) picks.
         """
-        if not (np.isfinite(distance) and distance >= 0):
-            raise ValueError(f"distance must be a finite number >= 0; got {distance}")
-        return Polytope(self.normals, self.offsets + float(distance), self.velocity)
+        distance = checks.real_number("distance", distance, minimum=0.0)
+        return Polytope(self.normals, self.offsets + distance, self.velocity)
 
     def embed(self, dim: int, indices) -> Polytope:
         """This obstacle on the coordinates ``indices`` of a ``dim``-dimensional space.
