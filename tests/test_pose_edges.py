@@ -287,3 +287,20 @@ Q10 = np.tile([1.0, 0.0, 0.0, 0.0], (10, 1))
 def test_pose_constructors_name_bad_arguments(call, error, match):
     with pytest.raises(error, match=match):
         call()
+
+
+def test_very_slow_rotations_are_learned_like_large_ones():
+    """Turns of 1e-9 rad: no 0/0, and the relative reproduction error is that of 1e-3 rad turns."""
+    relative = []
+    for total in (1e-9, 1e-3):
+        starts_q = multiply(GOAL_Q, exp_map(total * np.eye(3)))
+        demos = minimum_jerk_pose_set(np.array([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0]]), np.ones(3),
+                                      starts_q, GOAL_Q, duration=1.0, rest_after=0.2)  # fmt: skip
+        learned = learn_poses(demos, 5)
+        errors = [
+            np.max(angle_between(learned.reproduce(d, times=x.times).quaternions, x.quaternions))
+            for d, x in enumerate(demos)
+        ]
+        relative.append(max(errors) / total)
+    assert relative[1] < 0.01  # 0.2 % measured
+    assert relative[0] == pytest.approx(relative[1], rel=1e-3)
