@@ -304,3 +304,13 @@ def test_very_slow_rotations_are_learned_like_large_ones():
         relative.append(max(errors) / total)
     assert relative[1] < 0.01  # 0.2 % measured
     assert relative[0] == pytest.approx(relative[1], rel=1e-3)
+
+
+def test_constant_orientation_learns_zero_tangent_motion():
+    """Every demonstration starts at its goal orientation: the tangent DoF stay at zero."""
+    demos = minimum_jerk_pose_set(np.array([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0]]), np.ones(3),
+                                  np.tile(-GOAL_Q, (3, 1)), GOAL_Q, duration=1.0)  # fmt: skip
+    learned = learn_poses(demos, 5)
+    np.testing.assert_array_equal(learned.primitives.weights[3:], 0.0)
+    traj = learned.reproduce(1)
+    assert np.max(angle_between(traj.quaternions, GOAL_Q)) < 1e-15
