@@ -25,13 +25,6 @@ from drake_dmp.meshes import read_stl
 from drake_dmp.model.orientation import angle_between, exp_map, from_tangent, multiply
 
 
-@pytest.fixture(scope="module")
-def arm():
-    builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 2e-3)
-    return add_panda(plant, scene_graph)
-
-
 def _quaternion(X):
     return X.rotation().ToQuaternion().wxyz()
 
@@ -145,7 +138,7 @@ def test_diff_ik_holds_on_invalid_input(arm):
     assert statuses[-1, 0] == INVALID_INPUT
     with pytest.raises(ValueError, match="initial_positions must be 7 finite joint positions"):
         DifferentialIk(arm, dt=0.01, initial_positions=np.full(7, 5.0))
-    with pytest.raises(ValueError, match="dt must be a positive number of seconds"):
+    with pytest.raises(ValueError, match=r"dt must be a finite number > 0 \(seconds\)"):
         DifferentialIk(arm, dt=0.0)
 
 

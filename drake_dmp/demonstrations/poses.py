@@ -3,7 +3,9 @@
 A pose demonstration has T samples: ``times`` (T,) in seconds, ``positions`` (T, 3) and
 ``quaternions`` (T, 4) ``[w, x, y, z]``. On construction the quaternions are normalised and
 made sign-continuous (:func:`~drake_dmp.model.orientation.make_continuous`); a zero or
-non-finite quaternion is an error naming the sample.
+non-finite quaternion is an error naming the sample, and consecutive samples more than 90°
+apart give a :class:`DemonstrationWarning` (sign continuity takes the short way between
+samples, so a recording that turns more than 180° between two samples is silently aliased).
 
 Tangent form (see :mod:`drake_dmp.model.orientation`). The orientation of demonstration d is
 written in the chart centred on its goal orientation g_d, ``r = log(g_d⁻¹ ⊗ q)`` (3
@@ -14,12 +16,12 @@ starts from the chart at the last sample and re-centres it on the goal it finds 
 tangent goal is zero (to 1e-12 rad; the error shrinks quadratically, 2-3 rounds).
 
 CSV layout: one file per demonstration, header ``t,x,y,z,qw,qx,qy,qz`` (any column order,
-these names), one row per sample.
+these names; other columns ignored), one row per sample (see :func:`load_pose_csv` on the
+quaternion order).
 """
 
 from __future__ import annotations
 
-import csv
 import os
 import warnings
 from collections.abc import Iterator, Sequence
@@ -28,20 +30,24 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_dmp.demonstrations.io import csv_paths
+from drake_dmp.demonstrations.io import csv_paths, read_csv_table
 from drake_dmp.demonstrations.recordings import (
     Demonstration,
     DemonstrationSet,
     DemonstrationWarning,
     ProcessedDemonstrations,
+    demonstration_tuple,
 )
+from drake_dmp.model import checks
 from drake_dmp.model.orientation import (
+    check_quaternion,
     check_quaternions,
     exp_map,
     from_tangent,
     make_continuous,
     multiply,
     to_tangent,
+    unwrap_tangent,
 )
 
 #: Names of the six DoF of a pose in tangent form.
@@ -50,6 +56,7 @@ POSE_DOF_NAMES = ("x", "y", "z", "rx", "ry", "rz")
 CSV_COLUMNS = ("t", "x", "y", "z", "qw", "qx", "qy", "qz")
 
 _CHART_TOL = 1e-12  # rad: tangent goal accepted as zero
+_MAX_STEP = np.pi / 2  # rad between consecutive samples above which a recording is suspect
 _CHART_ROUNDS = 8
 
 
@@ -69,10 +76,10 @@ class PoseDemonstration:
     quaternions: np.ndarray
 
     def __post_init__(self) -> None:
-        p = np.asarray(self.positions, dtype=float)
+        p = checks.real_array("positions", self.positions, finite=False)
         if p.ndim != 2 or p.shape[1] != 3:
             raise ValueError(f"positions must have shape (T, 3); got {p.shape}")
-        q = np.asarray(self.quaternions, dtype=float)
+        q = checks.real_array("quaternions", self.quaternions, finite=False)
         if q.ndim != 2 or q.shape != (len(p), 4):
             raise ValueError(
                 f"quaternions must have shape (T, 4) = ({len(p)}, 4) to match positions; "
@@ -80,6 +87,17 @@ class PoseDemonstration:
             )
         demo = Demonstration(self.times, p)  # validates times and positions
         q = make_continuous(check_quaternions(q, name="quaternions"))
+        steps = 2.0 * np.arccos(np.clip(np.einsum("ij,ij->i", q[1:], q[:-1]), -1.0, 1.0))
+        if len(steps) and steps.max() > _MAX_STEP:
+            k = int(np.argmax(steps))
+            warnings.warn(
+                f"quaternions[{k}] and quaternions[{k + 1}] are {np.degrees(steps[k]):.0f} deg "
+                f"apart; expected consecutive samples under {np.degrees(_MAX_STEP):.0f} deg (a "
+                "rotation of more than 180 deg between samples cannot be told from the short "
+                "way back, so this recording may be undersampled)",
+                DemonstrationWarning,
+                stacklevel=3,
+            )
         q.setflags(write=False)
         object.__setattr__(self, "times", demo.times)
         object.__setattr__(self, "positions", demo.positions)
@@ -91,8 +109,14 @@ class PoseDemonstration:
         return len(self.times)
 
     def tangent(self, center: np.ndarray) -> Demonstration:
-        """The six DoF ``[x, y, z, log(center⁻¹ ⊗ q)]`` as a :class:`Demonstration`."""
-        r = to_tangent(self.quaternions, np.asarray(center, dtype=float))
+        """The six DoF ``[x, y, z, log(center⁻¹ ⊗ q)]`` as a :class:`Demonstration`.
+
+        The tangent coordinates are continuous (:func:`unwrap_tangent`, from the last
+        sample backwards): a motion that turns through π relative to ``center`` keeps
+        going smoothly, with |r| > π before the crossing, instead of jumping to -r.
+        """
+        center = check_quaternion(center, name="center")
+        r = unwrap_tangent(to_tangent(self.quaternions, center))
         return Demonstration(self.times, np.column_stack([self.positions, r]))
 
 
@@ -111,15 +135,7 @@ class PoseDemonstrationSet:
         if not isinstance(ends_at_rest, bool | np.bool_):
             raise TypeError(f"ends_at_rest must be a bool; got {type(ends_at_rest).__name__}")
         self.ends_at_rest = bool(ends_at_rest)
-        demos = tuple(demonstrations)
-        if not demos:
-            raise ValueError("demonstrations is empty; expected at least one PoseDemonstration")
-        for d, demo in enumerate(demos):
-            if not isinstance(demo, PoseDemonstration):
-                raise TypeError(
-                    f"demonstration {d} must be a PoseDemonstration; got {type(demo).__name__}"
-                )
-        self._demos = demos
+        self._demos = demonstration_tuple(demonstrations, PoseDemonstration)
 
     @classmethod
     def from_arrays(
@@ -145,8 +161,8 @@ class PoseDemonstrationSet:
         for d, (t, p, q) in enumerate(zip(*lists, strict=True)):
             try:
                 demos.append(PoseDemonstration(t, p, q))
-            except ValueError as err:
-                raise ValueError(f"demonstration {d}: {err}") from err
+            except (TypeError, ValueError) as err:
+                raise type(err)(f"demonstration {d}: {err}") from err
         return cls(demos, ends_at_rest=ends_at_rest)
 
     @property
@@ -218,12 +234,21 @@ def preprocess_poses(demos: PoseDemonstrationSet, **options) -> ProcessedPoses:
 
 def pose_from_tangent(values: np.ndarray, goal_orientation: np.ndarray) -> tuple[np.ndarray, ...]:
     """Split six-DoF tangent values (..., 6) into positions (..., 3) and quaternions (..., 4)."""
-    values = np.asarray(values, dtype=float)
-    return values[..., :3], from_tangent(values[..., 3:], goal_orientation)
+    values = checks.real_array("values", values, finite=False)
+    if values.ndim == 0 or values.shape[-1] != 6:
+        raise ValueError(f"values must have shape (..., 6) = [x, y, z, r]; got {values.shape}")
+    G = check_quaternion(goal_orientation, name="goal_orientation")
+    return values[..., :3], from_tangent(values[..., 3:], G)
 
 
 def load_pose_csv(path_or_paths: str | os.PathLike | Sequence[str | os.PathLike]):
     """Load pose demonstrations from CSV files (header ``t,x,y,z,qw,qx,qy,qz``), one per file.
+
+    Columns are found by name, in any order; other columns are ignored. The quaternion
+    columns must hold the scalar-first convention ``qw, qx, qy, qz`` *under those names*: a
+    file written scalar-last (ROS, SciPy ``as_quat``) but labelled ``qw,qx,qy,qz`` cannot be
+    detected, since every non-zero 4-vector is some rotation; it loads as other rotations.
+    Name the columns as they are (``t,x,y,z,qx,qy,qz,qw`` reads such a file correctly).
 
     Args:
         path_or_paths: A file, a sequence of files, or a directory (its ``*.csv``, sorted).
@@ -232,30 +257,23 @@ def load_pose_csv(path_or_paths: str | os.PathLike | Sequence[str | os.PathLike]
         A :class:`PoseDemonstrationSet`.
 
     Raises:
-        ValueError: On a missing file or column, a non-numeric value, or an invalid
-            demonstration; the message names the file.
+        TypeError: If ``path_or_paths`` is not a path or a sequence of paths.
+        ValueError: On a missing file or column, a duplicate column name, a row of another
+            length than the header or with a non-numeric value (naming the line), or an
+            invalid demonstration (NaN, times not strictly increasing, a zero quaternion,
+            too few samples); the message names the file.
     """
     paths = csv_paths(path_or_paths)
     demos = []
     for path in paths:
         if not path.is_file():
             raise ValueError(f"{path}: no such file")
-        with path.open(newline="") as handle:
-            rows = [row for row in csv.reader(handle) if row and any(c.strip() for c in row)]
-        if not rows:
-            raise ValueError(f"{path}: file is empty; expected the header {','.join(CSV_COLUMNS)}")
-        header = [name.strip() for name in rows[0]]
+        header, data = read_csv_table(path, "t")
         missing = [c for c in CSV_COLUMNS if c not in header]
         if missing:
             raise ValueError(
                 f"{path}: header {header} lacks columns {missing}; expected {','.join(CSV_COLUMNS)}"
             )
-        try:
-            data = np.array([[float(c) for c in row] for row in rows[1:]], dtype=float)
-        except ValueError:
-            raise ValueError(f"{path}: non-numeric value in the data rows") from None
-        if data.ndim != 2 or data.shape[1] != len(header):
-            raise ValueError(f"{path}: every row must have {len(header)} values (the header)")
         col = {c: header.index(c) for c in CSV_COLUMNS}
         try:
             demos.append(
@@ -276,6 +294,8 @@ def save_pose_csv(demos: PoseDemonstrationSet, directory: str | os.PathLike) -> 
     Returns:
         The written paths, in demonstration order.
     """
+    checks.instance("demos", demos, PoseDemonstrationSet)
+    checks.instance("directory", directory, str | os.PathLike)
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     width = len(str(demos.n_demos - 1))
