@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 import scipy.optimize
 
+from drake_dmp.learning import fit as fit_module
 from drake_dmp.learning.fit import FitWarning, fit_dof
+from drake_dmp.learning.slsqp import SlsqpResult
 from drake_dmp.model.basis import constraint_violation, fixed_basis, gaussian_basis
 from drake_dmp.model.config import DmpConfig
 from drake_dmp.model.dynamics import hermite_resample, simulate
@@ -129,12 +131,10 @@ def test_motionless_dof_learns_zero_weights():
 def test_solver_failure_is_reported_and_keeps_the_fixed_basis(data, monkeypatch):
     q, v, a = data
 
-    def broken(fun, x0, **kwargs):
-        return scipy.optimize.OptimizeResult(
-            x=np.full_like(x0, np.nan), success=False, message="Iteration limit reached", nit=3
-        )
+    def broken(fun, x0, G, g, **kwargs):
+        return SlsqpResult(np.full_like(x0, np.nan), np.nan, 3, 9, "Iteration limit reached", False)
 
-    monkeypatch.setattr(scipy.optimize, "minimize", broken)
+    monkeypatch.setattr(fit_module, "minimize_linear", broken)
     with pytest.warns(FitWarning, match=r"DoF 'wrist'.*Iteration limit reached.*fixed basis"):
         fit = fit_dof(q, v, a, PHASE, n_basis=4, config=CFG, name="wrist")
     assert fit.method == "fixed"
@@ -145,13 +145,13 @@ def test_solver_failure_is_reported_and_keeps_the_fixed_basis(data, monkeypatch)
 def test_infeasible_solver_output_is_never_returned(data, monkeypatch):
     q, v, a = data
 
-    def wild(fun, x0, **kwargs):  # centres out of order, widths far above sigma_hat (1 - c)
+    def wild(fun, x0, G, g, **kwargs):  # centres out of order, widths far above sigma_hat (1 - c)
         x = x0.copy()
         x[:4] = x0[:4][::-1]
         x[4:] = 5.0
-        return scipy.optimize.OptimizeResult(x=x, success=True, message="ok", nit=1)
+        return SlsqpResult(x, 0.0, 1, 0, "ok", True)
 
-    monkeypatch.setattr(scipy.optimize, "minimize", wild)
+    monkeypatch.setattr(fit_module, "minimize_linear", wild)
     with warnings.catch_warnings(record=True):
         warnings.simplefilter("always")
         fit = fit_dof(q, v, a, PHASE, n_basis=4, config=CFG)

@@ -38,10 +38,12 @@ from functools import lru_cache
 
 import numpy as np
 import scipy.linalg
-import scipy.optimize
 from scipy.linalg.lapack import dpotrf as _potrf
 from scipy.linalg.lapack import dpotrs as _potrs
 
+from drake_dmp.compiled import compiled
+from drake_dmp.learning.fit_loops import feasibility_loops, reduced_objective_loops
+from drake_dmp.learning.slsqp import minimize_linear
 from drake_dmp.model.basis import (
     basis_jacobians,
     constraint_violation,
@@ -170,7 +172,10 @@ class _Problem:
     matrix: the profile of issue 11 showed ``lstsq`` as the largest cost of a fit) when the
     ridge keeps them well conditioned (:data:`NORMAL_EQUATIONS_MIN_RIDGE`); the weights that
     are returned and reported always come from :func:`_lstsq`. The value of the last
-    evaluated point is kept, so the optimiser's callback does not recompute it.
+    evaluated point is kept, so the optimiser's callback does not recompute it. With numba
+    the acceleration problem (no operator) evaluates in one compiled call
+    (:func:`~drake_dmp.learning.fit_loops.reduced_objective_loops`, the same arithmetic in
+    loops), and in numpy where that kernel declines (a small ridge, a failed Cholesky).
     """
 
     def __init__(
@@ -183,6 +188,10 @@ class _Problem:
         self.scale = 1.0
         self.ridge = 0.0
         self._last: tuple[bytes, float] | None = None
+        self._loops = compiled(reduced_objective_loops) if operator is None else None
+        if self._loops is not None:
+            self._s = np.ascontiguousarray(s_eval, dtype=float)
+            self._targets_t = np.ascontiguousarray(np.asarray(targets, dtype=float).T)
 
     def set_ridge(self, p0: np.ndarray, relative: float) -> None:
         """Fix ``λ = relative ‖Φ(p0)‖_F² / N`` for this problem."""
@@ -224,6 +233,20 @@ class _Problem:
         return _lstsq(phi, self.targets, self.ridge)
 
     def _evaluate(self, p: np.ndarray, with_gradient: bool) -> tuple[float, np.ndarray | None]:
+        if self._loops is not None:
+            grad = np.empty(2 * self.n)
+            f, ok = self._loops(
+                self._s,
+                np.ascontiguousarray(p, dtype=float),
+                self._targets_t,
+                self.ridge,
+                NORMAL_EQUATIONS_MIN_RIDGE,
+                grad,
+                with_gradient,
+            )
+            if ok:
+                self._last = (p.tobytes(), f)
+                return f, (grad if with_gradient else None)
         mats = self._basis(p, with_jacobians=with_gradient)
         phi = mats[0]
         w = self._fast_weights(phi)
@@ -279,6 +302,20 @@ def check_fit(
         raise RuntimeError(f"DoF '{name}': non-finite weights; check the demonstrations")
 
 
+def _consider_numpy(
+    p: np.ndarray, G: np.ndarray, g: np.ndarray, n: int, config: DmpConfig, n_samples: int
+) -> tuple[float, np.ndarray, float, float] | None:
+    """``(violation, repaired, its violation, moved)`` of an iterate; None when not finite.
+
+    The numpy twin of :func:`~drake_dmp.learning.fit_loops.feasibility_loops`.
+    """
+    if not np.all(np.isfinite(p)):
+        return None
+    repaired = repair_parameters(p, n, config, n_samples)
+    moved = float(np.max(np.abs(repaired - p)))
+    return float(np.max(G @ p - g)), repaired, float(np.max(G @ repaired - g)), moved
+
+
 def _minimize(problem: _Problem, p0: np.ndarray, config: DmpConfig, n_samples: int, max_iter: int):
     """SLSQP from the feasible ``p0``; returns the best feasible point it visited.
 
@@ -291,34 +328,36 @@ def _minimize(problem: _Problem, p0: np.ndarray, config: DmpConfig, n_samples: i
     problem.scale = f0 if f0 > 0 else 1.0
     best = [p0, f0]
 
+    loops = compiled(feasibility_loops)
+    floor = config.width_floor(n_samples)
+    repaired = np.empty_like(p0)
+
     def consider(p: np.ndarray) -> None:
-        if not np.all(np.isfinite(p)):
-            return
-        if np.max(G @ p - g) <= 0:
+        if loops is None:
+            check = _consider_numpy(p, G, g, problem.n, config, n_samples)
+            if check is None:
+                return
+            violation, fixed, fixed_violation, moved = check
+        else:
+            violation, fixed_violation, moved = loops(
+                p, config.sigma_hat, config.delta_c, floor, repaired
+            )
+            fixed = repaired
+        if violation <= 0:
             f = problem.value(p)  # the iterate, just evaluated by SLSQP: kept, not recomputed
         else:
-            repaired = repair_parameters(p, problem.n, config, n_samples)
-            if np.max(G @ repaired - g) > FEASIBILITY_TOL:
+            if not fixed_violation <= FEASIBILITY_TOL:
                 return
             # Iterates outside (5) by rounding only (most of them, on the width bound)
             # repair by ~1e-16; their value is that of the iterate to that order.
-            moved = float(np.max(np.abs(repaired - p)))
-            f = problem.value(p) if moved <= 1e-13 else problem.value(repaired)
-            p = repaired
+            f = problem.value(p) if moved <= 1e-13 else problem.value(fixed)
+            p = fixed
         if f < best[1]:
             best[:] = [p.copy(), f]
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        res = scipy.optimize.minimize(
-            problem,
-            p0,
-            jac=True,
-            method="SLSQP",
-            constraints=[{"type": "ineq", "fun": lambda p: g - G @ p, "jac": lambda p: -G}],
-            options={"maxiter": max_iter, "ftol": 1e-12},
-            callback=consider,
-        )
+        res = minimize_linear(problem, p0, G, g, maxiter=max_iter, ftol=1e-12, callback=consider)
     consider(res.x)
     p, f = best
     return p, f, res, p is not p0
