@@ -42,3 +42,34 @@ def test_window_errors(window):
         savgol_interp(np.zeros((9, 1)), window, 2)
     with pytest.raises(ValueError, match="window must be odd with polyorder"):
         list(savgol_smooth_many(np.zeros((9, 1)), [window], 2))
+
+
+@pytest.mark.parametrize("kernel", ["python", "compiled"])
+def test_window_choice_residual_sums_match_the_numpy_path(kernel, monkeypatch):
+    """masked_rss_loops (edges from the factored fit) against savgol_smooth_many's sums."""
+    from drake_dmp.compiled import compiled as real_compiled
+    from drake_dmp.compiled import numba_enabled
+    from drake_dmp.demonstrations import window_choice
+    from drake_dmp.demonstrations.loops import masked_rss_loops
+
+    if kernel == "compiled" and not numba_enabled():
+        pytest.skip("numba not installed or DRAKE_DMP_NUMBA=0")
+    choice = masked_rss_loops if kernel == "python" else real_compiled(masked_rss_loops)
+    rng = np.random.default_rng(5)
+    for trial in range(12 if kernel == "python" else 60):
+        n = int(rng.integers(30, 700))
+        widths = [int(rng.integers(1, 4)) for _ in range(int(rng.integers(1, 4)))]
+        values = np.cumsum(rng.standard_normal((n, sum(widths))), axis=0) * rng.uniform(0.01, 100)
+        first = rng.integers(0, n // 3, len(widths))
+        last = n - 1 - rng.integers(0, n // 3, len(widths))
+        if trial % 3 == 0:
+            first[:], last[:] = 0, n - 1  # both edges scored
+        windows = sorted({int(w) | 1 for w in rng.integers(5, max(6, n // 3), 4)})
+        args = (values, windows, 3, first, last, widths)
+        monkeypatch.setattr(window_choice, "compiled", lambda *a, **k: choice)
+        fast = [(w, r.copy()) for w, r in window_choice._residual_sums(*args)]
+        monkeypatch.setattr(window_choice, "compiled", lambda *a, **k: None)
+        ref = list(window_choice._residual_sums(*args))
+        for (w, a), (w_ref, b) in zip(fast, ref, strict=True):
+            assert w == w_ref
+            np.testing.assert_allclose(a, b, rtol=1e-9, atol=0)

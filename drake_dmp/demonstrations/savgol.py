@@ -51,6 +51,27 @@ def _maps(window: int, polyorder: int, deriv: int) -> tuple[np.ndarray, ...]:
 
 
 @lru_cache(maxsize=1024)
+def edge_factors(window: int, polyorder: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The smoothing edges (``deriv=0``) factored: ``left = bl @ fit``, ``right = br @ fit``.
+
+    ``fit`` (p + 1, window) maps a window to the coefficients of its least-squares
+    polynomial in the scaled offset ``(k - window // 2) / (window // 2)`` (a well conditioned
+    basis on [-1, 1]); ``bl`` and ``br`` (window // 2, p + 1) evaluate it at the first and
+    last ``window // 2`` samples. Fitting once and evaluating costs O(p window) per edge
+    instead of O(window²) for the edge matrices of :func:`_maps` (the same projection).
+    """
+    half = window // 2
+    x = (np.arange(window, dtype=float) - half) / max(half, 1)
+    basis = np.vander(x, polyorder + 1, increasing=True)
+    fit = np.ascontiguousarray(np.linalg.pinv(basis))
+    left = np.ascontiguousarray(basis[:half])
+    right = np.ascontiguousarray(basis[window - half :])
+    for a in (fit, left, right):
+        a.setflags(write=False)
+    return fit, left, right
+
+
+@lru_cache(maxsize=1024)
 def _circular_response(window: int, polyorder: int, size: int) -> np.ndarray:
     """Real ``rfft`` (size // 2 + 1,) of the symmetric smoothing kernel wrapped on ``size``."""
     coeffs = _maps(window, polyorder, 0)[0]

@@ -18,7 +18,9 @@ from functools import lru_cache
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from drake_dmp.demonstrations.savgol import savgol_smooth_many
+from drake_dmp.compiled import compiled
+from drake_dmp.demonstrations.loops import masked_rss_loops
+from drake_dmp.demonstrations.savgol import _circular_response, edge_factors, savgol_smooth_many
 
 #: Savitzky-Golay polynomial order: cubic, the lowest order whose second derivative is not
 #: a constant over the window.
@@ -135,6 +137,33 @@ def _leverage_sums(n_samples: int, window_length: int, polyorder: int) -> np.nda
     return out
 
 
+def _residual_sums(values, windows, polyorder, first, last, widths):
+    """``(w, rss)`` per window: each column's RSS of the smoothing over its segment (C,).
+
+    ``first``/``last`` (per record) and ``widths`` (columns per record) give the segment of
+    each column. With numba the edges and the sums are one compiled call per window
+    (:func:`~drake_dmp.demonstrations.loops.masked_rss_loops`); else in numpy from
+    :func:`~drake_dmp.demonstrations.savgol.savgol_smooth_many`.
+    """
+    n = values.shape[0]
+    first_c, last_c = np.repeat(first, widths), np.repeat(last, widths)
+    kernel = compiled(masked_rss_loops)
+    if kernel is None:
+        rows = np.arange(n)[:, None]
+        mask = (rows >= first_c) & (rows <= last_c)
+        for w, smoothed in savgol_smooth_many(values, windows, polyorder):
+            r = np.where(mask, smoothed - values, 0.0)
+            yield w, np.sum(r * r, axis=0)
+        return
+    values_t = np.ascontiguousarray(values.T)
+    spectrum = np.fft.rfft(values_t, axis=-1)
+    rss = np.empty(values_t.shape[0])
+    for w in windows:
+        interior = np.fft.irfft(spectrum * _circular_response(w, polyorder, n), n, axis=-1)
+        kernel(interior, values_t, *edge_factors(w, polyorder), first_c, last_c, rss)
+        yield w, rss
+
+
 def select_window_lengths(
     records: Sequence[tuple[np.ndarray, np.ndarray, tuple[int, int]]],
     *,
@@ -168,12 +197,11 @@ def select_window_lengths(
         m = last - first + 1
         widths = [q.shape[1] for _j, q, _i0, _i1 in members]
         starts = np.concatenate([[0], np.cumsum(widths)[:-1]])
-        rows = np.arange(n)[:, None]
-        mask = (rows >= np.repeat(first, widths)) & (rows <= np.repeat(last, widths))
         scores = np.full((len(usable), len(members)), np.inf)
-        for k, (w, smoothed) in enumerate(savgol_smooth_many(values, usable, polyorder)):
-            r = np.where(mask, smoothed - values, 0.0)
-            rss = np.add.reduceat(np.sum(r * r, axis=0), starts)
+        for k, (w, rss) in enumerate(
+            _residual_sums(values, usable, polyorder, first, last, widths)
+        ):
+            rss = np.add.reduceat(rss, starts)
             lev = _leverage_sums(n, w, polyorder)
             dof_fraction = (lev[last + 1] - lev[first]) / m
             ok = dof_fraction < 1.0
