@@ -72,3 +72,50 @@ def masked_rss_loops(
                 r = s - values[c, i]
                 acc += r * r
         rss[c] = acc
+
+
+def spline_slopes_loops(x: np.ndarray, y: np.ndarray, slopes: np.ndarray) -> None:
+    """Slopes (T, F) of the not-a-knot cubic spline through ``y`` (T, F) at ``x`` (T,), T >= 4.
+
+    SciPy's ``CubicSpline(x, y, axis=0)`` system (the same rows), solved by the Thomas
+    algorithm instead of a banded LU with pivoting; with the slopes the spline is the cubic
+    Hermite interpolant (``preprocessing._hermite``). Twin: ``CubicSpline``.
+    """
+    T, F = y.shape
+    lower = np.empty(T)
+    diag = np.empty(T)
+    upper = np.empty(T)
+    dx = np.empty(T - 1)
+    for i in range(T - 1):
+        dx[i] = x[i + 1] - x[i]
+    diag[0], upper[0], lower[0] = dx[1], x[2] - x[0], 0.0
+    for i in range(1, T - 1):
+        lower[i], diag[i], upper[i] = dx[i], 2.0 * (dx[i - 1] + dx[i]), dx[i - 1]
+    lower[T - 1], diag[T - 1], upper[T - 1] = x[T - 1] - x[T - 3], dx[T - 3], 0.0
+    factor = np.empty(T)  # c' of the elimination
+    pivot = np.empty(T)
+    factor[0] = upper[0] / diag[0]
+    pivot[0] = diag[0]
+    for i in range(1, T):
+        pivot[i] = diag[i] - lower[i] * factor[i - 1]
+        factor[i] = upper[i] / pivot[i]
+    d0 = x[2] - x[0]
+    d1 = x[T - 1] - x[T - 3]
+    rhs = np.empty(T)
+    for f in range(F):
+        s0 = (y[1, f] - y[0, f]) / dx[0]
+        s1 = (y[2, f] - y[1, f]) / dx[1]
+        rhs[0] = ((dx[0] + 2.0 * d0) * dx[1] * s0 + dx[0] ** 2 * s1) / d0
+        for i in range(1, T - 1):
+            left = (y[i, f] - y[i - 1, f]) / dx[i - 1]
+            right = (y[i + 1, f] - y[i, f]) / dx[i]
+            rhs[i] = 3.0 * (dx[i] * left + dx[i - 1] * right)
+        a = (y[T - 2, f] - y[T - 3, f]) / dx[T - 3]
+        b = (y[T - 1, f] - y[T - 2, f]) / dx[T - 2]
+        rhs[T - 1] = (dx[T - 2] ** 2 * a + (2.0 * d1 + dx[T - 2]) * dx[T - 3] * b) / d1
+        rhs[0] = rhs[0] / pivot[0]
+        for i in range(1, T):
+            rhs[i] = (rhs[i] - lower[i] * rhs[i - 1]) / pivot[i]
+        slopes[T - 1, f] = rhs[T - 1]
+        for i in range(T - 2, -1, -1):
+            slopes[i, f] = rhs[i] - factor[i] * slopes[i + 1, f]

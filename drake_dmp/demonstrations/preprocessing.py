@@ -49,6 +49,8 @@ from typing import Literal
 import numpy as np
 from scipy.interpolate import CubicSpline, make_smoothing_spline
 
+from drake_dmp.compiled import compiled
+from drake_dmp.demonstrations.loops import spline_slopes_loops
 from drake_dmp.demonstrations.savgol import (
     savgol_interior_gain,
     savgol_interp,
@@ -573,9 +575,20 @@ def resample_segment(
         times, np.hstack([positions, velocities]), np.hstack([velocities, accelerations]), query
     )
     q, v = both[:, :F], both[:, F:]
-    a = CubicSpline(times, accelerations, axis=0)(query)
+    a = _spline_values(times, accelerations, query)
     q[-1] = positions[-1]
     return q, v * duration, a * duration**2
+
+
+def _spline_values(x: np.ndarray, y: np.ndarray, query: np.ndarray) -> np.ndarray:
+    """``CubicSpline(x, y, axis=0)(query)`` (not-a-knot); with numba its slopes in one call."""
+    kernel = compiled(spline_slopes_loops) if len(x) >= 4 else None
+    if kernel is None:
+        return CubicSpline(x, y, axis=0)(query)
+    y = np.ascontiguousarray(y, dtype=float)
+    slopes = np.empty_like(y)
+    kernel(np.ascontiguousarray(x, dtype=float), y, slopes)
+    return _hermite(x, y, slopes, query)
 
 
 def _hermite(x: np.ndarray, y: np.ndarray, dydx: np.ndarray, query: np.ndarray) -> np.ndarray:
