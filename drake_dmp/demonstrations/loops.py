@@ -119,3 +119,30 @@ def spline_slopes_loops(x: np.ndarray, y: np.ndarray, slopes: np.ndarray) -> Non
         slopes[T - 1, f] = rhs[T - 1]
         for i in range(T - 2, -1, -1):
             slopes[i, f] = rhs[i] - factor[i] * slopes[i + 1, f]
+
+
+def hermite_loops(
+    x: np.ndarray, y: np.ndarray, dydx: np.ndarray, query: np.ndarray, out: np.ndarray
+) -> None:
+    """Cubic Hermite interpolant through ``y`` with slopes ``dydx`` (T, F) at sorted ``query``.
+
+    ``out`` (Q, F); the arithmetic of ``preprocessing._hermite`` (its twin) term by term.
+    """
+    T, F = y.shape
+    k = 0
+    for iq in range(len(query)):
+        t = query[iq]
+        while k < T - 2 and x[k + 1] <= t:  # searchsorted(side="right") - 1, clipped
+            k += 1
+        while k > 0 and x[k] > t:
+            k -= 1
+        h = x[k + 1] - x[k]
+        s = (t - x[k]) / h
+        s2 = s * s
+        s3 = s * s * s
+        b0 = 2 * s3 - 3 * s2 + 1
+        b1 = (s3 - 2 * s2 + s) * h
+        b2 = 3 * s2 - 2 * s3
+        b3 = (s3 - s2) * h
+        for f in range(F):
+            out[iq, f] = b0 * y[k, f] + b1 * dydx[k, f] + b2 * y[k + 1, f] + b3 * dydx[k + 1, f]

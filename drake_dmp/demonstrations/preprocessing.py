@@ -50,7 +50,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline, make_smoothing_spline
 
 from drake_dmp.compiled import compiled
-from drake_dmp.demonstrations.loops import spline_slopes_loops
+from drake_dmp.demonstrations.loops import hermite_loops, spline_slopes_loops
 from drake_dmp.demonstrations.savgol import (
     savgol_interior_gain,
     savgol_interp,
@@ -572,7 +572,11 @@ def resample_segment(
     F = positions.shape[1]
     # One Hermite interpolant for q (slopes v) and v (slopes a): the columns are independent.
     both = _hermite(
-        times, np.hstack([positions, velocities]), np.hstack([velocities, accelerations]), query
+        times,
+        np.hstack([positions, velocities]),
+        np.hstack([velocities, accelerations]),
+        query,
+        compiled(hermite_loops),
     )
     q, v = both[:, :F], both[:, F:]
     a = _spline_values(times, accelerations, query)
@@ -588,11 +592,27 @@ def _spline_values(x: np.ndarray, y: np.ndarray, query: np.ndarray) -> np.ndarra
     y = np.ascontiguousarray(y, dtype=float)
     slopes = np.empty_like(y)
     kernel(np.ascontiguousarray(x, dtype=float), y, slopes)
-    return _hermite(x, y, slopes, query)
+    return _hermite(x, y, slopes, query, compiled(hermite_loops))
 
 
-def _hermite(x: np.ndarray, y: np.ndarray, dydx: np.ndarray, query: np.ndarray) -> np.ndarray:
-    """``CubicHermiteSpline(x, y, dydx, axis=0)(query)`` without building the spline."""
+def _hermite(
+    x: np.ndarray, y: np.ndarray, dydx: np.ndarray, query: np.ndarray, kernel=None
+) -> np.ndarray:
+    """``CubicHermiteSpline(x, y, dydx, axis=0)(query)`` without building the spline.
+
+    ``kernel``: :func:`~drake_dmp.demonstrations.loops.hermite_loops` compiled (the same
+    arithmetic in one call), or None for numpy.
+    """
+    if kernel is not None:
+        out = np.empty((len(query), y.shape[1]))
+        kernel(
+            np.ascontiguousarray(x, dtype=float),
+            np.ascontiguousarray(y, dtype=float),
+            np.ascontiguousarray(dydx, dtype=float),
+            np.ascontiguousarray(query, dtype=float),
+            out,
+        )
+        return out
     k = np.clip(np.searchsorted(x, query, side="right") - 1, 0, len(x) - 2)
     h = (x[k + 1] - x[k])[:, None]
     s = (query - x[k])[:, None] / h
