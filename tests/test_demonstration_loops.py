@@ -49,3 +49,33 @@ def test_hermite_loops_equal_the_numpy_interpolant(kernel):
         query[0], query[-1] = x[0], x[-1]
         ref = preprocessing._hermite(x, y, dydx, query)
         np.testing.assert_array_equal(preprocessing._hermite(x, y, dydx, query, loops), ref)
+
+
+@pytest.mark.parametrize("kernel", ["python", "compiled"])
+def test_noise_level_and_uniformity_loops_equal_the_numpy_twins(kernel, monkeypatch):
+    from drake_dmp.demonstrations import window_choice
+    from drake_dmp.demonstrations.loops import is_uniform_loops, noise_level_loops
+
+    if kernel == "compiled" and not numba_enabled():
+        pytest.skip("numba not installed or DRAKE_DMP_NUMBA=0")
+    python = kernel == "python"
+    rng = np.random.default_rng(2)
+    for trial in range(20):
+        T = int(rng.integers(5, 400))
+        t = np.linspace(0.0, 2.0, T)
+        if trial % 4 == 1:
+            t = np.cumsum(rng.uniform(0.5, 1.5, T))  # not uniform
+        q = np.cumsum(rng.standard_normal((T, 2)), axis=0) * 0.01
+        q[: T // 3] = q[T // 3]  # held rest: left out of the estimate
+        if trial % 5 == 2:
+            q[:] = 1.0  # no motion at all: zero
+        fast_noise = noise_level_loops if python else compiled(noise_level_loops)
+        fast_uniform = is_uniform_loops if python else compiled(is_uniform_loops)
+        monkeypatch.setattr(preprocessing, "compiled", lambda fn, *a, f=fast_noise: f)
+        monkeypatch.setattr(window_choice, "compiled", lambda fn, *a, f=fast_uniform: f)
+        ours = preprocessing.estimate_noise(t, q)
+        uniform = window_choice._is_uniform(t)
+        monkeypatch.setattr(preprocessing, "compiled", lambda *a, **k: None)
+        monkeypatch.setattr(window_choice, "compiled", lambda *a, **k: None)
+        np.testing.assert_array_equal(ours, preprocessing.estimate_noise(t, q))
+        assert uniform == window_choice._is_uniform(t) == (trial % 4 != 1)

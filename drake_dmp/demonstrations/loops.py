@@ -146,3 +146,44 @@ def hermite_loops(
         b3 = (s3 - s2) * h
         for f in range(F):
             out[iq, f] = b0 * y[k, f] + b1 * dydx[k, f] + b2 * y[k + 1, f] + b3 * dydx[k + 1, f]
+
+
+def is_uniform_loops(times: np.ndarray) -> bool:
+    """Whether the sample spacing varies by at most 1e-6 of its mean (twin: ``_is_uniform``)."""
+    lo = np.inf
+    hi = -np.inf
+    total = 0.0
+    for i in range(len(times) - 1):
+        dt = times[i + 1] - times[i]
+        lo = min(lo, dt)
+        hi = max(hi, dt)
+        total += dt
+    return hi - lo <= 1e-6 * (total / (len(times) - 1))
+
+
+def noise_level_loops(q: np.ndarray, out: np.ndarray) -> None:
+    """``1.4826 median|Δ²q| / √6`` per column of ``q`` (T, F) away from held samples.
+
+    Twin: :func:`~drake_dmp.demonstrations.preprocessing.estimate_noise` (uniform grid):
+    a second difference counts unless both steps around it are exactly zero in every DoF;
+    ``out`` (F,) is zero when none counts.
+    """
+    T, F = q.shape
+    keep = np.zeros(T - 2, dtype=np.bool_)
+    count = 0
+    for i in range(T - 2):
+        for f in range(F):
+            if q[i + 1, f] != q[i, f] or q[i + 2, f] != q[i + 1, f]:
+                keep[i] = True
+        count += keep[i]
+    buffer = np.empty(count)
+    for f in range(F):
+        if count == 0:
+            out[f] = 0.0
+            continue
+        j = 0
+        for i in range(T - 2):
+            if keep[i]:
+                buffer[j] = abs((q[i + 2, f] - q[i + 1, f]) - (q[i + 1, f] - q[i, f]))
+                j += 1
+        out[f] = 1.4826 * np.median(buffer) / np.sqrt(6.0)

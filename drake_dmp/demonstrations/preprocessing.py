@@ -50,7 +50,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline, make_smoothing_spline
 
 from drake_dmp.compiled import compiled
-from drake_dmp.demonstrations.loops import hermite_loops, spline_slopes_loops
+from drake_dmp.demonstrations.loops import hermite_loops, noise_level_loops, spline_slopes_loops
 from drake_dmp.demonstrations.savgol import (
     savgol_interior_gain,
     savgol_interp,
@@ -127,6 +127,11 @@ def estimate_noise(times: np.ndarray, positions: np.ndarray) -> np.ndarray:
         The noise levels (F,), in position units.
     """
     q = _on_uniform_grid(times, np.asarray(positions, float)).reshape(len(times), -1)
+    kernel = compiled(noise_level_loops)
+    if kernel is not None:
+        out = np.empty(q.shape[1])
+        kernel(np.ascontiguousarray(q, dtype=float), out)
+        return out
     d2 = np.diff(q, 2, axis=0)
     steps = np.diff(q, axis=0) != 0
     keep = np.any(steps[:-1] | steps[1:], axis=1)

@@ -19,7 +19,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from drake_dmp.compiled import compiled
-from drake_dmp.demonstrations.loops import masked_rss_loops
+from drake_dmp.demonstrations.loops import is_uniform_loops, masked_rss_loops
 from drake_dmp.demonstrations.savgol import _circular_response, edge_factors, savgol_smooth_many
 
 #: Savitzky-Golay polynomial order: cubic, the lowest order whose second derivative is not
@@ -56,6 +56,9 @@ def default_window_length(n_samples: int, polyorder: int = DEFAULT_POLYORDER) ->
 
 
 def _is_uniform(times: np.ndarray) -> bool:
+    kernel = compiled(is_uniform_loops)
+    if kernel is not None and len(times) >= 2:
+        return bool(kernel(np.ascontiguousarray(times, dtype=float)))
     dt = np.diff(times)
     return bool(np.ptp(dt) <= 1e-6 * np.mean(dt))
 
