@@ -5,7 +5,7 @@ import pytest
 from scipy.interpolate import CubicSpline
 
 from drake_dmp.compiled import compiled, numba_enabled
-from drake_dmp.demonstrations import preprocessing
+from drake_dmp.demonstrations import preprocessing, resampling
 from drake_dmp.demonstrations.loops import hermite_loops
 
 
@@ -14,7 +14,7 @@ def test_spline_values_match_scipy_cubic_spline(kernel, monkeypatch):
     if kernel == "compiled" and not numba_enabled():
         pytest.skip("numba not installed or DRAKE_DMP_NUMBA=0")
     python = kernel == "python"
-    monkeypatch.setattr(preprocessing, "compiled", lambda fn, *a: fn if python else compiled(fn))
+    monkeypatch.setattr(resampling, "compiled", lambda fn, *a: fn if python else compiled(fn))
     rng = np.random.default_rng(0)
     for T in (4, 5, 7, 60, 1000):
         for uniform in (True, False):
@@ -23,16 +23,16 @@ def test_spline_values_match_scipy_cubic_spline(kernel, monkeypatch):
             query = np.sort(rng.uniform(x[0], x[-1], 100))
             query[0], query[-1] = x[0], x[-1]
             ref = CubicSpline(x, y, axis=0)(query)
-            ours = preprocessing._spline_values(x, y, query)
+            ours = resampling._spline_values(x, y, query)
             np.testing.assert_allclose(ours, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
 
 
 def test_spline_values_of_short_records_use_scipy(monkeypatch):
-    monkeypatch.setattr(preprocessing, "compiled", lambda *a, **k: pytest.fail("no kernel"))
+    monkeypatch.setattr(resampling, "compiled", lambda *a, **k: pytest.fail("no kernel"))
     x = np.array([0.0, 0.5, 1.0])
     y = np.array([[0.0], [1.0], [0.0]])
     np.testing.assert_allclose(
-        preprocessing._spline_values(x, y, np.array([0.25])), [[0.75]], atol=1e-15
+        resampling._spline_values(x, y, np.array([0.25])), [[0.75]], atol=1e-15
     )  # the parabola through the three points
 
 
@@ -47,8 +47,8 @@ def test_hermite_loops_equal_the_numpy_interpolant(kernel):
         y, dydx = rng.standard_normal((2, T, 4))
         query = np.sort(rng.uniform(x[0], x[-1], 100))
         query[0], query[-1] = x[0], x[-1]
-        ref = preprocessing._hermite(x, y, dydx, query)
-        np.testing.assert_array_equal(preprocessing._hermite(x, y, dydx, query, loops), ref)
+        ref = resampling._hermite(x, y, dydx, query)
+        np.testing.assert_array_equal(resampling._hermite(x, y, dydx, query, loops), ref)
 
 
 @pytest.mark.parametrize("kernel", ["python", "compiled"])

@@ -79,7 +79,7 @@ def spline_slopes_loops(x: np.ndarray, y: np.ndarray, slopes: np.ndarray) -> Non
 
     SciPy's ``CubicSpline(x, y, axis=0)`` system (the same rows), solved by the Thomas
     algorithm instead of a banded LU with pivoting; with the slopes the spline is the cubic
-    Hermite interpolant (``preprocessing._hermite``). Twin: ``CubicSpline``.
+    Hermite interpolant (``resampling._hermite``). Twin: ``CubicSpline``.
     """
     T, F = y.shape
     lower = np.empty(T)
@@ -126,7 +126,7 @@ def hermite_loops(
 ) -> None:
     """Cubic Hermite interpolant through ``y`` with slopes ``dydx`` (T, F) at sorted ``query``.
 
-    ``out`` (Q, F); the arithmetic of ``preprocessing._hermite`` (its twin) term by term.
+    ``out`` (Q, F); the arithmetic of ``resampling._hermite`` (its twin) term by term.
     """
     T, F = y.shape
     k = 0

@@ -27,6 +27,7 @@ from drake_dmp.demonstrations.preprocessing import (
     DEFAULT_VELOCITY_THRESHOLD,
     Smoothing,
 )
+from drake_dmp.demonstrations.resampling import resample_segment
 from drake_dmp.model import checks
 
 logger = logging.getLogger(__name__)
@@ -421,7 +422,7 @@ class DemonstrationSet:
             stop_ratio = float(np.max(np.abs(v[-1]))) / seg.peak_speed
             if stop_ratio > threshold and (not segment or seg.stop == demo.n_samples - 1):
                 moving_at_end.append((d, stop_ratio))
-            qm, vm, am = preprocessing.resample_segment(t, q[sl] - goal, v[sl], a[sl], M)
+            qm, vm, am = resample_segment(t, q[sl] - goal, v[sl], a[sl], M)
             qm[-1] = 0.0
             positions[:, d], velocities[:, d], accelerations[:, d] = qm.T, vm.T, am.T
             durations[d] = t[-1] - t[0]
