@@ -5,6 +5,7 @@ import pytest
 
 from drake_dmp.bench import learning as bench_learning
 from drake_dmp.commands.cli import main
+from drake_dmp.demonstrations.stages import STAGES
 
 SHAPES = ["Angle", "Sshape"]
 
@@ -49,6 +50,10 @@ def test_json_schema(report):
     times = report["times_ms"]
     assert times["preprocessing_ms"] > 0
     assert times["fit_ms_per_dof"] is None  # N = 7 was not run
+    stages = times["preprocessing_stages_ms"]
+    assert set(stages) == {*STAGES, "other"}
+    assert all(v > 0 for k, v in stages.items() if k != "other")
+    assert stages["other"] >= 0  # the stages are parts of the timed call
 
 
 def test_numbers_are_finite_and_consistent(report):

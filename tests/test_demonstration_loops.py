@@ -79,3 +79,23 @@ def test_noise_level_and_uniformity_loops_equal_the_numpy_twins(kernel, monkeypa
         monkeypatch.setattr(window_choice, "compiled", lambda *a, **k: None)
         np.testing.assert_array_equal(ours, preprocessing.estimate_noise(t, q))
         assert uniform == window_choice._is_uniform(t) == (trial % 4 != 1)
+
+
+def test_stage_times_are_collected_only_inside_the_context():
+    import time
+
+    from drake_dmp.demonstrations.lasa import load_lasa
+    from drake_dmp.demonstrations.stages import STAGES, add, stage_times
+
+    raw = load_lasa("Angle")
+    add("resample", 1.0)  # outside: nothing to add to, no error
+    with stage_times() as seconds:
+        t0 = time.perf_counter()
+        raw.preprocess()
+        wall = time.perf_counter() - t0
+    assert set(seconds) == set(STAGES)
+    assert all(v > 0 for v in seconds.values())
+    assert sum(seconds.values()) <= wall
+    with stage_times() as again:
+        pass
+    assert all(v == 0 for v in again.values())

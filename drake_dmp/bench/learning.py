@@ -63,6 +63,7 @@ from drake_dmp.blas import blas_threads as blas_threads_now
 from drake_dmp.blas import one_blas_thread
 from drake_dmp.demonstrations.lasa import lasa_names, load_lasa
 from drake_dmp.demonstrations.recordings import ProcessedDemonstrations
+from drake_dmp.demonstrations.stages import stage_times
 from drake_dmp.learning.learn import learn
 from drake_dmp.model.config import DmpConfig
 
@@ -126,6 +127,7 @@ class BenchmarkResult:
     blas_threads_before: dict[str, int] = field(default_factory=dict)
     load_average: list[float] = field(default_factory=list)
     preprocessing_seconds: dict[str, float] = field(default_factory=dict)
+    preprocessing_stage_seconds: dict[str, dict[str, float]] = field(default_factory=dict)
 
 
 def run_benchmark(
@@ -171,16 +173,18 @@ def run_benchmark(
     cases: list[Case] = []
     prep_warnings: dict[str, list[str]] = {}
     prep_seconds: dict[str, float] = {}
+    prep_stages: dict[str, dict[str, float]] = {}
     method_seconds = dict.fromkeys(methods, 0.0)
     from tqdm import tqdm
 
     for shape in tqdm(shapes, desc="LASA shapes", disable=not progress):
         raw = load_lasa(shape)
-        with warnings.catch_warnings(record=True) as caught:
+        with warnings.catch_warnings(record=True) as caught, stage_times() as stages:
             warnings.simplefilter("always")
             t0 = time.perf_counter()
             demos = raw.preprocess(n_samples=N_SAMPLES)
             prep_seconds[shape] = time.perf_counter() - t0
+        prep_stages[shape] = stages
         if caught:
             prep_warnings[shape] = [str(w.message) for w in caught]
         for n in n_basis:
@@ -206,6 +210,7 @@ def run_benchmark(
         blas_threads_before=blas_threads,
         load_average=list(os.getloadavg()) if hasattr(os, "getloadavg") else [],
         preprocessing_seconds=prep_seconds,
+        preprocessing_stage_seconds=prep_stages,
     )
 
 
@@ -375,27 +380,38 @@ def format_diagnostics(diag: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def times_summary(result: BenchmarkResult) -> dict[str, float | None]:
-    """Medians in ms: preprocessing per shape and the fit per DoF problem at the issue's size.
+def times_summary(result: BenchmarkResult) -> dict[str, Any]:
+    """Medians in ms: preprocessing per shape, its stages, and the fit per DoF problem.
 
     ``preprocessing_ms``: :meth:`~drake_dmp.demonstrations.io.DemonstrationSet.preprocess`
     of one LASA shape (7 demonstrations x 1000 samples to M = 100), without reading the
-    file; ``fit_ms_per_dof``: one DoF problem of ``optimized`` at N = 7 (D = 7, M = 100),
-    None when that case was not run.
+    file; ``preprocessing_stages_ms``: the median of each stage of
+    :data:`~drake_dmp.demonstrations.stages.STAGES` (``other``: the rest of the call);
+    ``fit_ms_per_dof``: one DoF problem of ``optimized`` at N = 7 (D = 7, M = 100), None
+    when that case was not run.
     """
     prep = list(result.preprocessing_seconds.values())
     fits = [t for c in _select(result.cases, 7, "optimized") for t in c.fit_seconds]
     med = {"preprocessing_ms": prep, "fit_ms_per_dof": fits}
-    return {k: 1e3 * float(np.median(v)) if v else None for k, v in med.items()}
+    out: dict[str, Any] = {k: 1e3 * float(np.median(v)) if v else None for k, v in med.items()}
+    per_shape = result.preprocessing_stage_seconds
+    rows = [{**st, "other": result.preprocessing_seconds[k] - sum(st.values())}
+            for k, st in per_shape.items()]  # fmt: skip
+    out["preprocessing_stages_ms"] = {
+        stage: 1e3 * float(np.median([r[stage] for r in rows])) for stage in rows[0]
+    } if rows else {}  # fmt: skip
+    return out
 
 
-def format_times(times: dict[str, float | None]) -> str:
-    """One line: the medians of :func:`times_summary`."""
+def format_times(times: dict[str, Any]) -> str:
+    """Two lines: the medians of :func:`times_summary`."""
     prep, fit = times["preprocessing_ms"], times["fit_ms_per_dof"]
     fit_text, prep_text = (f"{t:.2f} ms" if t is not None else "-" for t in (fit, prep))
+    stages = ", ".join(f"{k} {v:.2f}" for k, v in times.get("preprocessing_stages_ms", {}).items())
     return (
         f"median preprocessing per LASA shape (7 x 1000 samples -> M={N_SAMPLES}): {prep_text}; "
-        f"median optimized fit per DoF (D=7, M={N_SAMPLES}, N=7): {fit_text}"
+        f"median optimized fit per DoF (D=7, M={N_SAMPLES}, N=7): {fit_text}\n"
+        f"preprocessing stages, median ms per shape: {stages or '-'}"
     )
 
 

@@ -44,6 +44,7 @@ are public so that a caller can inspect or replace a step.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Literal
 
@@ -51,6 +52,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline, make_smoothing_spline
 
 from drake_dmp.compiled import compiled
+from drake_dmp.demonstrations import stages
 from drake_dmp.demonstrations.loops import noise_level_loops
 from drake_dmp.demonstrations.resampling import resample_segment as resample_segment
 from drake_dmp.demonstrations.savgol import (
@@ -365,12 +367,15 @@ def smooth_and_segment_many(
     active = list(range(len(records)))
     for _ in range(MAX_SEGMENT_ITERATIONS):
         scored = []
+        t0 = time.perf_counter()
         for j in active:
             q, v, a = smooth(j, "savgol", windows[j])
             seg = find_motion_segment(v, threshold=threshold)
             state[j] = (q, v, a, None if seg is None else _within(seg, held[j], v))
             if seg is not None:
                 scored.append(j)
+        t1 = time.perf_counter()
+        stages.add("smooth_segment", t1 - t0)
         if smoothing == "auto":
             chosen = select_window_lengths(
                 [(records[j][0], records[j][1], (state[j][3].start, state[j][3].stop))
@@ -382,6 +387,7 @@ def smooth_and_segment_many(
                 default_window_length(state[j][3].stop - state[j][3].start + 1, polyorder)
                 for j in scored
             ]
+        stages.add("window_choice", time.perf_counter() - t1)
         active = []
         for j, following in zip(scored, chosen, strict=True):
             if following != windows[j] and following not in tried[j]:
@@ -390,11 +396,14 @@ def smooth_and_segment_many(
                 active.append(j)
         if not active:
             break
-    return [
+    t0 = time.perf_counter()
+    out = [
         _finish(j, records[j], state[j], windows[j], held[j], smooth, smoothing, polyorder,
                 threshold, ends_at_rest)
         for j in range(len(records))
     ]  # fmt: skip
+    stages.add("boundaries", time.perf_counter() - t0)
+    return out
 
 
 def _finish(

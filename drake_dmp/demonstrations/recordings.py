@@ -15,13 +15,14 @@ Demonstration indices in messages are 0-based (``demonstration 3`` is ``demos[3]
 from __future__ import annotations
 
 import logging
+import time
 import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_dmp.demonstrations import preprocessing
+from drake_dmp.demonstrations import preprocessing, stages
 from drake_dmp.demonstrations.preprocessing import (
     DEFAULT_POLYORDER,
     DEFAULT_VELOCITY_THRESHOLD,
@@ -422,7 +423,9 @@ class DemonstrationSet:
             stop_ratio = float(np.max(np.abs(v[-1]))) / seg.peak_speed
             if stop_ratio > threshold and (not segment or seg.stop == demo.n_samples - 1):
                 moving_at_end.append((d, stop_ratio))
+            t0 = time.perf_counter()
             qm, vm, am = resample_segment(t, q[sl] - goal, v[sl], a[sl], M)
+            stages.add("resample", time.perf_counter() - t0)
             qm[-1] = 0.0
             positions[:, d], velocities[:, d], accelerations[:, d] = qm.T, vm.T, am.T
             durations[d] = t[-1] - t[0]
