@@ -49,6 +49,7 @@ import numpy as np
 
 from drake_dmp.argtypes import n_basis_argument, name_of, output_file
 from drake_dmp.bench.cases import Case, reproduction_errors
+from drake_dmp.bench.learning_times import N_SAMPLES, format_times, times_summary, warm_up
 from drake_dmp.bench.machine import machine_info
 from drake_dmp.bench.peers import (
     PEERS,
@@ -70,7 +71,6 @@ from drake_dmp.model.config import DmpConfig
 logger = logging.getLogger(__name__)
 
 DEFAULT_N_BASIS = (3, 5, 7, 9, 11, 13, 15)
-N_SAMPLES = 100
 OURS = ("fixed", "optimized", "refined")
 METHODS = (*OURS, *PEERS)
 SCHEMA_VERSION = 1
@@ -140,6 +140,9 @@ def run_benchmark(
 ) -> BenchmarkResult:
     """Run every (shape, N, method) case (limits this process's OpenBLAS to one thread).
 
+    The first shape is preprocessed and learned once untimed first
+    (:func:`~drake_dmp.bench.learning_times.warm_up`: numba loads the compiled kernels).
+
     Args:
         shapes: LASA shape names (default: all 30).
         n_basis: Numbers of basis functions.
@@ -177,6 +180,7 @@ def run_benchmark(
     method_seconds = dict.fromkeys(methods, 0.0)
     from tqdm import tqdm
 
+    warm_up(shapes[0], n_basis[0], config)
     for shape in tqdm(shapes, desc="LASA shapes", disable=not progress):
         raw = load_lasa(shape)
         with warnings.catch_warnings(record=True) as caught, stage_times() as stages:
@@ -378,41 +382,6 @@ def format_diagnostics(diag: dict[str, Any]) -> str:
         )
         lines.append(f"slowest {method} DoF fits: {listed}")
     return "\n".join(lines)
-
-
-def times_summary(result: BenchmarkResult) -> dict[str, Any]:
-    """Medians in ms: preprocessing per shape, its stages, and the fit per DoF problem.
-
-    ``preprocessing_ms``: :meth:`~drake_dmp.demonstrations.io.DemonstrationSet.preprocess`
-    of one LASA shape (7 demonstrations x 1000 samples to M = 100), without reading the
-    file; ``preprocessing_stages_ms``: the median of each stage of
-    :data:`~drake_dmp.demonstrations.stages.STAGES` (``other``: the rest of the call);
-    ``fit_ms_per_dof``: one DoF problem of ``optimized`` at N = 7 (D = 7, M = 100), None
-    when that case was not run.
-    """
-    prep = list(result.preprocessing_seconds.values())
-    fits = [t for c in _select(result.cases, 7, "optimized") for t in c.fit_seconds]
-    med = {"preprocessing_ms": prep, "fit_ms_per_dof": fits}
-    out: dict[str, Any] = {k: 1e3 * float(np.median(v)) if v else None for k, v in med.items()}
-    per_shape = result.preprocessing_stage_seconds
-    rows = [{**st, "other": result.preprocessing_seconds[k] - sum(st.values())}
-            for k, st in per_shape.items()]  # fmt: skip
-    out["preprocessing_stages_ms"] = {
-        stage: 1e3 * float(np.median([r[stage] for r in rows])) for stage in rows[0]
-    } if rows else {}  # fmt: skip
-    return out
-
-
-def format_times(times: dict[str, Any]) -> str:
-    """Two lines: the medians of :func:`times_summary`."""
-    prep, fit = times["preprocessing_ms"], times["fit_ms_per_dof"]
-    fit_text, prep_text = (f"{t:.2f} ms" if t is not None else "-" for t in (fit, prep))
-    stages = ", ".join(f"{k} {v:.2f}" for k, v in times.get("preprocessing_stages_ms", {}).items())
-    return (
-        f"median preprocessing per LASA shape (7 x 1000 samples -> M={N_SAMPLES}): {prep_text}; "
-        f"median optimized fit per DoF (D=7, M={N_SAMPLES}, N=7): {fit_text}\n"
-        f"preprocessing stages, median ms per shape: {stages or '-'}"
-    )
 
 
 def _pm(mean: float, std: float) -> str:
