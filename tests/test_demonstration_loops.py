@@ -4,17 +4,12 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from drake_dmp.compiled import compiled, numba_enabled
 from drake_dmp.demonstrations import preprocessing, resampling
 from drake_dmp.demonstrations.loops import hermite_loops
 
 
-@pytest.mark.parametrize("kernel", ["python", "compiled"])
-def test_spline_values_match_scipy_cubic_spline(kernel, monkeypatch):
-    if kernel == "compiled" and not numba_enabled():
-        pytest.skip("numba not installed or DRAKE_DMP_NUMBA=0")
-    python = kernel == "python"
-    monkeypatch.setattr(resampling, "compiled", lambda fn, *a: fn if python else compiled(fn))
+def test_spline_values_match_scipy_cubic_spline(kernel_run, monkeypatch):
+    monkeypatch.setattr(resampling, "compiled", lambda fn, *a: kernel_run(fn))
     rng = np.random.default_rng(0)
     for T in (4, 5, 7, 60, 1000):
         for uniform in (True, False):
@@ -36,11 +31,8 @@ def test_spline_values_of_short_records_use_scipy(monkeypatch):
     )  # the parabola through the three points
 
 
-@pytest.mark.parametrize("kernel", ["python", "compiled"])
-def test_hermite_loops_equal_the_numpy_interpolant(kernel):
-    if kernel == "compiled" and not numba_enabled():
-        pytest.skip("numba not installed or DRAKE_DMP_NUMBA=0")
-    loops = hermite_loops if kernel == "python" else compiled(hermite_loops)
+def test_hermite_loops_equal_the_numpy_interpolant(kernel_run):
+    loops = kernel_run(hermite_loops)
     rng = np.random.default_rng(1)
     for T in (2, 3, 50, 700):
         x = np.cumsum(rng.uniform(0.05, 1.0, T))
@@ -51,14 +43,10 @@ def test_hermite_loops_equal_the_numpy_interpolant(kernel):
         np.testing.assert_array_equal(resampling._hermite(x, y, dydx, query, loops), ref)
 
 
-@pytest.mark.parametrize("kernel", ["python", "compiled"])
-def test_noise_level_and_uniformity_loops_equal_the_numpy_twins(kernel, monkeypatch):
+def test_noise_level_and_uniformity_loops_equal_the_numpy_twins(kernel_run, monkeypatch):
     from drake_dmp.demonstrations import window_choice
     from drake_dmp.demonstrations.loops import is_uniform_loops, noise_level_loops
 
-    if kernel == "compiled" and not numba_enabled():
-        pytest.skip("numba not installed or DRAKE_DMP_NUMBA=0")
-    python = kernel == "python"
     rng = np.random.default_rng(2)
     for trial in range(20):
         T = int(rng.integers(5, 400))
@@ -69,8 +57,7 @@ def test_noise_level_and_uniformity_loops_equal_the_numpy_twins(kernel, monkeypa
         q[: T // 3] = q[T // 3]  # held rest: left out of the estimate
         if trial % 5 == 2:
             q[:] = 1.0  # no motion at all: zero
-        fast_noise = noise_level_loops if python else compiled(noise_level_loops)
-        fast_uniform = is_uniform_loops if python else compiled(is_uniform_loops)
+        fast_noise, fast_uniform = kernel_run(noise_level_loops), kernel_run(is_uniform_loops)
         monkeypatch.setattr(preprocessing, "compiled", lambda fn, *a, f=fast_noise: f)
         monkeypatch.setattr(window_choice, "compiled", lambda fn, *a, f=fast_uniform: f)
         ours = preprocessing.estimate_noise(t, q)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from drake_dmp.compiled import compiled, numba_enabled
+from drake_dmp.compiled import numba_enabled
 from drake_dmp.demonstrations.lasa import load_lasa
 from drake_dmp.learning import fit as fit_module
 from drake_dmp.learning.fit import (
@@ -43,12 +43,9 @@ def _points(rng, n, count):
         yield np.concatenate([c, s])
 
 
-@pytest.mark.parametrize("kernel", ["python", "compiled"])
 @pytest.mark.parametrize("n", [3, 7])
-def test_reduced_objective_loops_match_the_numpy_evaluation(lasa, monkeypatch, kernel, n):
-    if kernel == "compiled" and not numba_enabled():
-        pytest.skip("numba not installed or DRAKE_DMP_NUMBA=0")
-    loops = reduced_objective_loops if kernel == "python" else compiled(reduced_objective_loops)
+def test_reduced_objective_loops_match_the_numpy_evaluation(lasa, monkeypatch, kernel_run, n):
+    loops = kernel_run(reduced_objective_loops)
     rng = np.random.default_rng(n)
     for f in range(2):
         targets = acceleration_targets(
@@ -57,7 +54,7 @@ def test_reduced_objective_loops_match_the_numpy_evaluation(lasa, monkeypatch, k
         ref = _numpy_problem(monkeypatch, lasa.phase, targets, n)
         p0 = np.concatenate(fixed_basis(n, CFG, 100))
         ref.set_ridge(p0, CFG.ridge)
-        for p in _points(rng, n, 4 if kernel == "python" else 40):
+        for p in _points(rng, n, 4 if kernel_run.python else 40):
             f_ref, g_ref = ref._evaluate(p, with_gradient=True)
             grad = np.empty(2 * n)
             value, ok = loops(
@@ -81,11 +78,8 @@ def test_reduced_objective_loops_decline_a_small_ridge(lasa):
     assert not ok  # the caller then takes the stable least squares of the numpy path
 
 
-@pytest.mark.parametrize("kernel", ["python", "compiled"])
-def test_feasibility_loops_match_the_numpy_check(kernel):
-    if kernel == "compiled" and not numba_enabled():
-        pytest.skip("numba not installed or DRAKE_DMP_NUMBA=0")
-    loops = feasibility_loops if kernel == "python" else compiled(feasibility_loops)
+def test_feasibility_loops_match_the_numpy_check(kernel_run):
+    loops = kernel_run(feasibility_loops)
     rng = np.random.default_rng(3)
     n = 6
     G, g = linear_constraints(n, CFG, 100)

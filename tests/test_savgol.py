@@ -44,19 +44,14 @@ def test_window_errors(window):
         list(savgol_smooth_many(np.zeros((9, 1)), [window], 2))
 
 
-@pytest.mark.parametrize("kernel", ["python", "compiled"])
-def test_window_choice_residual_sums_match_the_numpy_path(kernel, monkeypatch):
+def test_window_choice_residual_sums_match_the_numpy_path(kernel_run, monkeypatch):
     """masked_rss_loops (edges from the factored fit) against savgol_smooth_many's sums."""
-    from drake_dmp.compiled import compiled as real_compiled
-    from drake_dmp.compiled import numba_enabled
     from drake_dmp.demonstrations import window_choice
     from drake_dmp.demonstrations.loops import masked_rss_loops
 
-    if kernel == "compiled" and not numba_enabled():
-        pytest.skip("numba not installed or DRAKE_DMP_NUMBA=0")
-    choice = masked_rss_loops if kernel == "python" else real_compiled(masked_rss_loops)
+    choice = kernel_run(masked_rss_loops)
     rng = np.random.default_rng(5)
-    for trial in range(12 if kernel == "python" else 60):
+    for trial in range(12 if kernel_run.python else 60):
         n = int(rng.integers(30, 700))
         widths = [int(rng.integers(1, 4)) for _ in range(int(rng.integers(1, 4)))]
         values = np.cumsum(rng.standard_normal((n, sum(widths))), axis=0) * rng.uniform(0.01, 100)
