@@ -106,7 +106,11 @@ def test_learn_logs_what_it_learned(demos, caplog):
     ("options", "error", "match"),
     [
         ({"config": {"alpha": -1.0}}, TypeError, r"^config must be a DmpConfig; got dict"),
-        ({"max_iter": 0}, ValueError, r"^max_iter must be an integer >= 1; got 0$"),
+        (
+            {"max_iter": 0},
+            ValueError,
+            r"^max_iter must be an integer >= 1 and <= 2147483647; got 0$",
+        ),
         ({"optimize_basis": "yes"}, TypeError, r"^optimize_basis must be a bool"),
         ({"refine": 1}, TypeError, r"^refine must be a bool"),
         ({"progress": "no"}, TypeError, r"^progress must be a bool"),
