@@ -8,18 +8,23 @@ from drake_dmp.demonstrations import preprocessing, resampling
 from drake_dmp.demonstrations.loops import hermite_loops
 
 
-def test_spline_values_match_scipy_cubic_spline(kernel_run, monkeypatch):
+def test_spline_values_equal_scipy_cubic_spline_bit_for_bit(kernel_run, monkeypatch):
     monkeypatch.setattr(resampling, "compiled", lambda fn, *a: kernel_run(fn))
     rng = np.random.default_rng(0)
     for T in (4, 5, 7, 60, 1000):
-        for uniform in (True, False):
-            x = np.cumsum(np.ones(T) if uniform else rng.uniform(0.05, 1.0, T))
+        for spacing in ("uniform", "random", "wild"):
+            steps = {
+                "uniform": np.full(T, 0.01),
+                "random": rng.uniform(0.05, 1.0, T),
+                "wild": 10.0 ** rng.uniform(-3, 3, T),  # may need dgtsv's row interchanges
+            }[spacing]
+            x = np.cumsum(steps)
             y = np.cumsum(rng.standard_normal((T, 3)), axis=0) * rng.uniform(0.01, 100)
             query = np.sort(rng.uniform(x[0], x[-1], 100))
             query[0], query[-1] = x[0], x[-1]
+            query[1] = x[1]  # a knot: the interval on its right
             ref = CubicSpline(x, y, axis=0)(query)
-            ours = resampling._spline_values(x, y, query)
-            np.testing.assert_allclose(ours, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+            np.testing.assert_array_equal(resampling._spline_values(x, y, query), ref)
 
 
 def test_spline_values_of_short_records_use_scipy(monkeypatch):

@@ -74,51 +74,84 @@ def masked_rss_loops(
         rss[c] = acc
 
 
-def spline_slopes_loops(x: np.ndarray, y: np.ndarray, slopes: np.ndarray) -> None:
-    """Slopes (T, F) of the not-a-knot cubic spline through ``y`` (T, F) at ``x`` (T,), T >= 4.
+def spline_loops(x: np.ndarray, y: np.ndarray, query: np.ndarray, out: np.ndarray) -> bool:
+    """``CubicSpline(x, y, axis=0)(query)`` (not-a-knot, T >= 4) into ``out`` (Q, F), bit for bit.
 
-    SciPy's ``CubicSpline(x, y, axis=0)`` system (the same rows), solved by the Thomas
-    algorithm instead of a banded LU with pivoting; with the slopes the spline is the cubic
-    Hermite interpolant (``resampling._hermite``). Twin: ``CubicSpline``.
+    SciPy's steps in SciPy's order: the slopes' tridiagonal system solved as LAPACK's
+    ``dgtsv`` does (which ``solve_banded`` calls) while it needs no row interchange, the
+    Hermite coefficients of ``CubicHermiteSpline`` and ``PPoly``'s evaluation by powers of
+    the offset. Returns False, with ``out`` unset, when ``dgtsv`` would interchange rows
+    (a spacing that varies strongly at the ends) or meets a zero pivot: the caller then
+    calls ``CubicSpline``, the twin.
     """
     T, F = y.shape
-    lower = np.empty(T)
-    diag = np.empty(T)
-    upper = np.empty(T)
     dx = np.empty(T - 1)
     for i in range(T - 1):
         dx[i] = x[i + 1] - x[i]
-    diag[0], upper[0], lower[0] = dx[1], x[2] - x[0], 0.0
+    d = np.empty(T)  # diagonal, eliminated in place
+    du = np.empty(T - 1)  # upper: row i, column i + 1
+    dl = np.empty(T - 1)  # lower: row i + 1, column i
+    d[0], du[0] = dx[1], x[2] - x[0]
     for i in range(1, T - 1):
-        lower[i], diag[i], upper[i] = dx[i], 2.0 * (dx[i - 1] + dx[i]), dx[i - 1]
-    lower[T - 1], diag[T - 1], upper[T - 1] = x[T - 1] - x[T - 3], dx[T - 3], 0.0
-    factor = np.empty(T)  # c' of the elimination
-    pivot = np.empty(T)
-    factor[0] = upper[0] / diag[0]
-    pivot[0] = diag[0]
-    for i in range(1, T):
-        pivot[i] = diag[i] - lower[i] * factor[i - 1]
-        factor[i] = upper[i] / pivot[i]
+        d[i] = 2 * (dx[i - 1] + dx[i])
+        du[i] = dx[i - 1]
+    for i in range(T - 2):
+        dl[i] = dx[i + 1]
+    dl[T - 2] = x[T - 1] - x[T - 3]
+    d[T - 1] = dx[T - 3]
+    b = np.empty((T, F))
     d0 = x[2] - x[0]
     d1 = x[T - 1] - x[T - 3]
-    rhs = np.empty(T)
     for f in range(F):
-        s0 = (y[1, f] - y[0, f]) / dx[0]
-        s1 = (y[2, f] - y[1, f]) / dx[1]
-        rhs[0] = ((dx[0] + 2.0 * d0) * dx[1] * s0 + dx[0] ** 2 * s1) / d0
         for i in range(1, T - 1):
             left = (y[i, f] - y[i - 1, f]) / dx[i - 1]
             right = (y[i + 1, f] - y[i, f]) / dx[i]
-            rhs[i] = 3.0 * (dx[i] * left + dx[i - 1] * right)
-        a = (y[T - 2, f] - y[T - 3, f]) / dx[T - 3]
-        b = (y[T - 1, f] - y[T - 2, f]) / dx[T - 2]
-        rhs[T - 1] = (dx[T - 2] ** 2 * a + (2.0 * d1 + dx[T - 2]) * dx[T - 3] * b) / d1
-        rhs[0] = rhs[0] / pivot[0]
-        for i in range(1, T):
-            rhs[i] = (rhs[i] - lower[i] * rhs[i - 1]) / pivot[i]
-        slopes[T - 1, f] = rhs[T - 1]
-        for i in range(T - 2, -1, -1):
-            slopes[i, f] = rhs[i] - factor[i] * slopes[i + 1, f]
+            b[i, f] = 3 * (dx[i] * left + dx[i - 1] * right)
+        s0 = (y[1, f] - y[0, f]) / dx[0]
+        s1 = (y[2, f] - y[1, f]) / dx[1]
+        b[0, f] = ((dx[0] + 2 * d0) * dx[1] * s0 + dx[0] ** 2 * s1) / d0
+        s0 = (y[T - 2, f] - y[T - 3, f]) / dx[T - 3]
+        s1 = (y[T - 1, f] - y[T - 2, f]) / dx[T - 2]
+        b[T - 1, f] = (dx[T - 2] ** 2 * s0 + (2 * d1 + dx[T - 2]) * dx[T - 3] * s1) / d1
+    for i in range(T - 1):  # dgtsv's elimination without interchanges
+        if not (abs(d[i]) >= abs(dl[i]) and d[i] != 0.0):
+            return False
+        fact = dl[i] / d[i]
+        d[i + 1] = d[i + 1] - fact * du[i]
+        for f in range(F):
+            b[i + 1, f] = b[i + 1, f] - fact * b[i, f]
+    if d[T - 1] == 0.0:
+        return False
+    for f in range(F):  # dgtsv's back substitution (its fill-in DL is zero here)
+        b[T - 1, f] = b[T - 1, f] / d[T - 1]
+        b[T - 2, f] = (b[T - 2, f] - du[T - 2] * b[T - 1, f]) / d[T - 2]
+        for i in range(T - 3, -1, -1):
+            b[i, f] = (b[i, f] - du[i] * b[i + 1, f] - 0.0 * b[i + 2, f]) / d[i]
+    k = 0
+    for iq in range(len(query)):
+        t = query[iq]
+        if t == x[T - 1]:
+            k = T - 2
+        else:
+            while k < T - 2 and x[k + 1] <= t:
+                k += 1
+            while k > 0 and x[k] > t:
+                k -= 1
+        h = dx[k]
+        s = t - x[k]
+        for f in range(F):
+            slope = (y[k + 1, f] - y[k, f]) / h
+            tk = (b[k, f] + b[k + 1, f] - 2 * slope) / h
+            c0 = tk / h
+            c1 = (slope - b[k, f]) / h - tk
+            z = s
+            res = 0.0 + y[k, f]
+            res = res + b[k, f] * z
+            z = z * s
+            res = res + c1 * z
+            z = z * s
+            out[iq, f] = res + c0 * z
+    return True
 
 
 def hermite_loops(

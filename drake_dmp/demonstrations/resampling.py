@@ -14,7 +14,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from drake_dmp.compiled import compiled
-from drake_dmp.demonstrations.loops import hermite_loops, spline_slopes_loops
+from drake_dmp.demonstrations.loops import hermite_loops, spline_loops
 
 
 def resample_segment(
@@ -61,14 +61,18 @@ def resample_segment(
 
 
 def _spline_values(x: np.ndarray, y: np.ndarray, query: np.ndarray) -> np.ndarray:
-    """``CubicSpline(x, y, axis=0)(query)`` (not-a-knot); with numba its slopes in one call."""
-    kernel = compiled(spline_slopes_loops) if len(x) >= 4 else None
-    if kernel is None:
-        return CubicSpline(x, y, axis=0)(query)
-    y = np.ascontiguousarray(y, dtype=float)
-    slopes = np.empty_like(y)
-    kernel(np.ascontiguousarray(x, dtype=float), y, slopes)
-    return _hermite(x, y, slopes, query, compiled(hermite_loops))
+    """``CubicSpline(x, y, axis=0)(query)`` (not-a-knot); with numba in one call, bit for bit."""
+    kernel = compiled(spline_loops) if len(x) >= 4 else None
+    if kernel is not None:
+        out = np.empty((len(query), y.shape[1]))
+        if kernel(
+            np.ascontiguousarray(x, dtype=float),
+            np.ascontiguousarray(y, dtype=float),
+            np.ascontiguousarray(query, dtype=float),
+            out,
+        ):
+            return out
+    return CubicSpline(x, y, axis=0)(query)
 
 
 def _hermite(
