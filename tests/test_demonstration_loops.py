@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
+from drake_dmp.compiled import numba_enabled
 from drake_dmp.demonstrations import preprocessing, resampling
 from drake_dmp.demonstrations.loops import hermite_loops
 
@@ -91,3 +92,21 @@ def test_stage_times_are_collected_only_inside_the_context():
     with stage_times() as again:
         pass
     assert all(v == 0 for v in again.values())
+
+
+@pytest.mark.skipif(not numba_enabled(), reason="numba not installed or DRAKE_DMP_NUMBA=0")
+def test_preprocessing_with_the_kernels_equals_the_numpy_path_bit_for_bit(monkeypatch):
+    """Same windows, segments and resampled arrays: the kernels change only the time."""
+    from drake_dmp.demonstrations import window_choice
+    from drake_dmp.demonstrations.lasa import load_lasa
+    from drake_dmp.demonstrations.synthetic import with_rest, with_white_noise
+
+    raw = load_lasa("WShape")
+    sets = [raw, with_white_noise(raw, 0.01), with_rest(load_lasa("JShape"), 1.0, 1.5)]
+    fast = [s.preprocess() for s in sets]
+    for module in (preprocessing, resampling, window_choice):
+        monkeypatch.setattr(module, "compiled", lambda *a, **k: None)
+    for s, f in zip(sets, fast, strict=True):
+        ref = s.preprocess()
+        for name in ("positions", "velocities", "accelerations", "durations", "goals"):
+            np.testing.assert_array_equal(getattr(f, name), getattr(ref, name), err_msg=name)
