@@ -49,6 +49,7 @@ import numpy as np
 
 from drake_dmp.argtypes import n_basis_argument, name_of, output_file
 from drake_dmp.bench.cases import Case, reproduction_errors
+from drake_dmp.bench.learning_times import N_SAMPLES, format_times, times_summary, warm_up
 from drake_dmp.bench.machine import machine_info
 from drake_dmp.bench.peers import (
     PEERS,
@@ -63,13 +64,13 @@ from drake_dmp.blas import blas_threads as blas_threads_now
 from drake_dmp.blas import one_blas_thread
 from drake_dmp.demonstrations.lasa import lasa_names, load_lasa
 from drake_dmp.demonstrations.recordings import ProcessedDemonstrations
+from drake_dmp.demonstrations.stages import stage_times
 from drake_dmp.learning.learn import learn
 from drake_dmp.model.config import DmpConfig
 
 logger = logging.getLogger(__name__)
 
 DEFAULT_N_BASIS = (3, 5, 7, 9, 11, 13, 15)
-N_SAMPLES = 100
 OURS = ("fixed", "optimized", "refined")
 METHODS = (*OURS, *PEERS)
 SCHEMA_VERSION = 1
@@ -126,6 +127,7 @@ class BenchmarkResult:
     blas_threads_before: dict[str, int] = field(default_factory=dict)
     load_average: list[float] = field(default_factory=list)
     preprocessing_seconds: dict[str, float] = field(default_factory=dict)
+    preprocessing_stage_seconds: dict[str, dict[str, float]] = field(default_factory=dict)
 
 
 def run_benchmark(
@@ -137,6 +139,9 @@ def run_benchmark(
     progress: bool = False,
 ) -> BenchmarkResult:
     """Run every (shape, N, method) case (limits this process's OpenBLAS to one thread).
+
+    The first shape is preprocessed and learned once untimed first
+    (:func:`~drake_dmp.bench.learning_times.warm_up`: numba loads the compiled kernels).
 
     Args:
         shapes: LASA shape names (default: all 30).
@@ -171,16 +176,19 @@ def run_benchmark(
     cases: list[Case] = []
     prep_warnings: dict[str, list[str]] = {}
     prep_seconds: dict[str, float] = {}
+    prep_stages: dict[str, dict[str, float]] = {}
     method_seconds = dict.fromkeys(methods, 0.0)
     from tqdm import tqdm
 
+    warm_up(shapes[0], n_basis[0], config)
     for shape in tqdm(shapes, desc="LASA shapes", disable=not progress):
         raw = load_lasa(shape)
-        with warnings.catch_warnings(record=True) as caught:
+        with warnings.catch_warnings(record=True) as caught, stage_times() as stages:
             warnings.simplefilter("always")
             t0 = time.perf_counter()
             demos = raw.preprocess(n_samples=N_SAMPLES)
             prep_seconds[shape] = time.perf_counter() - t0
+        prep_stages[shape] = stages
         if caught:
             prep_warnings[shape] = [str(w.message) for w in caught]
         for n in n_basis:
@@ -206,6 +214,7 @@ def run_benchmark(
         blas_threads_before=blas_threads,
         load_average=list(os.getloadavg()) if hasattr(os, "getloadavg") else [],
         preprocessing_seconds=prep_seconds,
+        preprocessing_stage_seconds=prep_stages,
     )
 
 
@@ -373,30 +382,6 @@ def format_diagnostics(diag: dict[str, Any]) -> str:
         )
         lines.append(f"slowest {method} DoF fits: {listed}")
     return "\n".join(lines)
-
-
-def times_summary(result: BenchmarkResult) -> dict[str, float | None]:
-    """Medians in ms: preprocessing per shape and the fit per DoF problem at the issue's size.
-
-    ``preprocessing_ms``: :meth:`~drake_dmp.demonstrations.io.DemonstrationSet.preprocess`
-    of one LASA shape (7 demonstrations x 1000 samples to M = 100), without reading the
-    file; ``fit_ms_per_dof``: one DoF problem of ``optimized`` at N = 7 (D = 7, M = 100),
-    None when that case was not run.
-    """
-    prep = list(result.preprocessing_seconds.values())
-    fits = [t for c in _select(result.cases, 7, "optimized") for t in c.fit_seconds]
-    med = {"preprocessing_ms": prep, "fit_ms_per_dof": fits}
-    return {k: 1e3 * float(np.median(v)) if v else None for k, v in med.items()}
-
-
-def format_times(times: dict[str, float | None]) -> str:
-    """One line: the medians of :func:`times_summary`."""
-    prep, fit = times["preprocessing_ms"], times["fit_ms_per_dof"]
-    fit_text, prep_text = (f"{t:.2f} ms" if t is not None else "-" for t in (fit, prep))
-    return (
-        f"median preprocessing per LASA shape (7 x 1000 samples -> M={N_SAMPLES}): {prep_text}; "
-        f"median optimized fit per DoF (D=7, M={N_SAMPLES}, N=7): {fit_text}"
-    )
 
 
 def _pm(mean: float, std: float) -> str:

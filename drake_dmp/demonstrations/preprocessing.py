@@ -7,8 +7,9 @@ Three steps act on one demonstration sampled at times ``t`` (shape ``(T,)``) wit
    giving smoothed positions, velocities and accelerations at the samples.
 2. :func:`find_motion_segment`: the indices of the sample where the motion starts and the
    sample where all DoF have stopped, from a relative velocity threshold.
-3. :func:`resample_segment`: cubic Hermite resampling of a segment onto ``M`` equidistant
-   points of normalised time t̄ ∈ [0, 1], with derivatives converted to t̄.
+3. :func:`~drake_dmp.demonstrations.resampling.resample_segment` (imported here): cubic
+   Hermite resampling of a segment onto ``M`` equidistant points of normalised time
+   t̄ ∈ [0, 1], with derivatives converted to t̄.
 
 :func:`smooth_and_segment` couples the first two, because the smoothing window is chosen
 from the *motion*, not from the whole record:
@@ -43,12 +44,17 @@ are public so that a caller can inspect or replace a step.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 from scipy.interpolate import CubicSpline, make_smoothing_spline
 
+from drake_dmp.compiled import compiled
+from drake_dmp.demonstrations import stages
+from drake_dmp.demonstrations.loops import noise_level_loops
+from drake_dmp.demonstrations.resampling import resample_segment as resample_segment
 from drake_dmp.demonstrations.savgol import (
     savgol_interior_gain,
     savgol_interp,
@@ -125,6 +131,11 @@ def estimate_noise(times: np.ndarray, positions: np.ndarray) -> np.ndarray:
         The noise levels (F,), in position units.
     """
     q = _on_uniform_grid(times, np.asarray(positions, float)).reshape(len(times), -1)
+    kernel = compiled(noise_level_loops)
+    if kernel is not None:
+        out = np.empty(q.shape[1])
+        kernel(np.ascontiguousarray(q, dtype=float), out)
+        return out
     d2 = np.diff(q, 2, axis=0)
     steps = np.diff(q, axis=0) != 0
     keep = np.any(steps[:-1] | steps[1:], axis=1)
@@ -356,12 +367,15 @@ def smooth_and_segment_many(
     active = list(range(len(records)))
     for _ in range(MAX_SEGMENT_ITERATIONS):
         scored = []
+        t0 = time.perf_counter()
         for j in active:
             q, v, a = smooth(j, "savgol", windows[j])
             seg = find_motion_segment(v, threshold=threshold)
             state[j] = (q, v, a, None if seg is None else _within(seg, held[j], v))
             if seg is not None:
                 scored.append(j)
+        t1 = time.perf_counter()
+        stages.add("smooth_segment", t1 - t0)
         if smoothing == "auto":
             chosen = select_window_lengths(
                 [(records[j][0], records[j][1], (state[j][3].start, state[j][3].stop))
@@ -373,6 +387,7 @@ def smooth_and_segment_many(
                 default_window_length(state[j][3].stop - state[j][3].start + 1, polyorder)
                 for j in scored
             ]
+        stages.add("window_choice", time.perf_counter() - t1)
         active = []
         for j, following in zip(scored, chosen, strict=True):
             if following != windows[j] and following not in tried[j]:
@@ -381,11 +396,14 @@ def smooth_and_segment_many(
                 active.append(j)
         if not active:
             break
-    return [
+    t0 = time.perf_counter()
+    out = [
         _finish(j, records[j], state[j], windows[j], held[j], smooth, smoothing, polyorder,
                 threshold, ends_at_rest)
         for j in range(len(records))
     ]  # fmt: skip
+    stages.add("boundaries", time.perf_counter() - t0)
+    return out
 
 
 def _finish(
@@ -537,56 +555,3 @@ def _refine_segment(
             break
         stop += 1
     return seg.moved(start, stop, speed)
-
-
-def resample_segment(
-    times: np.ndarray,
-    positions: np.ndarray,
-    velocities: np.ndarray,
-    accelerations: np.ndarray,
-    n_samples: int,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Resample a segment onto ``n_samples`` equidistant points of normalised time.
-
-    Positions are interpolated by the cubic Hermite spline through the positions *and*
-    velocities, velocities by the Hermite spline through velocities and accelerations, and
-    accelerations by a cubic spline, so each resampled derivative agrees with the
-    interpolant of the quantity above it at the samples.
-
-    Args:
-        times: Segment times (T,), strictly increasing (any origin).
-        positions: Smoothed positions (T, F).
-        velocities: Velocities (T, F) per second.
-        accelerations: Accelerations (T, F) per second².
-        n_samples: Number M of output points.
-
-    Returns:
-        ``(q, q', q'')``, each (M, F); derivatives with respect to t̄ = (t - t_0) / T_d,
-        i.e. ``q' = q̇ T_d`` and ``q'' = q̈ T_d²``.
-    """
-    duration = times[-1] - times[0]
-    query = times[0] + np.linspace(0.0, 1.0, n_samples) * duration
-    query[0], query[-1] = times[0], times[-1]
-    F = positions.shape[1]
-    # One Hermite interpolant for q (slopes v) and v (slopes a): the columns are independent.
-    both = _hermite(
-        times, np.hstack([positions, velocities]), np.hstack([velocities, accelerations]), query
-    )
-    q, v = both[:, :F], both[:, F:]
-    a = CubicSpline(times, accelerations, axis=0)(query)
-    q[-1] = positions[-1]
-    return q, v * duration, a * duration**2
-
-
-def _hermite(x: np.ndarray, y: np.ndarray, dydx: np.ndarray, query: np.ndarray) -> np.ndarray:
-    """``CubicHermiteSpline(x, y, dydx, axis=0)(query)`` without building the spline."""
-    k = np.clip(np.searchsorted(x, query, side="right") - 1, 0, len(x) - 2)
-    h = (x[k + 1] - x[k])[:, None]
-    s = (query - x[k])[:, None] / h
-    s2, s3 = s * s, s * s * s
-    return (
-        (2 * s3 - 3 * s2 + 1) * y[k]
-        + (s3 - 2 * s2 + s) * h * dydx[k]
-        + (3 * s2 - 2 * s3) * y[k + 1]
-        + (s3 - s2) * h * dydx[k + 1]
-    )
