@@ -57,6 +57,15 @@ def reference_step(mpc, k, x, *, soft=False, constraints=None, obstacle_rows=())
     return _result(pb, F, D, P, zn, z_ip, float(0.5 * zn @ Qn @ zn + bn @ zn))
 
 
+def plan_cost(mpc, k, x, G, *, constraints=None, obstacle_rows=()):
+    """The objective :func:`reference_step` minimises (its ``cost``), of a plan G (F, P+1, D+1)."""
+    pb = _problem(mpc, k, x, constraints, obstacle_rows)
+    Qn = pb.Q.copy()
+    _regularise(Qn, mpc.F, mpc.D, mpc.P)
+    z = np.asarray(G, dtype=float).reshape(-1)
+    return float(0.5 * z @ Qn @ z + pb.b @ z)
+
+
 def reference_lexicographic_step(mpc, k, x, *, constraints=None, obstacle_rows=()):
     """The softened step as a lexicographic problem, solved in two stages.
 

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from campaign_steps import recorded_step
-from mpc_reference import reference_step
+from mpc_reference import plan_cost, reference_step
 
 from drake_dmp.campaign.feasibility import hard_step_feasibility
 from drake_dmp.online.mpc.fallbacks import RobustSolve
@@ -95,7 +95,15 @@ def test_false_infeasible_step_is_solved(trial, k, has_ref):
         want = reference_step(mpc, k, x, constraints=[], obstacle_rows=rows)
         got = X.transpose(1, 0, 2)[..., 0] + mpc.goal
         np.testing.assert_allclose(got, want.predicted_states[..., 0], rtol=0, atol=1e-4)
-        np.testing.assert_allclose(aux[:, 0], want.aux, rtol=1e-6, atol=1e-5)
+        # the objective within 1e-8 relative (measured 3.5e-10 on (2046, 20)); J is
+        # ν-strongly convex in λ̃, so λ̃ within what that allows, sqrt(2 1e-8 |J| / ν).
+        # (atol 1e-5 before: on (2046, 20), J = 2.5e7, the planar primitives of s5fit's
+        # fit, 1.4e-7 from main's, moved the robust λ̃ of DoF 1 to -4.2e-5 against the
+        # reference's -2.7e-6 at objectives 3.5e-10 apart: both are optimal)
+        J = plan_cost(mpc, k, x, G, constraints=[], obstacle_rows=rows)
+        assert abs(J - want.cost) <= 1e-8 * abs(want.cost), (J, want.cost)
+        lam_tol = np.sqrt(2e-8 * abs(want.cost) / mpc.nu)
+        np.testing.assert_allclose(aux[:, 0], want.aux, rtol=0, atol=max(1e-5, lam_tol))
 
 
 def test_robust_resolve_keeps_drake_info_lines_out(caplog):
