@@ -12,6 +12,12 @@ Usage (not part of CI; a full run takes about an hour on 2 cores)::
     nice -n 15 python tests/mutation.py                 # every module listed
     nice -n 15 python tests/mutation.py model/basis.py  # one module
     python tests/mutation.py --report                    # the scores of the last runs
+    nice -n 15 python tests/mutation.py --sample 80 --seed 1 online/qp.py  # a sample
+
+``--sample N --seed S`` runs a seeded random sample of N of the module's mutants (all of
+them if it has no more): the mutants are generated first, N names drawn from the sorted
+names with ``random.Random(S)``, and ``mutmut run`` is given exactly those. The report
+then counts the sampled mutants as tested and the rest as "not checked".
 
 Equivalent mutants (no test can tell them from the original) are either excluded in the
 source with ``# pragma: no mutate`` and a reason, or listed in
@@ -27,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import random
 import re
 import shutil
 import subprocess
@@ -59,8 +66,55 @@ def _pyproject(data: dict, module: str, tests: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def run_module(module: str, tests: list[str], data: dict, max_children: int) -> int:
-    """Runs mutmut on one module in its scratch copy of the project."""
+# mutmut's own first step of `mutmut run` (mutmut/__main__.py, `_run`): the mutated copy
+# and its .meta files, without running any test
+_GENERATE = """
+from os import makedirs
+from mutmut.__main__ import create_mutants
+from mutmut.configuration import config, get_mutants_dir
+from mutmut.utils.file_utils import copy_also_copy_files, copy_src_dir, setup_source_paths
+from mutmut.mutation.trampoline import set_mutant_under_test
+set_mutant_under_test("mutant_generation")
+config()
+makedirs(get_mutants_dir(), exist_ok=True)
+copy_src_dir()
+copy_also_copy_files()
+setup_source_paths()
+create_mutants(1)
+"""
+
+
+def sample_names(names: list[str], size: int, seed: int) -> list[str]:
+    """``size`` of ``names`` drawn with ``random.Random(seed)`` (all if there are no more).
+
+    The draw is from the sorted names, so it depends only on the set of names, the size
+    and the seed; the sample is returned sorted.
+
+    Raises:
+        ValueError: If ``size`` is not positive.
+    """
+    if size < 1:
+        raise ValueError(f"size: expected a positive number of mutants, got {size}")
+    ordered = sorted(set(names))
+    if size >= len(ordered):
+        return ordered
+    return sorted(random.Random(seed).sample(ordered, size))
+
+
+def _mutant_names(module: str) -> list[str]:
+    meta = _work_dir(module) / "mutants" / "drake_dmp" / f"{module}.meta"
+    return list(json.loads(meta.read_text())["exit_code_by_key"])
+
+
+def run_module(
+    module: str,
+    tests: list[str],
+    data: dict,
+    max_children: int,
+    sample: int | None = None,
+    seed: int = 0,
+) -> int:
+    """Runs mutmut on one module (or a seeded sample of its mutants) in its scratch copy."""
     work = _work_dir(module)
     work.mkdir(parents=True, exist_ok=True)
     # a fresh mutants/ each run: mutmut keeps a mutated copy it believes unchanged, which
@@ -77,6 +131,12 @@ def run_module(module: str, tests: list[str], data: dict, max_children: int) -> 
         )
     (work / "pyproject.toml").write_text(_pyproject(data, module, tests))
     command = ["mutmut", "run", "--max-children", str(max_children)]
+    if sample is not None:
+        subprocess.check_call([sys.executable, "-c", _GENERATE], cwd=work)
+        names = _mutant_names(module)
+        chosen = sample_names(names, sample, seed)
+        print(f"== {module}: sample of {len(chosen)} of {len(names)} mutants, seed {seed}")
+        command += chosen
     print(f"== {module}: {' '.join(tests)}", flush=True)
     return subprocess.call(command, cwd=work)
 
@@ -176,6 +236,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("modules", nargs="*", help="e.g. model/basis.py (default: all listed)")
     parser.add_argument("--report", action="store_true", help="only print the last results")
     parser.add_argument("--max-children", type=int, default=2)
+    parser.add_argument("--sample", type=int, help="run a random sample of N mutants per module")
+    parser.add_argument("--seed", type=int, default=0, help="the sample's seed (default 0)")
     args = parser.parse_args(argv)
     data, table = _settings()
     modules = [re.sub(r"^drake_dmp/", "", m) for m in args.modules] or list(table)
@@ -184,7 +246,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"modules {unknown} have no test list in [tool.drake_dmp.mutation]")
     if not args.report:
         for module in modules:
-            run_module(module, table[module], data, args.max_children)
+            run_module(module, table[module], data, args.max_children, args.sample, args.seed)
     report(modules, data["tool"]["drake_dmp"].get("mutation_equivalent", {}))
     return 0
 
