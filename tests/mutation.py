@@ -54,9 +54,13 @@ def _work_dir(module: str) -> Path:
     return BUILD / module.removesuffix(".py").replace("/", "_")
 
 
-def _pyproject(data: dict, module: str, tests: list[str]) -> str:
+def _pyproject(
+    data: dict, module: str, tests: list[str], timeout_multiplier: float | None = None
+) -> str:
     pytest_options = data["tool"]["pytest"]["ini_options"]
     mutmut = dict(data["tool"]["mutmut"])
+    if timeout_multiplier is not None:
+        mutmut["timeout_multiplier"] = timeout_multiplier
     lines = ["[tool.pytest.ini_options]"]
     lines += [f"{key} = {json.dumps(value)}" for key, value in pytest_options.items()]
     lines.append("[tool.mutmut]")
@@ -113,6 +117,7 @@ def run_module(
     max_children: int,
     sample: int | None = None,
     seed: int = 0,
+    timeout_multiplier: float | None = None,
 ) -> int:
     """Runs mutmut on one module (or a seeded sample of its mutants) in its scratch copy."""
     work = _work_dir(module)
@@ -129,7 +134,7 @@ def run_module(
         shutil.copytree(
             ROOT / name, work / "drake_dmp" / name, ignore=shutil.ignore_patterns("__pycache__")
         )
-    (work / "pyproject.toml").write_text(_pyproject(data, module, tests))
+    (work / "pyproject.toml").write_text(_pyproject(data, module, tests, timeout_multiplier))
     command = ["mutmut", "run", "--max-children", str(max_children)]
     if sample is not None:
         subprocess.check_call([sys.executable, "-c", _GENERATE], cwd=work)
@@ -238,6 +243,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-children", type=int, default=2)
     parser.add_argument("--sample", type=int, help="run a random sample of N mutants per module")
     parser.add_argument("--seed", type=int, default=0, help="the sample's seed (default 0)")
+    parser.add_argument(
+        "--timeout-multiplier",
+        type=float,
+        help="mutmut's CPU-time limit per mutant, in multiples of the clean tests' time"
+        " (default: [tool.mutmut] timeout_multiplier)",
+    )
     args = parser.parse_args(argv)
     data, table = _settings()
     modules = [re.sub(r"^drake_dmp/", "", m) for m in args.modules] or list(table)
@@ -246,7 +257,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"modules {unknown} have no test list in [tool.drake_dmp.mutation]")
     if not args.report:
         for module in modules:
-            run_module(module, table[module], data, args.max_children, args.sample, args.seed)
+            run_module(
+                module, table[module], data, args.max_children,
+                args.sample, args.seed, args.timeout_multiplier,
+            )  # fmt: skip
     report(modules, data["tool"]["drake_dmp"].get("mutation_equivalent", {}))
     return 0
 
