@@ -1,0 +1,139 @@
+"""MPC behaviours a user relies on that no other test pinned (found by sampled mutation runs).
+
+Each test states what a user's bug report would have said: a status reported, a row or
+limit met, a face attached to the right time and place, a result that does not depend on
+a warm start. Written against :class:`~drake_dmp.online.mpc.DmpMpc` and its step results.
+"""
+
+import logging
+
+import numpy as np
+import pytest
+from planar import GOAL, start_state
+
+from drake_dmp.online.mpc import DmpMpc, MpcStatus, StateConstraint
+from drake_dmp.online.obstacles import Polytope
+from drake_dmp.online.qp import QpStatus
+
+CEILING = StateConstraint(np.array([0.0, 1.0]), -0.55, t_end=0.7)  # q_y <= 0.55 until 0.7 s
+
+
+def test_loose_solver_plan_is_reported_inaccurate_and_not_applied(primitives, caplog):
+    """OSQP at 1e-2 tolerances says "solved" with a plan off its rows: not SOLVED, row kept."""
+    mpc = DmpMpc(
+        primitives, dt=0.01, horizon=10, goal=GOAL, constraints=[CEILING],
+        formulation="sparse", backend="osqp", backend_options={"eps_abs": 1e-2, "eps_rel": 1e-2},
+        robust_backend=None,
+    )  # fmt: skip
+    with caplog.at_level(logging.WARNING):
+        s = mpc.step(0, start_state(primitives, 1))
+    assert s.qp_status is QpStatus.SOLVED_INACCURATE
+    assert s.status is not MpcStatus.SOLVED
+    assert "off its rows" in caplog.text
+    # the applied plan is the fallback's: it meets the row and breaks nothing
+    assert s.breaches == ()
+    assert s.predicted_states[:, 1, 0].max() <= 0.55 + 1e-6
+
+
+def test_zero_step_rollout_has_empty_histories(primitives):
+    x0 = start_state(primitives, 0)
+    roll = DmpMpc(primitives, dt=0.01, horizon=4, goal=GOAL).run(x0, 0)
+    assert roll.weights.shape == (0, 2, primitives.n_demos)
+    assert roll.aux.shape == (0, 2)
+    assert roll.statuses == ()
+    np.testing.assert_array_equal(roll.trajectory.positions, x0[None, :, 0])
+
+
+def test_numpy_integer_step_index_is_the_same_step(primitives):
+    """A step index from numpy (e.g. ``np.arange``) is accepted and gives the same step."""
+    x0 = start_state(primitives, 2)
+    a = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL).step(7, x0)
+    b = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL).step(np.int64(7), x0)
+    np.testing.assert_array_equal(a.next_state, b.next_state)
+    np.testing.assert_array_equal(a.weights, b.weights)
+
+
+SQUARE = np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 0.0], [1.0, 1.0]])
+
+
+def _moving_box_run(primitives, **options):
+    """The free run's position at 0.5 s, crossed by a box moving at (0.4, -0.4).
+
+    Returns the box, its corners at t = 0, the controller and the start state.
+    """
+    x0 = start_state(primitives, 1)
+    free = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL).run(x0, 50)
+    v = np.array([0.4, -0.4])
+    lower = free.trajectory.positions[50] - v * 0.5 - 0.08
+    box = Polytope.box(lower, lower + 0.16, velocity=v)
+    mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, obstacles=[box], **options)
+    return box, lower + 0.16 * SQUARE, mpc, x0
+
+
+@pytest.mark.parametrize(
+    "options", [{}, {"swept": False}, {"obstacle_margin": 0.01, "face_choice": "goal_aware"}]
+)
+def test_obstacle_rows_support_the_obstacle_where_it_is_at_their_time(primitives, options):
+    """Each obstacle row a step reports at k+1+p is a supporting line of the moving box at
+    time (k+1+p) dt (the box touches it, all on its far side), pushed out by the margin."""
+    box, corners, mpc, x = _moving_box_run(primitives, **options)
+    margin = options.get("obstacle_margin", 0.0)
+    n_rows = 0
+    for k in range(60):
+        s = mpc.step(k, x)
+        x = s.next_state
+        for p, c in zip(*np.nonzero(s.constraint_active), strict=True):
+            placed = corners + box.velocity * (k + 1 + p) * 0.01
+            n, e = -s.constraint_normals[p, c], s.constraint_offsets[p, c]  # nᵀq ≥ e free
+            np.testing.assert_allclose(np.linalg.norm(n), 1.0, atol=1e-9)
+            np.testing.assert_allclose((placed @ n).max(), e - margin, atol=1e-9)
+            n_rows += 1
+    assert n_rows > 20
+
+
+@pytest.mark.parametrize("formulation", ["condensed", "sparse"])
+def test_step_depends_on_its_memory_not_on_the_controller_history(primitives, formulation):
+    """A fresh controller given a rollout's memory takes the rollout's next step: solver
+    caches and warm starts kept in the object do not change a result (the sparse backend's
+    own warm start: within its tolerance, documented by ``step_from_memory``)."""
+    tol = 1e-9 if formulation == "condensed" else 1e-6
+    box, _corners, _mpc, x = _moving_box_run(primitives)
+    options = {"obstacles": [box], "constraints": [CEILING], "formulation": formulation}
+    used = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, **options)
+    for k in range(25):
+        x = used.step(k, x).next_state
+    memory = used.memory
+    fresh = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, **options)
+    a = used.step(25, x)
+    b, after = fresh.step_from_memory(memory, 25, x)
+    assert a.status is b.status
+    np.testing.assert_allclose(b.next_state, a.next_state, atol=tol)
+    np.testing.assert_allclose(b.predicted_states, a.predicted_states, atol=10 * tol)
+    if formulation == "condensed":  # (the sparse QP's weights are unique only through ρ)
+        np.testing.assert_allclose(b.plan, a.plan, atol=1e-7)
+    np.testing.assert_array_equal(b.constraint_active, a.constraint_active)
+    assert after.faces == used.memory.faces
+    assert used.memory is not memory  # the memory was replaced, not modified
+    assert memory.faces != used.memory.faces or memory.plan[0] == 24
+
+
+def _first_blocked(primitives, blocked_time):
+    wall = StateConstraint(np.array([0.0, 1.0]), -0.55)  # q_y <= 0.55 for ever: goal cut off
+    mpc = DmpMpc(
+        primitives, dt=0.01, horizon=10, goal=GOAL, constraints=[wall], blocked_time=blocked_time
+    )
+    roll = mpc.run(start_state(primitives, 1), 200)
+    assert roll.trajectory.positions[:, 1].max() <= 0.55 + 1e-6
+    assert set(roll.statuses) == {MpcStatus.SOLVED, MpcStatus.BLOCKED}  # never a fallback
+    blocked = [s is MpcStatus.BLOCKED for s in roll.statuses]
+    first = blocked.index(True)
+    assert all(blocked[first:])  # at rest against the wall from then on
+    return first
+
+
+def test_blocked_is_reported_blocked_time_after_the_last_progress(primitives):
+    """The state comes to rest under a wall that cuts the goal off: SOLVED while it moves,
+    BLOCKED from ``blocked_time`` after it stopped getting closer."""
+    early, late = _first_blocked(primitives, 0.3), _first_blocked(primitives, 0.6)
+    assert early > 60  # (it moves toward the wall for ~0.9 s)
+    assert abs((late - early) - 30) <= 1  # 0.3 s more at dt = 0.01
