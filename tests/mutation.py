@@ -18,6 +18,9 @@ Usage (not part of CI; a full run takes about an hour on 2 cores)::
 them if it has no more): the mutants are generated first, N names drawn from the sorted
 names with ``random.Random(S)``, and ``mutmut run`` is given exactly those. The report
 then counts the sampled mutants as tested and the rest as "not checked".
+``--survivors`` re-runs only the mutants that survived the last run of each module, in
+its scratch copy, against the current tests and test lists (the library source of that
+run is kept): how many of them new tests kill.
 
 Equivalent mutants (no test can tell them from the original) are either excluded in the
 source with ``# pragma: no mutate`` and a reason, or listed in
@@ -146,6 +149,35 @@ def run_module(
     return subprocess.call(command, cwd=work)
 
 
+def rerun_survivors(module: str, tests: list[str], data: dict, max_children: int) -> int:
+    """Re-runs the last run's survivors of ``module`` against the current tests."""
+    work = _work_dir(module)
+    names = [key for key, status in _results(module).items() if status in ("survived", "no tests")]
+    if not names:
+        print(f"== {module}: no survivors to re-run", flush=True)
+        return 0
+    shutil.copytree(
+        ROOT / "tests", work / "tests", dirs_exist_ok=True,
+        ignore=shutil.ignore_patterns("__pycache__"),
+    )  # fmt: skip
+    timeout = tomllib.loads((work / "pyproject.toml").read_text())["tool"]["mutmut"]
+    (work / "pyproject.toml").write_text(
+        _pyproject(data, module, tests, timeout["timeout_multiplier"])
+    )
+    print(f"== {module}: re-running {len(names)} survivors: {' '.join(tests)}", flush=True)
+    meta = work / "mutants" / "drake_dmp" / f"{module}.meta"
+    before = json.loads(meta.read_text())["exit_code_by_key"]
+    command = ["mutmut", "run", "--max-children", str(max_children), *sorted(names)]
+    code = subprocess.call(command, cwd=work)
+    # a changed test selection makes mutmut forget every result: the others are restored
+    data = json.loads(meta.read_text())
+    for key, exit_code in before.items():
+        if key not in names:
+            data["exit_code_by_key"][key] = exit_code
+    meta.write_text(json.dumps(data))
+    return code
+
+
 def _mutated_lines(module: str) -> dict[str, list[str]]:
     """The lines each mutant of ``module`` adds (or, if none, removes as ``-line``)."""
     mutants = _work_dir(module) / "mutants" / "drake_dmp" / module
@@ -244,6 +276,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sample", type=int, help="run a random sample of N mutants per module")
     parser.add_argument("--seed", type=int, default=0, help="the sample's seed (default 0)")
     parser.add_argument(
+        "--survivors", action="store_true", help="re-run only the last run's survivors"
+    )
+    parser.add_argument(
         "--timeout-multiplier",
         type=float,
         help="mutmut's CPU-time limit per mutant, in multiples of the clean tests' time"
@@ -255,7 +290,10 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [m for m in modules if m not in table]
     if unknown:
         parser.error(f"modules {unknown} have no test list in [tool.drake_dmp.mutation]")
-    if not args.report:
+    if args.survivors:
+        for module in modules:
+            rerun_survivors(module, table[module], data, args.max_children)
+    elif not args.report:
         for module in modules:
             run_module(
                 module, table[module], data, args.max_children,
