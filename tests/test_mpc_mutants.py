@@ -137,3 +137,28 @@ def test_blocked_is_reported_blocked_time_after_the_last_progress(primitives):
     early, late = _first_blocked(primitives, 0.3), _first_blocked(primitives, 0.6)
     assert early > 60  # (it moves toward the wall for ~0.9 s)
     assert abs((late - early) - 30) <= 1  # 0.3 s more at dt = 0.01
+
+
+def test_shifted_plan_carries_the_run_for_horizon_minus_one_steps(primitives, monkeypatch):
+    """Every QP fails after step 0: steps 1..P-1 apply step 0's plan (its predicted states
+    are reached exactly); at step P that plan has run out and the softened QP takes over."""
+    P = 5
+    mpc = DmpMpc(primitives, dt=0.01, horizon=P, goal=GOAL, robust_backend=None)
+    first = mpc.step(0, start_state(primitives, 0))
+    assert first.status is MpcStatus.SOLVED
+    solve = mpc._formulation.solve
+
+    def failing(*args):
+        _ok, _st, _raw, G, X, ms = solve(*args)
+        return False, QpStatus.FAILED, "made to fail", G, X, ms
+
+    monkeypatch.setattr(mpc._formulation, "solve", failing)
+    x = first.next_state
+    for k in range(1, P):
+        s = mpc.step(k, x)
+        assert s.status is MpcStatus.FALLBACK_SHIFTED, k
+        np.testing.assert_allclose(s.next_state, first.predicted_states[k], atol=1e-9)
+        np.testing.assert_allclose(s.weights, first.plan[k, :, :-1], atol=1e-12)
+        x = s.next_state
+    last = mpc.step(P, x)
+    assert last.status not in (MpcStatus.SOLVED, MpcStatus.FALLBACK_SHIFTED)
