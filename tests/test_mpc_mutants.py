@@ -162,3 +162,59 @@ def test_shifted_plan_carries_the_run_for_horizon_minus_one_steps(primitives, mo
         x = s.next_state
     last = mpc.step(P, x)
     assert last.status not in (MpcStatus.SOLVED, MpcStatus.FALLBACK_SHIFTED)
+
+
+def test_fixed_constraint_is_imposed_exactly_on_its_interval(primitives):
+    """``t_start ≤ t < t_end`` on the step grid: the slot of step k is active at window
+    index p iff 5 ≤ k+1+p < 12 (0.05 s, 0.12 s at dt = 0.01), with its absolute row."""
+    far = StateConstraint(np.array([0.6, 0.8]), -3.0, t_start=0.05, t_end=0.12)  # never binds
+    mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, constraints=[far])
+    x = start_state(primitives, 0)
+    for k in range(14):
+        s = mpc.step(k, x)
+        x = s.next_state
+        want = [5 <= k + 1 + p < 12 for p in range(5)]
+        np.testing.assert_array_equal(s.constraint_active[:, 0], want, err_msg=f"k={k}")
+        normals = np.broadcast_to([0.6, 0.8], (sum(want), 2))
+        np.testing.assert_allclose(s.constraint_normals[want, 0], normals)
+        np.testing.assert_allclose(s.constraint_offsets[want, 0], -3.0)
+        assert not s.constraint_offsets[np.logical_not(want), 0].any()
+
+
+def test_extra_row_binds_only_the_step_it_is_given_for(primitives):
+    """An extra row given for window index 2 (time k+3) holds the predicted state at k+3,
+    not its neighbours: q_x ≥ (the free plan's q_x there) + 0.005, binding there only."""
+    mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, n_extra_constraints=1)
+    x0 = start_state(primitives, 4)  # starts at q_x = 0.3, moving toward 1
+    free = mpc.step_from_memory(mpc.initial_memory(), 0, x0)[0]
+    Hx, Ex = np.zeros((5, 1, 2)), np.zeros((5, 1))
+    bound = free.predicted_states[2, 0, 0] + 0.005
+    Hx[2, 0], Ex[2, 0] = [-1.0, 0.0], bound  # -q_x + bound <= 0
+    s = mpc.step(0, x0, extra_constraints=(Hx, Ex))
+    assert s.status is MpcStatus.SOLVED
+    np.testing.assert_array_equal(s.constraint_active[:, 0], [False, False, True, False, False])
+    np.testing.assert_allclose(s.predicted_states[2, 0, 0], bound, atol=1e-6)  # binding
+    assert s.predicted_states[1, 0, 0] < bound - 1e-3  # not imposed the step before
+
+
+@pytest.mark.parametrize("formulation", ["condensed", "sparse"])
+def test_asymmetric_velocity_limits_bound_each_side(primitives, formulation):
+    """(F, 2) velocity limits: q̇_x in [-0.05, 0.6] (the free run reaches more than 0.6
+    toward the goal), q̇_y in [-1, 1]."""
+    x0 = start_state(primitives, 3)
+    lim = np.array([[-0.05, 0.6], [-1.0, 1.0]])
+    mpc = DmpMpc(
+        primitives, dt=0.01, horizon=10, goal=GOAL, velocity_limits=lim, formulation=formulation
+    )
+    roll = mpc.run(x0, 80)
+    v = roll.trajectory.velocities
+    assert v[:, 0].max() <= 0.6 + 1e-6
+    assert v[:, 0].max() >= 0.6 - 1e-3  # the upper limit binds
+    assert v[:, 0].min() >= -0.05 - 1e-6
+    assert np.abs(v[:, 1]).max() <= 1.0 + 1e-6
+    assert all(s.breaches == () for s in roll.steps)
+    # (sparse DAQP reports 2 of these 80 feasible steps infeasible: the fallback solves them)
+    allowed = {MpcStatus.SOLVED}
+    if formulation == "sparse":
+        allowed.add(MpcStatus.FALLBACK_SOFT)
+    assert set(roll.statuses) <= allowed
