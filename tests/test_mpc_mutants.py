@@ -218,3 +218,32 @@ def test_asymmetric_velocity_limits_bound_each_side(primitives, formulation):
     if formulation == "sparse":
         allowed.add(MpcStatus.FALLBACK_SOFT)
     assert set(roll.statuses) <= allowed
+
+
+WALL = Polytope.box([0.55, 0.3], [0.65, 1.2])  # tall: its left face cuts the goal off
+
+
+STUCK_AT_THE_CORNER = pytest.mark.xfail(
+    strict=True,
+    reason="silhouette lines from the first cast: the state comes to rest at (0.541, 0.280),"
+    " 0.02 below-left of the wall's bottom-left vertex, BLOCKED for ever (600 steps)",
+)
+
+
+@pytest.mark.parametrize(
+    "choice", ["goal_aware", "release", pytest.param("silhouette", marks=STUCK_AT_THE_CORNER)]
+)
+def test_released_face_lets_the_state_round_a_wall(primitives, choice):
+    """A wall between start and goal that no face clears: with faces only the state rests
+    against it, 0.46 from the goal, BLOCKED; the default ("release": faces until no
+    progress for 0.1 s, then the silhouette line) and "silhouette" go round it."""
+    mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, obstacles=[WALL], face_choice=choice)
+    roll = mpc.run(start_state(primitives, 1), 300)
+    q = roll.trajectory.positions
+    assert WALL.signed_distance(q).min() >= -1e-6
+    if choice == "goal_aware":
+        assert np.linalg.norm(q[-1] - GOAL) > 0.4
+        assert roll.statuses[-1] is MpcStatus.BLOCKED
+    else:
+        np.testing.assert_allclose(q[-1], GOAL, atol=1e-3)
+        assert set(roll.statuses) == {MpcStatus.SOLVED}
