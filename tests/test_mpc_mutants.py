@@ -247,3 +247,15 @@ def test_released_face_lets_the_state_round_a_wall(primitives, choice):
     else:
         np.testing.assert_allclose(q[-1], GOAL, atol=1e-3)
         assert set(roll.statuses) == {MpcStatus.SOLVED}
+
+
+@pytest.mark.parametrize(
+    "constraint",
+    [StateConstraint(np.array([0.0, 1.0, 0.0]), -0.5), (np.array([0.0, 1.0]), -0.5)],
+    ids=["3-D normal", "tuple"],
+)
+def test_constraint_of_the_wrong_kind_or_dimension_is_refused(primitives, constraint):
+    with pytest.raises(
+        ValueError, match=r"constraints\[1\] must be a StateConstraint with a \(2,\)"
+    ):
+        DmpMpc(primitives, dt=0.01, horizon=5, constraints=[CEILING, constraint])
