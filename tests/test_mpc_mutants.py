@@ -259,3 +259,39 @@ def test_constraint_of_the_wrong_kind_or_dimension_is_refused(primitives, constr
         ValueError, match=r"constraints\[1\] must be a StateConstraint with a \(2,\)"
     ):
         DmpMpc(primitives, dt=0.01, horizon=5, constraints=[CEILING, constraint])
+
+
+def test_swept_slots_carry_the_next_time_face_on_the_obstacle_at_the_sample(primitives):
+    """Two obstacles (a static box at the free run's 0.25 s position and the moving box),
+    the re-check off: slot 2o holds obstacle o's face of time k+1+p, slot 2o+1 the face of
+    time k+2+p, which is slot 2o of the next sample, on the obstacle where it is at
+    k+1+p (offsets n·v dt apart); every row supports its own obstacle at the sample's
+    time, and the run clears both at every sample."""
+    moving, moving_corners, _mpc, x0 = _moving_box_run(primitives)
+    free = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL).run(x0, 25)
+    lower = free.trajectory.positions[25] - 0.03
+    static = Polytope.box(lower, lower + 0.06)
+    obstacles = [(static, lower + 0.06 * SQUARE), (moving, moving_corners)]
+    mpc = DmpMpc(
+        primitives, dt=0.01, horizon=5, goal=GOAL, obstacles=[static, moving], recheck=False
+    )
+    roll = mpc.run(x0, 80)
+    q, t = roll.trajectory.positions, roll.trajectory.times
+    assert static.signed_distance(q).min() >= -1e-9
+    assert min(moving.at_time(ti).signed_distance(qi) for ti, qi in zip(t, q, strict=True)) >= -1e-9
+    used = np.zeros(4, dtype=int)
+    for k, s in enumerate(roll.steps):
+        H, E, act = s.constraint_normals, s.constraint_offsets, s.constraint_active
+        for o, (ob, corners) in enumerate(obstacles):
+            now, nxt = 2 * o, 2 * o + 1
+            np.testing.assert_array_equal(act[:-1, nxt], act[1:, now], err_msg=f"k={k}")
+            for p in np.flatnonzero(act[:-1, nxt]):
+                np.testing.assert_allclose(H[p, nxt], H[p + 1, now], atol=1e-12)
+                shift = -H[p, nxt] @ ob.velocity * 0.01
+                np.testing.assert_allclose(E[p + 1, now] - E[p, nxt], shift, atol=1e-12)
+            for p, c in zip(*np.nonzero(act[:, [now, nxt]]), strict=True):
+                placed = corners + ob.velocity * (k + 1 + p) * 0.01
+                n = -H[p, now + c]
+                np.testing.assert_allclose((placed @ n).max(), E[p, now + c], atol=1e-9)
+        used += act.sum(axis=0)
+    assert np.all(used > 10)  # every slot was used
