@@ -295,3 +295,18 @@ def test_swept_slots_carry_the_next_time_face_on_the_obstacle_at_the_sample(prim
                 np.testing.assert_allclose((placed @ n).max(), E[p, now + c], atol=1e-9)
         used += act.sum(axis=0)
     assert np.all(used > 10)  # every slot was used
+
+
+def test_softened_step_names_what_it_breaks_in_its_warning(primitives, caplog):
+    """Contradictory extra rows (q_x ≤ 0.5 and q_x ≥ 0.7 on every step): the warning lists
+    each breach as "row i at step s by amount", comma-separated, as ``breaches`` has them."""
+    mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, n_extra_constraints=2)
+    Hx, Ex = np.zeros((5, 2, 2)), np.zeros((5, 2))
+    Hx[:, 0], Ex[:, 0] = [1.0, 0.0], -0.5
+    Hx[:, 1], Ex[:, 1] = [-1.0, 0.0], 0.7
+    with caplog.at_level(logging.WARNING, logger="drake_dmp.online.mpc"):
+        s = mpc.step(0, start_state(primitives, 0), extra_constraints=(Hx, Ex))
+    assert s.status is MpcStatus.FALLBACK_SOFT
+    listed = ", ".join(f"row {b.index} at step {b.step} by {b.amount:.3g}" for b in s.breaches)
+    assert len(s.breaches) >= 5
+    assert f"breaking {listed}" in caplog.text
