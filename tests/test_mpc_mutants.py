@@ -12,6 +12,7 @@ import pytest
 from planar import GOAL, start_state
 
 from drake_dmp.online.mpc import DmpMpc, MpcStatus, StateConstraint
+from drake_dmp.online.mpc.faces import cast_faces, polygon_vertices
 from drake_dmp.online.obstacles import Polytope
 from drake_dmp.online.qp import QpStatus
 
@@ -310,3 +311,28 @@ def test_softened_step_names_what_it_breaks_in_its_warning(primitives, caplog):
     listed = ", ".join(f"row {b.index} at step {b.step} by {b.amount:.3g}" for b in s.breaches)
     assert len(s.breaches) >= 5
     assert f"breaking {listed}" in caplog.text
+
+
+def test_polygon_vertices_are_the_corners():
+    box = Polytope.box([0.2, -0.3], [1.5, 0.7])
+    corners = {(0.2, -0.3), (0.2, 0.7), (1.5, -0.3), (1.5, 0.7)}
+    got = {tuple(np.round(v, 12)) for v in polygon_vertices(box)}
+    assert got == corners
+    triangle = np.array([[0.5, 0.25], [2.0, 0.5], [0.75, 1.75]])
+    V = polygon_vertices(Polytope.from_vertices_2d(triangle))
+    assert len(V) == 3
+    for corner in triangle:
+        assert np.min(np.linalg.norm(V - corner, axis=1)) < 1e-12
+
+
+def test_cast_face_is_dropped_when_the_ray_misses():
+    """A time whose ray now misses the obstacle loses the face it had; a hit sets it."""
+    box = Polytope.box([1.0, -0.5], [2.0, 0.5])
+    faces = [{7: 0, 8: 1}]
+    x_away = np.array([[0.0, -1.0], [0.0, 0.0]])  # at the origin, moving away (-x)
+    cast_faces([box], 7, 0.01, x_away, None, faces)
+    assert faces == [{8: 1}]
+    x_toward = np.array([[0.0, 1.0], [0.0, 0.0]])  # moving toward the box's left face
+    cast_faces([box], 9, 0.01, x_toward, None, faces)
+    left = int(np.argmax(box.normals @ [-1.0, 0.0]))
+    assert faces == [{8: 1, 9: left}]
