@@ -226,8 +226,8 @@ WALL = Polytope.box([0.55, 0.3], [0.65, 1.2])  # tall: its left face cuts the go
 
 STUCK_AT_THE_CORNER = pytest.mark.xfail(
     strict=True,
-    reason="silhouette lines from the first cast: the state comes to rest at (0.541, 0.280),"
-    " 0.02 below-left of the wall's bottom-left vertex, BLOCKED for ever (600 steps)",
+    reason="rounding the wall's bottom end, the state comes to rest at (0.541, 0.280), 0.02"
+    " below-left of its vertex (0.55, 0.3), BLOCKED for ever (measured to 800 steps)",
 )
 
 
@@ -336,3 +336,15 @@ def test_cast_face_is_dropped_when_the_ray_misses():
     cast_faces([box], 9, 0.01, x_toward, None, faces)
     left = int(np.argmax(box.normals @ [-1.0, 0.0]))
     assert faces == [{8: 1, 9: left}]
+
+
+@STUCK_AT_THE_CORNER
+def test_wall_whose_top_way_is_shut_is_rounded_below(primitives):
+    """The wall with a lid over its top end: the default turns back from the top and should
+    go round the bottom end instead."""
+    lid = Polytope.box([0.5, 1.15], [0.7, 1.4])
+    mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, obstacles=[WALL, lid])
+    roll = mpc.run(start_state(primitives, 1), 500)
+    q = roll.trajectory.positions
+    assert min(WALL.signed_distance(q).min(), lid.signed_distance(q).min()) >= -1e-6
+    np.testing.assert_allclose(q[-1], GOAL, atol=1e-3)
