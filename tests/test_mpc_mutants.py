@@ -338,6 +338,7 @@ def test_cast_face_is_dropped_when_the_ray_misses():
     assert faces == [{8: 1, 9: left}]
 
 
+@pytest.mark.slow  # (2 s: 500 steps)
 @STUCK_AT_THE_CORNER
 def test_wall_whose_top_way_is_shut_is_rounded_below(primitives):
     """The wall with a lid over its top end: the default turns back from the top and should
