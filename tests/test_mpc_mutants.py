@@ -349,3 +349,44 @@ def test_wall_whose_top_way_is_shut_is_rounded_below(primitives):
     q = roll.trajectory.positions
     assert min(WALL.signed_distance(q).min(), lid.signed_distance(q).min()) >= -1e-6
     np.testing.assert_allclose(q[-1], GOAL, atol=1e-3)
+
+
+def _contradicted_step(primitives, position_limits):
+    """One softened step: extra rows q_x ≤ 0.5 (and, with no limit on q_x, q_x ≥ 0.7)."""
+    mpc = DmpMpc(
+        primitives, dt=0.01, horizon=5, goal=GOAL, n_extra_constraints=2,
+        position_limits=position_limits,
+    )  # fmt: skip
+    x0 = start_state(primitives, 0)
+    x0[:, 0] = [0.45, 0.5]
+    Hx, Ex = np.zeros((5, 2, 2)), np.zeros((5, 2))
+    Hx[:, 0], Ex[:, 0] = [1.0, 0.0], -0.5
+    if position_limits[0][0] == -np.inf:
+        Hx[:, 1], Ex[:, 1] = [-1.0, 0.0], 0.7
+    s = mpc.step(0, x0, extra_constraints=(Hx, Ex))
+    assert s.status is MpcStatus.FALLBACK_SOFT
+    per_step = {}
+    for b in s.breaches:
+        per_step[b.step] = per_step.get(b.step, 0.0) + b.amount
+    return s, per_step
+
+
+def test_softened_step_keeps_finite_position_limits_it_need_not_break(primitives):
+    """Contradictory rows 0.2 apart with both DoF boxed in [-1, 2]: the least violation
+    breaks only the rows, by the gap at every step, and no limit."""
+    s, per_step = _contradicted_step(primitives, [[-np.inf, 2.0], [-1.0, 2.0]])
+    assert {b.kind for b in s.breaches} == {"row"}
+    assert set(per_step) == set(range(1, 6))
+    np.testing.assert_allclose(list(per_step.values()), 0.2, atol=1e-6)
+    assert s.predicted_states[..., 0].min() >= -1.0 - 1e-9
+
+
+def test_softened_step_splits_a_row_against_a_lower_position_limit(primitives):
+    """q_x ≤ 0.5 (a row) against the lower limit q_x ≥ 0.7: 0.2 broken per step in total,
+    between the row and the limit, and q_x stays in [0.5, 0.7]."""
+    s, per_step = _contradicted_step(primitives, [[0.7, 2.0], [-1.0, 2.0]])
+    assert {b.kind for b in s.breaches} <= {"row", "position_limit"}
+    assert set(per_step) == set(range(1, 6))
+    np.testing.assert_allclose(list(per_step.values()), 0.2, atol=1e-6)
+    q = s.predicted_states[:, 0, 0]
+    assert np.all((q >= 0.5 - 1e-6) & (q <= 0.7 + 1e-6))
