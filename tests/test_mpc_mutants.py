@@ -376,6 +376,7 @@ def test_softened_step_keeps_finite_position_limits_it_need_not_break(primitives
     breaks only the rows, by the gap at every step, and no limit."""
     s, per_step = _contradicted_step(primitives, [[-np.inf, 2.0], [-1.0, 2.0]])
     assert {b.kind for b in s.breaches} == {"row"}
+    assert {b.index for b in s.breaches} <= {0, 1}  # the two extra slots
     assert set(per_step) == set(range(1, 6))
     np.testing.assert_allclose(list(per_step.values()), 0.2, atol=1e-6)
     assert s.predicted_states[..., 0].min() >= -1.0 - 1e-9
@@ -385,7 +386,7 @@ def test_softened_step_splits_a_row_against_a_lower_position_limit(primitives):
     """q_x ≤ 0.5 (a row) against the lower limit q_x ≥ 0.7: 0.2 broken per step in total,
     between the row and the limit, and q_x stays in [0.5, 0.7]."""
     s, per_step = _contradicted_step(primitives, [[0.7, 2.0], [-1.0, 2.0]])
-    assert {b.kind for b in s.breaches} <= {"row", "position_limit"}
+    assert {(b.kind, b.index) for b in s.breaches} <= {("row", 0), ("position_limit", 0)}
     assert set(per_step) == set(range(1, 6))
     np.testing.assert_allclose(list(per_step.values()), 0.2, atol=1e-6)
     q = s.predicted_states[:, 0, 0]
