@@ -391,3 +391,17 @@ def test_softened_step_splits_a_row_against_a_lower_position_limit(primitives):
     np.testing.assert_allclose(list(per_step.values()), 0.2, atol=1e-6)
     q = s.predicted_states[:, 0, 0]
     assert np.all((q >= 0.5 - 1e-6) & (q <= 0.7 + 1e-6))
+
+
+def test_silhouette_takes_the_way_another_obstacle_leaves_open(primitives):
+    """Silhouette lines from the start take the wall's shorter, bottom way; with a second
+    box shutting it they go over the top and reach the goal, clear of both."""
+    lid = Polytope.box([0.5, 0.1], [0.7, 0.35])
+    mpc = DmpMpc(
+        primitives, dt=0.01, horizon=5, goal=GOAL, obstacles=[WALL, lid], face_choice="silhouette"
+    )
+    roll = mpc.run(start_state(primitives, 1), 300)
+    q = roll.trajectory.positions
+    assert min(WALL.signed_distance(q).min(), lid.signed_distance(q).min()) >= -1e-6
+    assert q[:, 1].max() > 1.2  # over the top
+    np.testing.assert_allclose(q[-1], GOAL, atol=1e-3)
