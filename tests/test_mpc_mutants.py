@@ -405,3 +405,16 @@ def test_silhouette_takes_the_way_another_obstacle_leaves_open(primitives):
     assert min(WALL.signed_distance(q).min(), lid.signed_distance(q).min()) >= -1e-6
     assert q[:, 1].max() > 1.2  # over the top
     np.testing.assert_allclose(q[-1], GOAL, atol=1e-3)
+
+
+def test_constraint_activity_is_right_at_any_step_index_in_any_order(primitives):
+    """Steps taken out of order and across the activity blocks (256 steps): a half-plane
+    active on 2.5 s ≤ t < 5.13 s is imposed at window index p of step k iff
+    250 ≤ k+1+p < 513."""
+    far = StateConstraint(np.array([0.6, 0.8]), -3.0, t_start=2.5, t_end=5.13)
+    mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, constraints=[far])
+    x = start_state(primitives, 0)
+    for k in [0, 255, 256, 250, 248, 511, 512, 509, 1000, 3, 507, 244]:
+        s = mpc.step_from_memory(mpc.initial_memory(), k, x)[0]
+        want = [250 <= k + 1 + p < 513 for p in range(5)]
+        np.testing.assert_array_equal(s.constraint_active[:, 0], want, err_msg=f"k={k}")
