@@ -418,3 +418,33 @@ def test_constraint_activity_is_right_at_any_step_index_in_any_order(primitives)
         s = mpc.step_from_memory(mpc.initial_memory(), k, x)[0]
         want = [250 <= k + 1 + p < 513 for p in range(5)]
         np.testing.assert_array_equal(s.constraint_active[:, 0], want, err_msg=f"k={k}")
+
+
+@pytest.mark.parametrize(
+    "options",
+    [{}, {"constraints": [CEILING]}, {"obstacles": [WALL]}, {"formulation": "sparse"}],
+    ids=["free", "constraint", "obstacle", "sparse"],
+)
+def test_step_outputs_are_the_exact_zoh_of_the_reported_plan(primitives, options):
+    """next_state = Ā x + B̄ (u[k]ᵀλ[k] + λ̃[k]) with the reported λ, λ̃ (the plan's first
+    column); predicted_states[0] = next_state; end_state = the plan's last input applied
+    once more to predicted_states[-1]; positions absolute."""
+    mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, **options)
+    table = mpc.references
+    A_d, B_d = table.A_d, table.B_d
+    x = start_state(primitives, 1)
+    x[:, 1] = [0.3, -0.2]
+    for k in range(40):
+        s = mpc.step(k, x)
+        _R, u = table.window(k, 5)
+        np.testing.assert_array_equal(s.weights, s.plan[0, :, :-1])
+        np.testing.assert_array_equal(s.aux, s.plan[0, :, -1])
+        xs = x - np.c_[GOAL, np.zeros(2)]
+        want = xs @ A_d.T + np.outer((u[0] * s.weights).sum(-1) + s.aux, B_d)
+        np.testing.assert_allclose(s.next_state, want + np.c_[GOAL, np.zeros(2)], atol=1e-12)
+        np.testing.assert_allclose(s.predicted_states[0], s.next_state, atol=1e-9)
+        last = s.predicted_states[-1] - np.c_[GOAL, np.zeros(2)]
+        drive = (u[5] * s.plan[5, :, :-1]).sum(-1) + s.plan[5, :, -1]
+        end = last @ A_d.T + np.outer(drive, B_d) + np.c_[GOAL, np.zeros(2)]
+        np.testing.assert_allclose(s.end_state, end, atol=1e-12)
+        x = s.next_state
