@@ -86,3 +86,16 @@ def test_zoh_step_advances_each_dof_with_its_own_drive():
     out = zoh_step(x, drive, Ad, Bd)
     for f in range(3):
         np.testing.assert_allclose(out[f], Ad @ x[f] + Bd * drive[f], atol=1e-15)
+
+
+def test_hermite_resample_returns_the_samples_at_their_times():
+    """Arbitrary (non-polynomial) samples on a non-uniform grid: each query at a sample's
+    time gives that sample, and between samples a smooth signal to O(h⁴)."""
+    rng = np.random.default_rng(5)
+    t = np.cumsum(rng.uniform(0.02, 0.08, 30))
+    x = rng.standard_normal((30, 3, 2))
+    np.testing.assert_allclose(hermite_resample(t, x, t), x, atol=1e-12)
+    smooth = np.stack([np.sin(3 * t), 3 * np.cos(3 * t)], axis=-1)[:, None, :]
+    tq = np.linspace(t[0], t[-1], 301)
+    out = hermite_resample(t, smooth, tq)[:, 0]
+    np.testing.assert_allclose(out[:, 0], np.sin(3 * tq), atol=2e-5)
