@@ -448,3 +448,36 @@ def test_step_outputs_are_the_exact_zoh_of_the_reported_plan(primitives, options
         end = last @ A_d.T + np.outer(drive, B_d) + np.c_[GOAL, np.zeros(2)]
         np.testing.assert_allclose(s.end_state, end, atol=1e-12)
         x = s.next_state
+
+
+def test_projector_fallback_when_every_qp_and_the_lp_fail(primitives, monkeypatch):
+    """The last fallback (3): the projector DS (8), λ̃ = 0; from a demonstration's start
+    that is the unconstrained MPC's step (the paper's claim, to 1e-6); the rows it breaks
+    are reported. (The solves and the LP are made to fail: no input makes them.)"""
+    from drake_dmp.online.mpc import fallbacks
+
+    x = start_state(primitives, 0)
+    mpc = DmpMpc(
+        primitives, dt=0.01, horizon=5, goal=GOAL, n_extra_constraints=1, robust_backend=None
+    )
+    solve = mpc._formulation.solve
+
+    def failing(*args):
+        _ok, _st, _raw, G, X, ms = solve(*args)
+        return False, QpStatus.FAILED, "made to fail", G, X, ms
+
+    monkeypatch.setattr(mpc._formulation, "solve", failing)
+    monkeypatch.setattr(mpc._formulation, "solve_soft", lambda *a: (False, None, None, 0.0))
+    monkeypatch.setattr(fallbacks, "minimal_violation", lambda *a: None)
+    Hx, Ex = np.zeros((5, 1, 2)), np.zeros((5, 1))
+    Hx[:, 0], Ex[:, 0] = [1.0, 0.0], 5.0  # q_x ≥ 5: far off
+    s = mpc.step(0, x, extra_constraints=(Hx, Ex))
+    free = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL).step(0, x)
+    assert s.status is MpcStatus.FALLBACK_PROJECTOR
+    assert s.plan.shape == (6, 2, primitives.n_demos + 1)
+    np.testing.assert_array_equal(s.aux, 0.0)
+    np.testing.assert_allclose(s.weights.sum(axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(s.next_state, free.next_state, atol=1e-6)
+    assert {(b.kind, b.index) for b in s.breaches} == {("row", 0)}
+    assert {b.step for b in s.breaches} == set(range(1, 6))
+    assert mpc.memory.plan is None  # nothing to shift from at the next step
