@@ -481,3 +481,28 @@ def test_projector_fallback_when_every_qp_and_the_lp_fail(primitives, monkeypatc
     assert {(b.kind, b.index) for b in s.breaches} == {("row", 0)}
     assert {b.step for b in s.breaches} == set(range(1, 6))
     assert mpc.memory.plan is None  # nothing to shift from at the next step
+
+
+def test_condensed_path_itself_solves_position_limited_steps(primitives):
+    """Without the robust re-solve (which would hide a failing fast path behind Clarabel):
+    position limits the run presses against are solved by the condensed QP, and held."""
+    lim = np.array([[-0.3, 0.9], [-np.inf, np.inf]])
+    mpc = DmpMpc(
+        primitives, dt=0.01, horizon=10, goal=[0.9, 1.0], position_limits=lim,
+        robust_backend=None,
+    )  # fmt: skip
+    roll = mpc.run(start_state(primitives, 3), 120)
+    q = roll.trajectory.positions
+    assert set(roll.statuses) == {MpcStatus.SOLVED}
+    assert q[:, 0].min() >= -0.3 - 1e-6
+    assert q[:, 0].max() <= 0.9 + 1e-6
+    assert q[:, 0].max() >= 0.9 - 1e-3  # the upper limit is reached
+
+
+def test_contradictory_rows_are_reported_infeasible_by_the_condensed_qp(primitives):
+    a = StateConstraint(np.array([1.0, 0.0]), -0.5)  # q_x <= 0.5
+    b = StateConstraint(np.array([-1.0, 0.0]), 0.7)  # q_x >= 0.7
+    mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, constraints=[a, b], robust_backend=None)
+    s = mpc.step(0, start_state(primitives, 0))
+    assert s.qp_status is QpStatus.INFEASIBLE
+    assert s.status is MpcStatus.FALLBACK_SOFT
