@@ -9,6 +9,7 @@ import logging
 
 import numpy as np
 import pytest
+from mpc_reference import reference_lexicographic_step
 from planar import GOAL, start_state
 
 from drake_dmp.online.mpc import DmpMpc, MpcStatus, StateConstraint
@@ -506,3 +507,27 @@ def test_contradictory_rows_are_reported_infeasible_by_the_condensed_qp(primitiv
     s = mpc.step(0, start_state(primitives, 0))
     assert s.qp_status is QpStatus.INFEASIBLE
     assert s.status is MpcStatus.FALLBACK_SOFT
+
+
+def test_softened_step_with_a_position_limit_is_the_lexicographic_optimum(primitives):
+    """0.3 ≤ q_x ≤ 0.2 (0.1 broken per step however split) with q_x in [-5, 0.25] as a
+    position limit: the step is the two-stage optimum of the independent reference
+    (Clarabel, DAQP), the limit kept although the objective wants q_x at 0.3."""
+    x0 = start_state(primitives, 1)
+    traj = DmpMpc(primitives, dt=0.01, horizon=10, goal=GOAL).run(x0, 14).trajectory
+    x = np.stack([traj.positions[14], traj.velocities[14]], axis=-1)
+    rows = [
+        StateConstraint(np.array([1.0, 0.0]), -0.2),
+        StateConstraint(np.array([-1.0, 0.0]), 0.3),
+    ]
+    limits = [[-5.0, 0.25], [-np.inf, np.inf]]
+    mpc = DmpMpc(
+        primitives, dt=0.01, horizon=10, goal=GOAL, constraints=rows, position_limits=limits
+    )
+    v_star, ref = reference_lexicographic_step(mpc, 14, x)
+    s = mpc.step(14, x)
+    assert s.status is MpcStatus.FALLBACK_SOFT
+    np.testing.assert_allclose(sum(b.amount for b in s.breaches), v_star, atol=1e-6)
+    assert ref.predicted_states[:, 0, 0].max() > 0.25 - 1e-6  # the limit binds
+    np.testing.assert_allclose(s.next_state, ref.next_state, atol=2e-5)
+    np.testing.assert_allclose(s.predicted_states, ref.predicted_states, atol=2e-5)
