@@ -451,16 +451,11 @@ def test_step_outputs_are_the_exact_zoh_of_the_reported_plan(primitives, options
         x = s.next_state
 
 
-def test_projector_fallback_when_every_qp_and_the_lp_fail(primitives, monkeypatch):
-    """The last fallback (3): the projector DS (8), λ̃ = 0; from a demonstration's start
-    that is the unconstrained MPC's step (the paper's claim, to 1e-6); the rows it breaks
-    are reported. (The solves and the LP are made to fail: no input makes them.)"""
+def _failing_hard_qp(mpc, monkeypatch):
+    """Every hard solve of ``mpc``'s formulation fails (its plan kept), the LP of the
+    softened step too: no input makes them fail."""
     from drake_dmp.online.mpc import fallbacks
 
-    x = start_state(primitives, 0)
-    mpc = DmpMpc(
-        primitives, dt=0.01, horizon=5, goal=GOAL, n_extra_constraints=1, robust_backend=None
-    )
     solve = mpc._formulation.solve
 
     def failing(*args):
@@ -468,11 +463,44 @@ def test_projector_fallback_when_every_qp_and_the_lp_fail(primitives, monkeypatc
         return False, QpStatus.FAILED, "made to fail", G, X, ms
 
     monkeypatch.setattr(mpc._formulation, "solve", failing)
-    monkeypatch.setattr(mpc._formulation, "solve_soft", lambda *a: (False, None, None, 0.0))
     monkeypatch.setattr(fallbacks, "minimal_violation", lambda *a: None)
+
+
+def _far_row():
     Hx, Ex = np.zeros((5, 1, 2)), np.zeros((5, 1))
-    Hx[:, 0], Ex[:, 0] = [1.0, 0.0], 5.0  # q_x ≥ 5: far off
-    s = mpc.step(0, x, extra_constraints=(Hx, Ex))
+    Hx[:, 0], Ex[:, 0] = [1.0, 0.0], 5.0  # q_x + 5 ≤ 0: far off
+    return Hx, Ex
+
+
+def test_penalty_fallback_when_the_lp_fails(primitives, monkeypatch, caplog):
+    """Without the LP, the softened step is the quadratic slack penalty QP: it moves toward
+    the row it cannot meet, and says which rows it breaks."""
+    x = start_state(primitives, 0)
+    mpc = DmpMpc(
+        primitives, dt=0.01, horizon=5, goal=GOAL, n_extra_constraints=1, robust_backend=None
+    )
+    _failing_hard_qp(mpc, monkeypatch)
+    with caplog.at_level(logging.WARNING, logger="drake_dmp.online.mpc"):
+        s = mpc.step(0, x, extra_constraints=_far_row())
+    free = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL).step(0, x)
+    assert s.status is MpcStatus.FALLBACK_SOFT
+    assert "quadratic slack penalty" in caplog.text
+    assert {(b.kind, b.index) for b in s.breaches} == {("row", 0)}
+    assert s.aux[0] < 0.0  # pushed toward q_x = -5
+    assert s.predicted_states[-1, 0, 0] < free.predicted_states[-1, 0, 0] - 1e-3
+
+
+def test_projector_fallback_when_every_qp_and_the_lp_fail(primitives, monkeypatch):
+    """The last fallback (3): the projector DS (8), λ̃ = 0; from a demonstration's start
+    that is the unconstrained MPC's step (the paper's claim, to 1e-6); the rows it breaks
+    are reported. (The solves and the LP are made to fail: no input makes them.)"""
+    x = start_state(primitives, 0)
+    mpc = DmpMpc(
+        primitives, dt=0.01, horizon=5, goal=GOAL, n_extra_constraints=1, robust_backend=None
+    )
+    _failing_hard_qp(mpc, monkeypatch)
+    monkeypatch.setattr(mpc._formulation, "solve_soft", lambda *a: (False, None, None, 0.0))
+    s = mpc.step(0, x, extra_constraints=_far_row())
     free = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL).step(0, x)
     assert s.status is MpcStatus.FALLBACK_PROJECTOR
     assert s.plan.shape == (6, 2, primitives.n_demos + 1)
