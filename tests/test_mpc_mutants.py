@@ -225,16 +225,7 @@ def test_asymmetric_velocity_limits_bound_each_side(primitives, formulation):
 WALL = Polytope.box([0.55, 0.3], [0.65, 1.2])  # tall: its left face cuts the goal off
 
 
-STUCK_AT_THE_CORNER = pytest.mark.xfail(
-    strict=True,
-    reason="rounding the wall's bottom end, the state comes to rest at (0.541, 0.280), 0.02"
-    " below-left of its vertex (0.55, 0.3), BLOCKED for ever (measured to 800 steps)",
-)
-
-
-@pytest.mark.parametrize(
-    "choice", ["goal_aware", "release", pytest.param("silhouette", marks=STUCK_AT_THE_CORNER)]
-)
+@pytest.mark.parametrize("choice", ["goal_aware", "release", "silhouette"])
 def test_released_face_lets_the_state_round_a_wall(primitives, choice):
     """A wall between start and goal that no face clears: with faces only the state rests
     against it, 0.46 from the goal, BLOCKED; the default ("release": faces until no
@@ -339,14 +330,14 @@ def test_cast_face_is_dropped_when_the_ray_misses():
     assert faces == [{8: 1, 9: left}]
 
 
-@pytest.mark.slow  # (2 s: 500 steps)
-@STUCK_AT_THE_CORNER
 def test_wall_whose_top_way_is_shut_is_rounded_below(primitives):
-    """The wall with a lid over its top end: the default turns back from the top and should
-    go round the bottom end instead."""
+    """The wall with a lid over its top end: the default turns back from the top and goes
+    round the bottom end instead. (Before the merge of s5miss it came to rest at
+    (0.541, 0.280), 0.02 below-left of the vertex (0.55, 0.3), BLOCKED for ever, as
+    ``"silhouette"`` did with the wall alone.)"""
     lid = Polytope.box([0.5, 1.15], [0.7, 1.4])
     mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, obstacles=[WALL, lid])
-    roll = mpc.run(start_state(primitives, 1), 500)
+    roll = mpc.run(start_state(primitives, 1), 300)
     q = roll.trajectory.positions
     assert min(WALL.signed_distance(q).min(), lid.signed_distance(q).min()) >= -1e-6
     np.testing.assert_allclose(q[-1], GOAL, atol=1e-3)
