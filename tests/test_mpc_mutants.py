@@ -457,28 +457,31 @@ def _failing_hard_qp(mpc, monkeypatch):
     monkeypatch.setattr(fallbacks, "minimal_violation", lambda *a: None)
 
 
-def _far_row():
+def _far_row(normal=(1.0, 0.0)):
     Hx, Ex = np.zeros((5, 1, 2)), np.zeros((5, 1))
-    Hx[:, 0], Ex[:, 0] = [1.0, 0.0], 5.0  # q_x + 5 ≤ 0: far off
+    Hx[:, 0], Ex[:, 0] = normal, 5.0  # nᵀq + 5 ≤ 0: far off
     return Hx, Ex
 
 
-def test_penalty_fallback_when_the_lp_fails(primitives, monkeypatch, caplog):
+@pytest.mark.parametrize("normal", [(1.0, 0.0), (0.6, 0.8)], ids=["one DoF", "coupled"])
+def test_penalty_fallback_when_the_lp_fails(primitives, monkeypatch, caplog, normal):
     """Without the LP, the softened step is the quadratic slack penalty QP: it moves toward
-    the row it cannot meet, and says which rows it breaks."""
+    the row it cannot meet (a row on q_x, or on both DoF: one joint QP), and says which
+    rows it breaks."""
     x = start_state(primitives, 0)
     mpc = DmpMpc(
         primitives, dt=0.01, horizon=5, goal=GOAL, n_extra_constraints=1, robust_backend=None
     )
     _failing_hard_qp(mpc, monkeypatch)
     with caplog.at_level(logging.WARNING, logger="drake_dmp.online.mpc"):
-        s = mpc.step(0, x, extra_constraints=_far_row())
+        s = mpc.step(0, x, extra_constraints=_far_row(normal))
     free = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL).step(0, x)
     assert s.status is MpcStatus.FALLBACK_SOFT
     assert "quadratic slack penalty" in caplog.text
     assert {(b.kind, b.index) for b in s.breaches} == {("row", 0)}
-    assert s.aux[0] < 0.0  # pushed toward q_x = -5
-    assert s.predicted_states[-1, 0, 0] < free.predicted_states[-1, 0, 0] - 1e-3
+    n = np.array(normal)
+    assert np.all(s.aux * n <= 0.0)  # pushed toward the row's side
+    assert s.predicted_states[-1, :, 0] @ n < free.predicted_states[-1, :, 0] @ n - 1e-3
 
 
 def test_projector_fallback_when_every_qp_and_the_lp_fail(primitives, monkeypatch):
