@@ -30,3 +30,11 @@ def test_unknown_module_is_refused(capsys):
     with pytest.raises(SystemExit):
         main(["--sample", "5", "online/no_such_module.py"])
     assert "no test list" in capsys.readouterr().err
+
+
+def test_survivors_rerun_without_a_previous_run_does_nothing(tmp_path, monkeypatch, capsys):
+    import mutation
+
+    monkeypatch.setattr(mutation, "BUILD", tmp_path)
+    assert mutation.rerun_survivors("online/qp.py", ["tests/test_qp.py"], {}, 1) == 0
+    assert "online/qp.py: no survivors to re-run" in capsys.readouterr().out
