@@ -103,7 +103,7 @@ def test_feasibility_loops_match_the_numpy_check(kernel_run):
 @needs_numba
 def test_compiled_and_numpy_fits_agree_on_a_well_posed_problem(monkeypatch):
     """Exact data of a 4-basis DMP: both paths find the same optimum (rounding aside)."""
-    from tests.test_fit import PHASE, TRUE_C, TRUE_S, _demos
+    from test_fit import PHASE, TRUE_C, TRUE_S, _demos
 
     rng = np.random.default_rng(0)
     q, v, a = _demos(rng.normal(0, 300, size=(3, 4)), np.column_stack(
