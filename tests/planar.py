@@ -32,3 +32,18 @@ def make_mpc(name, primitives, **options):
     if name == "condensed":
         return DmpMpc(primitives, **options)
     return DmpMpc(primitives, formulation="sparse", backend=name, **options)
+
+
+def make_solves_fail(mpc, monkeypatch, status=None):
+    """Every solve of ``mpc``'s own formulation reports ``status`` (default FAILED), its
+    plan kept as a failed QP's: the fallbacks run although no input makes them."""
+    from drake_dmp.online.qp import QpStatus
+
+    status = QpStatus.FAILED if status is None else status
+    solve = mpc._formulation.solve
+
+    def failing(*args):
+        _ok, _st, _raw, G, X, ms = solve(*args)
+        return False, status, "made to fail", G, X, ms
+
+    monkeypatch.setattr(mpc._formulation, "solve", failing)

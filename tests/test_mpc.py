@@ -4,7 +4,7 @@ import logging
 
 import numpy as np
 import pytest
-from planar import GOAL, make_mpc, start_state
+from planar import GOAL, make_mpc, make_solves_fail, start_state
 
 from drake_dmp.online.generalization import generalize
 from drake_dmp.online.mpc import (
@@ -194,17 +194,6 @@ def test_infeasible_rows_break_least_and_report_it(primitives):
     assert good.breaches == ()
 
 
-def _make_fail(mpc, monkeypatch, status):
-    """Every condensed solve of ``mpc`` reports ``status`` (its plan kept, as a failed QP's)."""
-    solve = mpc._formulation.solve
-
-    def failing(*args):
-        _ok, _st, _raw, G, X, ms = solve(*args)
-        return False, status, "made to fail", G, X, ms
-
-    monkeypatch.setattr(mpc._formulation, "solve", failing)
-
-
 def test_failed_solve_uses_shifted_plan(primitives, monkeypatch):
     """A numerical failure on a feasible QP: the previous plan, which still meets the rows.
 
@@ -212,7 +201,7 @@ def test_failed_solve_uses_shifted_plan(primitives, monkeypatch):
     """
     mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, robust_backend=None)
     first = mpc.step(0, start_state(primitives, 0))
-    _make_fail(mpc, monkeypatch, QpStatus.FAILED)
+    make_solves_fail(mpc, monkeypatch, QpStatus.FAILED)
     bad = mpc.step(1, first.next_state)
     assert bad.status is MpcStatus.FALLBACK_SHIFTED
     np.testing.assert_allclose(bad.plan[0], first.plan[1])
@@ -224,7 +213,7 @@ def test_failed_condensed_solve_is_re_solved_robustly(primitives, monkeypatch):
     mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL)
     first = mpc.step(0, start_state(primitives, 0))
     want = mpc.step_from_memory(mpc.memory, 1, first.next_state)[0]
-    _make_fail(mpc, monkeypatch, QpStatus.INFEASIBLE)
+    make_solves_fail(mpc, monkeypatch, QpStatus.INFEASIBLE)
     got = mpc.step(1, first.next_state)
     assert got.status is MpcStatus.SOLVED
     np.testing.assert_allclose(got.next_state, want.next_state, atol=1e-6)

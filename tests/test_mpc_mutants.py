@@ -10,7 +10,7 @@ import logging
 import numpy as np
 import pytest
 from mpc_reference import reference_lexicographic_step
-from planar import GOAL, start_state
+from planar import GOAL, make_solves_fail, start_state
 
 from drake_dmp.online.mpc import DmpMpc, MpcStatus, StateConstraint
 from drake_dmp.online.mpc.faces import cast_faces, polygon_vertices
@@ -141,17 +141,6 @@ def test_blocked_is_reported_blocked_time_after_the_last_progress(primitives):
     assert abs((late - early) - 30) <= 1  # 0.3 s more at dt = 0.01
 
 
-def _make_solves_fail(mpc, monkeypatch):
-    """Every solve of ``mpc``'s formulation reports FAILED (its plan kept, as a failed QP's)."""
-    solve = mpc._formulation.solve
-
-    def failing(*args):
-        _ok, _st, _raw, G, X, ms = solve(*args)
-        return False, QpStatus.FAILED, "made to fail", G, X, ms
-
-    monkeypatch.setattr(mpc._formulation, "solve", failing)
-
-
 def test_shifted_plan_carries_the_run_for_horizon_minus_one_steps(primitives, monkeypatch):
     """Every QP fails after step 0: steps 1..P-1 apply step 0's plan (its predicted states
     are reached exactly); at step P that plan has run out and the softened QP takes over."""
@@ -159,7 +148,7 @@ def test_shifted_plan_carries_the_run_for_horizon_minus_one_steps(primitives, mo
     mpc = DmpMpc(primitives, dt=0.01, horizon=P, goal=GOAL, robust_backend=None)
     first = mpc.step(0, start_state(primitives, 0))
     assert first.status is MpcStatus.SOLVED
-    _make_solves_fail(mpc, monkeypatch)
+    make_solves_fail(mpc, monkeypatch)
     x = first.next_state
     for k in range(1, P):
         s = mpc.step(k, x)
@@ -452,7 +441,7 @@ def _failing_hard_qp(mpc, monkeypatch):
     softened step too: no input makes them fail."""
     from drake_dmp.online.mpc import fallbacks
 
-    _make_solves_fail(mpc, monkeypatch)
+    make_solves_fail(mpc, monkeypatch)
     monkeypatch.setattr(fallbacks, "minimal_violation", lambda *a: None)
 
 

@@ -8,28 +8,17 @@ condensed formulation; on the formulation's own backend, only the further attemp
 
 import numpy as np
 import pytest
-from planar import GOAL, start_state
+from planar import GOAL, make_solves_fail, start_state
 
 from drake_dmp.online.mpc import DmpMpc, MpcStatus
 from drake_dmp.online.qp import QpStatus
-
-
-def _make_fail(mpc, monkeypatch):
-    """Every solve of ``mpc``'s own formulation reports INFEASIBLE (its plan kept)."""
-    solve = mpc._formulation.solve
-
-    def failing(*args):
-        _ok, _st, _raw, G, X, ms = solve(*args)
-        return False, QpStatus.INFEASIBLE, "made to fail", G, X, ms
-
-    monkeypatch.setattr(mpc._formulation, "solve", failing)
 
 
 def _second_step(primitives, monkeypatch, **options):
     mpc = DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, formulation="sparse", **options)
     first = mpc.step(0, start_state(primitives, 0))
     want = mpc.step_from_memory(mpc.memory, 1, first.next_state)[0]
-    _make_fail(mpc, monkeypatch)
+    make_solves_fail(mpc, monkeypatch, QpStatus.INFEASIBLE)
     return mpc.step(1, first.next_state), want
 
 
