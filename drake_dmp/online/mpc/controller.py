@@ -264,18 +264,12 @@ class DmpMpc:
         if face_choice not in FACE_CHOICES:
             raise ValueError(f"face_choice must be one of {FACE_CHOICES}; got {face_choice!r}")
         self.face_choice = face_choice
-        checks.real_number("release_time", release_time)
-        if not (np.isfinite(release_time) and release_time > 0):
-            raise ValueError(f"release_time must be a finite number > 0; got {release_time}")
+        checks.real_number("release_time", release_time, minimum=0.0, strict=True)
         self.release_steps = max(1, round(release_time / references.dt))
-        checks.real_number("obstacle_margin", obstacle_margin)
-        if not (np.isfinite(obstacle_margin) and obstacle_margin >= 0):
-            raise ValueError(f"obstacle_margin must be a finite number >= 0; got {obstacle_margin}")
+        checks.real_number("obstacle_margin", obstacle_margin, minimum=0.0)
         self.margin = float(obstacle_margin)
         for name, value in (("blocked_time", blocked_time), ("blocked_progress", blocked_progress)):
-            checks.real_number(name, value)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0; got {value}")
+            checks.real_number(name, value, minimum=0.0, strict=True)
         self.blocked_steps = max(1, round(blocked_time / references.dt))
         self.blocked_progress = float(blocked_progress)
         self._slots = ConstraintSlots(
