@@ -113,8 +113,6 @@ def polygon_vertices(poly: Polytope, tol: float = 1e-9) -> np.ndarray:
     return V[inside]
 
 
-#: A face whose obstacle moves toward its free side faster than this (per s) never holds.
-RECEDE = 0.0
 #: How far past the silhouette vertex a way must be clear of the other obstacles.
 PASS = 0.03
 #: A state this deep inside is still on the face (the rows are met within 1e-6).
