@@ -133,6 +133,10 @@ from drake_dmp.online.references import ReferenceTable
 
 #: Backends of the robust re-solve (``robust_backend``).
 QP_BACKENDS = ("daqp", "osqp", "mathprog", "clarabel")
+#: Largest state entry :meth:`DmpMpc.step` accepts: the QPs square the state (times
+#: weights up to ~1e7), so beyond ~1e150 their data overflow to inf and NaN (a ValueError
+#: from deep inside the ray cast before); no motion of any robot is near it.
+MAX_STATE = 1e100
 
 logger = logging.getLogger(__name__)
 
@@ -376,9 +380,8 @@ class DmpMpc:
         if k < 0:
             raise ValueError(f"k must be a non-negative step index; got {k}")
         x = checks.floats("x", x)  # (the systems' float64 arrays: no copy)
-        if x.shape != (self.F, 2) or not np.isfinite(x).all():
-            got = x.shape if x.shape != (self.F, 2) else f"{np.sum(~np.isfinite(x))} NaN/inf"
-            raise ValueError(f"x must be a finite array of shape ({self.F}, 2); got {got}")
+        if x.shape != (self.F, 2) or not np.abs(x).max() <= MAX_STATE:  # (NaN fails too)
+            raise ValueError(self._bad_state(x))
         xs = x.copy()
         xs[:, 0] -= self.goal
         if references is None:
@@ -490,6 +493,17 @@ class DmpMpc:
         )
 
     # -- internals --------------------------------------------------------------------
+    def _bad_state(self, x: np.ndarray) -> str:
+        want = f"x must be a finite array of shape ({self.F}, 2)"
+        if x.shape != (self.F, 2):
+            return f"{want}; got {x.shape}"
+        if not np.isfinite(x).all():
+            return f"{want}; got {np.sum(~np.isfinite(x))} NaN/inf"
+        return (
+            f"x must have entries of magnitude <= {MAX_STATE:g} (the QP squares them); "
+            f"got {np.abs(x).max():.3g}"
+        )
+
     def _check_extra(self, extra):
         return self._slots.check_extra(extra)
 
