@@ -116,8 +116,11 @@ def test_ray_cast_matches_highs_lp(dim):
     for _ in range(300):
         poly = random_polytope(rng, dim)
         q = rng.standard_normal(dim) * 3.0
-        if rng.random() < 0.1:  # start inside: mean of boundary points
+        if rng.random() < 0.1:  # start inside: mean of boundary points, nudged inward
             q = np.mean([poly.closest_point(10 * rng.standard_normal(dim)) for _ in range(5)], 0)
+            # (5 points on one face average to a point on it that rounding can put 1e-15
+            # outside, where a ray along the face is a miss but HiGHS's 1e-7 says ξ = 0)
+            q = 0.999 * q + 0.001 * poly.vertices().mean(axis=0)
         qdot = rng.standard_normal(dim)
         if rng.random() < 0.4:  # aim roughly at the obstacle so that many rays hit
             qdot = poly.closest_point(rng.standard_normal(dim)) - q + 0.2 * qdot

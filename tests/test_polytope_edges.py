@@ -93,7 +93,10 @@ def test_vertices_of_a_too_thin_polytope_is_a_value_error():
     N = np.array([[0, 1e-9, 1], [0, 1e-9, -1], [0, -1e-9, 1], [0, -1e-9, -1], *np.eye(3)[:2],
                   *-np.eye(3)[:2]])  # fmt: skip
     wedge = Polytope(N, np.r_[np.full(4, 1e-10), np.ones(4)])
-    with pytest.raises(ValueError, match="vertices need a polytope with an interior Qhull can"):
+    with pytest.raises(
+        ValueError,
+        match="vertices need a bounded polytope with an interior Qhull can resolve; this one is un",
+    ):
         wedge.vertices()  # before: scipy's QhullError
 
 
@@ -179,3 +182,35 @@ def test_embed_errors(dim, indices, error, match):
 def test_inflated_checks_its_distance(distance, error):
     with pytest.raises(error, match="distance must be a finite number >= 0"):
         BOX.inflated(distance)
+
+
+# -- units: the same square at any size and distance from the origin ----------------------------
+UNIT_SQUARE = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+
+
+@pytest.mark.parametrize("size", [1e-30, 1e-10, 1e-3, 1.0, 1e6, 1e100])
+@pytest.mark.parametrize("shift", [0.0, 3.0, -1e9])
+def test_vertices_do_not_depend_on_the_units(size, shift):
+    """Before: a 1e-10 square had 1 vertex (duplicates merged within 1e-9 absolute) and a
+    1e-14 one was 'flat' (the Chebyshev LP's 1e-7 tolerance at the origin's scale)."""
+    corners = size * (UNIT_SQUARE + shift)
+    V = Polytope.from_points(corners).vertices()
+    assert len(V) == 4
+    np.testing.assert_allclose(
+        np.sort(V, axis=0), np.sort(corners, axis=0), rtol=0, atol=1e-12 * size * (1 + abs(shift))
+    )
+
+
+@pytest.mark.parametrize("far", [1e3, 1e12, 1e15])
+def test_a_polytope_far_from_the_origin_is_not_empty(far):
+    """Before: faces 1e12 from the origin were 'normals/offsets describe an empty set' (the
+    least-distance NNLS residual fell below its 1e-12 test as 1 / distance)."""
+    box = Polytope.box([far, far], [far + 0.25 * far, far + 0.5 * far])
+    np.testing.assert_allclose(box.signed_distance(np.zeros(2)), far * np.sqrt(2.0), rtol=1e-12)
+    np.testing.assert_allclose(box.closest_point(np.zeros(2)), [far, far], rtol=1e-12)
+
+
+def test_signed_distance_of_a_far_point_scales_with_it():
+    sq = Polytope.from_points(UNIT_SQUARE)
+    for d in (1e-3, 1.0, 1e8, 1e14):
+        np.testing.assert_allclose(sq.signed_distance(np.array([1.0 + d, 0.5])), d, rtol=1e-9)

@@ -118,11 +118,12 @@ class Polytope:
         the point cloud's size) of the other's plane. Duplicate and interior points are
         dropped.
 
-        A set flatter than that (e.g. points on a plane in 3-D up to 1e-9 of their size)
-        has no reliable hull: merging its nearly parallel facets would change its shape by
-        far more than the tolerance, and Qhull cannot find its vertices. So the result is
-        checked (:meth:`vertices` must succeed, they must lie on the hull and every point
-        in the result, within 1e-7 of the size) and such a set is an error.
+        A set flatter than that (its largest inscribed ball at most 1e-9 of its size, e.g.
+        points on a plane in 3-D up to 1e-9 of their size) has no reliable hull: merging
+        its nearly parallel facets would change its shape by far more than the tolerance,
+        and Qhull cannot find its vertices. So the result is checked (:meth:`vertices` must
+        succeed, they must lie on the hull and every point in the result, within 1e-7 of
+        the size) and such a set is an error.
 
         Args:
             points: (K, F) points spanning F dimensions (K ≥ F + 1 distinct points, not all
@@ -154,6 +155,9 @@ class Polytope:
         except Exception as exc:  # QhullError: flat or degenerate point set
             raise flat from exc
         E = _merged_facets(hull)
+        ball = _chebyshev_ball(E[:, :-1], -E[:, -1])  # in the unit-size coordinates
+        if ball is None or ball[1] <= 1e-9:  # flatter than the merge tolerance
+            raise flat
         # n·x + c ≤ 0 with x = (v - center) / size  ⇔  n·v ≤ n·center - c·size
         result = cls(E[:, :-1], E[:, :-1] @ center - E[:, -1] * size, velocity)
         try:  # the merged faces must still describe the hull, with vertices Qhull resolves
@@ -282,23 +286,24 @@ class Polytope:
         Raises:
             ValueError: If the polytope is unbounded or has no interior.
         """
-        x0 = _chebyshev_center(self.normals, self.offsets)
-        if x0 is None:
+        ball = _chebyshev_ball(self.normals, self.offsets)
+        if ball is None:
             raise ValueError("vertices need a bounded polytope with an interior")
+        x0, radius = ball
         try:  # about the centre x0, where Qhull's "clearly inside" test is best conditioned
             shifted = np.column_stack([self.normals, self.normals @ x0 - self.offsets])
             hs = HalfspaceIntersection(shifted, np.zeros(self.dim))
-        except Exception as exc:  # QhullError: an interior too thin for Qhull
+        except Exception as exc:  # QhullError: unbounded, or an interior too thin for Qhull
             raise ValueError(
-                "vertices need a polytope with an interior Qhull can resolve; this one is too "
-                "thin (its largest inscribed ball is at the LP's tolerance)"
+                "vertices need a bounded polytope with an interior Qhull can resolve; this one "
+                "is unbounded or too thin (its largest inscribed ball at the LP's tolerance)"
             ) from exc
-        V = hs.intersections + x0
+        V = hs.intersections  # about x0: rounding relative to the polytope's size
         keep = np.ones(len(V), dtype=bool)
         for i in range(len(V)):  # a vertex where more than F faces meet appears repeatedly
             if keep[i]:
-                keep[i + 1 :] &= np.linalg.norm(V[i + 1 :] - V[i], axis=1) > 1e-9
-        return V[keep]
+                keep[i + 1 :] &= np.linalg.norm(V[i + 1 :] - V[i], axis=1) > 1e-9 * radius
+        return V[keep] + x0
 
     def inflated(self, distance: float) -> Polytope:
         """Every face moved out by ``distance`` ≥ 0 (offsets ``b + distance``).
@@ -405,35 +410,53 @@ def _least_distance(N: np.ndarray, b: np.ndarray, q: np.ndarray) -> np.ndarray |
     """Shortest y with ``N (q + y) ≤ b``, or None if infeasible (Lawson & Hanson, LDP via NNLS).
 
     LDP: min ‖y‖ s.t. G y ≥ h with G = -N, h = N q - b. Solve NNLS
-    min ‖E u - f‖, u ≥ 0, E = [Gᵀ; hᵀ], f = e_{F+1}; then r = E u - f and y = -r[:F] / r[F].
+    min ‖E u - f‖, u ≥ 0, E = [Gᵀ; hᵀ / s], f = e_{F+1}; then r = E u - f and
+    y = -s r[:F] / r[F]. Solving for h / s, s = max |h|, makes the infeasibility test
+    (‖r‖ < 1e-12) independent of the units and of how far q is (y scales with h).
     """
     G = -N
     h = N @ q - b
     if np.all(h <= 0):
         return np.zeros_like(q)  # already inside
-    E = np.vstack([G.T, h[None, :]])
+    scale = float(np.abs(h).max())  # y scales with h: solved for h / scale (unit-free)
+    E = np.vstack([G.T, h[None, :] / scale])
     f = np.zeros(E.shape[0])
     f[-1] = 1.0
     u, _ = so.nnls(E, f, maxiter=50 * E.shape[1])
     r = E @ u - f
-    if np.linalg.norm(r) < 1e-12:
+    if np.linalg.norm(r) < 1e-12 or r[-1] == 0.0:
         return None
-    return -r[:-1] / r[-1]
+    return -r[:-1] / r[-1] * scale
 
 
-def _chebyshev_center(N: np.ndarray, b: np.ndarray) -> np.ndarray | None:
-    """Centre of the largest ball in ``{N q ≤ b}`` (an LP), or None if unbounded or flat."""
+def _chebyshev_ball(N: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """``(centre, radius)`` of the largest ball in ``{N q ≤ b}`` (an LP), None if unbounded or flat.
+
+    The LP is solved in units of the faces' largest distance from the current centre
+    (first the origin, then the centre found, until that distance stops shrinking), so
+    its tolerance is relative to the polytope's own size wherever it lies. Flat: a radius
+    at most 1e-12 of that distance.
+    """
     F = N.shape[1]
-    res = so.linprog(
-        np.r_[np.zeros(F), -1.0],
-        A_ub=np.column_stack([N, np.linalg.norm(N, axis=1)]),
-        b_ub=b,
-        bounds=[(None, None)] * F + [(0.0, None)],
-        method="highs",
-    )
-    if res.status != 0 or res.x[-1] <= 1e-12:
+    norms = np.linalg.norm(N, axis=1)
+    Nn, bn = N / norms[:, None], b / norms
+    A = np.column_stack([Nn, np.ones(len(bn))])
+    centre, radius, last = np.zeros(F), 0.0, np.inf
+    for _ in range(4):
+        c = bn - Nn @ centre
+        scale = float(np.max(np.abs(c)))
+        if not 0.0 < scale < 0.1 * last:
+            break
+        res = so.linprog(
+            np.r_[np.zeros(F), -1.0], A_ub=A, b_ub=c / scale,
+            bounds=[(None, None)] * F + [(0.0, None)], method="highs",
+        )  # fmt: skip
+        if res.status != 0:
+            return None
+        centre, radius, last = centre + scale * res.x[:F], scale * float(res.x[-1]), scale
+    if not radius > 1e-12 * last:
         return None
-    return res.x[:F]
+    return centre, radius
 
 
 def _merged_facets(hull: ConvexHull, tol: float = 1e-9) -> np.ndarray:
