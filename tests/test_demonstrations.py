@@ -289,6 +289,23 @@ def test_warns_when_demonstration_does_not_come_to_rest():
         DemonstrationSet([cut], ends_at_rest="no")
 
 
+def test_from_arrays_takes_ends_at_rest():
+    """The arrays constructor (the README's first way in) says ends_at_rest as the class does."""
+    demos = minimum_jerk_set([START, 2 * START], GOAL, duration=1.0)
+    times = [demos[0].times, demos[1].times[:80]]
+    positions = [demos[0].positions, demos[1].positions[:80]]
+    with pytest.warns(DemonstrationWarning, match=r"demonstration 1 \("):
+        DemonstrationSet.from_arrays(times, positions).preprocess()
+    by_design = DemonstrationSet.from_arrays(times, positions, ends_at_rest=False)
+    assert by_design.ends_at_rest is False
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        kept = by_design.preprocess()
+    assert kept.positions.shape[0] == 2
+    with pytest.raises(TypeError, match="ends_at_rest must be a bool; got int"):
+        DemonstrationSet.from_arrays(times, positions, ends_at_rest=0)
+
+
 def test_given_velocities_are_used():
     demo = minimum_jerk(START, GOAL, duration=1.0, n_samples=41, include_derivatives=True)
     scaled = Demonstration(demo.times, demo.positions, 2 * demo.velocities, 2 * demo.accelerations)

@@ -1,7 +1,10 @@
+import warnings
+
 import numpy as np
 import pytest
 
 from drake_dmp.demonstrations.io import NPZ_FORMAT, load_csv, load_npz, save_csv, save_npz
+from drake_dmp.demonstrations.lasa import load_lasa
 from drake_dmp.demonstrations.recordings import Demonstration, DemonstrationSet
 from drake_dmp.demonstrations.synthetic import minimum_jerk_set
 
@@ -110,7 +113,8 @@ def test_npz_round_trip_is_exact(demos, tmp_path):
     _assert_same(demos, load_npz(path))
     with np.load(path, allow_pickle=False) as data:
         assert str(data["format"]) == NPZ_FORMAT
-        assert int(data["version"]) == 1
+        assert int(data["version"]) == 2
+        assert data["ends_at_rest"].item() is True
         assert set(data.files) >= {"dof_names", "n_demos", "times_0", "positions_1"}
 
 
@@ -124,9 +128,9 @@ def test_npz_rejects_foreign_and_corrupt_files(demos, tmp_path):
     np.savez(tmp_path / "other.npz", a=np.zeros(3))
     with pytest.raises(ValueError, match="no 'format' entry; not a drake-dmp demonstration file"):
         load_npz(tmp_path / "other.npz")
-    np.savez(tmp_path / "v2.npz", format=np.array(NPZ_FORMAT), version=np.array(2))
-    with pytest.raises(ValueError, match="version 2 is not supported; expected 1"):
-        load_npz(tmp_path / "v2.npz")
+    np.savez(tmp_path / "v3.npz", format=np.array(NPZ_FORMAT), version=np.array(3))
+    with pytest.raises(ValueError, match="version 3 is not supported; expected 1 or 2"):
+        load_npz(tmp_path / "v3.npz")
     np.savez(
         tmp_path / "short.npz",
         format=np.array(NPZ_FORMAT),
@@ -144,3 +148,39 @@ def test_npz_rejects_foreign_and_corrupt_files(demos, tmp_path):
     np.savez(tmp_path / "obj.npz", format=np.array([{"a": 1}], dtype=object))
     with pytest.raises(ValueError, match=r"not a readable \.npz file"):
         load_npz(tmp_path / "obj.npz")
+
+
+def test_npz_round_trip_keeps_ends_at_rest(tmp_path):
+    """Before: a set that ends in motion (LASA) came back as ends_at_rest=True, so its
+    reload preprocessed differently (ends trimmed, a DemonstrationWarning)."""
+    lasa = load_lasa("Angle")
+    assert lasa.ends_at_rest is False
+    save_npz(lasa, tmp_path / "angle.npz")
+    back = load_npz(tmp_path / "angle.npz")
+    assert back.ends_at_rest is False
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        again = back.preprocess()
+    np.testing.assert_array_equal(again.positions, lasa.preprocess().positions)
+
+
+def test_version_1_npz_loads_as_ending_at_rest(demos, tmp_path):
+    save_npz(demos, tmp_path / "d.npz")
+    with np.load(tmp_path / "d.npz", allow_pickle=False) as data:
+        old = {k: data[k] for k in data.files if k != "ends_at_rest"}
+    np.savez(tmp_path / "v1.npz", **{**old, "version": np.array(1)})
+    back = load_npz(tmp_path / "v1.npz")
+    assert back.ends_at_rest is True
+    _assert_same(demos, back)
+    np.savez(tmp_path / "v2.npz", **old)  # version 2 without the flag
+    with pytest.raises(ValueError, match="missing array 'ends_at_rest'"):
+        load_npz(tmp_path / "v2.npz")
+    np.savez(tmp_path / "v2s.npz", **old, ends_at_rest=np.array("no"))
+    with pytest.raises(ValueError, match="ends_at_rest must be a bool; got 'no'"):
+        load_npz(tmp_path / "v2s.npz")
+
+
+def test_load_csv_takes_ends_at_rest(demos, tmp_path):
+    save_csv(demos, tmp_path)
+    assert load_csv(tmp_path).ends_at_rest is True
+    assert load_csv(tmp_path, ends_at_rest=False).ends_at_rest is False

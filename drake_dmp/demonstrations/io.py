@@ -6,8 +6,10 @@ the same order, in every file.
 
 NPZ layout (written by :func:`save_npz`, read with ``allow_pickle=False``):
 
-- ``format``: the string ``"drake-dmp-demonstrations"``; ``version``: integer 1;
-- ``dof_names``: unicode array (F,); ``n_demos``: integer D;
+- ``format``: the string ``"drake-dmp-demonstrations"``; ``version``: integer 2;
+- ``dof_names``: unicode array (F,); ``n_demos``: integer D; ``ends_at_rest``: bool
+  (the set's :attr:`~DemonstrationSet.ends_at_rest`; new in version 2: a version-1 file,
+  which has none, loads as True);
 - ``times_<d>`` (T_d,), ``positions_<d>`` (T_d, F) for d = 0 .. D-1, and optionally
   ``velocities_<d>``, ``accelerations_<d>`` (T_d, F) when the demonstration has them.
 """
@@ -26,7 +28,8 @@ from drake_dmp.demonstrations.recordings import Demonstration, DemonstrationSet
 from drake_dmp.model.primitives import write_npz
 
 NPZ_FORMAT = "drake-dmp-demonstrations"
-NPZ_VERSION = 1
+NPZ_VERSION = 2
+NPZ_VERSIONS = (1, 2)  # what load_npz reads
 
 PathLike = str | os.PathLike
 
@@ -117,6 +120,7 @@ def load_csv(
     *,
     time_column: str = "t",
     delimiter: str = ",",
+    ends_at_rest: bool = True,
 ) -> DemonstrationSet:
     """Load demonstrations from CSV files, one file per demonstration.
 
@@ -125,6 +129,8 @@ def load_csv(
             sorted by name).
         time_column: Name of the time column (seconds).
         delimiter: Field delimiter.
+        ends_at_rest: As for :class:`DemonstrationSet`: False for recordings that end in
+            motion by design (a CSV file has no place to keep it).
 
     Returns:
         The set, DoF names from the header (order of the columns, time column removed).
@@ -156,7 +162,7 @@ def load_csv(
             demos.append(Demonstration(data[:, k], np.delete(data, k, axis=1)))
         except ValueError as err:
             raise ValueError(f"{path} (demonstration {d}): {err}") from err
-    return DemonstrationSet(demos, dof_names=names)
+    return DemonstrationSet(demos, dof_names=names, ends_at_rest=ends_at_rest)
 
 
 def save_csv(
@@ -210,6 +216,7 @@ def save_npz(demos: DemonstrationSet, path: PathLike) -> None:
         "version": np.array(NPZ_VERSION),
         "dof_names": np.array(demos.dof_names, dtype=str),
         "n_demos": np.array(demos.n_demos),
+        "ends_at_rest": np.array(demos.ends_at_rest),
     }
     for d, demo in enumerate(demos):
         arrays[f"times_{d}"] = demo.times
@@ -252,10 +259,10 @@ def load_npz(path: PathLike) -> DemonstrationSet:
         version = int(content.get("version", -1))
     except (TypeError, ValueError):
         version = -1
-    if version != NPZ_VERSION:
+    if version not in NPZ_VERSIONS or isinstance(content["version"].item(), bool):
         raise ValueError(
             f"{path}: version {np.asarray(content.get('version')).tolist()!r} is not supported; "
-            f"expected {NPZ_VERSION}"
+            f"expected 1 or {NPZ_VERSION}"
         )
     try:
         n_demos = int(content["n_demos"])
@@ -264,14 +271,22 @@ def load_npz(path: PathLike) -> DemonstrationSet:
         raise ValueError(f"{path}: missing array {err.args[0]!r}") from None
     except (TypeError, ValueError) as err:
         raise ValueError(f"{path}: corrupt n_demos or dof_names ({err})") from None
-    known = {"format", "version", "dof_names", "n_demos"}
+    known = {"format", "version", "dof_names", "n_demos"} | (
+        {"ends_at_rest"} if version > 1 else set()
+    )
+    try:
+        at_rest = version == 1 or content["ends_at_rest"].item()
+    except KeyError:
+        raise ValueError(f"{path}: missing array 'ends_at_rest'") from None
+    if not isinstance(at_rest, bool):
+        raise ValueError(f"{path}: ends_at_rest must be a bool; got {at_rest!r}")
     for d in range(n_demos):
         known |= {f"{k}_{d}" for k in ("times", "positions", "velocities", "accelerations")}
     unknown = sorted(set(content) - known)
     if unknown:
         raise ValueError(
             f"{path}: unknown arrays {unknown}; expected only the layout of drake-dmp "
-            f"demonstration files version {NPZ_VERSION} (n_demos = {n_demos})"
+            f"demonstration files version {version} (n_demos = {n_demos})"
         )
     demos = []
     for d in range(n_demos):
@@ -289,6 +304,6 @@ def load_npz(path: PathLike) -> DemonstrationSet:
         except (TypeError, ValueError) as err:
             raise ValueError(f"{path} (demonstration {d}): {err}") from None
     try:
-        return DemonstrationSet(demos, dof_names=names)
+        return DemonstrationSet(demos, dof_names=names, ends_at_rest=at_rest)
     except (TypeError, ValueError) as err:
         raise ValueError(f"{path}: {err}") from None

@@ -230,6 +230,7 @@ class DemonstrationSet:
         positions_list: Sequence[np.ndarray],
         *,
         dof_names: Sequence[str] | None = None,
+        ends_at_rest: bool = True,
     ) -> DemonstrationSet:
         """Build a set from per-demonstration arrays.
 
@@ -237,6 +238,8 @@ class DemonstrationSet:
             times_list: D arrays of shape (T_d,).
             positions_list: D arrays of shape (T_d, F).
             dof_names: Optional F names.
+            ends_at_rest: As for the constructor: False for recordings that end in motion
+                by design (no :class:`DemonstrationWarning`, the ends are kept).
 
         Returns:
             The set.
@@ -256,7 +259,7 @@ class DemonstrationSet:
         for d, (t, q) in enumerate(zip(times_list, positions_list, strict=True)):
             _validated(t, q, None, None, where=f"demonstration {d}: ", dof_names=names)
             demos.append(Demonstration(t, q))
-        return cls(demos, dof_names=dof_names)
+        return cls(demos, dof_names=dof_names, ends_at_rest=ends_at_rest)
 
     @property
     def n_demos(self) -> int:
