@@ -116,7 +116,9 @@ def generalize(
         t_end: Final time in seconds (default ``1.5 τ``: the forcing has vanished at
             ``τ`` and the transformation system settles within ≈ 0.5 τ).
         H: Weight matrix (2, 2) of (10), symmetric PSD (default identity).
-        kappa: κ ≥ 0 of (10).
+        kappa: κ ≥ 0 of (10), in the task's units (the residual term of (10) is a squared
+            distance, the κ term a distance): positions scaled by s blend exactly as
+            before with κ scaled by s too (the default is the paper's, for its units).
         references: A prebuilt table (its ``dt``/``duration`` are used; it must belong to
             ``primitives``).
 

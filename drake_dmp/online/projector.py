@@ -208,8 +208,11 @@ def project_numpy(
     x, R, _ = _as_problem(x, R)
     F, D, _ = R.shape
     dist = np.linalg.norm(x[:, None, :] - R, axis=-1)  # (F, D)
-    scale2 = max(1.0, float(np.abs(R).max()), float(np.abs(x).max())) ** 2
-    tiny = 1e-13 * scale2 * max(1.0, float(np.abs(H).max()))
+    # degeneracy threshold relative to the data's own scale (none floored at 1: a motion
+    # in micrometres blended as the same motion in millimetres, DEFAULT_KAPPA scaled)
+    big = max(float(np.abs(R).max()), float(np.abs(x).max()))
+    hmax = float(np.abs(H).max())
+    tiny = 1e-13 * (big if big > 0 else 1.0) ** 2 * (hmax if hmax > 0 else 1.0)
     kl = kappa * dist
     best_obj = np.full(F, np.inf)
     best_lam = np.zeros((F, D))
@@ -273,7 +276,7 @@ def support_kernel(x, R, H, kappa, supports, lam, obj, residual, dist):
     λ (F, D), the objective (F,), the residual (F, 2) and the distances (F, D) in place.
     """
     F, D = R.shape[0], R.shape[1]
-    big = 1.0
+    big = 0.0
     for f in range(F):
         for i in range(2):
             v = x[f, i]
@@ -285,8 +288,9 @@ def support_kernel(x, R, H, kappa, supports, lam, obj, residual, dist):
                 if not np.isfinite(v):
                     return False
                 big = max(big, abs(v))
-    hmax = max(1.0, abs(H[0, 0]), abs(H[0, 1]), abs(H[1, 0]), abs(H[1, 1]))
-    tiny = 1e-13 * big * big * hmax
+    big = big if big > 0 else 1.0
+    hmax = max(abs(H[0, 0]), abs(H[0, 1]), abs(H[1, 0]), abs(H[1, 1]))
+    tiny = 1e-13 * big * big * (hmax if hmax > 0 else 1.0)
     h00, h01, h10, h11 = H[0, 0], H[0, 1], H[1, 0], H[1, 1]
     kl = np.empty(D)
     for f in range(F):
