@@ -321,8 +321,8 @@ def _npz(path, **arrays):
     ("arrays", "match"),
     [
         ({"format": np.array("other")}, r": format is 'other'; expected 'drake-dmp-demo"),
-        ({"version": None}, r": version None is not supported; expected 1$"),
-        ({"version": np.array("abc")}, r": version 'abc' is not supported; expected 1$"),
+        ({"version": None}, r": version None is not supported; expected 1 or 2$"),
+        ({"version": np.array("abc")}, r": version 'abc' is not supported; expected 1 or 2$"),
         ({"n_demos": None}, r": missing array 'n_demos'$"),
         ({"n_demos": np.array("two")}, r": corrupt n_demos or dof_names \("),
         ({"positions_0": None}, r": missing array 'positions_0'$"),
