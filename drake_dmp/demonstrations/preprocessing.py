@@ -439,7 +439,7 @@ def _held_span(q: np.ndarray) -> tuple[int, int]:
     first sample of a trailing run. Records without such runs give ``(0, T - 1)``.
     """
     steps = np.max(np.abs(np.diff(q, axis=0)), axis=1)
-    moves = np.flatnonzero(steps > 1e-12 * (1.0 + float(np.max(np.abs(q)))))
+    moves = np.flatnonzero(steps > 1e-12 * float(np.max(np.abs(q))))
     if len(moves) == 0:
         return 0, len(q) - 1
     return int(moves[0]), int(moves[-1]) + 1
@@ -538,7 +538,7 @@ def _refine_segment(
     # The filter leaks ≈ fine/2 samples of speed into rest: where the raw record holds
     # still (equal consecutive samples, as in rest padding) the motion has stopped.
     steps = np.max(np.abs(np.diff(q, axis=0)), axis=1)
-    moves = steps > 1e-12 * (1.0 + float(np.max(np.abs(q))))  # between samples k, k + 1
+    moves = steps > 1e-12 * float(np.max(np.abs(q)))  # between samples k, k + 1
     rest = REST_FRACTION * seg.peak_speed
     start = i0
     while start < min(i0 + window, i1) and speed[start] <= limit:

@@ -406,7 +406,7 @@ class DemonstrationSet:
         for d, (demo, smoothed) in enumerate(zip(self._demos, all_smoothed, strict=True)):
             q, v, a = smoothed.positions, smoothed.velocities, smoothed.accelerations
             seg = smoothed.segment
-            scale = 1.0 + float(np.max(np.abs(q)))
+            scale = float(np.max(np.abs(q)))  # round-off relative to the data (any units)
             if seg is None or seg.peak_speed * demo.duration <= 1e-12 * scale:
                 raise ValueError(
                     f"demonstration {d} does not move: its velocity is zero (to round-off) in "
@@ -422,7 +422,7 @@ class DemonstrationSet:
             sl = slice(i0, i1 + 1)
             t = demo.times[sl]
             goal = q[i1].copy()
-            scale = 1.0 + float(np.max(np.abs(q[sl])))
+            scale = float(np.max(np.abs(q[sl])))
             if np.all(np.abs(q[i0] - goal) <= 1e-9 * scale):
                 raise ValueError(
                     f"demonstration {d}: start equals goal in every DoF "

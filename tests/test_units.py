@@ -1,4 +1,4 @@
-"""The projector QP (10) and the implicit DS (8) do not depend on the units.
+"""Learning, the projector QP (10) and the implicit DS (8) do not depend on the units.
 
 (10) is ``‖x - Rλ‖²_H + κ lᵀλ``: with x, R scaled by s and κ by s the objective is s² times
 the old one, so the weights are the same. Before, the degeneracy threshold of the support
@@ -56,3 +56,25 @@ def test_a_scaled_motion_generalises_as_the_original():
     extent = np.abs(out[1.0]).max()
     for s in (1e-6, 1e3):  # learning agrees to ~2e-9 relative across the scales
         np.testing.assert_allclose(out[s], out[1.0], rtol=0, atol=1e-6 * extent)
+
+
+def _scaled_lasa(s):
+    demos = load_lasa("Sshape")
+    return DemonstrationSet.from_arrays(
+        [d.times for d in demos.demonstrations],
+        [s * d.positions for d in demos.demonstrations],
+        ends_at_rest=False,
+    )
+
+
+@pytest.mark.parametrize("scale", [1e-20, 1e-12, 1e12])
+def test_learning_does_not_depend_on_the_units(scale):
+    """Before: held-rest and no-motion tests compared steps with 1e-12 (1 + max |q|), so at
+    1e-12 every sample counted as held and two of Sshape's demonstrations were cut short."""
+    base = _scaled_lasa(1.0).preprocess()
+    scaled = _scaled_lasa(scale).preprocess()
+    np.testing.assert_allclose(scaled.durations, base.durations, rtol=1e-12)
+    np.testing.assert_allclose(scaled.positions / scale, base.positions, rtol=0, atol=1e-9 * 43)
+    mine = learn(_scaled_lasa(scale), n_basis=5).reproduce(0).positions / scale
+    theirs = learn(_scaled_lasa(1.0), n_basis=5).reproduce(0).positions
+    np.testing.assert_allclose(mine, theirs, rtol=0, atol=1e-7 * np.abs(theirs).max())
