@@ -106,7 +106,9 @@ import numpy as np
 
 from drake_dmp.model import checks
 from drake_dmp.model.primitives import PrimitiveSet, Trajectory
+from drake_dmp.online.clusters import clusters_outside, obstacle_clusters
 from drake_dmp.online.mpc.checks import SOLVED_TOL, goal_progress, is_blocked
+from drake_dmp.online.mpc.cluster_rows import attach_hull_rows, recheck_hulls
 from drake_dmp.online.mpc.condensed import CondensedFormulation
 from drake_dmp.online.mpc.faces import FACE_CHOICES, cast_faces, detour_distance, recheck_faces
 from drake_dmp.online.mpc.fallbacks import RobustSolve, fallback, verified
@@ -272,6 +274,7 @@ class DmpMpc:
         self.release_steps = max(1, round(release_time / references.dt))
         checks.real_number("obstacle_margin", obstacle_margin, minimum=0.0)
         self.margin = float(obstacle_margin)
+        self._clusters = obstacle_clusters(self.obstacles, margin=self.margin)
         for name, value in (("blocked_time", blocked_time), ("blocked_progress", blocked_progress)):
             checks.real_number(name, value, minimum=0.0, strict=True)
         self.blocked_steps = max(1, round(blocked_time / references.dt))
@@ -401,6 +404,7 @@ class DmpMpc:
         choice = self.face_choice  # "release": lines once no progress for release_time
         if choice == "release" and k - progress[3][1] >= self.release_steps:
             choice = "silhouette"
+        clusters = clusters_outside(self._clusters, x[:, 0], k * self.dt)
         if memory.first and self.obstacles:
             # first plan without obstacle faces, then cast from every predicted state
             Hc, Ec, act = self._constraints(k, extra, faces)
@@ -408,7 +412,7 @@ class DmpMpc:
             clock.solved(ms, self._formulation.unpack_ms)
             if ok:
                 for p in range(1, self.P + 1):
-                    self._cast(k + p, X[:, p - 1], faces, choice)
+                    self._cast(k + p, X[:, p - 1], faces, choice, clusters)
         Hc, Ec, act = self._constraints(k, extra, faces)
         ok, qp_status, raw, G, X, out = self._hard(clock, k, xs, R, u, Hc, Ec, act, ws)
         fb = None if ok else self._fallback(clock, memory.plan, k, xs, R, u, Hc, Ec, act, raw)
@@ -416,7 +420,9 @@ class DmpMpc:
         # the plan's segments re-checked (faces.py), a fallback plan's too: the faces they
         # enter are attached and the step solved again (hard QP, then the fallbacks)
         for _ in range(2 if self.obstacles and self.recheck else 0):
-            if not recheck_faces(self.obstacles, self.goal, self.dt, k, x, X, faces, choice):
+            changed = recheck_faces(self.obstacles, self.goal, self.dt, k, x, X, faces, choice)
+            hulls = recheck_hulls(clusters, self.goal, self.dt, k, x, X, faces, choice)
+            if not (changed or hulls):
                 break
             Hc, Ec, act = self._constraints(k, extra, faces)
             ok, qp_status, raw, G, X, out = self._hard(clock, k, xs, R, u, Hc, Ec, act, ws)
@@ -433,9 +439,7 @@ class DmpMpc:
             out = step_outputs_numpy(self.spec, xs, u, G, X)
         # constraint for time k+1+P from the planned q[k+1+P]
         if self.obstacles:
-            cast_faces(
-                self.obstacles, k + 1 + self.P, self.dt, out.end_state, self.goal, faces, choice
-            )
+            self._cast(k + 1 + self.P, out.end_state, faces, choice, clusters, shifted=False)
             for fo in faces:
                 for t in [t for t in fo if t <= k + 1]:
                     del fo[t]
@@ -511,11 +515,20 @@ class DmpMpc:
         """Slots (P, C, F), offsets (P, C) in shifted coordinates and the active mask."""
         return self._slots.rows(k, extra, faces)
 
-    def _cast(self, t_index: int, x_s: np.ndarray, faces: list, choice: str) -> None:
-        """Ray-cast LP (16) from a planned shifted state (F, 2) for absolute time t_index."""
+    def _cast(self, t_index, x_s, faces, choice, clusters, *, shifted=True) -> None:
+        """Ray-cast LP (16) from a planned (shifted) state (F, 2) for absolute time t_index.
+
+        Then the rows of the clusters whose hull the current state is outside
+        (``cluster_rows.py``).
+        """
         x = x_s.copy()
-        x[:, 0] += self.goal
+        if shifted:
+            x[:, 0] += self.goal
         cast_faces(self.obstacles, t_index, self.dt, x, self.goal, faces, choice)
+        if clusters:
+            attach_hull_rows(
+                self.obstacles, clusters, t_index, self.dt, x, self.goal, faces, choice
+            )
 
     def _hard(self, clock, k, xs, R, u, Hc, Ec, act, ws):
         """The hard QP, verified, re-solved robustly if not solved.

@@ -47,6 +47,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from drake_dmp.online.clusters import HullFace
 from drake_dmp.online.obstacles import Polytope, ray_cast, segment_depths
 
 #: Choices that give silhouette lines (``"release"``: only continuing a line of the time before).
@@ -270,7 +271,7 @@ def face_rows(
             for j in range(per):
                 face = faces[o].get(k + 1 + p + j)
                 if face is not None:
-                    if isinstance(face, Support):
+                    if isinstance(face, (Support, HullFace)):  # lines, clusters' hull faces
                         n, b = np.array(face.normal), face.offset
                     else:
                         n, b = ob.normals[face], ob.offsets[face]
