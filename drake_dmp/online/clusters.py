@@ -35,10 +35,11 @@ import numpy as np
 from drake_dmp.online.obstacles import Polytope
 
 #: Obstacles closer than this (task units; the planar scenarios' starts are on the unit
-#: circle) after inflation by the margin are one cluster: the state does not pass a gap
-#: this narrow with one face row per obstacle (it needs both faces at once, at the speed
-#: of a demonstration), and a 2 % gap is as good as closed for going round.
-GAP = 0.02
+#: circle) after inflation by the margin are one cluster: touching up to rounding. A wider
+#: slit stays open: without clusters the state passed slits of 2-10 mm at the apex of a V
+#: of two bars on its path, and of 5-15 mm with the V turned by 17-34 degrees
+#: (tests/test_obstacle_clusters.py runs the 2 mm one).
+GAP = 1e-3
 #: Velocities equal within this (per s) count as the same (obstacles moving together).
 SAME_VELOCITY = 1e-12
 
