@@ -150,6 +150,9 @@ def test_each_member_keeps_a_row_that_separates_it():
             assert n @ NOTCH - b < 0.0  # the notch shut off
             assert n @ q - b > (-PUSH if isinstance(row, Support) else 0.0)  # (turned lines)
         assert faces != own
+    paper = [{5: 0}, {5: 1}]
+    attach_hull_rows(bars, clusters, 5, 0.01, x, GOAL, paper, "paper")
+    assert paper == [{5: 0}, {5: 1}]  # the paper's hit faces are never replaced
 
 
 def test_a_plan_into_the_notch_gets_the_hull_row_at_the_recheck():
