@@ -38,7 +38,9 @@ from drake_dmp.online.obstacles import Polytope
 #: circle) after inflation by the margin are one cluster: touching up to rounding. A wider
 #: slit stays open: without clusters the state passed slits of 2-10 mm at the apex of a V
 #: of two bars on its path, and of 5-15 mm with the V turned by 17-34 degrees
-#: (tests/test_obstacle_clusters.py runs the 2 mm one).
+#: (tests/test_obstacle_clusters.py runs the 2 mm one); with 0.02 instead, 2 of the 38
+#: replayed campaign trials with a 1-20 mm gap that had reached the goal stopped
+#: (``obstacle_2d_10k`` trials 1871 and 2929, BLOCKED) and none gained.
 GAP = 1e-3
 #: Velocities equal within this (per s) count as the same (obstacles moving together).
 SAME_VELOCITY = 1e-12
