@@ -193,3 +193,19 @@ def test_the_state_goes_round_a_vee_instead_of_into_its_notch(primitives):
     assert stuck > 0.5
     assert MpcStatus.BLOCKED in statuses
     assert depth <= 1e-6
+
+
+@pytest.mark.parametrize(("trial", "was"), [(263, 0.647), (2003, 0.307)])
+def test_campaign_trials_that_stopped_in_a_notch_reach_the_goal(trial, was):
+    """``obstacle_2d_10k`` trials with two touching static polygons: going round each one
+    the state stopped in the notch between them (BLOCKED, ``was`` from the goal, measured
+    on main 9cf6cf6 by the same replay); round their hull it reaches the goal."""
+    from drake_dmp.campaign import example_config, load_config
+    from drake_dmp.campaign.engine import run_trial
+
+    row = run_trial(load_config(example_config("obstacle_2d_10k")), trial)
+    assert row["reached"]
+    assert row["steps_blocked"] == 0
+    assert row["n_penetrating_samples"] == 0
+    assert row["n_clipping_segments"] == 0
+    assert row["fallback_steps"] == 0
