@@ -97,6 +97,18 @@ def test_clusters_join_overlapping_and_nearly_touching_obstacles_transitively():
     assert obstacle_clusters([a, apart], margin=0.6 * GAP)[0].members == (0, 1)
 
 
+def test_bad_cluster_arguments_are_named():
+    box = Polytope.box([0.0, 0.0], [1.0, 1.0])
+    with pytest.raises(TypeError, match=r"obstacles\[1\] must be a Polytope; got str"):
+        obstacle_clusters([box, "box"])
+    with pytest.raises(ValueError, match="margin must be"):
+        obstacle_clusters([box], margin=-1.0)
+    with pytest.raises(ValueError, match="gap must be"):
+        obstacle_clusters([box], gap=-0.1)
+    with pytest.raises(TypeError, match="gap must be"):
+        obstacle_clusters([box], gap="wide")
+
+
 def test_only_obstacles_moving_together_are_clustered():
     v = np.array([0.2, 0.0])
     a, b = vee(velocity=v)

@@ -32,7 +32,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from drake_dmp.online.obstacles import Polytope
+from drake_dmp.model import checks
+from drake_dmp.online.obstacles import Polytope, checked_obstacles
 
 #: Obstacles closer than this (task units; the planar scenarios' starts are on the unit
 #: circle) after inflation by the margin are one cluster: touching up to rounding. A wider
@@ -93,7 +94,15 @@ def obstacle_clusters(
 
     Only 2-D, bounded obstacles with the same velocity are grouped; a cluster is a
     connected group of such pairs. Obstacles alone are in no cluster.
+
+    Raises:
+        TypeError: For obstacles that are not a sequence of Polytope, or a non-real
+            ``margin`` or ``gap``.
+        ValueError: For obstacles of mixed dimensions, or a negative ``margin`` or ``gap``.
     """
+    obstacles = checked_obstacles(obstacles)
+    margin = checks.real_number("margin", margin, minimum=0.0)
+    gap = checks.real_number("gap", gap, minimum=0.0)
     n = len(obstacles)
     vertices = [_vertices(ob) for ob in obstacles]
     parent = list(range(n))
