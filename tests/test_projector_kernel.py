@@ -88,3 +88,76 @@ def test_kernel_reports_non_finite_input(kernel_run, where, bad):
     R = np.ones((2, 3, 2))
     (x if where == "x" else R)[1, 0] = bad
     assert not _run(kernel, x, R, np.eye(2), 0.0)[0]
+
+
+@pytest.fixture
+def loops(monkeypatch):
+    """``project`` on its kernel branch with the kernel as Python loops (numba on or off)."""
+    import drake_dmp.online.projector as projector
+
+    monkeypatch.setattr(projector, "compiled", lambda kernel: kernel)
+    return projector
+
+
+def test_kernel_branch_of_project_is_the_qp_optimum(loops):
+    rng = np.random.default_rng(7)
+    for trial in range(24):
+        x, R, H, kappa = _random_problem(rng, trial)
+        out, sections = loops.project_timed(x, R, H=H, kappa=kappa)
+        ref = project_qp(x, R, H=H, kappa=kappa, backend="clarabel")
+        assert len(sections) == 3
+        assert min(sections) >= 0.0
+        scale = 1 + np.abs(ref.objective)
+        assert np.all(out.objective <= ref.objective + 1e-9 * scale)
+        assert np.all(out.objective >= ref.objective - 1e-6 * scale)
+        np.testing.assert_allclose(out.weights.sum(axis=1), 1.0, atol=1e-12)
+    # no H is the identity; one DoF keeps a leading axis
+    x, R = rng.standard_normal(2), rng.standard_normal((4, 2))
+    plain = loops.project(x, R, kappa=0.1)
+    np.testing.assert_array_equal(
+        plain.weights, loops.project(x, R, H=np.eye(2), kappa=0.1).weights
+    )
+    assert plain.weights.shape == (1, 4)
+
+
+@pytest.mark.parametrize(
+    ("args", "kind", "match"),
+    [
+        ({"x": [["1", "0"]]}, TypeError, r"^x must be an array of real numbers; got"),
+        ({"R": np.ones((1, 3, 2), dtype=complex)}, TypeError, r"^R must be an array of real"),
+        ({"H": np.eye(2, dtype=complex)}, TypeError, r"^H must be an array of real numbers"),
+        ({"H": np.diag([1.0, -1.0])}, ValueError, r"^H must be positive semidefinite"),
+        ({"kappa": float("nan")}, ValueError, r"^kappa must be a finite number >= 0; got nan"),
+        ({"x": np.zeros((1, 3))}, ValueError, r"^x must have shape \(F, 2\) or \(2,\)"),
+        ({"R": np.zeros((1, 0, 2))}, ValueError, r"^R must have shape \(F, D, 2\)"),
+        ({"x": [[np.inf, 0.0]]}, ValueError, r"^x and R must be finite$"),
+    ],
+)
+def test_kernel_branch_errors_name_the_argument(loops, args, kind, match):
+    call = {"x": np.zeros((1, 2)), "R": np.ones((1, 3, 2))} | args
+    with pytest.raises(kind, match=match):
+        loops.project(call.pop("x"), call.pop("R"), **call)
+
+
+def test_exact_ties_keep_the_first_support_on_both_paths(loops):
+    """The centre of a square is the midpoint of both diagonals and lies in four triangles
+    (objective 0 for each, κ = 0): the first support in the enumeration order, the
+    diagonal {0, 2}, is kept by the kernel and by the numpy path alike."""
+    R = np.array([[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]])
+    x = np.array([[0.5, 0.5]])
+    for out in (loops.project(x, R), loops.project_numpy(x, R)):
+        np.testing.assert_array_equal(out.weights, [[0.5, 0.0, 0.5, 0.0]])
+        assert out.objective[0] == 0.0
+
+
+def test_a_failed_reference_solve_names_the_backend_and_its_status(monkeypatch):
+    from drake_dmp.online.qp import OsqpBackend
+
+    def fail(self, t0):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(OsqpBackend, "_solve_backend", fail)
+    with pytest.raises(
+        RuntimeError, match=r"^projection QP with backend 'osqp' failed: RuntimeError: boom$"
+    ):
+        project_qp(np.zeros((1, 2)), np.ones((1, 3, 2)), backend="osqp")
