@@ -161,3 +161,13 @@ def test_a_failed_reference_solve_names_the_backend_and_its_status(monkeypatch):
         RuntimeError, match=r"^projection QP with backend 'osqp' failed: RuntimeError: boom$"
     ):
         project_qp(np.zeros((1, 2)), np.ones((1, 3, 2)), backend="osqp")
+
+
+def test_a_reference_that_is_also_a_midpoint_is_its_own_weight(loops):
+    """x = r₃ = (r₁ + r₂)/2 (κ = 0): λ = e₃ (objective 0 from the single support) ties with
+    λ = (0, ½, ½, 0); the earlier, smaller support is kept by the kernel and numpy path."""
+    R = np.array([[[0.0, 1.0], [-1.0, -1.0], [1.0, -1.0], [0.0, -1.0]]])
+    x = np.array([[0.0, -1.0]])
+    for out in (loops.project(x, R), loops.project_numpy(x, R)):
+        np.testing.assert_array_equal(out.weights, [[0.0, 0.0, 0.0, 1.0]])
+        assert out.objective[0] == 0.0
