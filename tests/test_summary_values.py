@@ -39,7 +39,7 @@ def _obstacle_table(arriving=True):
         "n_clipping_segments": [1, 0, 4, None, None, 0],
         "max_depth_between": [0.003, 0.0, 0.01, NAN, None, 2 * PENETRATION_TOL],
         "steps_solved": [100, 90, 80, 70, None, 60],
-        "steps_fallback_soft": [0, 3, None, 1, None, 0],
+        "steps_fallback_soft": [0, 3, None, 1, None, 2],
         "steps_fallback_projector": [0, 1, 0, 0, None, 0],
         "steps_blocked": [0, 6, 0, 0, None, 2],
         "resolved_steps": [1, 2, 0, None, None, 0],
@@ -75,9 +75,9 @@ def test_obstacle_summary_counts_by_hand():
     assert s["clipping_between_samples_trials"] == 2  # rows 0 and 2 (None: none)
     assert s["clipping_between_samples_segments"] == 5
     assert s["depth_between_samples_max"] == pytest.approx(0.01)
-    assert s["step_statuses"] == {"solved": 400, "fallback_soft": 4, "fallback_projector": 1,
+    assert s["step_statuses"] == {"solved": 400, "fallback_soft": 6, "fallback_projector": 1,
                                   "blocked": 8}  # fmt: skip
-    assert s["fallback_trials"] == 2  # rows 1 and 3 (BLOCKED is solved)
+    assert s["fallback_trials"] == 3  # rows 1, 3 and 5 (BLOCKED is solved)
     assert s["fallback_steps_resolved"] == 3
     assert s["false_infeasible_steps"] == 3
     assert s["false_infeasible_trials"] == 2  # rows 1 and 3
@@ -174,3 +174,34 @@ def test_an_empty_table_has_only_the_counts():
                  "exceptions": 0, "exception_messages": {}, "log_warnings": 0,
                  "wall_seconds_total": 0.0}  # fmt: skip
     assert np.isfinite(s["wall_seconds_total"])
+
+
+def test_the_plot_shows_the_summary(tmp_path, monkeypatch):
+    """The figure's titles and bars carry the summary's numbers (kept from plt.close)."""
+    import matplotlib.pyplot as plt
+
+    from drake_dmp.campaign.summary import plot_summary
+
+    figures = []
+    monkeypatch.setattr(plt, "close", figures.append)
+    table = _obstacle_table()
+    s = summarise(table, name="c", kind="obstacle_2d", trials=8)
+    path = tmp_path / "summary.png"
+    plot_summary(table, s, str(path))
+    assert path.stat().st_size > 0
+    (fig,) = figures
+    assert fig._suptitle.get_text() == ("campaign c: 6 / 8 trials, success 60.00 %, 1 exceptions")
+    left, middle, bars = fig.axes
+    # final distances of the ok rows: 0.001, 0.4, 0.002, 0.3, 0.0 (one at 0)
+    assert left.get_title() == "final distance to the goal (1 at 0)"
+    assert left.get_ylabel() == "trials"
+    assert middle.get_title().startswith("max depth between samples (")
+    assert bars.get_title() == "steps by status"
+    assert [t.get_text() for t in bars.get_xticklabels()] == list(s["step_statuses"])
+    heights = [p.get_height() for p in bars.patches]
+    assert heights == list(s["step_statuses"].values())
+    s["success_rate"] = None  # no ok trial
+    plot_summary(table, s, str(path))
+    assert "success -, " in figures[-1]._suptitle.get_text()
+    monkeypatch.undo()
+    plt.close("all")
