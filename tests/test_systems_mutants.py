@@ -21,7 +21,12 @@ from drake_dmp.learning.learn import learn
 from drake_dmp.online.mpc import DmpMpc, StateConstraint
 from drake_dmp.online.obstacles import Polytope
 from drake_dmp.online.references import ReferenceTable
-from drake_dmp.systems import DmpBank, DmpMpcController, GeneralizedDmp
+from drake_dmp.systems import (
+    DmpBank,
+    DmpMpcController,
+    GeneralizedDmp,
+    ObstacleConstraintExtractor,
+)
 
 DT, P = 0.01, 5
 #: The ``status`` port's codes as the documentation tabulates them (systems/status.py).
@@ -215,3 +220,70 @@ def test_the_builder_refuses_a_bank_of_another_horizon(prims, table):
     mpc = DmpMpc(prims, dt=DT, horizon=P, references=table)
     with pytest.raises(ValueError, match=rf"^bank.horizon must equal mpc.P={P}; got {P + 1}$"):
         DmpMpcController.AddToBuilder(builder, mpc, bank, plant)
+
+
+# -- ObstacleConstraintExtractor ----------------------------------------------------------------
+WALL = Polytope.box([0.0, -1.0], [1.0, 1.0])  # faces [+x, +y, -x, -y]
+
+
+def _extractor(P=3, obstacle=WALL):
+    ext = ObstacleConstraintExtractor((obstacle,), dt=DT, horizon=P)
+    return ext, ext.CreateDefaultContext()
+
+
+def _rows(ext, ctx):
+    P = ext.horizon
+    c = ext.GetOutputPort("constraints").Eval(ctx)
+    return c[: P * 2].reshape(P, 1, 2), c[P * 2 :].reshape(P, 1)
+
+
+def _toward_the_wall(P):
+    """Every predicted state at x = -0.5 moving in +x: each ray enters through the -x face."""
+    return np.tile(np.array([[-0.5, 1.0], [0.0, 0.0]]), (P + 1, 1, 1))
+
+
+def test_extractor_remembers_a_face_for_every_step_of_the_window():
+    """P + 1 ring slots: after the updates at k = 0..3 the window 5..7 of k = 4 holds the
+    faces cast for steps 5, 6 and 7 (each x ≤ 0: h = +x, e = 0)."""
+    P = 3
+    ext, ctx = _extractor(P)
+    ext.GetInputPort("predicted_states").FixValue(ctx, _toward_the_wall(P).ravel())
+    Simulator(ext, ctx).AdvanceTo(3.6 * DT)  # updates at t = 0, dt, 2 dt, 3 dt; k = 4
+    H, E = _rows(ext, ctx)
+    np.testing.assert_allclose(H[:, 0], np.tile([1.0, 0.0], (P, 1)))
+    np.testing.assert_allclose(E, 0.0, atol=1e-15)
+
+
+def test_extractor_initialised_at_a_later_time_casts_that_window():
+    P = 3
+    ext, ctx = _extractor(P)
+    ext.GetInputPort("predicted_states").FixValue(ctx, _toward_the_wall(P).ravel())
+    ctx.SetTime(5 * DT)
+    ext.ExecuteInitializationEvents(ctx)
+    H, _ = _rows(ext, ctx)  # steps 6..8, cast from the first plan's states
+    np.testing.assert_allclose(H[:, 0], np.tile([1.0, 0.0], (P, 1)))
+
+
+def test_extractor_inside_port_at_the_times_of_the_predicted_states():
+    """A wall moving +x at 1 unit/s: (0.015, 0) is inside it at t = dt (its x ≥ 0.01) and
+    outside at 2 dt; the prediction X[0] of step k = 0 is for t = dt."""
+    P = 3
+    moving = Polytope.box([0.0, -1.0], [1.0, 1.0], velocity=[1.0, 0.0])
+    assert moving.at_time(DT).contains([0.015, 0.0])
+    assert not moving.at_time(2 * DT).contains([0.015, 0.0])
+    ext, ctx = _extractor(P, moving)
+    X = np.tile(np.array([[-5.0, 0.0], [0.0, 0.0]]), (P + 1, 1, 1))
+    ext.GetInputPort("predicted_states").FixValue(ctx, X.ravel())
+    update = ext.EvalUniquePeriodicDiscreteUpdate(ctx)
+    ctx.SetDiscreteState(update)
+    np.testing.assert_array_equal(ext.GetOutputPort("inside").Eval(ctx), [0.0])
+    X[0, 0, 0] = 0.015
+    ext.GetInputPort("predicted_states").FixValue(ctx, X.ravel())
+    ctx.SetDiscreteState(ext.EvalUniquePeriodicDiscreteUpdate(ctx))
+    np.testing.assert_array_equal(ext.GetOutputPort("inside").Eval(ctx), [1.0])
+    # a non-finite window keeps the memory: the faces and the inside flag
+    before = ext.GetOutputPort("constraints").Eval(ctx).copy()
+    ext.GetInputPort("predicted_states").FixValue(ctx, np.full(X.size, np.nan))
+    ctx.SetDiscreteState(ext.EvalUniquePeriodicDiscreteUpdate(ctx))
+    np.testing.assert_array_equal(ext.GetOutputPort("inside").Eval(ctx), [1.0])
+    np.testing.assert_array_equal(ext.GetOutputPort("constraints").Eval(ctx), before)
