@@ -35,3 +35,11 @@ def test_inside_a_triangle():
     np.testing.assert_allclose(
         polygon_signed_distance(tri, points), [-1.0, -0.5, -0.05], atol=1e-12
     )
+
+
+def test_points_inside_and_outside_in_one_call():
+    """Each point's own side: one outside point does not flip the inside ones."""
+    points = np.array([[1.0, 1.0], [3.0, 1.0], [0.5, 1.0], [-1.0, -1.0]])
+    np.testing.assert_allclose(
+        polygon_signed_distance(SQUARE, points), [-1.0, 1.0, -0.5, np.sqrt(2)], atol=1e-15
+    )
