@@ -228,10 +228,10 @@ def test_invalid_inputs():
         make_qp_solver("daqp").solve()
 
 
-@pytest.mark.parametrize("name", ["mathprog", "clarabel"])
-def test_drake_backends_follow_rows_that_become_equalities_and_back(name):
-    """Equality rows are a separate constraint in the program; a bound update that moves a
-    row between the two kinds rebuilds it, and the solution follows (scipy's SLSQP)."""
+@pytest.mark.parametrize("name", BACKENDS)
+def test_backends_follow_rows_that_become_equalities_and_back(name):
+    """A bound update that moves a row between the two kinds (an equality is a separate
+    constraint in the Drake programs, a sense per row in DAQP) is followed (scipy's SLSQP)."""
     P, q, A, lo, hi = random_qp(4)
     s = make_qp_solver(name)
     s.setup(P, q, A, lo, hi)

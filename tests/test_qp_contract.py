@@ -2,10 +2,10 @@
 
 The statuses a caller branches on (an unbounded problem is FAILED, not MAX_ITER or no
 status), the raw status and the debug log a caller reads when a step fails, OSQP settings
-passed through, the symmetry check's relative tolerance, a non-finite "solution", rows that
-move between inequality and equality on DAQP, and a lower-bound-only update that
-contradicts the upper bounds. References: closed forms, SciPy's SLSQP (``test_qp``), and
-the ``osqp`` package called directly.
+passed through, the symmetry check's relative tolerance, a non-finite "solution", and a
+lower-bound-only update that contradicts the upper bounds (rows that move between
+inequality and equality: ``test_qp``, every backend). References: closed forms,
+SciPy's SLSQP (``test_qp``), and the ``osqp`` package called directly.
 """
 
 import logging
@@ -123,24 +123,6 @@ def test_a_non_finite_solution_is_a_failure_with_the_last_good_x(monkeypatch):
     assert result.raw_status == "solved (non-finite solution)"
     np.testing.assert_array_equal(result.x, good.x)
     assert result.objective == np.inf
-
-
-@pytest.mark.parametrize("name", ["daqp", "osqp"])
-def test_rows_that_become_equalities_and_back(name):
-    """A bound update moves a row between the kinds (DAQP keeps a sense per row); the
-    solution follows SciPy's SLSQP on the same problem."""
-    P, q, A, lo, hi = random_qp(4)
-    solver = make_qp_solver(name, **({"eps_abs": 1e-9, "eps_rel": 1e-9} if name == "osqp" else {}))
-    solver.setup(P, q, A, lo, hi)
-    assert solver.solve().ok
-    lo2, hi2 = lo.copy(), hi.copy()
-    lo2[0] -= 0.5  # equality -> two-sided row
-    hi2[5] = lo2[5] = 0.5 * (lo[5] + hi[5])  # two-sided row -> equality
-    for bounds in ((lo2, hi2), (lo, hi)):
-        solver.update(l=bounds[0], u=bounds[1])
-        result = solver.solve()
-        assert result.ok, result.raw_status
-        np.testing.assert_allclose(result.x, scipy_qp(P, q, A, *bounds), atol=TOL)
 
 
 @pytest.mark.parametrize("name", ["daqp", "osqp"])

@@ -12,15 +12,12 @@ import logging
 
 import numpy as np
 import pytest
+import test_systems
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_dmp.demonstrations.recordings import DemonstrationSet
-from drake_dmp.demonstrations.synthetic import minimum_jerk
-from drake_dmp.learning.learn import learn
 from drake_dmp.online.mpc import DmpMpc, StateConstraint
 from drake_dmp.online.obstacles import Polytope
-from drake_dmp.online.references import ReferenceTable
 from drake_dmp.systems import (
     DmpBank,
     DmpMpcController,
@@ -37,18 +34,8 @@ X1 = np.array([[-0.9, 1.0], [0.35, 0.0]])  # left of BOX, moving +x
 X2 = np.array([[-0.65, 0.0], [0.1, 1.0]])  # below BOX, moving +y
 BOX = Polytope.box([-0.75, 0.25], [-0.55, 0.45])
 
-
-@pytest.fixture(scope="module")
-def prims():
-    """F = 2, D = 3 minimum-jerk primitives (goal at the origin), as test_systems."""
-    starts = [[-1.0, 0.5], [-0.8, 0.9], [-1.1, 0.2]]
-    demos = [minimum_jerk(s, [0.0, 0.0], duration=1.0) for s in starts]
-    return learn(DemonstrationSet(demos, dof_names=["x", "y"]), 5, progress=False)
-
-
-@pytest.fixture(scope="module")
-def table(prims):
-    return ReferenceTable(prims, dt=DT)
+prims = test_systems.prims  # the F = 2, D = 3 primitives (goal at the origin) and table
+table = test_systems.table
 
 
 def _context(mpc, table, x, *, k=0):
