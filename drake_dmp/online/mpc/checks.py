@@ -156,7 +156,35 @@ def goal_progress(progress, k: int, xs: np.ndarray, eps: float, way=None):
     return (d, last, bests, best_plain)
 
 
-def is_blocked(progress, k, xs, Hc, Ec, act, X, n_steps: int, eps: float, limits=None) -> bool:
+def recent_ways(history: tuple, way: float, key: tuple, plain: float, keep: int) -> tuple:
+    """The last ``keep`` ``(way, key, plain)`` of the steps so far, this step's last.
+
+    ``way`` and ``key`` as :func:`goal_progress` measures them, ``plain`` ``|q - goal|``;
+    :func:`creeping` reads them.
+    """
+    return (*history[max(0, len(history) - keep + 1) :], (way, key, plain))
+
+
+def creeping(history: tuple, n_steps: int, pace_steps: float) -> bool:
+    """Whether the last ``n_steps`` closed in on the goal too slowly to matter.
+
+    Too slowly: neither the way (along the same detour, :func:`recent_ways`) nor the
+    plain distance fell by the fraction ``n_steps / pace_steps`` of what is left, so at
+    that pace the goal is more than ``pace_steps`` steps away (:class:`DmpMpc`:
+    ``pace_time``, default τ). False while fewer steps are known or the detour changed.
+    """
+    if len(history) <= n_steps:
+        return False
+    (d0, key0, p0), (d1, key1, p1) = history[-1 - n_steps], history[-1]
+    if key0 != key1:
+        return False
+    frac = n_steps / pace_steps
+    return d0 - d1 < frac * d1 and p0 - p1 < frac * p1
+
+
+def is_blocked(
+    progress, k, xs, Hc, Ec, act, X, n_steps: int, eps: float, limits=None, creep=False
+) -> bool:
     """No progress (by ``eps``) for ``n_steps`` while a row or a position limit binds (1e-4).
 
     Never at the goal (within ``10 eps``). ``limits`` are the position limits shifted by
@@ -167,17 +195,21 @@ def is_blocked(progress, k, xs, Hc, Ec, act, X, n_steps: int, eps: float, limits
     the goal: a state that gets closer to the goal is not blocked whatever way it takes
     (a detour whose measured length stalls while the state closes in on the goal reported
     BLOCKED on the way in runs that reached the goal).
+
+    ``creep`` (:func:`creeping` over ``n_steps``): progress too slow to matter counts as
+    none (a state resting 6.5 mm off a silhouette line, 0.15 from the goal, closed in by
+    1.5 mm per 0.3 s along the detour and reported SOLVED to the end).
     """
-    if k - max(progress[1], progress[3][1]) < n_steps:
+    stalled = k - max(progress[1], progress[3][1]) >= n_steps
+    if not (stalled or creep):
         return False
     if np.linalg.norm(xs[:, 0]) <= 10 * eps:
         return False
-    if limits is not None:
-        q = X[..., 0]  # (F, P) shifted predicted positions
-        if np.any((q <= limits[:, :1] + 1e-4) | (q >= limits[:, 1:] - 1e-4)):
-            return True
+    q = X[..., 0]  # (F, P) shifted predicted positions
+    if limits is not None and np.any((q <= limits[:, :1] + 1e-4) | (q >= limits[:, 1:] - 1e-4)):
+        return True
     if not act.any():
         return False
     norm = np.linalg.norm(Hc, axis=-1)
-    g = (np.einsum("pcf,fp->pc", Hc, X[..., 0]) + Ec) / np.where(norm > 0, norm, 1.0)
+    g = (np.einsum("pcf,fp->pc", Hc, q) + Ec) / np.where(norm > 0, norm, 1.0)
     return bool(np.any(act & (g >= -1e-4)))

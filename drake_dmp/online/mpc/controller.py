@@ -107,10 +107,21 @@ import numpy as np
 from drake_dmp.model import checks
 from drake_dmp.model.primitives import PrimitiveSet, Trajectory
 from drake_dmp.online.clusters import clusters_outside, obstacle_clusters
-from drake_dmp.online.mpc.checks import SOLVED_TOL, goal_progress, is_blocked
+from drake_dmp.online.mpc.checks import (
+    SOLVED_TOL,
+    creeping,
+    goal_progress,
+    is_blocked,
+    recent_ways,
+)
 from drake_dmp.online.mpc.cluster_rows import attach_hull_rows, recheck_hulls
 from drake_dmp.online.mpc.condensed import CondensedFormulation
-from drake_dmp.online.mpc.faces import FACE_CHOICES, cast_faces, detour_distance, recheck_faces
+from drake_dmp.online.mpc.faces import (
+    FACE_CHOICES,
+    cast_faces,
+    detour_distance,
+    recheck_faces,
+)
 from drake_dmp.online.mpc.fallbacks import RobustSolve, fallback, verified
 from drake_dmp.online.mpc.slots import ConstraintSlots
 from drake_dmp.online.mpc.sparse import SparseFormulation
@@ -196,6 +207,11 @@ class DmpMpc:
             ``release_time``), ``"silhouette"`` (those lines from the start), ``"goal_aware"``
             (faces only) or ``"paper"`` (the hit face).
         release_time: See ``face_choice`` (s).
+        pace_time: Progress too slow to matter (s; default 3 τ): a state whose distance
+            to the goal (along the detour) fell over ``blocked_time`` by less than the
+            fraction ``blocked_time / pace_time`` of what is left (at that pace the goal
+            is more than ``pace_time`` away) is BLOCKED while a row or a position limit
+            binds, as one that made no progress.
     """
 
     def __init__(
@@ -228,6 +244,7 @@ class DmpMpc:
         robust_backend: str | None = "clarabel",
         face_choice: str = "release",
         release_time: float = 0.1,
+        pace_time: float | None = None,
     ) -> None:
         checks.instance("primitives", primitives, PrimitiveSet)
         F, D = primitives.n_dofs, primitives.n_demos
@@ -272,6 +289,10 @@ class DmpMpc:
         self.face_choice = face_choice
         checks.real_number("release_time", release_time, minimum=0.0, strict=True)
         self.release_steps = max(1, round(release_time / references.dt))
+        if pace_time is None:
+            pace_time = 3.0 * references.duration
+        checks.real_number("pace_time", pace_time, minimum=0.0, strict=True, what="seconds")
+        self.pace_steps = pace_time / references.dt
         checks.real_number("obstacle_margin", obstacle_margin, minimum=0.0)
         self.margin = float(obstacle_margin)
         self._clusters = obstacle_clusters(self.obstacles, margin=self.margin)
@@ -401,6 +422,9 @@ class DmpMpc:
         if self.face_choice in ("release", "silhouette") and self.obstacles:
             way = detour_distance(self.obstacles, faces, k + 1, self.dt, x[:, 0], self.goal)
         progress = goal_progress(memory.progress, k, xs, self.blocked_progress, way)
+        plain = float(np.linalg.norm(xs[:, 0]))
+        key = () if way is None else way[1]
+        ways = recent_ways(memory.ways, progress[0], key, plain, self.blocked_steps + 1)
         choice = self.face_choice  # "release": lines once no progress for release_time
         if choice == "release" and k - progress[3][1] >= self.release_steps:
             choice = "silhouette"
@@ -446,12 +470,13 @@ class DmpMpc:
         Hn, En, actn = self._slots.reported(Hc, Ec, act)
         if status is MpcStatus.SOLVED and is_blocked(
             progress, k, xs, Hc, Ec, act, X, self.blocked_steps, self.blocked_progress,
-            self._shifted_limits,
+            self._shifted_limits, creeping(ways, self.blocked_steps, self.pace_steps),
         ):  # fmt: skip
             status = MpcStatus.BLOCKED
         new_memory = MpcMemory(
-            plan=plan, faces=tuple(faces), first=False, working_sets=ws, progress=progress
-        )
+            plan=plan, faces=tuple(faces), first=False, working_sets=ws, progress=progress,
+            ways=ways,
+        )  # fmt: skip
         result = MpcStep(
             **out._asdict(), status=status, qp_status=qp_status, **clock.times(),
             constraint_normals=Hn, constraint_offsets=En, constraint_active=actn,

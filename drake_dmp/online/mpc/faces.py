@@ -38,6 +38,13 @@ k+1+P. Three repairs (used by :class:`~drake_dmp.online.mpc.DmpMpc`):
   state, or a segment, into an obstacle at a time that carries no face of it (the ray
   missed when that time entered the window). Such times get a face (:func:`guard_face`)
   and the step is solved again.
+- **Inside keeps its side** (:func:`cast_faces`): a predicted state inside an obstacle (the
+  end of a plan, continued by its last input, can cross a thin one) keeps the row of the
+  time before, not the ray cast's nearest face. The nearest face of a thin obstacle can be
+  the far one, whose line is almost parallel to the near one and faces the other way: with
+  the swept rows both were imposed on one sample, and the only point on the free side of
+  both lay where the lines cross, 2.7 units away (a 10k-campaign trial, 7311: a plan with
+  |λ̃| 5.8e4 threw the state there at 1,000 units/s).
 """
 
 from __future__ import annotations
@@ -223,12 +230,17 @@ def cast_faces(
     ``x`` is absolute ``[q, q̇]``; each obstacle is taken where it is at ``t_index dt``
     and the ray runs along ``q̇ - v`` (its frame). ``faces[o]`` (``{time index: face}``)
     gets :func:`choose_face`'s face (or :class:`Support` line, on the side of the
-    previous time's line if it has one), or loses ``t_index`` when the ray misses.
+    previous time's line if it has one), or loses ``t_index`` when the ray misses; a
+    state inside the obstacle keeps the row of ``t_index - 1`` when it has one.
     """
     t = t_index * dt
     placed = [ob.at_time(t) for ob in obstacles]
     for o, ob in enumerate(obstacles):
-        previous = _previous(faces[o].get(t_index - 1), faces[o].get(t_index))
+        before = faces[o].get(t_index - 1)
+        if before is not None and _opposite(placed[o], x[:, 0], before):
+            faces[o][t_index] = before  # inside: the side it came from (module docstring)
+            continue
+        previous = _previous(before, faces[o].get(t_index))
         others = placed[:o] + placed[o + 1 :] if choice in _LINES else ()
         face = choose_face(
             placed[o], x[:, 0], x[:, 1] - ob.velocity, goal, choice=choice,
@@ -280,6 +292,19 @@ def face_rows(
                     E[p, s] = b + n @ ob.velocity * t + margin
                     act[p, s] = True
     return H, E, act
+
+
+def _opposite(poly: Polytope, q: np.ndarray, before: int | Support) -> bool:
+    """Whether q is inside ``poly`` with its nearest face facing away from the row ``before``.
+
+    Facing away: the outward normals more than 90 degrees apart, so the free sides of the
+    two lines meet only beyond the obstacle (the far side of a thin one).
+    """
+    r = poly.face_residuals(q)
+    if r.max() > 0.0:
+        return False
+    n = np.array(before.normal) if isinstance(before, Support) else poly.normals[before]
+    return bool(n @ poly.normals[int(np.argmax(r))] < 0.0)
 
 
 def _previous(*rows) -> Support | None:

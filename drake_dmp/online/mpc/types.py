@@ -140,6 +140,9 @@ class MpcMemory:
             last step that made progress toward the goal (BLOCKED; along the way around
             the obstacles being detoured) and the best plain distance (the release of
             ``face_choice="release"``).
+        ways: The last distances ``(way, key, plain)`` of
+            :func:`~drake_dmp.online.mpc.checks.recent_ways` (the pace of progress,
+            :func:`~drake_dmp.online.mpc.checks.creeping`).
     """
 
     plan: tuple[int, np.ndarray, np.ndarray, bool] | None = None
@@ -147,6 +150,7 @@ class MpcMemory:
     first: bool = True
     working_sets: dict[tuple, np.ndarray] = field(default_factory=dict)
     progress: tuple | None = None
+    ways: tuple = ()
 
     def __deepcopy__(self, memo: dict) -> MpcMemory:
         """The memory itself: nothing in it is ever modified (each step makes a new one).
