@@ -22,6 +22,11 @@ SLIVER = ((0.0, 0.0), (1.0, 0.02))  # faces +x, +y, -x, -y; 2 cm thick
 BELOW = np.array([0.5, -1.0])
 
 
+def _face(poly, direction):
+    """The face whose outward normal is closest to ``direction``."""
+    return int(np.argmax(poly.normals @ np.asarray(direction)))
+
+
 def _cast(q, qdot, before):
     faces = [{4: before}]
     x = np.column_stack([q, qdot])
@@ -36,6 +41,12 @@ def test_a_state_inside_a_thin_obstacle_keeps_the_side_it_came_from():
     assert _cast([0.5, 0.005], [0.0, -1.7], before=1) == 1
     # an adjacent nearest face (+x, normals 90 degrees apart) is the ray cast's as before
     assert _cast([0.995, 0.012], [0.0, -1.7], before=1) == 0
+    # a triangle's acute vertex: the faces meeting there are > 90 degrees apart, but their
+    # lines meet at the vertex, so the ray cast's nearest face is kept
+    tri = Polytope.from_vertices_2d(np.array([[0.0, 0.0], [1.0, 0.1], [0.0, 0.2]]))
+    faces, x = [{4: _face(tri, [0.1, 1.0])}], np.array([[0.95, 0.0], [0.098, -1.0]])
+    cast_faces([tri], 5, 0.01, x, BELOW, faces)
+    assert faces[0][5] == _face(tri, [0.1, -1.0])
     # without a row at t-1 the nearest face, as before
     faces, x = [{}], np.array([[0.5, 0.0], [0.005, -1.7]])
     cast_faces([Polytope.box(*SLIVER)], 5, 0.01, x, BELOW, faces)
@@ -71,6 +82,12 @@ def test_creeping_is_progress_too_slow_for_the_pace_time():
     assert not creeping(_history(slow[1:]), 30, 300.0)
     keys = [((0, 1),)] + [((0, -1),)] * 30
     assert not creeping(_history(slow, keys=keys), 30, 300.0)
+    # gathering speed out of a slow start (3 cm in 0.3 s, 2.5 of them in the last 0.1 s,
+    # trial 7535 at 1.7 /s) is not creeping; slowing into rest is
+    start = np.r_[np.linspace(0.41, 0.405, 21), np.linspace(0.405, 0.38, 11)[1:]]
+    assert not creeping(_history(start), 30, 300.0)
+    stop = np.r_[np.linspace(0.41, 0.385, 21), np.linspace(0.385, 0.38, 11)[1:]]
+    assert creeping(_history(stop), 30, 300.0)
 
 
 def test_creeping_while_a_row_binds_is_blocked():

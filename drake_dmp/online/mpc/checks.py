@@ -171,15 +171,20 @@ def creeping(history: tuple, n_steps: int, pace_steps: float) -> bool:
     Too slowly: neither the way (along the same detour, :func:`recent_ways`) nor the
     plain distance fell by the fraction ``n_steps / pace_steps`` of what is left, so at
     that pace the goal is more than ``pace_steps`` steps away (:class:`DmpMpc`:
-    ``pace_time``, default τ). False while fewer steps are known or the detour changed.
+    ``pace_time``, default 3 τ), nor over the last third of them by a third of that (a
+    state that gathers speed out of a slow start is not creeping: measured, 4 of 600
+    runs reached the goal reporting BLOCKED at 1.7 /s without this). False while fewer
+    steps are known or the detour changed.
     """
     if len(history) <= n_steps:
         return False
-    (d0, key0, p0), (d1, key1, p1) = history[-1 - n_steps], history[-1]
-    if key0 != key1:
-        return False
-    frac = n_steps / pace_steps
-    return d0 - d1 < frac * d1 and p0 - p1 < frac * p1
+    d1, key1, p1 = history[-1]
+    for n in (n_steps, max(1, n_steps // 3)):
+        d0, key0, p0 = history[-1 - n]
+        frac = n / pace_steps
+        if key0 != key1 or d0 - d1 >= frac * d1 or p0 - p1 >= frac * p1:
+            return False
+    return True
 
 
 def is_blocked(

@@ -83,8 +83,8 @@ is never traded against ν λ̃² (velocity limits stay hard, which is always fe
 λ̃ is free; the quadratic slack penalty ``soft_penalty`` only if the LP fails); the step's
 ``breaches`` say which row it breaks by how much, (3) the projector DS (8) (λ from (10),
 λ̃ = 0). :class:`MpcStatus` reports which, and
-BLOCKED a solved step that makes no progress toward the goal while a row or a position
-limit binds.
+BLOCKED a solved step that makes no progress toward the goal (or progress too slow to
+matter: ``pace_time``) while a row or a position limit binds.
 Everything a step leaves for the next that can change its result is an
 :class:`MpcMemory`.
 

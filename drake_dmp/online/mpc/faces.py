@@ -38,13 +38,15 @@ k+1+P. Three repairs (used by :class:`~drake_dmp.online.mpc.DmpMpc`):
   state, or a segment, into an obstacle at a time that carries no face of it (the ray
   missed when that time entered the window). Such times get a face (:func:`guard_face`)
   and the step is solved again.
-- **Inside keeps its side** (:func:`cast_faces`): a predicted state inside an obstacle (the
-  end of a plan, continued by its last input, can cross a thin one) keeps the row of the
-  time before, not the ray cast's nearest face. The nearest face of a thin obstacle can be
-  the far one, whose line is almost parallel to the near one and faces the other way: with
-  the swept rows both were imposed on one sample, and the only point on the free side of
-  both lay where the lines cross, 2.7 units away (a 10k-campaign trial, 7311: a plan with
-  |λ̃| 5.8e4 threw the state there at 1,000 units/s).
+- **Inside keeps its side** (:func:`cast_faces`): a predicted state inside a 2-D obstacle
+  (the end of a plan, continued by its last input, can cross a thin one) keeps the row of
+  the time before instead of the ray cast's nearest face when the two lines' free sides
+  meet only farther away than the obstacle's diameter. The nearest face of a thin
+  obstacle can be the far one, almost parallel to the near one and facing the other way:
+  with the swept rows both were imposed on one sample, and the only point on the free
+  side of both lay where the lines cross, 2.7 units away (a 10k-campaign trial, 7311: a
+  plan with |λ̃| 5.8e4 threw the state there at 1,000 units/s). Adjacent faces (meeting
+  at their vertex) are left to the ray cast: keeping the row there lost 2 of 600 runs.
 """
 
 from __future__ import annotations
@@ -231,13 +233,14 @@ def cast_faces(
     and the ray runs along ``q̇ - v`` (its frame). ``faces[o]`` (``{time index: face}``)
     gets :func:`choose_face`'s face (or :class:`Support` line, on the side of the
     previous time's line if it has one), or loses ``t_index`` when the ray misses; a
-    state inside the obstacle keeps the row of ``t_index - 1`` when it has one.
+    state inside the obstacle keeps the row of ``t_index - 1`` when the nearest face is
+    opposite it (module docstring).
     """
     t = t_index * dt
     placed = [ob.at_time(t) for ob in obstacles]
     for o, ob in enumerate(obstacles):
         before = faces[o].get(t_index - 1)
-        if before is not None and _opposite(placed[o], x[:, 0], before):
+        if before is not None and _opposite(placed[o], x[:, 0], before, t):
             faces[o][t_index] = before  # inside: the side it came from (module docstring)
             continue
         previous = _previous(before, faces[o].get(t_index))
@@ -294,17 +297,30 @@ def face_rows(
     return H, E, act
 
 
-def _opposite(poly: Polytope, q: np.ndarray, before: int | Support) -> bool:
-    """Whether q is inside ``poly`` with its nearest face facing away from the row ``before``.
+def _opposite(poly: Polytope, q: np.ndarray, before: int | Support, t: float) -> bool:
+    """Whether q is inside the 2-D ``poly`` (at t) with its nearest face opposite ``before``.
 
-    Facing away: the outward normals more than 90 degrees apart, so the free sides of the
-    two lines meet only beyond the obstacle (the far side of a thin one).
+    Opposite: the free sides of the two lines meet only farther from q than the
+    obstacle's diameter (parallel lines facing away from each other never), as the two
+    long faces of a thin obstacle; adjacent faces meet at their shared vertex.
     """
     r = poly.face_residuals(q)
-    if r.max() > 0.0:
+    if poly.dim != 2 or r.max() > 0.0:
         return False
-    n = np.array(before.normal) if isinstance(before, Support) else poly.normals[before]
-    return bool(n @ poly.normals[int(np.argmax(r))] < 0.0)
+    h = int(np.argmax(r))
+    if isinstance(before, Support):
+        n1 = np.array(before.normal)
+        b1 = before.offset + float(n1 @ poly.velocity) * t
+    else:
+        n1, b1 = poly.normals[before], poly.offsets[before]
+    n2, b2 = poly.normals[h], poly.offsets[h]
+    det = n1[0] * n2[1] - n1[1] * n2[0]
+    if abs(det) <= 1e-12:
+        return bool(n1 @ n2 < 0.0)
+    apex = np.array([b1 * n2[1] - b2 * n1[1], n1[0] * b2 - n2[0] * b1]) / det
+    V = polygon_vertices(poly)
+    diameter = float(np.max(np.linalg.norm(V[:, None] - V[None], axis=-1)))
+    return bool(np.linalg.norm(apex - q) > diameter)
 
 
 def _previous(*rows) -> Support | None:
