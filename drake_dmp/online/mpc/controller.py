@@ -204,14 +204,17 @@ class DmpMpc:
             gives way to the obstacle's silhouette line, 2-D, kept while consecutive,
             where it holds the predicted state (within ``faces.HOLD``) or once the
             distance to the goal has not decreased by ``blocked_progress`` for
-            ``release_time``), ``"silhouette"`` (those lines from the start), ``"goal_aware"``
-            (faces only) or ``"paper"`` (the hit face).
+            ``release_time``, or too slowly over it: ``pace_time``), ``"silhouette"``
+            (those lines from the start), ``"goal_aware"`` (faces only) or ``"paper"``
+            (the hit face).
         release_time: See ``face_choice`` (s).
         pace_time: Progress too slow to matter (s; default 3 τ): a state whose distance
-            to the goal (along the detour) fell over ``blocked_time`` by less than the
-            fraction ``blocked_time / pace_time`` of what is left (at that pace the goal
-            is more than ``pace_time`` away) is BLOCKED while a row or a position limit
-            binds, as one that made no progress.
+            to the goal (along the detour, and plain) fell over ``blocked_time`` by less
+            than the fraction ``blocked_time / pace_time`` of what is left (at that pace
+            the goal is more than ``pace_time`` away), and over its last third by less
+            than a third of that (:func:`~drake_dmp.online.mpc.checks.creeping`), is
+            BLOCKED while a row or a position limit binds, as one that made no progress;
+            over ``release_time`` (the same pace), it gets the lines of ``"release"``.
     """
 
     def __init__(
@@ -426,7 +429,10 @@ class DmpMpc:
         key = () if way is None else way[1]
         ways = recent_ways(memory.ways, progress[0], key, plain, self.blocked_steps + 1)
         choice = self.face_choice  # "release": lines once no progress for release_time
-        if choice == "release" and k - progress[3][1] >= self.release_steps:
+        if choice == "release" and (
+            k - progress[3][1] >= self.release_steps
+            or creeping(ways, self.release_steps, self.pace_steps)
+        ):
             choice = "silhouette"
         clusters = clusters_outside(self._clusters, x[:, 0], k * self.dt)
         if memory.first and self.obstacles:
