@@ -116,12 +116,7 @@ from drake_dmp.online.mpc.checks import (
 )
 from drake_dmp.online.mpc.cluster_rows import attach_hull_rows, recheck_hulls
 from drake_dmp.online.mpc.condensed import CondensedFormulation
-from drake_dmp.online.mpc.faces import (
-    FACE_CHOICES,
-    cast_faces,
-    detour_distance,
-    recheck_faces,
-)
+from drake_dmp.online.mpc.faces import FACE_CHOICES, cast_faces, detour_distance, recheck_faces
 from drake_dmp.online.mpc.fallbacks import RobustSolve, fallback, verified
 from drake_dmp.online.mpc.slots import ConstraintSlots
 from drake_dmp.online.mpc.sparse import SparseFormulation
@@ -208,13 +203,10 @@ class DmpMpc:
             (those lines from the start), ``"goal_aware"`` (faces only) or ``"paper"``
             (the hit face).
         release_time: See ``face_choice`` (s).
-        pace_time: Progress too slow to matter (s; default 3 τ): a state whose distance
-            to the goal (along the detour, and plain) fell over ``blocked_time`` by less
-            than the fraction ``blocked_time / pace_time`` of what is left (at that pace
-            the goal is more than ``pace_time`` away), and over its last third by less
-            than a third of that (:func:`~drake_dmp.online.mpc.checks.creeping`), is
-            BLOCKED while a row or a position limit binds, as one that made no progress;
-            over ``release_time`` (the same pace), it gets the lines of ``"release"``.
+        pace_time: Progress too slow to matter (s; default 3 τ; at that pace the goal is
+            more than ``pace_time`` away: :func:`~drake_dmp.online.mpc.checks.creeping`)
+            is none: over ``blocked_time`` BLOCKED while a row or a position limit
+            binds, over ``release_time`` the lines of ``"release"``.
     """
 
     def __init__(
@@ -292,10 +284,9 @@ class DmpMpc:
         self.face_choice = face_choice
         checks.real_number("release_time", release_time, minimum=0.0, strict=True)
         self.release_steps = max(1, round(release_time / references.dt))
-        if pace_time is None:
-            pace_time = 3.0 * references.duration
-        checks.real_number("pace_time", pace_time, minimum=0.0, strict=True, what="seconds")
-        self.pace_steps = pace_time / references.dt
+        pace = 3.0 * references.duration if pace_time is None else pace_time
+        checks.real_number("pace_time", pace, minimum=0.0, strict=True, what="seconds")
+        self.pace_steps = pace / references.dt
         checks.real_number("obstacle_margin", obstacle_margin, minimum=0.0)
         self.margin = float(obstacle_margin)
         self._clusters = obstacle_clusters(self.obstacles, margin=self.margin)
@@ -425,14 +416,11 @@ class DmpMpc:
         if self.face_choice in ("release", "silhouette") and self.obstacles:
             way = detour_distance(self.obstacles, faces, k + 1, self.dt, x[:, 0], self.goal)
         progress = goal_progress(memory.progress, k, xs, self.blocked_progress, way)
-        plain = float(np.linalg.norm(xs[:, 0]))
-        key = () if way is None else way[1]
+        plain, key = float(np.linalg.norm(xs[:, 0])), (() if way is None else way[1])
         ways = recent_ways(memory.ways, progress[0], key, plain, self.blocked_steps + 1)
+        creep = creeping(ways, self.release_steps, self.pace_steps)
         choice = self.face_choice  # "release": lines once no progress for release_time
-        if choice == "release" and (
-            k - progress[3][1] >= self.release_steps
-            or creeping(ways, self.release_steps, self.pace_steps)
-        ):
+        if choice == "release" and (k - progress[3][1] >= self.release_steps or creep):
             choice = "silhouette"
         clusters = clusters_outside(self._clusters, x[:, 0], k * self.dt)
         if memory.first and self.obstacles:
@@ -479,10 +467,7 @@ class DmpMpc:
             self._shifted_limits, creeping(ways, self.blocked_steps, self.pace_steps),
         ):  # fmt: skip
             status = MpcStatus.BLOCKED
-        new_memory = MpcMemory(
-            plan=plan, faces=tuple(faces), first=False, working_sets=ws, progress=progress,
-            ways=ways,
-        )  # fmt: skip
+        new_memory = MpcMemory(plan, tuple(faces), False, ws, progress, ways)
         result = MpcStep(
             **out._asdict(), status=status, qp_status=qp_status, **clock.times(),
             constraint_normals=Hn, constraint_offsets=En, constraint_active=actn,
