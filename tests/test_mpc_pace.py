@@ -11,6 +11,7 @@ import pytest
 
 from drake_dmp.campaign import example_config, load_config
 from drake_dmp.campaign.config import trial_seed
+from drake_dmp.online.clusters import HullFace
 from drake_dmp.online.mpc import DmpMpc, MpcStatus
 from drake_dmp.online.mpc.checks import creeping, is_blocked, recent_ways
 from drake_dmp.online.mpc.faces import cast_faces
@@ -41,6 +42,10 @@ def test_a_state_inside_a_thin_obstacle_keeps_the_side_it_came_from():
     assert _cast([0.5, 0.005], [0.0, -1.7], before=1) == 1
     # an adjacent nearest face (+x, normals 90 degrees apart) is the ray cast's as before
     assert _cast([0.995, 0.012], [0.0, -1.7], before=1) == 0
+    # the row before a line or a cluster's hull face (offsets at t = 0; here static)
+    assert _cast([0.5, 0.005], [0.0, -1.7], before=HullFace((0.0, 1.0), 0.02)) == HullFace(
+        (0.0, 1.0), 0.02
+    )
     # a triangle's acute vertex: the faces meeting there are > 90 degrees apart, but their
     # lines meet at the vertex, so the ray cast's nearest face is kept
     tri = Polytope.from_vertices_2d(np.array([[0.0, 0.0], [1.0, 0.1], [0.0, 0.2]]))

@@ -300,7 +300,7 @@ def face_rows(
     return H, E, act
 
 
-def _opposite(poly: Polytope, q: np.ndarray, before: int | Support, t: float) -> bool:
+def _opposite(poly: Polytope, q: np.ndarray, before, t: float) -> bool:
     """Whether q is inside the 2-D ``poly`` (at t) with its nearest face opposite ``before``.
 
     Opposite: the free sides of the two lines meet only farther from q than the
@@ -311,7 +311,7 @@ def _opposite(poly: Polytope, q: np.ndarray, before: int | Support, t: float) ->
     if poly.dim != 2 or r.max() > 0.0:
         return False
     h = int(np.argmax(r))
-    if isinstance(before, Support):
+    if isinstance(before, (Support, HullFace)):  # lines and hull faces: offsets at t = 0
         n1 = np.array(before.normal)
         b1 = before.offset + float(n1 @ poly.velocity) * t
     else:
