@@ -151,14 +151,3 @@ def test_resting_short_of_the_goal_while_creeping_along_a_detour_is_blocked(camp
     assert distance > tolerance
     assert MpcStatus.BLOCKED in statuses
     assert statuses[-1] is MpcStatus.BLOCKED
-
-
-@pytest.mark.parametrize("trial", [4086, 5249])
-def test_creeping_along_a_face_releases_it_in_time(campaign, trial):
-    """4086 slid along a face for 0.6 s (d 0.62 -> 0.35), 5249 for 0.7 s (0.76 -> 0.54),
-    closing in too slowly but by more than 1 mm per 0.1 s, so the stall release came
-    late: both were still arriving at 1.5 s, 0.028 and 0.018 from the goal (tolerance
-    0.0149). Released once creeping, both reach it, never BLOCKED."""
-    distance, tolerance, statuses, _ = _closed_loop(campaign, trial)
-    assert distance <= tolerance
-    assert set(statuses) == {MpcStatus.SOLVED}

@@ -199,14 +199,14 @@ class DmpMpc:
             gives way to the obstacle's silhouette line, 2-D, kept while consecutive,
             where it holds the predicted state (within ``faces.HOLD``) or once the
             distance to the goal has not decreased by ``blocked_progress`` for
-            ``release_time``, or too slowly over it: ``pace_time``), ``"silhouette"``
+            ``release_time``), ``"silhouette"``
             (those lines from the start), ``"goal_aware"`` (faces only) or ``"paper"``
             (the hit face).
         release_time: See ``face_choice`` (s).
         pace_time: Progress too slow to matter (s; default 3 τ; at that pace the goal is
             more than ``pace_time`` away: :func:`~drake_dmp.online.mpc.checks.creeping`)
-            is none: over ``blocked_time`` BLOCKED while a row or a position limit
-            binds, over ``release_time`` the lines of ``"release"``.
+            is none: over ``blocked_time``, BLOCKED while a row or a position limit
+            binds.
     """
 
     def __init__(
@@ -418,9 +418,8 @@ class DmpMpc:
         progress = goal_progress(memory.progress, k, xs, self.blocked_progress, way)
         plain, key = float(np.linalg.norm(xs[:, 0])), (() if way is None else way[1])
         ways = recent_ways(memory.ways, progress[0], key, plain, self.blocked_steps + 1)
-        creep = creeping(ways, self.release_steps, self.pace_steps)
         choice = self.face_choice  # "release": lines once no progress for release_time
-        if choice == "release" and (k - progress[3][1] >= self.release_steps or creep):
+        if choice == "release" and k - progress[3][1] >= self.release_steps:
             choice = "silhouette"
         clusters = clusters_outside(self._clusters, x[:, 0], k * self.dt)
         if memory.first and self.obstacles:

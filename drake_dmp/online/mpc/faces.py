@@ -22,12 +22,12 @@ k+1+P. Three repairs (used by :class:`~drake_dmp.online.mpc.DmpMpc`):
   around the obstacle instead. ``"silhouette"`` gives these lines from the first cast;
   ``"release"`` only where the face holds the state (q within :data:`HOLD` of it: the
   plan rests on a face that cuts the goal off, so sliding on along it cannot reach the
-  goal) or once the controller has made no progress for its ``release_time`` (0.1 s),
-  or too little (it creeps: at that pace the goal is more than ``pace_time``, 3 τ, away;
-  4 of the 13 free-path misses of the 10k campaign on 3ac2ef5 that reported no BLOCKED
-  then reach the goal, 202, 3964, 4086, 5249, and 8 of its 50 misses in all, 1 lost);
-  then they continue while consecutive. Runs that no such face holds keep the goal-aware
-  faces. (Releasing on the stall alone came late: in 29 of 30 sampled misses of the 10k
+  goal) or once the controller has made no progress for its ``release_time`` (0.1 s);
+  then they continue while consecutive. (Releasing also a state that creeps, closing in
+  too slowly for ``pace_time``, brought 6 more of the 50 campaign misses replayed on
+  9cf6cf6 to the goal and lost 1, but with the clusters it sent the state of
+  tests/test_obstacle_clusters.py's vee into its notch: not done.) Runs that no such
+  face holds keep the goal-aware faces. (Releasing on the stall alone came late: in 29 of 30 sampled misses of the 10k
   campaign that were still arriving at t_end, the state slid along the face at a median
   0.47 /s for 0.2-0.67 s, making progress, until the reference stopped at τ.) While lines
   are imposed, progress (BLOCKED) is measured along the way around (:func:`detour_distance`).
