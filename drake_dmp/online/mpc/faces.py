@@ -27,9 +27,10 @@ k+1+P. Three repairs (used by :class:`~drake_dmp.online.mpc.DmpMpc`):
   too slowly for ``pace_time``, brought 6 more of the 50 campaign misses replayed on
   9cf6cf6 to the goal and lost 1, but with the clusters it sent the state of
   tests/test_obstacle_clusters.py's vee into its notch: not done.) Runs that no such
-  face holds keep the goal-aware faces. (Releasing on the stall alone came late: in 29 of 30 sampled misses of the 10k
-  campaign that were still arriving at t_end, the state slid along the face at a median
-  0.47 /s for 0.2-0.67 s, making progress, until the reference stopped at τ.) While lines
+  face holds keep the goal-aware faces. (Releasing on the stall alone came late: in 29
+  of 30 sampled misses of the 10k campaign that were still arriving at t_end, the state
+  slid along the face at a median 0.47 /s for 0.2-0.67 s, making progress, until the
+  reference stopped at τ.) While lines
   are imposed, progress (BLOCKED) is measured along the way around (:func:`detour_distance`).
   In more dimensions the goal-aware face is kept.
 - **Swept segments**: the face attached to time t is imposed on q[t-1] too (with the
