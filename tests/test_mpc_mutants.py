@@ -119,11 +119,14 @@ def test_step_depends_on_its_memory_not_on_the_controller_history(primitives, fo
     assert memory.faces != used.memory.faces or memory.plan[0] == 24
 
 
-def _first_blocked(primitives, blocked_time):
+def _first_blocked(primitives, blocked_time, pace_time=1e9):
+    """The first BLOCKED step; ``pace_time`` 1e9 (default): the stall rule alone (a state
+    slowing into rest creeps, and ``creeping`` reports it earlier)."""
     wall = StateConstraint(np.array([0.0, 1.0]), -0.55)  # q_y <= 0.55 for ever: goal cut off
     mpc = DmpMpc(
-        primitives, dt=0.01, horizon=10, goal=GOAL, constraints=[wall], blocked_time=blocked_time
-    )
+        primitives, dt=0.01, horizon=10, goal=GOAL, constraints=[wall],
+        blocked_time=blocked_time, pace_time=pace_time,
+    )  # fmt: skip
     roll = mpc.run(start_state(primitives, 1), 200)
     assert roll.trajectory.positions[:, 1].max() <= 0.55 + 1e-6
     assert set(roll.statuses) == {MpcStatus.SOLVED, MpcStatus.BLOCKED}  # never a fallback
@@ -139,6 +142,8 @@ def test_blocked_is_reported_blocked_time_after_the_last_progress(primitives):
     early, late = _first_blocked(primitives, 0.3), _first_blocked(primitives, 0.6)
     assert early > 60  # (it moves toward the wall for ~0.9 s)
     assert abs((late - early) - 30) <= 1  # 0.3 s more at dt = 0.01
+    # with the default pace_time (3 tau) the creeping state is BLOCKED earlier, not later
+    assert 60 < _first_blocked(primitives, 0.3, pace_time=None) < early
 
 
 def test_shifted_plan_carries_the_run_for_horizon_minus_one_steps(primitives, monkeypatch):
