@@ -23,10 +23,14 @@ k+1+P. Three repairs (used by :class:`~drake_dmp.online.mpc.DmpMpc`):
   ``"release"`` only where the face holds the state (q within :data:`HOLD` of it: the
   plan rests on a face that cuts the goal off, so sliding on along it cannot reach the
   goal) or once the controller has made no progress for its ``release_time`` (0.1 s);
-  then they continue while consecutive. Runs that no such face holds keep the goal-aware
-  faces. (Releasing on the stall alone came late: in 29 of 30 sampled misses of the 10k
-  campaign that were still arriving at t_end, the state slid along the face at a median
-  0.47 /s for 0.2-0.67 s, making progress, until the reference stopped at τ.) While lines
+  then they continue while consecutive. (Releasing also a state that creeps, closing in
+  too slowly for ``pace_time``, brought 6 more of the 50 campaign misses replayed on
+  9cf6cf6 to the goal and lost 1, but with the clusters it sent the state of
+  tests/test_obstacle_clusters.py's vee into its notch: not done.) Runs that no such
+  face holds keep the goal-aware faces. (Releasing on the stall alone came late: in 29
+  of 30 sampled misses of the 10k campaign that were still arriving at t_end, the state
+  slid along the face at a median 0.47 /s for 0.2-0.67 s, making progress, until the
+  reference stopped at τ.) While lines
   are imposed, progress (BLOCKED) is measured along the way around (:func:`detour_distance`).
   In more dimensions the goal-aware face is kept.
 - **Swept segments**: the face attached to time t is imposed on q[t-1] too (with the
@@ -38,6 +42,15 @@ k+1+P. Three repairs (used by :class:`~drake_dmp.online.mpc.DmpMpc`):
   state, or a segment, into an obstacle at a time that carries no face of it (the ray
   missed when that time entered the window). Such times get a face (:func:`guard_face`)
   and the step is solved again.
+- **Inside keeps its side** (:func:`cast_faces`): a predicted state inside a 2-D obstacle
+  (the end of a plan, continued by its last input, can cross a thin one) keeps the row of
+  the time before instead of the ray cast's nearest face when the two lines' free sides
+  meet only farther away than the obstacle's diameter. The nearest face of a thin
+  obstacle can be the far one, almost parallel to the near one and facing the other way:
+  with the swept rows both were imposed on one sample, and the only point on the free
+  side of both lay where the lines cross, 2.7 units away (a 10k-campaign trial, 7311: a
+  plan with |λ̃| 5.8e4 threw the state there at 1,000 units/s). Adjacent faces (meeting
+  at their vertex) are left to the ray cast: keeping the row there lost 2 of 600 runs.
 """
 
 from __future__ import annotations
@@ -223,12 +236,18 @@ def cast_faces(
     ``x`` is absolute ``[q, q̇]``; each obstacle is taken where it is at ``t_index dt``
     and the ray runs along ``q̇ - v`` (its frame). ``faces[o]`` (``{time index: face}``)
     gets :func:`choose_face`'s face (or :class:`Support` line, on the side of the
-    previous time's line if it has one), or loses ``t_index`` when the ray misses.
+    previous time's line if it has one), or loses ``t_index`` when the ray misses; a
+    state inside the obstacle keeps the row of ``t_index - 1`` when the nearest face is
+    opposite it (module docstring).
     """
     t = t_index * dt
     placed = [ob.at_time(t) for ob in obstacles]
     for o, ob in enumerate(obstacles):
-        previous = _previous(faces[o].get(t_index - 1), faces[o].get(t_index))
+        before = faces[o].get(t_index - 1)
+        if before is not None and _opposite(placed[o], x[:, 0], before, t):
+            faces[o][t_index] = before  # inside: the side it came from (module docstring)
+            continue
+        previous = _previous(before, faces[o].get(t_index))
         others = placed[:o] + placed[o + 1 :] if choice in _LINES else ()
         face = choose_face(
             placed[o], x[:, 0], x[:, 1] - ob.velocity, goal, choice=choice,
@@ -280,6 +299,32 @@ def face_rows(
                     E[p, s] = b + n @ ob.velocity * t + margin
                     act[p, s] = True
     return H, E, act
+
+
+def _opposite(poly: Polytope, q: np.ndarray, before, t: float) -> bool:
+    """Whether q is inside the 2-D ``poly`` (at t) with its nearest face opposite ``before``.
+
+    Opposite: the free sides of the two lines meet only farther from q than the
+    obstacle's diameter (parallel lines facing away from each other never), as the two
+    long faces of a thin obstacle; adjacent faces meet at their shared vertex.
+    """
+    r = poly.face_residuals(q)
+    if poly.dim != 2 or r.max() > 0.0:
+        return False
+    h = int(np.argmax(r))
+    if isinstance(before, (Support, HullFace)):  # lines and hull faces: offsets at t = 0
+        n1 = np.array(before.normal)
+        b1 = before.offset + float(n1 @ poly.velocity) * t
+    else:
+        n1, b1 = poly.normals[before], poly.offsets[before]
+    n2, b2 = poly.normals[h], poly.offsets[h]
+    det = n1[0] * n2[1] - n1[1] * n2[0]
+    if abs(det) <= 1e-12:
+        return bool(n1 @ n2 < 0.0)
+    apex = np.array([b1 * n2[1] - b2 * n1[1], n1[0] * b2 - n2[0] * b1]) / det
+    V = polygon_vertices(poly)
+    diameter = float(np.max(np.linalg.norm(V[:, None] - V[None], axis=-1)))
+    return bool(np.linalg.norm(apex - q) > diameter)
 
 
 def _previous(*rows) -> Support | None:
