@@ -3,8 +3,13 @@
 The closed-loop cases are a V of two thin bars on the planar problem's diagonal path, its
 notch opening toward the start: going round each bar separately, the state runs into the
 notch and stops there (BLOCKED, 0.79 from the goal, measured with the clusters switched
-off); on the cluster's hull it goes round the V to the goal.
+off); on the cluster's hull it goes round the V to the goal. Clusters are an option of
+DmpMpc (``clusters=True``), off by default: with them a T of two boxes
+(``test_mpc_mutants::test_wall_whose_top_way_is_shut_is_rounded_below``) held the state
+against its hull, BLOCKED, where going round each box reaches the goal.
 """
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -186,9 +191,7 @@ def test_a_plan_into_the_notch_gets_the_hull_row_at_the_recheck():
 
 
 def _run(primitives, obstacles, clustered=True, n=150):
-    mpc = DmpMpc(primitives, dt=0.01, horizon=8, goal=GOAL, obstacles=obstacles)
-    if not clustered:
-        mpc._clusters = ()  # the per-obstacle choice of before
+    mpc = DmpMpc(primitives, dt=0.01, horizon=8, goal=GOAL, obstacles=obstacles, clusters=clustered)
     roll = mpc.run(start_state(primitives, 0), n)
     q = roll.trajectory.positions
     depth = max(-float(np.min(ob.signed_distance(q))) for ob in obstacles)
@@ -215,9 +218,22 @@ def test_campaign_trials_that_stopped_in_a_notch_reach_the_goal(trial, was):
     from drake_dmp.campaign import example_config, load_config
     from drake_dmp.campaign.engine import run_trial
 
-    row = run_trial(load_config(example_config("obstacle_2d_10k")), trial)
+    config = load_config(example_config("obstacle_2d_10k"))
+    config = dataclasses.replace(
+        config, obstacle_2d=dataclasses.replace(config.obstacle_2d, clusters=True)
+    )
+    row = run_trial(config, trial)
     assert row["reached"]
     assert row["steps_blocked"] == 0
     assert row["n_penetrating_samples"] == 0
     assert row["n_clipping_segments"] == 0
     assert row["fallback_steps"] == 0
+
+
+def test_clusters_are_an_option_off_by_default(primitives):
+    bars = vee()
+    assert DmpMpc(primitives, dt=0.01, horizon=8, goal=GOAL, obstacles=bars)._clusters == ()
+    on = DmpMpc(primitives, dt=0.01, horizon=8, goal=GOAL, obstacles=bars, clusters=True)
+    assert on._clusters[0].members == (0, 1)
+    with pytest.raises(TypeError, match="clusters must be a bool; got str"):
+        DmpMpc(primitives, dt=0.01, horizon=8, goal=GOAL, obstacles=bars, clusters="yes")

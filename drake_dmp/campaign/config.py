@@ -49,12 +49,14 @@ class Obstacle2dParams(ScenarioParams):
         resolve_fallbacks: Re-solve every fallback step's hard QP with Clarabel (the
             false-infeasible count).
         grid: Cell size of the occupancy grid of the free-path test (units).
+        clusters: The MPC's ``clusters`` option (touching obstacles gone round as one).
     """
 
     margin: float | None = None
     goal_tolerance: float = 0.01
     resolve_fallbacks: bool = True
     grid: float = 0.005
+    clusters: bool = False
 
     def __post_init__(self) -> None:
         try:

@@ -101,6 +101,8 @@ def simulate(params: Obstacle2dParams, seed: int):
     """Draw and simulate the trial of ``seed``: ``(scenario, diagram, run, fallback recorder)``."""
     scenario = sample_scenario(params, seed)
     options = {} if params.margin is None else {"margin": params.margin}
+    if params.clusters:
+        options["clusters"] = True
     md = build_mpc_diagram(
         scenario.primitives, horizon=scenario.horizon, obstacles=scenario.polytopes(),
         duration=scenario.duration, **options,

@@ -207,6 +207,8 @@ class DmpMpc:
             more than ``pace_time`` away: :func:`~drake_dmp.online.mpc.checks.creeping`)
             is none: over ``blocked_time``, BLOCKED while a row or a position limit
             binds.
+        clusters: Go round touching obstacles as one (:mod:`~drake_dmp.online.clusters`;
+            off by default: a T of two boxes then held the state at its hull, BLOCKED).
     """
 
     def __init__(
@@ -240,6 +242,7 @@ class DmpMpc:
         face_choice: str = "release",
         release_time: float = 0.1,
         pace_time: float | None = None,
+        clusters: bool = False,
     ) -> None:
         checks.instance("primitives", primitives, PrimitiveSet)
         F, D = primitives.n_dofs, primitives.n_demos
@@ -289,7 +292,9 @@ class DmpMpc:
         self.pace_steps = pace / references.dt
         checks.real_number("obstacle_margin", obstacle_margin, minimum=0.0)
         self.margin = float(obstacle_margin)
-        self._clusters = obstacle_clusters(self.obstacles, margin=self.margin)
+        if not isinstance(clusters, bool | np.bool_):
+            raise TypeError(f"clusters must be a bool; got {type(clusters).__name__}")
+        self._clusters = obstacle_clusters(self.obstacles, margin=self.margin) if clusters else ()
         for name, value in (("blocked_time", blocked_time), ("blocked_progress", blocked_progress)):
             checks.real_number(name, value, minimum=0.0, strict=True)
         self.blocked_steps = max(1, round(blocked_time / references.dt))
@@ -513,15 +518,11 @@ class DmpMpc:
 
     # -- internals --------------------------------------------------------------------
     def _bad_state(self, x: np.ndarray) -> str:
-        want = f"x must be a finite array of shape ({self.F}, 2)"
-        if x.shape != (self.F, 2):
-            return f"{want}; got {x.shape}"
-        if not np.isfinite(x).all():
-            return f"{want}; got {np.sum(~np.isfinite(x))} NaN/inf"
-        return (
-            f"x must have entries of magnitude <= {MAX_STATE:g} (the QP squares them); "
-            f"got {np.abs(x).max():.3g}"
-        )
+        if x.shape != (self.F, 2) or not np.isfinite(x).all():
+            got = x.shape if x.shape != (self.F, 2) else f"{np.sum(~np.isfinite(x))} NaN/inf"
+            return f"x must be a finite array of shape ({self.F}, 2); got {got}"
+        big = f"got {np.abs(x).max():.3g}"
+        return f"x must have entries of magnitude <= {MAX_STATE:g} (the QP squares them); {big}"
 
     def _check_extra(self, extra):
         return self._slots.check_extra(extra)
