@@ -209,11 +209,9 @@ def test_asymmetric_velocity_limits_bound_each_side(primitives, formulation):
     assert v[:, 0].min() >= -0.05 - 1e-6
     assert np.abs(v[:, 1]).max() <= 1.0 + 1e-6
     assert all(s.breaches == () for s in roll.steps)
-    # (sparse DAQP reports 2 of these 80 feasible steps infeasible: the fallback solves them)
-    allowed = {MpcStatus.SOLVED}
-    if formulation == "sparse":
-        allowed.add(MpcStatus.FALLBACK_SOFT)
-    assert set(roll.statuses) <= allowed
+    # (sparse DAQP failed 2 of these 80 feasible steps before its cold retry; see
+    # test_mpc_robust_sparse.py)
+    assert set(roll.statuses) == {MpcStatus.SOLVED}
 
 
 WALL = Polytope.box([0.55, 0.3], [0.65, 1.2])  # tall: its left face cuts the goal off

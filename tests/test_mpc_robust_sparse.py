@@ -49,3 +49,19 @@ def test_robust_backend_is_checked_with_the_sparse_formulation(primitives):
     with pytest.raises(ValueError, match="robust_backend must be None or one of"):
         DmpMpc(primitives, dt=0.01, horizon=5, goal=GOAL, formulation="sparse",
                backend="osqp", robust_backend="cvxopt")  # fmt: skip
+
+
+def test_velocity_limited_sparse_daqp_steps_are_solved_without_a_re_solve(primitives):
+    """80 feasible velocity-limited steps (test_mpc_mutants' asymmetric limits), no re-solve.
+
+    The sparse QP's Hessian is singular (λ along the null space of the references), so
+    DAQP iterates proximally; from its kept working set it cycled (exitflag -2) on steps 10
+    and 61, reported FAILED, and the softened fallback ran. The backend's cold one-shot
+    retry solves them (in a bed of 36 such runs: 41 of 3636 solves failed, 0 after).
+    """
+    lim = np.array([[-0.05, 0.6], [-1.0, 1.0]])
+    mpc = DmpMpc(primitives, dt=0.01, horizon=10, goal=GOAL, velocity_limits=lim,
+                 formulation="sparse", backend="daqp", robust_backend=None)  # fmt: skip
+    roll = mpc.run(start_state(primitives, 3), 80)
+    assert set(roll.statuses) == {MpcStatus.SOLVED}
+    assert roll.trajectory.velocities[:, 0].max() <= 0.6 + 1e-6

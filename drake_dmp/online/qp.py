@@ -397,7 +397,9 @@ class DaqpBackend(QpBackend):
     """DAQP (dense dual active-set), workspace and active set kept across solves.
 
     Requires ``P`` positive definite (DAQP regularises a singular ``P`` proximally, see
-    ``eps_prox``). Dense: meant for small problems (tens of variables).
+    ``eps_prox``). Dense: meant for small problems (tens of variables). A solve of the kept
+    model that fails is repeated once, cold and one-shot (``daqp.solve``), before a failure
+    is reported (``raw_status`` then says both exit flags).
 
     Args:
         primal_tol: Primal feasibility tolerance.
@@ -461,11 +463,32 @@ class DaqpBackend(QpBackend):
             self._model.update(sense=self._sense())
             self._needs_reset = False
         x, _fval, flag, info = self._model.solve()
+        iterations, raw = info.get("iterations", 0), f"exitflag {flag}"
+        if flag not in (1, 2):
+            # the kept model failed: solve the same data once more, cold and one-shot. With
+            # a singular P DAQP iterates proximally, and from a kept working set it may
+            # cycle (exitflag -2) or run out of iterations (-4) on a feasible QP that the
+            # cold one-shot solve solves (the sparse MPC QP: 41 of 3636 velocity-limited
+            # steps failed so, 0 after the retry; tests/test_mpc_robust_sparse.py)
+            import daqp
+
+            x, _fval, flag, info = daqp.solve(
+                np.ascontiguousarray(self._P_full().toarray()),
+                self._q.copy(),
+                np.ascontiguousarray(self._A.toarray()),
+                np.clip(self._u, -INF_BOUND, INF_BOUND),
+                np.clip(self._l, -INF_BOUND, INF_BOUND),
+                self._sense(),
+                **self._settings,
+            )
+            iterations += info.get("iterations", 0)
+            raw = f"{raw}; cold retry: exitflag {flag}"
         status = {1: QpStatus.SOLVED, 2: QpStatus.SOLVED, -1: QpStatus.INFEASIBLE}.get(
             flag, QpStatus.MAX_ITER if flag == -4 else QpStatus.FAILED
         )
-        out = self._result(x, status, info.get("iterations", 0), t0, f"exitflag {flag}")
-        self._needs_reset = not out.ok
+        out = self._result(x, status, iterations, t0, raw)
+        # after a failure of the kept model (retried or not) its working set is dropped
+        self._needs_reset = "cold retry" in raw
         return out
 
 
