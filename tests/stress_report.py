@@ -29,6 +29,7 @@ from drake_dmp.online.mpc.stress import (
 def one_step(a: int, b: int) -> dict:
     c: Counter = Counter()
     worst = {"objective_excess": 0.0, "objective_deficit": 0.0, "aux": 0.0, "violation": 0.0}
+    off = []  # (seed, aux_error, aux_bound, relative_excess) of the problems off by > 1e-6
     for seed in range(a, b):
         prob = random_one_step(seed)
         ch = check_step(prob, solve_one_step(prob))
@@ -46,8 +47,16 @@ def one_step(a: int, b: int) -> dict:
             worst["objective_excess"] = max(worst["objective_excess"], ch.relative_excess)
             worst["objective_deficit"] = max(worst["objective_deficit"], -ch.relative_excess)
             worst["aux"] = max(worst["aux"], ch.aux_error)
+            # certified reference (polished, KKT): λ̃* within aux_bound of λ̃_ref
+            c["reference_certified"] += ch.reference_certified
+            c["aux_certified_within_1e-6"] += ch.aux_error + ch.aux_bound <= 1e-6
+            if ch.reference_certified:
+                for key in ("aux_bound", "objective_bound"):
+                    worst[key] = max(worst.get(key, 0.0), getattr(ch, key))
+            if ch.aux_error > 1e-6 or abs(ch.relative_excess) > 1e-6:
+                off.append((seed, ch.aux_error, ch.aux_bound, ch.relative_excess))
         worst["violation"] = max(worst["violation"], ch.violation)
-    return {**c, "worst": worst}
+    return {**c, "worst": worst, "off": off}
 
 
 def closed_loop(a: int, b: int) -> dict:

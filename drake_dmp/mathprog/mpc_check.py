@@ -12,7 +12,9 @@ objective is
 (``l_fd = ‖x_f[k] - x̄_fd[k]‖``, positions shifted by the goal), subject to the simplex
 ``1ᵀλ = 1, λ ≥ 0``, the rows ``Hᵀq + E ≤ 0`` on the absolute positions q[k+1..k+P] and
 the position limits. It is solved by Drake's ``ClarabelSolver`` (interior point, see
-:func:`solve_reference`); :func:`objective` evaluates J at any plan, so two solutions
+:func:`solve_reference`), whose solution is then polished to the exact active-set one and
+certified (:mod:`drake_dmp.mathprog.certify`: feasible, dual feasible, with bounds on
+``‖λ̃ - λ̃*‖`` and ``J - J*``); :func:`objective` evaluates J at any plan, so two solutions
 are compared by J, not by the solvers' own objective values, and :func:`violation`
 measures a plan's largest violation of a row.
 """
@@ -23,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_dmp.mathprog import certify
 from drake_dmp.online.mpc import DmpMpc
 from drake_dmp.online.mpc.stress import OneStepProblem, problem_mpc
 
@@ -38,6 +41,10 @@ class ReferenceSolution:
         states: Predicted x[k+1..k+P] (F, P, 2), absolute positions.
         objective: J at the plan (:func:`objective`).
         max_violation: Largest violation of a row, a limit, the simplex or λ ≥ 0.
+        certified: The plan is Clarabel's polished to an exact active-set solution and
+            certified (:func:`~drake_dmp.mathprog.certify.polish`): feasible, dual feasible.
+        aux_bound: Certified bound on ``‖λ̃ - λ̃*‖₂`` (inf when not certified).
+        objective_bound: Certified bound on ``J - J*`` (inf when not certified).
     """
 
     solved: bool
@@ -46,6 +53,9 @@ class ReferenceSolution:
     states: np.ndarray
     objective: float
     max_violation: float
+    certified: bool = False
+    aux_bound: float = np.inf
+    objective_bound: float = np.inf
 
 
 def _rollout(mpc: DmpMpc, x: np.ndarray, u: np.ndarray, G: np.ndarray) -> np.ndarray:
@@ -102,7 +112,7 @@ def violation(prob: OneStepProblem, plan: np.ndarray, mpc: DmpMpc | None = None)
 ATTEMPTS = ((1.0, 1e-9), (0.01, 1e-9), (100.0, 1e-9), (1.0, 1e-8))
 
 
-def solve_reference(prob: OneStepProblem) -> ReferenceSolution:
+def solve_reference(prob: OneStepProblem, *, polish: bool = True) -> ReferenceSolution:
     """Solve ``prob`` by the independent formulation with Clarabel (module docstring).
 
     Condensed: the positions and residuals are affine in the plan; their matrices are
@@ -113,19 +123,28 @@ def solve_reference(prob: OneStepProblem) -> ReferenceSolution:
     some of these problems (InsufficientProgress, AlmostSolved off the rows, a false
     PrimalInfeasible on 1 of 300): the :data:`ATTEMPTS` are tried until one is
     ``Solved`` within 1e-7 of every row; the best feasible one (lowest J) is returned.
+
+    With ``polish`` (default) each attempt's solution is then polished to the exact
+    active-set solution of the same (scaled) QP and certified
+    (:func:`~drake_dmp.mathprog.certify.polish`; J is 2ν-strongly convex in λ̃ and λ lies
+    in a product of simplices, diameter ``√(2F(P+1))``): the first certified one is
+    returned, with its bounds on ``‖λ̃ - λ̃*‖`` and ``J - J*``. (The interior point alone
+    leaves λ̃ free by up to ``√(gap / ν)``, ~1e-4 at J ~ 1e10.)
     """
     mpc = problem_mpc(prob)
     best = None
     for s_mult, tol in ATTEMPTS:
-        sol = _solve_once(prob, mpc, s_mult / abs(mpc.references.B_d[1]), tol)
+        sol = _solve_once(prob, mpc, s_mult / abs(mpc.references.B_d[1]), tol, polish)
+        if sol.certified:
+            return sol
         if sol.solved and (best is None or sol.objective < best.objective):
             best = sol
-        if sol.status == "Solved" and sol.max_violation <= 1e-7:
+        if not polish and sol.status == "Solved" and sol.max_violation <= 1e-7:
             break
     return sol if best is None else best
 
 
-def _solve_once(prob, mpc, s_aux, tol) -> ReferenceSolution:
+def _solve_once(prob, mpc, s_aux, tol, polish=False) -> ReferenceSolution:
     from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
 
     F, D, P = mpc.F, mpc.D, mpc.P
@@ -215,7 +234,34 @@ def _solve_once(prob, mpc, s_aux, tol) -> ReferenceSolution:
     viol = violation(prob, G, mpc)
     J = objective(prob, G, mpc)
     ok = status in ("Solved", "AlmostSolved") and viol <= 1e-6
-    return ReferenceSolution(ok, status, G, X, J, viol)
+    if not (polish and ok):
+        return ReferenceSolution(ok, status, G, X, J, viol)
+    # polish: G z ≤ h from the rows (both sides) and λ ≥ 0; S z = s the simplex
+    Gs, hs = [], []
+    if rows:
+        fin_hi, fin_lo = np.isfinite(hi), np.isfinite(lo)
+        Gs += [A[fin_hi], -A[fin_lo]]
+        hs += [hi[fin_hi], -lo[fin_lo]]
+    Gs.append(-np.eye(nz)[lam_idx])
+    hs.append(np.zeros(len(lam_idx)))
+    aux_mask = np.zeros(nz, dtype=bool)
+    aux_mask[D::D1] = True
+    cert = certify.polish(
+        Q, b, simplex, np.full(F * (P + 1), 1.0 / np.sqrt(D)), np.vstack(Gs),
+        np.concatenate(hs), np.asarray(result.GetSolution(z), dtype=float),
+        strong=aux_mask, strong_modulus=mpc.nu * s_aux**2 / js,
+        other_diameter=float(np.sqrt(2.0 * F * (P + 1))),
+    )  # fmt: skip
+    if not cert.certified:
+        return ReferenceSolution(ok, status, G, X, J, viol)
+    G = plan_of(cert.z)
+    X = _rollout(mpc, xs, u, G)[:, 1:].copy()
+    X[..., 0] += mpc.goal[:, None]
+    return ReferenceSolution(
+        True, f"{status}, polished", G, X, objective(prob, G, mpc), violation(prob, G, mpc),
+        certified=True, aux_bound=s_aux * cert.strong_bound,
+        objective_bound=js * cert.objective_bound,
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -229,6 +275,10 @@ class StepCheck:
         relative_excess: ``(J_step - J_ref) / max(|J_ref|, floor)``.
         aux_error: ``max |λ̃_step - λ̃_ref| / max(1, |λ̃_ref|)`` over the window.
         violation: Largest row violation of the step's plan.
+        reference_certified: The reference is polished and certified (then λ̃_ref is
+            within ``aux_bound`` of the optimum λ̃*, J_ref within ``objective_bound``).
+        aux_bound: ``‖λ̃_ref - λ̃*‖₂ / max(1, min |λ̃_ref|)`` certified (inf if not).
+        objective_bound: ``(J_ref - J*) / max(|J_ref|, floor)`` certified (inf if not).
     """
 
     solved: bool
@@ -238,6 +288,9 @@ class StepCheck:
     relative_excess: float
     aux_error: float
     violation: float
+    reference_certified: bool = False
+    aux_bound: float = np.inf
+    objective_bound: float = np.inf
 
 
 #: Floor of the objective in the relative comparison (J is ≥ 0; J of the problems ranges
@@ -254,12 +307,16 @@ def check_step(prob: OneStepProblem, step, ref: ReferenceSolution | None = None)
     G = step.plan.transpose(1, 0, 2)
     J = objective(prob, G, mpc)
     aux_ref = ref.plan[..., -1]
+    scale = max(abs(ref.objective), OBJECTIVE_FLOOR)
     return StepCheck(
         solved=step.status is MpcStatus.SOLVED,
         reference_solved=ref.solved,
         objective=J,
         reference_objective=ref.objective,
-        relative_excess=(J - ref.objective) / max(abs(ref.objective), OBJECTIVE_FLOOR),
+        relative_excess=(J - ref.objective) / scale,
         aux_error=float(np.max(np.abs(G[..., -1] - aux_ref) / np.maximum(1.0, np.abs(aux_ref)))),
         violation=violation(prob, G, mpc),
+        reference_certified=ref.certified,
+        aux_bound=ref.aux_bound / max(1.0, float(np.abs(aux_ref).min())),
+        objective_bound=ref.objective_bound / scale,
     )
