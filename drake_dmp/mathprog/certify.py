@@ -8,7 +8,8 @@ equality-constrained KKT system
     [Q  Cᵀ] [z]   [-b]        C = [S; G_W],  d = [s; h_W]
     [C  0 ] [ν] = [ d]
 
-(by the pseudo-inverse, so that a singular Q or dependent active rows are allowed); a row
+(by LU, or by the pseudo-inverse when a singular Q makes it singular; dependent active
+rows are left out of W); a row
 of ``W`` with a negative multiplier leaves it, a violated row outside ``W`` enters (a
 primal-dual active-set step), until the point is primal and dual feasible or ``max_iter``
 steps are spent. The last KKT solution is then refined in double-double arithmetic (the
@@ -35,6 +36,7 @@ reported (``violation``) and is required to be at most ``feasibility``.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,18 +60,23 @@ def _two_prod(a, b):
 
 
 def dot2(M: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``M @ v`` by compensated products and sums (Dot2), with its error bound.
+    """``M @ v`` by error-free products and a pairwise error-free summation, with its bound.
 
-    Returns:
-        ``(value, bound)``: the rows' dot products (as accurate as in twice the working
-        precision, then rounded) and ``|value - exact| ≤ bound`` per row.
+    Every product is split exactly into ``p + e`` (Dekker) and the products are summed in
+    pairs by error-free additions (Knuth), level by level; only the captured errors are
+    summed plainly. Returns ``(value, bound)``: the rows' dot products (as accurate as in
+    twice the working precision, then rounded) and ``|value - exact| ≤ bound`` per row
+    (``2ε|value| + 2γ_n² Σ|M_ij v_j|``, γ_n = nε/(1 - nε), the Dot2 bound, which holds
+    a fortiori for the pairwise order).
     """
     P, E = _two_prod(M, v[None, :])
-    s, c = P[:, 0].copy(), E[:, 0].copy()
-    for j in range(1, M.shape[1]):
-        s, q = _two_sum(s, P[:, j])
-        c += q + E[:, j]
-    out = s + c
+    err = E.sum(axis=1)
+    while P.shape[1] > 1:
+        if P.shape[1] % 2:
+            P = np.hstack([P, np.zeros((P.shape[0], 1))])
+        P, e = _two_sum(P[:, 0::2], P[:, 1::2])
+        err += e.sum(axis=1)
+    out = P[:, 0] + err
     n = M.shape[1]
     gamma = n * EPS / (1.0 - n * EPS)
     return out, 2.0 * EPS * np.abs(out) + 2.0 * gamma**2 * (np.abs(M) @ np.abs(v))
@@ -100,13 +107,36 @@ class Certificate:
     n_active: int
 
 
-def _refine(K, rhs, Kp, steps=4):
-    """``K x = rhs`` refined in double-double from ``x = Kp rhs``: ``(hi, lo)``."""
-    hi, lo = Kp @ rhs, np.zeros(len(rhs))
-    M = np.hstack([rhs[:, None], K, K])
+def _inverse(K):
+    """``x ↦ K⁻¹ x`` by LU, or by the pseudo-inverse when K is singular (a singular Q)."""
+    import scipy.linalg as sl
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            lu = sl.lu_factor(K, check_finite=False)
+        return lambda x: sl.lu_solve(lu, x, check_finite=False)
+    except (sl.LinAlgError, sl.LinAlgWarning, ValueError):
+        Kp = np.linalg.pinv(K, rcond=1e-14)
+        return lambda x: Kp @ x
+
+
+def dot2_hilo(M, hi, lo):
+    """``M (hi + lo)`` (lo ≪ hi): Dot2 on hi, plain on lo; ``(value, bound)``."""
+    value, bound = dot2(M, hi)
+    return value + M @ lo, bound + 2.0 * M.shape[1] * EPS * (np.abs(M) @ np.abs(lo))
+
+
+def _refine(K, rhs, inv, steps=4, exact=True):
+    """``K x = rhs`` refined from ``x = inv(rhs)``: ``(hi, lo)``, in double-double if exact."""
+    hi, lo = inv(rhs), np.zeros(len(rhs))
+    M = np.hstack([rhs[:, None], K])
     for _ in range(steps):
-        r, _bound = dot2(M, np.concatenate([[-1.0], hi, lo]))  # K x - rhs
-        hi, lo = _two_sum(hi, lo - Kp @ r)
+        if exact:
+            r = dot2_hilo(M, np.concatenate([[-1.0], hi]), np.concatenate([[0.0], lo]))[0]
+        else:
+            r = K @ hi - rhs
+        hi, lo = _two_sum(hi, lo - inv(r))
     return hi, lo
 
 
@@ -181,9 +211,9 @@ def polish(
     for it in range(1, max_iter + 1):
         C = np.vstack([S, G[W]])
         K = np.block([[Q, C.T], [C, np.zeros((len(C), len(C)))]])
-        Kp = np.linalg.pinv(K, rcond=1e-14)
+        inv = _inverse(K)
         rhs = np.concatenate([-b, s, h[W]])
-        hi, lo = _refine(K, rhs, Kp, steps=2)
+        hi, lo = _refine(K, rhs, inv, steps=2, exact=False)
         z, mu = hi[:n], hi[n + ne :]
         out = np.setdiff1d(np.arange(len(h)), W)
         slack = G[out] @ z - h[out]
@@ -204,13 +234,13 @@ def polish(
             W = _independent(S, G, [*W, out[int(np.argmax(slack))]])
         else:  # or the most negative multiplier leaves
             W = np.delete(W, int(np.argmin(mu)))
-    hi, lo = _refine(K, rhs, Kp)
+    hi, lo = _refine(K, rhs, inv)
     z_hi, z_lo = hi[:n], lo[:n]
     y_hi, y_lo = hi[n : n + ne], lo[n : n + ne]
     mu, mu_lo = hi[n + ne :], lo[n + ne :]
-    zz = np.concatenate([z_hi, z_lo, [-1.0]])
-    eq, eq_err = dot2(np.hstack([S, S, s[:, None]]), zz)  # S z - s
-    ineq, in_err = dot2(np.hstack([G, G, h[:, None]]), zz)  # G z - h
+    zh, zl = np.concatenate([z_hi, [-1.0]]), np.concatenate([z_lo, [0.0]])
+    eq, eq_err = dot2_hilo(np.hstack([S, s[:, None]]), zh, zl)  # S z - s
+    ineq, in_err = dot2_hilo(np.hstack([G, h[:, None]]), zh, zl)  # G z - h
     viol = max(float(np.abs(eq).max(initial=0.0)), float(ineq.max(initial=0.0)), 0.0)
     min_mu = float(mu.min(initial=0.0))
     ok = viol <= feasibility and min_mu >= -accept * max(1.0, float(np.abs(mu).max(initial=0.0)))
@@ -221,9 +251,10 @@ def polish(
     mu_hi, mu_lo = np.where(keep, mu, 0.0), np.where(keep, mu_lo, 0.0)
     GW = G[W]
     # r = Qz + b + Sᵀy + G_Wᵀμ₊, each factor in two parts
-    r, r_err = dot2(
-        np.hstack([Q, Q, b[:, None], S.T, S.T, GW.T, GW.T]),
-        np.concatenate([z_hi, z_lo, [1.0], y_hi, y_lo, mu_hi, mu_lo]),
+    r, r_err = dot2_hilo(
+        np.hstack([Q, b[:, None], S.T, GW.T]),
+        np.concatenate([z_hi, [1.0], y_hi, mu_hi]),
+        np.concatenate([z_lo, [0.0], y_lo, mu_lo]),
     )
     r_abs = np.abs(r) + r_err
     y, mup = y_hi + y_lo, mu_hi + mu_lo
