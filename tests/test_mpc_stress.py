@@ -35,10 +35,11 @@ TOL = 1e-6
 def _agrees(ch):
     assert ch.solved
     assert ch.reference_solved
+    assert ch.reference_certified  # polished to the exact active-set solution (certify.py)
     assert ch.violation <= TOL
-    # the reference is an interior-point solution: the step may beat it by its accuracy,
-    # never be worse by more than 1e-6 relative (floor 1, see OBJECTIVE_FLOOR)
-    assert ch.relative_excess <= TOL
+    # J within 1e-6 relative (floor 1, see OBJECTIVE_FLOOR) of the certified reference,
+    # both ways (J_ref is within objective_bound of J*; measured ≤ 4e-11 relative)
+    assert abs(ch.relative_excess) <= TOL
 
 
 @pytest.mark.parametrize("seed", [87, 262, 60])
@@ -302,6 +303,8 @@ def test_reference_is_independent_and_feasible():
     ref = solve_reference(prob)
     assert ref.solved
     assert ref.max_violation <= 1e-7
+    assert ref.certified
+    assert ref.aux_bound <= 1e-8  # ‖λ̃_ref - λ̃*‖ (|λ̃| up to 560 here); measured 8.6e-11
     ch = check_step(prob, solve_one_step(prob), ref)
     assert abs(ch.relative_excess) <= TOL
     assert ch.aux_error <= TOL
