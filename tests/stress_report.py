@@ -8,7 +8,13 @@ One-step: per seed, :func:`random_one_step`, the fast path from a fresh memory, 
 seed, :func:`run_scenario` of :func:`random_scenario`; a run "misses" when it ends more
 than 1 % of the demonstrations' extent from the goal. ``aux_off_step_not_worse`` counts
 the one-step problems whose λ̃ differs by more than 1e-6 while the step's objective is not
-above the reference's: there the reference is the less accurate one.
+above the reference's: there the reference is the less accurate one. The reference is
+polished and certified (:mod:`drake_dmp.mathprog.certify`): ``reference_certified``
+counts those, ``aux_certified_within_1e-6`` the steps whose λ̃ is within 1e-6 of the
+optimum λ̃* by the certificate (``aux_error + aux_bound``), ``off`` lists the problems
+off by more than 1e-6 in λ̃ or J as ``(seed, aux_error, aux_bound, relative_excess)``.
+Run with ``OPENBLAS_NUM_THREADS=1`` on a loaded machine (the polish's small dense
+factorisations are 40x slower with two contended BLAS threads).
 """
 
 import argparse
@@ -92,7 +98,7 @@ def main() -> None:
     run = one_step if args.what == "one-step" else closed_loop
     out = run(args.first, args.end)
     out["seconds"] = round(time.perf_counter() - t0, 1)
-    print(json.dumps(out, indent=2))
+    print(json.dumps(out, indent=2, default=lambda v: v.item()))  # numpy scalars
 
 
 if __name__ == "__main__":

@@ -259,8 +259,8 @@ def _solve_once(prob, mpc, s_aux, tol, polish=False) -> ReferenceSolution:
     X[..., 0] += mpc.goal[:, None]
     return ReferenceSolution(
         True, f"{status}, polished", G, X, objective(prob, G, mpc), violation(prob, G, mpc),
-        certified=True, aux_bound=s_aux * cert.strong_bound,
-        objective_bound=js * cert.objective_bound,
+        certified=True, aux_bound=float(s_aux * cert.strong_bound),
+        objective_bound=float(js * cert.objective_bound),
     )  # fmt: skip
 
 
