@@ -12,7 +12,8 @@ above the reference's: there the reference is the less accurate one. The referen
 polished and certified (:mod:`drake_dmp.mathprog.certify`): ``reference_certified``
 counts those, ``aux_certified_within_1e-6`` the steps whose λ̃ is within 1e-6 of the
 optimum λ̃* by the certificate (``aux_error + aux_bound``), ``off`` lists the problems
-off by more than 1e-6 in λ̃ or J as ``(seed, aux_error, aux_bound, relative_excess)``.
+off by more than 1e-6 in λ̃ or J as ``(seed, aux_error, aux_bound, relative_excess)``,
+``loose`` those not decided by the certificate (``aux_error + aux_bound > 1e-6``).
 Run with ``OPENBLAS_NUM_THREADS=1`` on a loaded machine (the polish's small dense
 factorisations are 40x slower with two contended BLAS threads).
 """
@@ -36,6 +37,7 @@ def one_step(a: int, b: int) -> dict:
     c: Counter = Counter()
     worst = {"objective_excess": 0.0, "objective_deficit": 0.0, "aux": 0.0, "violation": 0.0}
     off = []  # (seed, aux_error, aux_bound, relative_excess) of the problems off by > 1e-6
+    loose = []  # (seed, aux_error, aux_bound) where aux_error + aux_bound > 1e-6
     for seed in range(a, b):
         prob = random_one_step(seed)
         ch = check_step(prob, solve_one_step(prob))
@@ -61,8 +63,10 @@ def one_step(a: int, b: int) -> dict:
                     worst[key] = max(worst.get(key, 0.0), getattr(ch, key))
             if ch.aux_error > 1e-6 or abs(ch.relative_excess) > 1e-6:
                 off.append((seed, ch.aux_error, ch.aux_bound, ch.relative_excess))
+            if ch.aux_error + ch.aux_bound > 1e-6:  # not decided by the certificate
+                loose.append((seed, ch.aux_error, ch.aux_bound))
         worst["violation"] = max(worst["violation"], ch.violation)
-    return {**c, "worst": worst, "off": off}
+    return {**c, "worst": worst, "off": off, "loose": loose}
 
 
 def closed_loop(a: int, b: int) -> dict:
