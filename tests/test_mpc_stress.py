@@ -314,19 +314,22 @@ def test_reference_is_independent_and_feasible():
 def test_hundred_random_steps_against_clarabel():
     """100 seeded one-step problems: every step SOLVED, on its rows, optimal within 1e-6.
 
-    Objective: ``(J_step - J_ref) / max(|J_ref|, 1) ≤ 1e-6`` (one-sided: the interior
-    point reference is the less accurate one when the step is better). λ̃: within 1e-5
-    relative to ``max(1, |λ̃|)`` (measured worst over these 100: 2.3e-6, at |λ̃| ~ 1e3
-    where the reference's own accuracy is of that order).
+    The reference is Clarabel's solution polished to the exact active-set one and certified
+    (:func:`drake_dmp.mathprog.certify.polish`). Objective: ``|J_step - J_ref| / max(|J_ref|,
+    1) ≤ 1e-6``; λ̃: within 1e-6 relative to ``max(1, |λ̃_ref|)`` (before the polish the
+    interior point's own error reached 2.3e-6 on these 100, 6.9e-5 on 1,000; after it, the
+    worst over 1,000 is 8.5e-7). Where the certificate is tight, the step's λ̃ is within
+    1e-6 of the optimum λ̃* itself (``aux_error + aux_bound ≤ 1e-6``).
     """
-    worst_aux = 0.0
+    decided = 0
     for seed in range(100):
         prob = random_one_step(seed)
         step = solve_one_step(prob)
         ch = check_step(prob, step)
         _agrees(ch)
-        worst_aux = max(worst_aux, ch.aux_error)
-    assert worst_aux <= 1e-5
+        assert ch.aux_error <= TOL
+        decided += ch.aux_error + ch.aux_bound <= TOL  # within 1e-6 of λ̃* itself
+    assert decided >= 90  # measured 92 (894 of 1,000: see the README)
 
 
 def test_blocking_wall_reports_blocked_on_the_status_port():
