@@ -9,13 +9,14 @@ equality-constrained KKT system
     [C  0 ] [ν] = [ d]
 
 (by LU, or by the pseudo-inverse when a singular Q makes it singular; dependent active
-rows are left out of W); a row
-of ``W`` with a negative multiplier leaves it, a violated row outside ``W`` enters (a
-primal-dual active-set step), until the point is primal and dual feasible or ``max_iter``
-steps are spent. The last KKT solution is then refined in double-double arithmetic (the
-point held as ``hi + lo``, residuals by compensated dot products, Ogita-Rump-Oishi
-"Dot2"): the interior point's λ̃ is good to ~1e-4 on the problems with J ~ 1e10, a
-double-precision KKT solve to the residual ε·|terms| (multipliers up to 1e8 there), the
+rows are left out of W); a row of ``W`` with a negative multiplier leaves it, a violated
+row outside ``W`` enters (a primal-dual active-set step; after ``block`` steps, or a
+cycle, one change per step, and after a cycle of those the multipliers in double-double),
+until the point is primal and dual feasible or ``max_iter`` steps are spent. The last KKT
+solution is then refined in double-double arithmetic (the point held as ``hi + lo``,
+residuals by compensated dot products, Ogita-Rump-Oishi "Dot2"): the interior point's λ̃
+is good to ~1e-4 on the problems with J ~ 1e10, a double-precision KKT solve to the
+residual ε·|terms| (multipliers up to 1e8 there), the
 refined one to ~ε² |terms|.
 
 The certificate (:class:`Certificate`) bounds the distance to the optimum along the
@@ -208,24 +209,28 @@ def polish(
     W = _independent(S, G, near[np.argsort(slack0[near])])
     seen = set()
     it = 0
+    exact = False  # double-double multipliers: after the steps in double cycled
     for it in range(1, max_iter + 1):
         C = np.vstack([S, G[W]])
         K = np.block([[Q, C.T], [C, np.zeros((len(C), len(C)))]])
         inv = _inverse(K)
         rhs = np.concatenate([-b, s, h[W]])
-        hi, lo = _refine(K, rhs, inv, steps=2, exact=False)
+        hi, lo = _refine(K, rhs, inv, steps=3 if exact else 2, exact=exact)
         z, mu = hi[:n], hi[n + ne :]
         out = np.setdiff1d(np.arange(len(h)), W)
         slack = G[out] @ z - h[out]
-        neg = mu < -dual * max(1.0, float(np.abs(mu).max(initial=0.0)))
+        tol = (1e-3 * EPS if exact else dual) * max(1.0, float(np.abs(mu).max(initial=0.0)))
+        neg = mu < -tol
         enter = out[slack > feasibility]
         if not neg.any() and not enter.size:
             break
-        key = tuple(sorted(W))
-        if key in seen and it > block:  # cycling: give up
+        key = (exact, tuple(sorted(W)))
+        if key in seen and exact:  # cycling with exact multipliers: give up
             break
+        if key in seen and it > block:  # cycling in double (noise in small multipliers)
+            exact = True
         if key in seen:  # cycling of the block steps: go on one change at a time
-            block = it
+            block = min(block, it)
         seen.add(key)
         if it <= block:  # every violated row enters, every negative multiplier leaves
             order = enter[np.argsort(-slack[slack > feasibility])]
