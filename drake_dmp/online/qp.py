@@ -398,8 +398,9 @@ class DaqpBackend(QpBackend):
 
     Requires ``P`` positive definite (DAQP regularises a singular ``P`` proximally, see
     ``eps_prox``). Dense: meant for small problems (tens of variables). A solve of the kept
-    model that fails is repeated once, cold and one-shot (``daqp.solve``), before a failure
-    is reported (``raw_status`` then says both exit flags).
+    model that fails from the working set of an earlier solve is repeated once, cold and
+    one-shot (``daqp.solve``), before a failure is reported (``raw_status`` then says both
+    exit flags).
 
     Args:
         primal_tol: Primal feasibility tolerance.
@@ -436,6 +437,7 @@ class DaqpBackend(QpBackend):
         s.update(self._settings)
         self._model.settings = s
         self._needs_reset = False
+        self._warm = False  # the first solve starts cold: nothing to retry
 
     def _update_backend(self, changed: dict) -> None:
         kw = {}
@@ -462,9 +464,11 @@ class DaqpBackend(QpBackend):
         if self._needs_reset:  # drop a working set left by a failed solve
             self._model.update(sense=self._sense())
             self._needs_reset = False
+            self._warm = False
+        warm, self._warm = self._warm, True  # does the model start from a kept working set?
         x, _fval, flag, info = self._model.solve()
         iterations, raw = info.get("iterations", 0), f"exitflag {flag}"
-        if flag not in (1, 2):
+        if flag not in (1, 2) and warm:
             # the kept model failed: solve the same data once more, cold and one-shot. With
             # a singular P DAQP iterates proximally, and from a kept working set it may
             # cycle (exitflag -2) or run out of iterations (-4) on a feasible QP that the
@@ -487,8 +491,7 @@ class DaqpBackend(QpBackend):
             flag, QpStatus.MAX_ITER if flag == -4 else QpStatus.FAILED
         )
         out = self._result(x, status, iterations, t0, raw)
-        # after a failure of the kept model (retried or not) its working set is dropped
-        self._needs_reset = "cold retry" in raw
+        self._needs_reset = not out.ok or "cold retry" in raw  # drop the failed working set
         return out
 
 
