@@ -8,7 +8,14 @@ One-step: per seed, :func:`random_one_step`, the fast path from a fresh memory, 
 seed, :func:`run_scenario` of :func:`random_scenario`; a run "misses" when it ends more
 than 1 % of the demonstrations' extent from the goal. ``aux_off_step_not_worse`` counts
 the one-step problems whose λ̃ differs by more than 1e-6 while the step's objective is not
-above the reference's: there the reference is the less accurate one.
+above the reference's: there the reference is the less accurate one. The reference is
+polished and certified (:mod:`drake_dmp.mathprog.certify`): ``reference_certified``
+counts those, ``aux_certified_within_1e-6`` the steps whose λ̃ is within 1e-6 of the
+optimum λ̃* by the certificate (``aux_error + aux_bound``), ``off`` lists the problems
+off by more than 1e-6 in λ̃ or J as ``(seed, aux_error, aux_bound, relative_excess)``,
+``loose`` those not decided by the certificate (``aux_error + aux_bound > 1e-6``).
+Run with ``OPENBLAS_NUM_THREADS=1`` on a loaded machine (the polish's small dense
+factorisations are 40x slower with two contended BLAS threads).
 """
 
 import argparse
@@ -29,6 +36,8 @@ from drake_dmp.online.mpc.stress import (
 def one_step(a: int, b: int) -> dict:
     c: Counter = Counter()
     worst = {"objective_excess": 0.0, "objective_deficit": 0.0, "aux": 0.0, "violation": 0.0}
+    off = []  # (seed, aux_error, aux_bound, relative_excess) of the problems off by > 1e-6
+    loose = []  # (seed, aux_error, aux_bound) where aux_error + aux_bound > 1e-6
     for seed in range(a, b):
         prob = random_one_step(seed)
         ch = check_step(prob, solve_one_step(prob))
@@ -46,8 +55,18 @@ def one_step(a: int, b: int) -> dict:
             worst["objective_excess"] = max(worst["objective_excess"], ch.relative_excess)
             worst["objective_deficit"] = max(worst["objective_deficit"], -ch.relative_excess)
             worst["aux"] = max(worst["aux"], ch.aux_error)
+            # certified reference (polished, KKT): λ̃* within aux_bound of λ̃_ref
+            c["reference_certified"] += ch.reference_certified
+            c["aux_certified_within_1e-6"] += ch.aux_error + ch.aux_bound <= 1e-6
+            if ch.reference_certified:
+                for key in ("aux_bound", "objective_bound"):
+                    worst[key] = max(worst.get(key, 0.0), getattr(ch, key))
+            if ch.aux_error > 1e-6 or abs(ch.relative_excess) > 1e-6:
+                off.append((seed, ch.aux_error, ch.aux_bound, ch.relative_excess))
+            if ch.aux_error + ch.aux_bound > 1e-6:  # not decided by the certificate
+                loose.append((seed, ch.aux_error, ch.aux_bound))
         worst["violation"] = max(worst["violation"], ch.violation)
-    return {**c, "worst": worst}
+    return {**c, "worst": worst, "off": off, "loose": loose}
 
 
 def closed_loop(a: int, b: int) -> dict:
@@ -83,7 +102,7 @@ def main() -> None:
     run = one_step if args.what == "one-step" else closed_loop
     out = run(args.first, args.end)
     out["seconds"] = round(time.perf_counter() - t0, 1)
-    print(json.dumps(out, indent=2))
+    print(json.dumps(out, indent=2, default=lambda v: v.item()))  # numpy scalars
 
 
 if __name__ == "__main__":
