@@ -6,6 +6,7 @@ a second run without numba, the fixed-basis refinement, SciPy's own SLSQP, the
 constraints (5).
 """
 
+import os
 import warnings
 
 import numpy as np
@@ -211,7 +212,8 @@ def test_no_improvement_warnings_are_fit_warnings_at_the_callers_line(line, monk
     messages = [w for w in caught if "no feasible improvement" in str(w.message)]
     assert len(messages) == 2 * line.n_dofs
     assert {w.category for w in messages} == {FitWarning}
-    assert {w.filename for w in messages} == {__file__}
+    if not os.environ.get("MUTANT_UNDER_TEST"):  # mutmut's trampolines add stack frames
+        assert {w.filename for w in messages} == {__file__}
     assert any("trajectory refinement" in str(w.message) for w in messages)
     assert all(info["method"] == "fixed" for info in prims.fit_info)
 
