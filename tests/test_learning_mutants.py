@@ -6,7 +6,7 @@ a second run without numba, the fixed-basis refinement, SciPy's own SLSQP, the
 constraints (5).
 """
 
-import os
+import sys
 import warnings
 
 import numpy as np
@@ -212,7 +212,7 @@ def test_no_improvement_warnings_are_fit_warnings_at_the_callers_line(line, monk
     messages = [w for w in caught if "no feasible improvement" in str(w.message)]
     assert len(messages) == 2 * line.n_dofs
     assert {w.category for w in messages} == {FitWarning}
-    if not os.environ.get("MUTANT_UNDER_TEST"):  # mutmut's trampolines add stack frames
+    if "mutmut" not in sys.modules:  # under mutmut its trampolines add stack frames
         assert {w.filename for w in messages} == {__file__}
     assert any("trajectory refinement" in str(w.message) for w in messages)
     assert all(info["method"] == "fixed" for info in prims.fit_info)
@@ -257,3 +257,12 @@ def test_minimize_linear_takes_integer_data(direct):
     assert res.success
     np.testing.assert_allclose(res.x, [0.0, 1.0], atol=1e-9)
     np.testing.assert_allclose(res.x, ref.x, atol=1e-6)
+
+
+@pytest.mark.parametrize(("version", "direct"), [("1.16.0", True), ("1.15.3", False)])
+def test_direct_loop_from_scipy_1_16(monkeypatch, version, direct):
+    """SciPy 1.16 introduced the state-dict ``slsqp`` the direct loop calls: from 1.16 on
+    it is used, before it the fits go through ``scipy.optimize.minimize``."""
+    pytest.importorskip("scipy.optimize._slsqplib")
+    monkeypatch.setattr(slsqp_module.scipy, "__version__", version)
+    assert (slsqp_module._direct_slsqp() is not None) is direct
