@@ -110,19 +110,19 @@ def test_numpy_reduced_objective_and_gradient_against_the_normal_equations(
 
 
 def test_numpy_objective_with_a_tiny_ridge_on_nearly_collinear_gaussians(line, monkeypatch):
-    """Five centres 0.01 apart with wide widths (ΦᵀΦ condition ~1e15) and a ridge of 1e-14
+    """Six centres 0.01 apart with wide widths (ΦᵀΦ condition > 1e14) and a ridge of 1e-13
     of ‖Φ‖²/N (a user's small ``DmpConfig.ridge``): the value is still that of the stable
-    least squares (Cholesky on the normal equations would be off by ~4e-6)."""
+    least squares (Cholesky on the normal equations is off by ~3e-7 here)."""
     _without_numba(monkeypatch)
-    n = 5
+    n = 6
     q, v, a, phase = _dof(line, 1)
     targets = acceleration_targets(q, v, a, CFG)
     p = np.concatenate([0.3 + 0.01 * np.arange(n), np.full(n, 0.3)])
     problem = _Problem(phase, targets, n, None)
-    problem.set_ridge(p, 1e-14)
+    problem.set_ridge(p, 1e-13)
     phi = gaussian_basis(phase, p[:n], p[n:])
     assert np.linalg.cond(phi.T @ phi) > 1e14
-    f_ref = _reference_objective(phi, targets, 1e-14 * np.sum(phi * phi) / n)
+    f_ref = _reference_objective(phi, targets, 1e-13 * np.sum(phi * phi) / n)
     assert problem.value(p) == pytest.approx(f_ref, rel=1e-9)
 
 
