@@ -1,0 +1,58 @@
+"""demonstrations.preprocessing options the other tests left open (sampled mutation run).
+
+The oracles: a minimum-jerk motion is a quintic in time, which a Savitzky-Golay filter of
+order 5 reproduces exactly with its derivatives (interior and "interp" edges alike), and
+``scipy.signal.savgol_filter`` for a given window.
+"""
+
+import numpy as np
+import pytest
+from scipy.signal import savgol_filter
+
+from drake_dmp.demonstrations.preprocessing import smooth_and_segment
+from drake_dmp.demonstrations.synthetic import minimum_jerk_set, with_rest
+
+
+def _quintic(n_samples):
+    demos = minimum_jerk_set(
+        [[0.0, 1.0]], [1.0, -0.5], duration=1.5, n_samples=n_samples, include_derivatives=True
+    )
+    return demos[0]
+
+
+@pytest.mark.parametrize("smoothing", ["auto", "savgol"])
+def test_order_five_on_a_short_quintic_is_exact(smoothing):
+    """100 samples, polyorder 5: the windows (2 % of the samples is 2) are at least 7, and
+    positions, velocities and accelerations are the quintic's."""
+    demo = _quintic(100)
+    out = smooth_and_segment(demo.times, demo.positions, smoothing=smoothing, polyorder=5)
+    assert out.window_length >= 7
+    scale = np.abs(demo.accelerations).max()
+    np.testing.assert_allclose(out.positions, demo.positions, atol=1e-9)
+    np.testing.assert_allclose(out.velocities, demo.velocities, atol=1e-8 * scale)
+    np.testing.assert_allclose(out.accelerations, demo.accelerations, atol=1e-7 * scale)
+
+
+def test_a_given_window_is_the_window_used():
+    """``window_length=31`` on a noisy record: that window, not a GCV choice, and the
+    smoothing is SciPy's Savitzky-Golay filter with it."""
+    demo = _quintic(400)
+    rng = np.random.default_rng(5)
+    noisy = demo.positions + rng.normal(0, 0.01, demo.positions.shape)
+    out = smooth_and_segment(demo.times, noisy, window_length=31)
+    assert out.window_length == 31
+    np.testing.assert_allclose(out.positions, savgol_filter(noisy, 31, 3, axis=0), atol=1e-12)
+
+
+def test_savgol_without_a_window_is_not_changed_by_rest_padding():
+    """``smoothing="savgol"``: the default window of the motion's own samples, so 1 s of
+    rest at each end changes neither the window nor the motion's length (to 2 samples)."""
+    demos = minimum_jerk_set([[0.0, 1.0]], [1.0, -0.5], duration=1.5, n_samples=600)
+    padded = with_rest(demos, 1.0, 1.0)[0]
+    a = smooth_and_segment(demos[0].times, demos[0].positions, smoothing="savgol")
+    b = smooth_and_segment(padded.times, padded.positions, smoothing="savgol")
+    assert a.window_length == b.window_length
+    assert b.segment.stop - b.segment.start == pytest.approx(
+        a.segment.stop - a.segment.start, abs=2
+    )
+    assert len(padded.times) > 1.5 * len(demos[0].times)
