@@ -266,3 +266,38 @@ def test_direct_loop_from_scipy_1_16(monkeypatch, version, direct):
     pytest.importorskip("scipy.optimize._slsqplib")
     monkeypatch.setattr(slsqp_module.scipy, "__version__", version)
     assert (slsqp_module._direct_slsqp() is not None) is direct
+
+
+def test_learn_validates_the_basis_with_the_demonstrations_samples():
+    """21 centres Δc = 0.049 apart fit into [0, c_max] with 1000 samples per demonstration
+    (c_max = 0.9957, spacing 0.0498) but not with 100 (c_max = 0.9566, 0.0478): learning
+    from 1000 samples works."""
+    from drake_dmp.demonstrations.synthetic import minimum_jerk_set
+
+    config = DmpConfig(delta_c=0.049)
+    demos = minimum_jerk_set([[0.0], [0.2]], [1.0], duration=1.0, n_samples=200)
+    with pytest.raises(ValueError, match=r"n_basis=21 basis functions cannot be delta_c=0.049"):
+        fixed_basis(21, config, 100)
+    prims = learn(demos, 21, optimize_basis=False, config=config, n_samples=1000)
+    assert prims.n_basis == 21
+    assert constraint_violation(prims.centers[0], prims.widths[0], config, 1000) <= 1e-12
+
+
+@pytest.mark.parametrize("progress", [True, False])
+def test_progress_bar_is_shown_only_when_asked(line, monkeypatch, progress):
+    """``progress=False`` never shows a bar (also for fits longer than a second);
+    ``progress=True`` shows one once the fit has taken a second."""
+    from drake_dmp.learning import learn as learn_module
+
+    calls = []
+    real = learn_module.tqdm
+
+    def recording(*args, **kwargs):
+        calls.append(kwargs)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(learn_module, "tqdm", recording)
+    learn(line, 3, optimize_basis=False, progress=progress)
+    assert len(calls) == 1
+    assert calls[0]["disable"] is (not progress)
+    assert calls[0]["delay"] == 1.0
