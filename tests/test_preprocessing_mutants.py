@@ -10,6 +10,7 @@ import pytest
 from scipy.signal import savgol_filter
 
 from drake_dmp.demonstrations.preprocessing import smooth_and_segment
+from drake_dmp.demonstrations.recordings import Demonstration, DemonstrationSet
 from drake_dmp.demonstrations.synthetic import minimum_jerk_set, with_rest
 
 
@@ -56,3 +57,17 @@ def test_savgol_without_a_window_is_not_changed_by_rest_padding():
         a.segment.stop - a.segment.start, abs=2
     )
     assert len(padded.times) > 1.5 * len(demos[0].times)
+
+
+def test_a_loop_back_to_the_start_says_what_was_expected():
+    """A record that returns to its start: the error names the DoF and what a
+    demonstration must do (the project's error rule), in full."""
+    t = np.linspace(0, 1, 50)
+    loop = np.column_stack([np.sin(np.pi * t) ** 2, np.sin(2 * np.pi * t) ** 2])
+    demos = DemonstrationSet([Demonstration(t, loop)], dof_names=("x", "y"))
+    with pytest.raises(
+        ValueError,
+        match=r"^demonstration 0: start equals goal in every DoF \('x', 'y'\) within 1e-9 of the"
+        r" position scale; expected at least one DoF to move from its start to its goal$",
+    ):
+        demos.preprocess()
