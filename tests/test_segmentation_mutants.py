@@ -56,3 +56,17 @@ def test_rest_boundary_finds_a_start_at_the_last_candidate():
     k0 = n - 4
     q = np.maximum(np.arange(n) - k0, 0.0)[:, None] * 0.1
     assert rest_boundary(q, 0, n - 1, side="start") == k0
+
+
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 250.0])
+def test_a_record_cut_in_motion_reports_its_speed_ratios(scale):
+    """A record that starts at 30 % and ends at 10 % of its peak speed: the ratios are
+    those fractions in any units, and neither end is at rest."""
+    v = np.zeros((200, 1))
+    v[:, 0] = np.interp(np.arange(200), [0, 100, 199], [0.3, 1.0, 0.1])
+    seg = find_motion_segment(scale * v, threshold=0.05)
+    assert (seg.start, seg.stop) == (0, 199)
+    assert seg.start_speed_ratio == pytest.approx(0.3, rel=1e-12)
+    assert seg.stop_speed_ratio == pytest.approx(0.1, rel=1e-12)
+    assert not seg.starts_at_rest
+    assert not seg.ends_at_rest
