@@ -9,7 +9,11 @@ import numpy as np
 import pytest
 from scipy.signal import savgol_filter
 
-from drake_dmp.demonstrations.preprocessing import smooth_and_segment
+from drake_dmp.demonstrations.preprocessing import (
+    default_window_length,
+    smooth_and_differentiate,
+    smooth_and_segment,
+)
 from drake_dmp.demonstrations.recordings import Demonstration, DemonstrationSet
 from drake_dmp.demonstrations.synthetic import minimum_jerk_set, with_rest
 
@@ -71,3 +75,44 @@ def test_a_loop_back_to_the_start_says_what_was_expected():
         r" position scale; expected at least one DoF to move from its start to its goal$",
     ):
         demos.preprocess()
+
+
+def test_jittered_timestamps_on_a_cubic_are_exact():
+    """Non-uniform times (a logger's jitter): the record is splined onto a uniform grid,
+    filtered and splined back; on a cubic every step is exact."""
+    rng = np.random.default_rng(8)
+    t = np.linspace(0.0, 2.0, 120) + rng.uniform(-3e-3, 3e-3, 120) * np.r_[0, np.ones(118), 0]
+    q = np.column_stack([t**3 - 2 * t, 0.5 * t**2])
+    v = np.column_stack([3 * t**2 - 2, t])
+    a = np.column_stack([6 * t, np.ones_like(t)])
+    qs, vs, acc = smooth_and_differentiate(t, q, smoothing="savgol", window_length=11)
+    np.testing.assert_allclose(qs, q, atol=1e-9)
+    np.testing.assert_allclose(vs, v, atol=1e-8)
+    np.testing.assert_allclose(acc, a, atol=1e-6)
+
+
+def test_auto_smoothing_of_a_whole_record_takes_the_gcv_window():
+    """``smooth_and_differentiate(smoothing="auto")``: SciPy's filter with the window GCV
+    (by its definition) picks over the whole record; ``"savgol"``: the default window."""
+    from test_preprocessing import _gcv_by_definition, _mixed_records
+
+    t, q, _ = _mixed_records()[1]
+    w = _gcv_by_definition(t, q, (0, len(t) - 1))
+    assert w != default_window_length(len(t))
+    smoothed, _, _ = smooth_and_differentiate(t, q, smoothing="auto")
+    np.testing.assert_allclose(smoothed, savgol_filter(q, w, 3, axis=0), atol=1e-12)
+    smoothed, _, _ = smooth_and_differentiate(t, q, smoothing="savgol")
+    w0 = default_window_length(len(t))
+    np.testing.assert_allclose(smoothed, savgol_filter(q, w0, 3, axis=0), atol=1e-12)
+
+
+def test_given_integer_derivatives_come_back_as_floats():
+    """Measured velocities and accelerations in integer counts: used as they are, as floats."""
+    t = np.linspace(0.0, 1.0, 30)
+    q = np.column_stack([t, t**2])
+    v = np.ones((30, 2), dtype=int)
+    a = np.zeros((30, 2), dtype=int)
+    _, vs, acc = smooth_and_differentiate(t, q, velocities=v, accelerations=a, window_length=7)
+    assert vs.dtype == acc.dtype == np.float64
+    np.testing.assert_array_equal(vs, v)
+    np.testing.assert_array_equal(acc, a)
