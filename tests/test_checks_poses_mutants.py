@@ -1,4 +1,4 @@
-"""model.checks and learning.poses input checks left open (sampled mutation run)."""
+"""model.checks, learning.poses, demonstrations.poses: input checks left open (mutation run)."""
 
 import numpy as np
 import pytest
@@ -42,3 +42,28 @@ N_SAMPLES = r"^preprocess_options must not hold 'n_samples'; pass n_samples=\.\.
 def test_learn_poses_names_bad_preprocess_options(poses, options, match):
     with pytest.raises(TypeError, match=match):
         learn_poses(poses, 3, preprocess_options=options)
+
+
+def test_zero_quaternions_are_named_by_their_argument(poses):
+    """A zero goal orientation or chart centre: the error names that argument."""
+    from drake_dmp.demonstrations.poses import pose_from_tangent
+
+    zero = np.zeros(4)
+    with pytest.raises(ValueError, match=r"^goal_orientation is \[0\.0, 0\.0, 0\.0, 0\.0\]"):
+        pose_from_tangent(np.zeros(6), zero)
+    with pytest.raises(ValueError, match=r"^center is \[0\.0, 0\.0, 0\.0, 0\.0\]"):
+        poses[0].tangent(zero)
+
+
+def test_an_undersampled_step_is_named_where_it_is():
+    """Steps of 10, 10, 120 and 10 deg about z: the warning names samples 2 and 3."""
+    from drake_dmp.demonstrations.poses import PoseDemonstration
+    from drake_dmp.demonstrations.recordings import DemonstrationWarning
+    from drake_dmp.model.orientation import exp_map
+
+    angles = np.radians(np.cumsum([0.0, 10.0, 10.0, 120.0, 10.0]))
+    quaternions = exp_map(np.outer(angles, [0.0, 0.0, 1.0]))
+    with pytest.warns(
+        DemonstrationWarning, match=r"^quaternions\[2\] and quaternions\[3\] are 120 deg apart"
+    ):
+        PoseDemonstration(np.linspace(0.0, 1.0, 5), np.zeros((5, 3)), quaternions)
