@@ -100,6 +100,7 @@ speed (Fig. 11 start, limits 2/s: 7 softened steps, |q̇| ≤ 2).
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -421,12 +422,12 @@ class DmpMpc:
         if self.face_choice in ("release", "silhouette") and self.obstacles:
             way = detour_distance(self.obstacles, faces, k + 1, self.dt, x[:, 0], self.goal)
         progress = goal_progress(memory.progress, k, xs, self.blocked_progress, way)
-        plain, key = float(np.linalg.norm(xs[:, 0])), (() if way is None else way[1])
+        plain, key = math.sqrt(xs[:, 0].dot(xs[:, 0])), (() if way is None else way[1])
         ways = recent_ways(memory.ways, progress[0], key, plain, self.blocked_steps + 1)
         choice = self.face_choice  # "release": lines once no progress for release_time
         if choice == "release" and k - progress[3][1] >= self.release_steps:
             choice = "silhouette"
-        clusters = clusters_outside(self._clusters, x[:, 0], k * self.dt)
+        clusters = self._clusters and clusters_outside(self._clusters, x[:, 0], k * self.dt)
         if memory.first and self.obstacles:
             # first plan without obstacle faces, then cast from every predicted state
             Hc, Ec, act = self._constraints(k, extra, faces)
