@@ -417,12 +417,9 @@ class DaqpBackend(QpBackend):
     def _sense(self) -> np.ndarray:
         return np.where(self._l == self._u, 5, 0).astype(np.intc)
 
-    def _setup_backend(self) -> None:
-        import daqp
-
-        self._model = daqp.Model()
-        self._eq = self._l == self._u
-        flag = self._model.setup(
+    def _dense_data(self) -> tuple:
+        """``(H, f, A, bupper, blower, sense)`` as DAQP takes them (dense, bounds clipped)."""
+        return (
             np.ascontiguousarray(self._P_full().toarray()),
             self._q.copy(),
             np.ascontiguousarray(self._A.toarray()),
@@ -430,6 +427,13 @@ class DaqpBackend(QpBackend):
             np.clip(self._l, -INF_BOUND, INF_BOUND),
             self._sense(),
         )
+
+    def _setup_backend(self) -> None:
+        import daqp
+
+        self._model = daqp.Model()
+        self._eq = self._l == self._u
+        flag = self._model.setup(*self._dense_data())
         flag = flag[0] if isinstance(flag, tuple) else flag
         if flag < 0:
             raise ValueError(f"DAQP setup failed with exitflag {flag} (is P positive definite?)")
@@ -476,15 +480,7 @@ class DaqpBackend(QpBackend):
             # steps failed so, 0 after the retry; tests/test_mpc_robust_sparse.py)
             import daqp
 
-            x, _fval, flag, info = daqp.solve(
-                np.ascontiguousarray(self._P_full().toarray()),
-                self._q.copy(),
-                np.ascontiguousarray(self._A.toarray()),
-                np.clip(self._u, -INF_BOUND, INF_BOUND),
-                np.clip(self._l, -INF_BOUND, INF_BOUND),
-                self._sense(),
-                **self._settings,
-            )
+            x, _fval, flag, info = daqp.solve(*self._dense_data(), **self._settings)
             iterations += info.get("iterations", 0)
             raw = f"{raw}; cold retry: exitflag {flag}"
         status = {1: QpStatus.SOLVED, 2: QpStatus.SOLVED, -1: QpStatus.INFEASIBLE}.get(
