@@ -472,7 +472,8 @@ class DaqpBackend(QpBackend):
         warm, self._warm = self._warm, True  # does the model start from a kept working set?
         x, _fval, flag, info = self._model.solve()
         iterations, raw = info.get("iterations", 0), f"exitflag {flag}"
-        if flag not in (1, 2) and warm:
+        retried = flag not in (1, 2) and warm
+        if retried:
             # the kept model failed: solve the same data once more, cold and one-shot. With
             # a singular P DAQP iterates proximally, and from a kept working set it may
             # cycle (exitflag -2) or run out of iterations (-4) on a feasible QP that the
@@ -487,7 +488,7 @@ class DaqpBackend(QpBackend):
             flag, QpStatus.MAX_ITER if flag == -4 else QpStatus.FAILED
         )
         out = self._result(x, status, iterations, t0, raw)
-        self._needs_reset = not out.ok or "cold retry" in raw  # drop the failed working set
+        self._needs_reset = not out.ok or retried  # drop the failed working set
         return out
 
 

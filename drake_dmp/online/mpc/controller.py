@@ -108,13 +108,7 @@ import numpy as np
 from drake_dmp.model import checks
 from drake_dmp.model.primitives import PrimitiveSet, Trajectory
 from drake_dmp.online.clusters import clusters_outside, obstacle_clusters
-from drake_dmp.online.mpc.checks import (
-    SOLVED_TOL,
-    creeping,
-    goal_progress,
-    is_blocked,
-    recent_ways,
-)
+from drake_dmp.online.mpc.checks import SOLVED_TOL, creeping, goal_progress, is_blocked, recent_ways
 from drake_dmp.online.mpc.cluster_rows import attach_hull_rows, recheck_hulls
 from drake_dmp.online.mpc.condensed import CondensedFormulation
 from drake_dmp.online.mpc.faces import FACE_CHOICES, cast_faces, detour_distance, recheck_faces
@@ -472,7 +466,10 @@ class DmpMpc:
             self._shifted_limits, creeping(ways, self.blocked_steps, self.pace_steps),
         ):  # fmt: skip
             status = MpcStatus.BLOCKED
-        new_memory = MpcMemory(plan, tuple(faces), False, ws, progress, ways)
+        new_memory = MpcMemory(
+            plan=plan, faces=tuple(faces), first=False, working_sets=ws, progress=progress,
+            ways=ways,
+        )  # fmt: skip
         result = MpcStep(
             **out._asdict(), status=status, qp_status=qp_status, **clock.times(),
             constraint_normals=Hn, constraint_offsets=En, constraint_active=actn,
